@@ -1,0 +1,506 @@
+"""Link lifetimes: the certified first range crossing of every linked pair.
+
+LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij}, r_ij = min(r_i, r_j): 0 when
+the pair is not linked now, +inf when it does not break within the horizon
+(and on the diagonal).
+
+**Bracket (certified).** From a time t with d(t) < r the solver jumps to
+t + h, where h is the largest step over which a rigorous upper bound on the
+distance stays below L = r + tol/2. Three bounds, all closed form, the largest
+certified step wins:
+
+* second order: |D(t+h)| <= |D + W h| + A h^2/2 with A the bound on the
+  relative acceleration (V_i^2 |k_i| + V_j^2 |k_j|, or |omega| |W| when both
+  turn at the same rate omega); squared and with the h^4 term dropped this is
+  the quadratic (|W|^2 + L A) h^2 + 2 D.W h <= L^2 - d^2, exact for two
+  straight UAVs and Newton-fast near a transversal crossing;
+* first order: d + (|v_i| + |v_j|) h <= L;
+* circles: an arc keeps its UAV at distance R from its centre, so
+  |D(t+h)| <= |a_i(t+h) - a_j(t+h)| + R_i + R_j with anchors a (the centre, or
+  the UAV itself when straight) moving linearly: a quadratic in h, giving
+  +inf at once for pairs circling within range of each other.
+
+No step can therefore jump over a time where d >= r + tol/2. The first step
+that lands at d >= r closes the bracket [t_lo, t_hi], on which d < r + tol/2.
+
+**Refine.** Safeguarded Newton on g(t) = d(t) - r inside the bracket (exact
+derivative g' = D.W/|D|), bisection when Newton leaves the bracket.
+
+**Guarantee.** The returned t* is a range crossing (|d(t*) - r| within a few
+ulps of r, or t* inside a bracket narrower than a few ulps of t), and
+d(t) < r + tol for every t in [0, t*]: no excursion beyond the range deeper
+than ``tol`` (1 cm by default) is skipped, however short. In float32 the
+bound also carries the rounding of t itself (about |v| t 2^-24).
+
+**Batching.** Only linked pairs are solved. They are compacted into a queue
+and a fixed pool of lanes runs the loop above; a lane that finishes takes the
+next pair from the queue, so short and long solves do not wait for each other.
+When the queue is empty, the pool shrinks by 8x at a time so the last slow
+pairs do not drag the whole pool along.
+
+**Gradients.** A custom JVP from the implicit function theorem:
+dt*/dtheta = -(dg/dtheta)/(dg/dt) at g(t*) = 0. Pairs at 0 or +inf, the
+diagonal and pairs whose crossing is tangential (dg/dt <= 0) get 0.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .motion import Kinematics, kinematics, mean_velocity_and_velocity
+from .swarm import Swarm
+
+__all__ = ["lifetime_matrix", "lifetime_pairs", "pair_lifetime", "DEFAULT_TOL",
+           "DEFAULT_HORIZON"]
+
+DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
+DEFAULT_HORIZON = 3600.0  # s
+DEFAULT_LANES = 1024
+DEFAULT_MAX_STEPS = 1 << 16  # distance evaluations per pair before giving up
+_SHRINK = 8
+_MIN_LANES = 16
+
+
+# --------------------------------------------------------------------------- pair kernel
+
+class _Lane(NamedTuple):
+    """Per-pair solver state. D, vi, vj are the relative position and the two
+    velocities at t_last, the latest evaluated time."""
+
+    t_lo: jnp.ndarray     # d < r here, and d < r + tol/2 on [0, t_lo]
+    t_hi: jnp.ndarray     # d >= r here (inf until bracketed)
+    t_last: jnp.ndarray
+    D: jnp.ndarray
+    vi: jnp.ndarray
+    vj: jnp.ndarray
+    bracketed: jnp.ndarray
+    steps: jnp.ndarray
+
+
+def _relative_state(ki: Kinematics, kj: Kinematics, t):
+    """Relative position D = p_i - p_j at t and both velocities (one sincos per UAV)."""
+    mi, vi = mean_velocity_and_velocity(ki, t)
+    mj, vj = mean_velocity_and_velocity(kj, t)
+    return (ki.position - kj.position) + t * (mi - mj), vi, vj
+
+
+def _initial_lane(ki: Kinematics, kj: Kinematics, dtype) -> _Lane:
+    zero = jnp.zeros((), dtype)
+    vi = jnp.concatenate([ki.speed * ki.direction, ki.climb_rate[None]])
+    vj = jnp.concatenate([kj.speed * kj.direction, kj.climb_rate[None]])
+    return _Lane(zero, jnp.full((), jnp.inf, dtype), zero, ki.position - kj.position,
+                 vi, vj, jnp.zeros((), bool), jnp.zeros((), jnp.int32))
+
+
+def _safe_div(num, den, fill):
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), fill)
+
+
+def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L):
+    """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (see module doc)."""
+    W = vi - vj
+    d2 = D @ D
+    d = jnp.sqrt(d2)
+    b = D @ W
+    gap = L * L - d2
+    wi, wj = ki.curvature * ki.speed, kj.curvature * kj.speed   # turn rates, rad/s
+    same_rate = wi == wj
+    w_xy = jnp.sqrt(W[0] ** 2 + W[1] ** 2)
+    accel = jnp.where(same_rate, jnp.abs(wi) * w_xy,
+                      ki.speed ** 2 * jnp.abs(ki.curvature) + kj.speed ** 2 * jnp.abs(kj.curvature))
+    # second order: (|W|^2 + L A) h^2 + 2 b h - gap <= 0, root in cancellation-free form
+    q = W @ W + L * accel
+    sq = jnp.sqrt(b * b + q * gap)
+    h2 = jnp.where(b >= 0, _safe_div(gap, b + sq, jnp.inf), _safe_div(sq - b, q, jnp.inf))
+    # first order
+    s_max = jnp.linalg.norm(vi) + jnp.linalg.norm(vj)
+    h1 = _safe_div(L - d, s_max, jnp.inf)
+    base = jnp.maximum(h1, h2)
+    # circles: anchor a = p + J v / omega (the centre) for arcs, a = p for straight
+    def offset(v, w):
+        return jnp.stack([_safe_div(-v[1], w, 0.0), _safe_div(v[0], w, 0.0), jnp.zeros_like(w)])
+    oi, oj = offset(vi, wi), offset(vj, wj)
+    a0 = D + oi - oj
+    a1 = jnp.where(wi != 0, vi * jnp.array([0, 0, 1], D.dtype), vi) - \
+        jnp.where(wj != 0, vj * jnp.array([0, 0, 1], D.dtype), vj)
+    rho = jnp.where(same_rate, jnp.linalg.norm(oi - oj),
+                    jnp.linalg.norm(oi) + jnp.linalg.norm(oj))
+    m = L - rho
+    c2, c1, c0 = a1 @ a1, a0 @ a1, a0 @ a0 - m * m
+    disc = c1 * c1 - c2 * c0
+    sd = jnp.sqrt(jnp.maximum(disc, 0.0))
+    h_in = _safe_div(-c1 - sd, c2, -jnp.inf)          # circle bound <= L on [h_in, h_out]
+    h_out = _safe_div(-c1 + sd, c2, jnp.where(c0 <= 0, jnp.inf, -jnp.inf))
+    usable = (m > 0) & (disc >= 0) & (h_in <= base)
+    return jnp.where(usable, jnp.maximum(base, h_out), base)
+
+
+def _advance(lane: _Lane, ki: Kinematics, kj: Kinematics, r, horizon, tol):
+    """One distance evaluation: a certified step, or a Newton/bisection step once bracketed.
+
+    Returns (new lane, finished, value): value is the lifetime when finished.
+    """
+    dtype = lane.D.dtype
+    eps = jnp.finfo(dtype).eps
+    d_last = jnp.linalg.norm(lane.D)
+    t_cert = lane.t_lo + _certified_step(lane.D, lane.vi, lane.vj, ki, kj, r + 0.5 * tol)
+    rate = _safe_div(lane.D @ (lane.vi - lane.vj), d_last, 0.0)   # d'(t_last)
+    t_newton = lane.t_last + _safe_div(r - d_last, rate, jnp.inf)
+    inside = (t_newton > lane.t_lo) & (t_newton < lane.t_hi)
+    t_refine = jnp.where(inside, t_newton, 0.5 * (lane.t_lo + lane.t_hi))
+    past_horizon = ~lane.bracketed & (t_cert >= horizon)
+    t_new = jnp.where(lane.bracketed, t_refine, jnp.minimum(t_cert, horizon))
+
+    D, vi, vj = _relative_state(ki, kj, t_new)
+    d = jnp.linalg.norm(D)
+    crossed = d >= r
+    t_lo = jnp.where(crossed, lane.t_lo, t_new)
+    t_hi = jnp.where(crossed, t_new, lane.t_hi)
+    bracketed = lane.bracketed | crossed
+    new = _Lane(t_lo, t_hi, t_new, D, vi, vj, bracketed, lane.steps + 1)
+
+    on_root = jnp.abs(d - r) <= 4 * eps * r
+    narrow = t_hi - t_lo <= 4 * eps * jnp.maximum(t_hi, 1.0)
+    # last Newton correction from the final point, kept inside the bracket
+    polish = jnp.clip(t_new + _safe_div(r - d, _safe_div(D @ (vi - vj), d, 0.0), 0.0), t_lo, t_hi)
+    root = jnp.where(on_root, polish, 0.5 * (t_lo + t_hi))
+    finished = past_horizon | (bracketed & (on_root | narrow))
+    value = jnp.where(past_horizon, jnp.inf, root)
+    return new, finished, value
+
+
+# --------------------------------------------------------------------------- batched solve
+
+def _take(tree, idx):
+    return jax.tree_util.tree_map(lambda a: a[idx], tree)
+
+
+def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, max_steps):
+    """Lifetimes of the first ``count`` pairs of the queue (qi, qj), all linked at t = 0.
+
+    Returns (lifetime (P,), distance evaluations (P,)); entries past ``count`` are 0.
+    """
+    p = qi.shape[0]
+    dtype = kin.position.dtype
+    sizes = [min(lanes, p)]
+    while sizes[-1] // _SHRINK >= _MIN_LANES:
+        sizes.append(sizes[-1] // _SHRINK)
+    sizes.append(0)
+
+    def pair_kin(q):
+        qc = jnp.minimum(q, p - 1)
+        i, j = qi[qc], qj[qc]
+        return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j])
+
+    init = jax.vmap(lambda q: _initial_lane(*pair_kin(q)[:2], dtype))
+    advance = jax.vmap(lambda lane, q: _advance(lane, *pair_kin(q), horizon, tol))
+
+    def run_lanes(q, lane, out, evals, ptr, refill):
+        active = q < p
+        lane, done, value = advance(lane, q)
+        capped = lane.steps >= max_steps
+        value = jnp.where(done, value, jnp.where(lane.bracketed,
+                                                 0.5 * (lane.t_lo + lane.t_hi), lane.t_lo))
+        finished = active & (done | capped)
+        slot = jnp.where(finished, q, p)
+        out = out.at[slot].set(value, mode="drop")
+        evals = evals.at[slot].set(lane.steps, mode="drop")
+        q = jnp.where(finished, p, q)
+        if refill:   # finished lanes take the next pairs of the queue
+            rank = jnp.cumsum(finished) - 1
+            cand = ptr + rank
+            take = finished & (cand < count)
+            q = jnp.where(take, cand, q)
+            lane = jax.tree_util.tree_map(
+                lambda new, old: jnp.where(take.reshape((-1,) + (1,) * (old.ndim - 1)), new, old),
+                init(q), lane)
+            ptr = jnp.minimum(ptr + jnp.sum(finished, dtype=ptr.dtype), count)
+        return q, lane, out, evals, ptr
+
+    q = jnp.where(jnp.arange(sizes[0]) < count, jnp.arange(sizes[0]), p)
+    lane = init(q)
+    out = jnp.zeros(p, dtype)
+    evals = jnp.zeros(p, jnp.int32)
+    count = jnp.asarray(count, jnp.int32)
+    ptr = jnp.minimum(jnp.asarray(sizes[0], jnp.int32), count)
+    for phase, (size, nxt) in enumerate(zip(sizes[:-1], sizes[1:])):
+        refill = phase == 0
+        if phase > 0:   # compact the still-active lanes into a smaller pool
+            active = q < p
+            idx = jnp.nonzero(active, size=size, fill_value=0)[0]
+            keep = jnp.arange(size) < jnp.sum(active)
+            lane = _take(lane, idx)
+            q = jnp.where(keep, q[idx], p)
+
+        def cond(c, nxt=nxt, refill=refill):
+            q, _, _, _, ptr = c
+            busy = jnp.sum(q < p) > nxt
+            return (busy | (ptr < count)) if refill else busy
+
+        def body(c, refill=refill):
+            return run_lanes(*c, refill)
+
+        q, lane, out, evals, ptr = jax.lax.while_loop(cond, body, (q, lane, out, evals, ptr))
+    return out, evals
+
+
+def _compact(mask, size: int):
+    """Flat indices of the first ``size`` True entries of ``mask`` (cumsum + binary search).
+
+    Returns (indices (size,), count, ranks): entries past ``count`` are padding.
+    """
+    ranks = jnp.cumsum(mask, dtype=jnp.int32)
+    targets = jnp.arange(1, size + 1, dtype=jnp.int32)
+    idx = jnp.searchsorted(ranks, targets, side="left")
+    return jnp.minimum(idx, mask.shape[0] - 1), ranks[-1], ranks
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(7, 8))
+def _queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps):
+    """Lifetimes of the first ``count`` queued pairs (all linked at t = 0); 0 past count."""
+    return _solve_queue(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)[0]
+
+
+@_queue_lifetimes.defjvp
+def _queue_lifetimes_jvp(lanes, max_steps, primals, tangents):
+    kin, ranges, qi, qj, count, horizon, tol = primals
+    llt = _queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
+    solved = jnp.isfinite(llt) & (llt > 0)
+    t = jnp.where(solved, llt, 0.0)
+
+    def gap(kin, ranges):   # g = |D(t*)| - r_ij, and dg/dt
+        D, vi, vj = jax.vmap(_relative_state)(_take(kin, qi), _take(kin, qj), t[:, None])
+        d = jnp.linalg.norm(D, axis=-1)
+        rate = jnp.sum(D * (vi - vj), -1) / jnp.where(d > 0, d, 1.0)
+        return d - jnp.minimum(ranges[qi], ranges[qj]), rate
+
+    (_, rate), (dg, _) = jax.jvp(gap, (kin, ranges), (tangents[0], tangents[1]))
+    ok = solved & (rate > 0)
+    return llt, jnp.where(ok, -dg / jnp.where(ok, rate, 1.0), 0.0)
+
+
+def _lifetimes_of(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps, with_evals):
+    """Lifetimes (and evaluation counts) of queued candidate pairs; 0 for those that turn
+    out not to be linked under the exact test d(0) < r_ij."""
+    d0 = kin.position[qi] - kin.position[qj]
+    r = jnp.minimum(ranges[qi], ranges[qj])
+    linked = jnp.sum(d0 * d0, -1) < r * r
+    if with_evals:   # the counting path is not differentiated
+        llt, evals = _solve_queue(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
+    else:
+        llt = _queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
+        evals = jnp.zeros(qi.shape, jnp.int32)
+    return jnp.where(linked, llt, 0.0), jnp.where(linked, evals, 0)
+
+
+# --------------------------------------------------------------------------- public API
+
+def _ranges(comm_range, n, dtype):
+    r = jnp.asarray(comm_range, dtype)
+    if r.ndim == 0:
+        r = jnp.full((n,), r)
+    if r.shape != (n,):
+        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
+                         f"got shape {r.shape}")
+    if not isinstance(r, jax.core.Tracer):
+        bad = np.flatnonzero(~(np.isfinite(np.asarray(r)) & (np.asarray(r) > 0)))
+        if bad.size:
+            raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, "
+                             f"got {float(r[bad[0]])}")
+    return r
+
+
+def _check_args(horizon, tol):
+    for name, v in (("horizon", horizon), ("tol", tol)):
+        if isinstance(v, (int, float)) and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: expected a finite number > 0, got {v}")
+
+
+def _bucket(n: int) -> int:
+    """Padded size: sizes of similar magnitude share one compiled kernel (steps of 1/8)."""
+    if n <= 16:
+        return 16
+    step = 1 << max(0, (n - 1).bit_length() - 4)
+    return -(-n // step) * step
+
+
+def _queue_size(count_fn, fallback: int, max_links):
+    """Static queue length: the bucketed number of linked pairs when it can be read
+    (also under grad/jvp, whose primals are concrete), else ``max_links`` or ``fallback``."""
+    if max_links is not None:
+        return max(1, int(max_links))
+    try:
+        return min(fallback, _bucket(max(1, int(count_fn()))))
+    except (jax.errors.ConcretizationTypeError, TypeError):
+        return fallback
+
+
+def _padded(swarm: Swarm, ranges, n_pad):
+    pad = n_pad - swarm.position.shape[0]
+    fields = [jnp.pad(jnp.asarray(f), ((0, pad),) + ((0, 0),) * (jnp.ndim(f) - 1))
+              for f in swarm]
+    return Swarm(*fields), jnp.pad(ranges, (0, pad), constant_values=1.0)
+
+
+def _links_upper(position, ranges, n_valid):
+    """(N, N) mask of candidate pairs i < j < n_valid: a superset of those within range
+    at t = 0 (Gram form with 1e-4 relative slack; the exact test is made per queued pair)."""
+    n = position.shape[0]
+    p = position - position[0]   # smaller magnitudes: less cancellation in the Gram form
+    sq = jnp.sum(p * p, -1)
+    d2 = sq[:, None] + sq[None, :] - 2.0 * (p @ p.T)
+    r = jnp.minimum(ranges[:, None], ranges[None, :]) * (1.0 + 1e-4)
+    idx = jnp.arange(n)
+    upper = (idx[:, None] < idx[None, :]) & (idx[None, :] < n_valid)
+    return upper & (d2 < r * r)
+
+
+@jax.jit
+def _count_matrix(position, ranges, n_valid):
+    return jnp.sum(_links_upper(position, ranges, n_valid))
+
+
+@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "with_evals"))
+def _matrix_kernel(swarm, ranges, n_valid, horizon, tol, size, lanes, max_steps, with_evals):
+    n = swarm.position.shape[0]
+    kin = kinematics(swarm)
+    linked = _links_upper(kin.position, ranges, n_valid)
+    # flat ranks from row-wise cumsums plus row offsets: cheaper than one long cumsum on CPU
+    rows = jnp.cumsum(linked, axis=1, dtype=jnp.int32)
+    offsets = jnp.cumsum(rows[:, -1]) - rows[:, -1]
+    ranks = (rows + offsets[:, None]).reshape(-1)
+    flat = jnp.minimum(jnp.searchsorted(ranks, jnp.arange(1, size + 1, dtype=jnp.int32)),
+                       n * n - 1)
+    count = ranks[-1]
+    qi, qj = flat // n, flat % n
+    llt, evals = _lifetimes_of(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps,
+                               with_evals)
+    ok = jnp.arange(size) < count
+    ri, rj = jnp.where(ok, qi, n), jnp.where(ok, qj, n)
+    m = jnp.zeros((n, n), llt.dtype).at[ri, qj].set(llt, mode="drop")
+    m = m.at[rj, qi].set(llt, mode="drop")
+    e = jnp.zeros((n, n), jnp.int32).at[ri, qj].set(evals, mode="drop")
+    e = e.at[rj, qi].set(evals, mode="drop")
+    unsolved = linked & (ranks.reshape(n, n) > size)   # only when max_links is too small
+    m = jnp.where(unsolved | unsolved.T, jnp.nan, m)
+    diag = jnp.arange(n)
+    return m.at[diag, diag].set(jnp.inf), e
+
+
+def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
+                    max_links: int | None = None, lanes: int = DEFAULT_LANES,
+                    max_steps: int = DEFAULT_MAX_STEPS, return_evaluations: bool = False):
+    """Link lifetime of every pair of UAVs, in one jitted call.
+
+    Args:
+      swarm: the swarm at time t0 (positions m, heading rad, speeds m/s,
+        curvature 1/m, climb rate m/s).
+      comm_range: transmission range, m: a scalar or one per UAV
+        (r_ij = min(r_i, r_j)).
+      horizon: s; lifetimes beyond it are +inf.
+      tol: m; no excursion beyond the range deeper than ``tol`` is skipped.
+      max_links: static bound on the number of linked pairs. By default it is
+        counted first (one cheap call) and bucketed; under ``jax.jit`` or
+        ``vmap`` it cannot be counted and defaults to N(N-1)/2 (correct, slower).
+        Linked pairs beyond it come out NaN.
+      lanes: size of the solver's lane pool (tuning, not semantics).
+      max_steps: distance evaluations per pair before the solver stops and
+        reports its certified lower bound (never reached in practice).
+      return_evaluations: also return the (N, N) int count of distance
+        evaluations per pair (not differentiable).
+
+    Returns:
+      (N, N) array, s: LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij};
+      0 where the pair is not linked now, +inf where it does not break within
+      the horizon and on the diagonal. Symmetric. The dtype follows the inputs
+      (float64 when x64 is on). Differentiable (custom JVP, see module doc).
+    """
+    _check_args(horizon, tol)
+    n = swarm.position.shape[0]
+    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    padded, ranges = _padded(swarm, _ranges(comm_range, n, dtype), _bucket(n))
+    n_pad = padded.position.shape[0]
+    size = _queue_size(lambda: _count_matrix(padded.position, ranges, n),
+                       n_pad * (n_pad - 1) // 2, max_links)
+    m, e = _matrix_kernel(padded, ranges, n, horizon, tol, size, lanes, max_steps,
+                          return_evaluations)
+    m = m[:n, :n]
+    return (m, e[:n, :n]) if return_evaluations else m
+
+
+def _linked_pairs(position, ranges, pi, pj):
+    d = position[pi] - position[pj]
+    r = jnp.minimum(ranges[pi], ranges[pj])
+    return (pi != pj) & (jnp.sum(d * d, -1) < r * r)
+
+
+@jax.jit
+def _count_pairs(position, ranges, pi, pj):
+    return jnp.sum(_linked_pairs(position, ranges, pi, pj))
+
+
+@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "with_evals"))
+def _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, with_evals):
+    kin = kinematics(swarm)
+    linked = _linked_pairs(kin.position, ranges, pi, pj)
+    order, count, ranks = _compact(linked, size)
+    llt, evals = _lifetimes_of(kin, ranges, pi[order], pj[order], count, horizon, tol,
+                               lanes, max_steps, with_evals)
+    slot = jnp.where(jnp.arange(size) < count, order, pi.shape[0])
+    out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
+    out = jnp.where(pi == pj, jnp.inf, jnp.where(linked & (ranks > size), jnp.nan, out))
+    return out, jnp.zeros(pi.shape, jnp.int32).at[slot].set(evals, mode="drop")
+
+
+def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
+                   tol=DEFAULT_TOL, max_links: int | None = None, lanes: int = DEFAULT_LANES,
+                   max_steps: int = DEFAULT_MAX_STEPS, return_evaluations: bool = False):
+    """Link lifetimes of a list of pairs (COO), for swarms too big for a dense matrix.
+
+    Args:
+      swarm, comm_range, horizon, tol, lanes, max_steps: as in :func:`lifetime_matrix`.
+      pairs: (P, 2) integer UAV indices; a pair (i, i) gives +inf.
+      max_links: static bound on linked pairs among ``pairs`` (default: counted, else P).
+
+    Returns:
+      (P,) lifetimes, s (and (P,) evaluation counts if ``return_evaluations``).
+    """
+    _check_args(horizon, tol)
+    n = swarm.position.shape[0]
+    pairs = jnp.asarray(pairs)
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or not jnp.issubdtype(pairs.dtype, jnp.integer):
+        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pairs.shape} "
+                         f"dtype {pairs.dtype}")
+    if not isinstance(pairs, jax.core.Tracer) and pairs.size and (
+            int(pairs.min()) < 0 or int(pairs.max()) >= n):
+        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{int(pairs.min())}, "
+                         f"{int(pairs.max())}]")
+    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    ranges = _ranges(comm_range, n, dtype)
+    pi, pj = pairs[:, 0], pairs[:, 1]
+    size = _queue_size(lambda: _count_pairs(swarm.position, ranges, pi, pj),
+                       max(1, pairs.shape[0]), max_links)
+    llt, evals = _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps,
+                               return_evaluations)
+    return (llt, evals) if return_evaluations else llt
+
+
+def pair_lifetime(a: Swarm, b: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
+                  tol=DEFAULT_TOL):
+    """Lifetime of the link between two single UAVs (fields without the UAV axis).
+
+    Works under ``jax.vmap``, ``jax.jit`` and both differentiation modes.
+
+    Returns:
+      Scalar LLT, s (0 if not linked, +inf if unbroken within the horizon).
+    """
+    both = Swarm(*[jnp.stack([jnp.asarray(x), jnp.asarray(y)]) for x, y in zip(a, b)])
+    return lifetime_pairs(both, np.array([[0, 1]]), comm_range, horizon, tol=tol,
+                          max_links=1, lanes=1)[0]

@@ -1,0 +1,106 @@
+"""Constant-curvature motion: one formula for arcs and straight lines.
+
+With turn angle phi = kappa V t, the horizontal displacement after t seconds
+is the chord
+
+    V t sinc(phi/2) (cos(psi + phi/2), sin(psi + phi/2)),
+
+smooth through kappa = 0, and the velocity is V (cos(psi + phi), sin(psi + phi)).
+Altitude changes linearly at the climb rate. Writing the displacement as
+t * (mean velocity) keeps differences of nearby UAVs accurate in float32.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from .swarm import Swarm
+
+__all__ = ["positions", "velocities", "turn_centers", "Kinematics", "kinematics",
+           "mean_velocity_and_velocity"]
+
+# Below this |phi/2| the sinc uses its series (error < 1e-17 relative).
+_SERIES_BELOW = 1e-3
+
+
+class Kinematics(NamedTuple):
+    """Per-UAV motion constants in the form the kernels use (heading as a unit vector)."""
+
+    position: jnp.ndarray   # (..., 3) m
+    direction: jnp.ndarray  # (..., 2) unit heading (cos psi, sin psi)
+    speed: jnp.ndarray      # (...,) m/s
+    curvature: jnp.ndarray  # (...,) 1/m
+    climb_rate: jnp.ndarray  # (...,) m/s
+
+
+def kinematics(swarm: Swarm) -> Kinematics:
+    """Precompute the unit heading of every UAV (one sincos per UAV, not per evaluation)."""
+    h = jnp.asarray(swarm.heading)
+    return Kinematics(jnp.asarray(swarm.position), jnp.stack([jnp.cos(h), jnp.sin(h)], -1),
+                      jnp.asarray(swarm.speed), jnp.asarray(swarm.curvature),
+                      jnp.asarray(swarm.climb_rate))
+
+
+def _sinc(x, sin_x):
+    """sin(x)/x from a precomputed sin(x), with its series near 0.
+
+    The double ``where`` keeps gradients free of NaN at x = 0.
+    """
+    small = jnp.abs(x) < _SERIES_BELOW
+    safe = jnp.where(small, 1.0, x)
+    x2 = x * x
+    return jnp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sin_x / safe)
+
+
+def mean_velocity_and_velocity(k: Kinematics, t):
+    """Mean velocity over [0, t] and velocity at t, both (..., 3) m/s.
+
+    Position at t is ``k.position + t * mean``; one sin and one cos of phi/2
+    per call: (cos, sin)(psi + phi/2) and (cos, sin)(psi + phi) are rotations of
+    the stored heading by phi/2 and phi.
+    """
+    half = 0.5 * k.curvature * k.speed * t
+    s, c = jnp.sin(half), jnp.cos(half)
+    hx, hy = k.direction[..., 0], k.direction[..., 1]
+    mx, my = hx * c - hy * s, hy * c + hx * s          # heading rotated by phi/2
+    vx, vy = mx * c - my * s, my * c + mx * s          # rotated by phi
+    chord = k.speed * _sinc(half, s)
+    vz = k.climb_rate * jnp.ones_like(half)
+    mean = jnp.stack([chord * mx, chord * my, vz], -1)
+    vel = jnp.stack([k.speed * vx, k.speed * vy, vz], -1)
+    return mean, vel
+
+
+def positions(swarm: Swarm, t) -> jnp.ndarray:
+    """Positions of every UAV at time(s) t.
+
+    Args:
+      swarm: the swarm at time 0.
+      t: scalar or array of times, s (broadcast against the UAV axis as ``t[..., None]``).
+
+    Returns:
+      (..., N, 3) positions, m.
+    """
+    t = jnp.asarray(t)[..., None]
+    mean, _ = mean_velocity_and_velocity(kinematics(swarm), t)
+    return jnp.asarray(swarm.position) + t[..., None] * mean
+
+
+def velocities(swarm: Swarm, t) -> jnp.ndarray:
+    """Velocities of every UAV at time(s) t, (..., N, 3) m/s (same broadcasting as positions)."""
+    t = jnp.asarray(t)[..., None]
+    return mean_velocity_and_velocity(kinematics(swarm), t)[1]
+
+
+def turn_centers(swarm: Swarm) -> jnp.ndarray:
+    """Horizontal turn centres p + (1/kappa) * left normal of the heading, (N, 2) m.
+
+    Straight rows (kappa = 0) get NaN.
+    """
+    k = jnp.asarray(swarm.curvature)
+    inv = jnp.where(k != 0, 1.0 / jnp.where(k != 0, k, 1.0), jnp.nan)
+    h = jnp.asarray(swarm.heading)
+    left = jnp.stack([-jnp.sin(h), jnp.cos(h)], -1)
+    return jnp.asarray(swarm.position)[:, :2] + inv[:, None] * left
