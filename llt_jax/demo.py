@@ -1,0 +1,119 @@
+"""The built-in demo: a standard swarm, its LLT matrix, and a picture of it."""
+
+from __future__ import annotations
+
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .cli import summary_line
+from .formats import atomic_write
+from .lifetimes import lifetime_matrix
+from .motion import positions
+from .scenarios import standard_swarm
+
+__all__ = ["run_demo", "plot_swarm"]
+
+
+def plot_swarm(swarm, llt, png: Path, ahead: float = 60.0, route=None, title: str = "") -> None:
+    """PNG of the swarm: UAVs, their trajectories ``ahead`` seconds on, links coloured by
+    LLT (log scale, unbroken links darkest), and an optional route drawn on top."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
+        from matplotlib.colors import LogNorm
+    except ImportError:
+        raise ValueError("the demo plot needs matplotlib: pip install 'llt_jax[plot]'") from None
+    m = np.asarray(llt, float)
+    p0 = np.asarray(swarm.position, float)
+    track = np.asarray(positions(swarm, np.linspace(0.0, ahead, 31)), float)   # (T, N, 3)
+    i, j = np.nonzero(np.triu(m > 0, 1))
+    life = m[i, j]
+    finite = np.isfinite(life)
+    top = float(life[finite].max()) if finite.any() else 1.0
+    shown = np.where(finite, life, top * 2)
+    fig, ax = plt.subplots(figsize=(9, 8), dpi=110)
+    for k in range(p0.shape[0]):
+        ax.plot(track[:, k, 0], track[:, k, 1], color="0.75", lw=0.6, zorder=1)
+    segs = np.stack([p0[i, :2], p0[j, :2]], 1)
+    lc = LineCollection(segs, cmap="viridis_r", lw=1.0, zorder=2,
+                        norm=LogNorm(vmin=max(shown.min(), 0.1), vmax=shown.max()))
+    lc.set_array(shown)
+    ax.add_collection(lc)
+    ax.scatter(p0[:, 0], p0[:, 1], s=6, c="k", zorder=3)
+    if route is not None and len(route) > 1:
+        r = np.asarray(route)
+        ax.plot(p0[r, 0], p0[r, 1], color="crimson", lw=2.5, zorder=4, label="best route")
+        ax.scatter(p0[r[[0, -1]], 0], p0[r[[0, -1]], 1], s=60, c="crimson", zorder=5)
+        ax.legend(loc="upper right")
+    fig.colorbar(lc, ax=ax, label="link lifetime, s (unbroken: top)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x, m")
+    ax.set_ylabel("y, m")
+    ax.set_title(title or f"{p0.shape[0]} UAVs, trajectories {ahead:.0f} s ahead")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(png, buf.getvalue())
+
+
+def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0, horizon: float = 3600.0,
+             png: Path = Path("llt_demo.png")) -> np.ndarray:
+    """Run the built-in scenario: print the summary and write the PNG; returns the matrix."""
+    if n < 2:
+        raise ValueError(f"--n: expected at least 2 UAVs, got {n}")
+    swarm = standard_swarm(n, seed=seed, comm_range=comm_range)
+    lifetime_matrix(swarm, comm_range, horizon).block_until_ready()   # compile
+    start = time.perf_counter()
+    llt = lifetime_matrix(swarm, comm_range, horizon)
+    llt.block_until_ready()
+    seconds = time.perf_counter() - start
+    print(f"demo swarm: {n} UAVs (seed {seed}), range {comm_range:g} m, horizon {horizon:g} s")
+    print(summary_line(llt, seconds))
+    route = _demo_route(swarm, np.asarray(llt))
+    plot_swarm(swarm, llt, png, route=route)
+    print(f"wrote {png}")
+    return np.asarray(llt)
+
+
+def _demo_route(swarm, llt):
+    """Best route between the two UAVs farthest apart, with its lifetime against the
+    shortest-hop route's (None until the routes module is present)."""
+    try:
+        from . import routes
+    except ImportError:
+        return None
+    p = np.asarray(swarm.position)
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    src, dst = np.unravel_index(np.argmax(d), d.shape)
+    route, life = routes.widest_route(llt, int(src), int(dst))
+    if len(route) == 0:
+        print(f"no route between UAVs {src} and {dst}")
+        return None
+    hops = _fewest_hops(llt > 0, int(src), int(dst))
+    hop_life = routes.route_lifetime(hops, llt)
+    print(f"best route {src} -> {dst}: {len(route) - 1} hops, lifetime {life:.3f} s; "
+          f"shortest-hop route: {len(hops) - 1} hops, lifetime {hop_life:.3f} s")
+    return route
+
+
+def _fewest_hops(adj, src, dst):
+    """Breadth-first shortest-hop route (the baseline routing the report improves on)."""
+    pred = np.full(adj.shape[0], -1)
+    pred[src] = src
+    frontier = [src]
+    while frontier and pred[dst] < 0:
+        nxt = []
+        for u in frontier:
+            for v in np.flatnonzero(adj[u] & (pred < 0)):
+                pred[v] = u
+                nxt.append(v)
+        frontier = nxt
+    path = [dst]
+    while path[-1] != src:
+        path.append(pred[path[-1]])
+    return np.array(path[::-1])
