@@ -228,7 +228,7 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
     lane = init(q)
     out = jnp.zeros(p, dtype)
     evals = jnp.zeros(p, jnp.int32)
-    count = jnp.asarray(count, jnp.int32)
+    count = jnp.minimum(jnp.asarray(count, jnp.int32), p)   # the queue holds p pairs at most
     ptr = jnp.minimum(jnp.asarray(sizes[0], jnp.int32), count)
     for phase, (size, nxt) in enumerate(zip(sizes[:-1], sizes[1:])):
         refill = phase == 0
