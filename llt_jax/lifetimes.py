@@ -185,7 +185,7 @@ def _take(tree, idx):
 def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, max_steps):
     """Lifetimes of the first ``count`` pairs of the queue (qi, qj), all linked at t = 0.
 
-    Returns (lifetime (P,), distance evaluations (P,)); entries past ``count`` are 0.
+    ``horizon`` is a scalar or one per queued pair. Returns (lifetime (P,), distance evaluations (P,)); entries past ``count`` are 0.
     """
     p = qi.shape[0]
     dtype = kin.position.dtype
@@ -194,13 +194,15 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
         sizes.append(sizes[-1] // _SHRINK)
     sizes.append(0)
 
+    horizon = jnp.broadcast_to(horizon, (p,))
+
     def pair_kin(q):
         qc = jnp.minimum(q, p - 1)
         i, j = qi[qc], qj[qc]
-        return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j])
+        return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j]), horizon[qc]
 
     init = jax.vmap(lambda q: _initial_lane(*pair_kin(q)[:2], dtype))
-    advance = jax.vmap(lambda lane, q: _advance(lane, *pair_kin(q), horizon, tol))
+    advance = jax.vmap(lambda lane, q: _advance(lane, *pair_kin(q), tol))
 
     def run_lanes(q, lane, out, evals, ptr, refill):
         active = q < p
@@ -319,8 +321,14 @@ def _ranges(comm_range, n, dtype):
 
 def _check_args(horizon, tol):
     for name, v in (("horizon", horizon), ("tol", tol)):
-        if isinstance(v, (int, float)) and not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: expected a finite number > 0, got {v}")
+        if isinstance(v, jax.core.Tracer):
+            continue
+        a = np.asarray(v, dtype=float)
+        bad = np.flatnonzero(~(np.isfinite(a) & (a > 0)).reshape(-1))
+        if bad.size:
+            where = f" (entry {bad[0]})" if a.ndim else ""
+            raise ValueError(f"{name}: expected finite numbers > 0, got "
+                             f"{a.reshape(-1)[bad[0]]}{where}")
 
 
 def _bucket(n: int) -> int:
@@ -451,6 +459,7 @@ def _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, w
     kin = kinematics(swarm)
     linked = _linked_pairs(kin.position, ranges, pi, pj)
     order, count, ranks = _compact(linked, size)
+    horizon = jnp.broadcast_to(horizon, pi.shape)[order]
     llt, evals = _lifetimes_of(kin, ranges, pi[order], pj[order], count, horizon, tol,
                                lanes, max_steps, with_evals)
     slot = jnp.where(jnp.arange(size) < count, order, pi.shape[0])
@@ -467,6 +476,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     Args:
       swarm, comm_range, horizon, tol, lanes, max_steps: as in :func:`lifetime_matrix`.
       pairs: (P, 2) integer UAV indices; a pair (i, i) gives +inf.
+      horizon: s, a scalar or one per pair.
       max_links: static bound on linked pairs among ``pairs`` (default: counted, else P).
 
     Returns:

@@ -229,3 +229,18 @@ def test_evaluation_counts_are_few():
     linked = np.triu(m > 0, 1)
     assert np.all(e[linked] >= 1) and np.all(e[~linked & np.triu(np.ones_like(linked), 1)] == 0)
     assert np.median(e[linked]) <= 12
+
+
+def test_per_pair_horizon():
+    swarm = llt_jax.scenarios.standard_swarm(60, seed=6)
+    m = np.asarray(lifetime_matrix(swarm, R))
+    i, j = np.nonzero(np.triu(m > 0, 1))
+    pairs = np.c_[i, j]
+    cut = np.where(np.arange(len(i)) % 2 == 0, 0.5, 2.0) * np.where(np.isfinite(m[i, j]),
+                                                                     m[i, j], 100.0)
+    got = np.asarray(lifetime_pairs(swarm, pairs, R, cut))
+    want = np.where(m[i, j] < cut, m[i, j], np.inf)
+    assert np.allclose(got[np.isfinite(want)], want[np.isfinite(want)], atol=1e-9)
+    assert np.array_equal(np.isinf(got), np.isinf(want))
+    with pytest.raises(ValueError, match="horizon"):
+        lifetime_pairs(swarm, pairs, R, -cut)
