@@ -54,9 +54,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .motion import Kinematics, kinematics, mean_velocity_and_velocity
+from .neighbours import candidates, count_candidates
 from .swarm import Swarm
 
-__all__ = ["lifetime_matrix", "lifetime_pairs", "pair_lifetime", "DEFAULT_TOL",
+__all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime", "DEFAULT_TOL",
            "DEFAULT_HORIZON"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
@@ -289,17 +290,11 @@ def _queue_lifetimes_jvp(lanes, max_steps, primals, tangents):
 
 
 def _lifetimes_of(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps, with_evals):
-    """Lifetimes (and evaluation counts) of queued candidate pairs; 0 for those that turn
-    out not to be linked under the exact test d(0) < r_ij."""
-    d0 = kin.position[qi] - kin.position[qj]
-    r = jnp.minimum(ranges[qi], ranges[qj])
-    linked = jnp.sum(d0 * d0, -1) < r * r
+    """Lifetimes (and evaluation counts) of the first ``count`` queued pairs, all linked."""
     if with_evals:   # the counting path is not differentiated
-        llt, evals = _solve_queue(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
-    else:
-        llt = _queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
-        evals = jnp.zeros(qi.shape, jnp.int32)
-    return jnp.where(linked, llt, 0.0), jnp.where(linked, evals, 0)
+        return _solve_queue(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
+    llt = _queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps)
+    return llt, jnp.zeros(qi.shape, jnp.int32)
 
 
 # --------------------------------------------------------------------------- public API
@@ -339,11 +334,11 @@ def _bucket(n: int) -> int:
     return -(-n // step) * step
 
 
-def _queue_size(count_fn, fallback: int, max_links):
-    """Static queue length: the bucketed number of linked pairs when it can be read
-    (also under grad/jvp, whose primals are concrete), else ``max_links`` or ``fallback``."""
-    if max_links is not None:
-        return max(1, int(max_links))
+def _queue_size(count_fn, fallback: int, bound):
+    """Static buffer length: the bucketed count when it can be read (also under grad
+    and jvp, whose primals are concrete), else the caller's ``bound`` or ``fallback``."""
+    if bound is not None:
+        return max(1, int(bound))
     try:
         return min(fallback, _bucket(max(1, int(count_fn()))))
     except (jax.errors.ConcretizationTypeError, TypeError):
@@ -357,53 +352,57 @@ def _padded(swarm: Swarm, ranges, n_pad):
     return Swarm(*fields), jnp.pad(ranges, (0, pad), constant_values=1.0)
 
 
-def _links_upper(position, ranges, n_valid):
-    """(N, N) mask of candidate pairs i < j < n_valid: a superset of those within range
-    at t = 0 (Gram form with 1e-4 relative slack; the exact test is made per queued pair)."""
-    n = position.shape[0]
-    p = position - position[0]   # smaller magnitudes: less cancellation in the Gram form
-    sq = jnp.sum(p * p, -1)
-    d2 = sq[:, None] + sq[None, :] - 2.0 * (p @ p.T)
-    r = jnp.minimum(ranges[:, None], ranges[None, :]) * (1.0 + 1e-4)
-    idx = jnp.arange(n)
-    upper = (idx[:, None] < idx[None, :]) & (idx[None, :] < n_valid)
-    return upper & (d2 < r * r)
+def _sweep_width(ranges, valid):
+    return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-6)
 
 
 @jax.jit
-def _count_matrix(position, ranges, n_valid):
-    return jnp.sum(_links_upper(position, ranges, n_valid))
+def _count_candidates(position, ranges, valid):
+    return count_candidates(position, _sweep_width(ranges, valid), valid)
 
 
 @functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "with_evals"))
-def _matrix_kernel(swarm, ranges, n_valid, horizon, tol, size, lanes, max_steps, with_evals):
-    n = swarm.position.shape[0]
+def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, with_evals):
+    """Linked pairs (i, j), their count, lifetimes and evaluation counts, in buffers of
+    ``size``; ``overflow`` when the sweep listed more candidates than ``size``."""
     kin = kinematics(swarm)
-    linked = _links_upper(kin.position, ranges, n_valid)
-    # flat ranks from row-wise cumsums plus row offsets: cheaper than one long cumsum on CPU
-    rows = jnp.cumsum(linked, axis=1, dtype=jnp.int32)
-    offsets = jnp.cumsum(rows[:, -1]) - rows[:, -1]
-    ranks = (rows + offsets[:, None]).reshape(-1)
-    flat = jnp.minimum(jnp.searchsorted(ranks, jnp.arange(1, size + 1, dtype=jnp.int32)),
-                       n * n - 1)
-    count = ranks[-1]
-    qi, qj = flat // n, flat % n
+    ci, cj, n_cand = candidates(kin.position, _sweep_width(ranges, valid), valid, size)
+    linked = _linked_pairs(kin.position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
+    order, count, _ = _compact(linked, size)
+    qi, qj = ci[order], cj[order]
     llt, evals = _lifetimes_of(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps,
                                with_evals)
-    ok = jnp.arange(size) < count
+    return qi, qj, count, llt, evals, n_cand > size
+
+
+def _links(swarm, comm_range, horizon, tol, max_candidates, lanes, max_steps, with_evals):
+    """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
+    _check_args(horizon, tol)
+    n = swarm.position.shape[0]
+    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    padded, ranges = _padded(swarm, _ranges(comm_range, n, dtype), _bucket(n))
+    n_pad = padded.position.shape[0]
+    valid = jnp.arange(n_pad) < n
+    size = _queue_size(lambda: _count_candidates(padded.position, ranges, valid),
+                       max(1, n_pad * (n_pad - 1) // 2), max_candidates)
+    return _links_kernel(padded, ranges, valid, horizon, tol, size, lanes, max_steps,
+                         with_evals)
+
+
+@functools.partial(jax.jit, static_argnames=("n",))
+def _to_dense(qi, qj, count, llt, evals, overflow, n):
+    ok = jnp.arange(qi.shape[0]) < count
     ri, rj = jnp.where(ok, qi, n), jnp.where(ok, qj, n)
     m = jnp.zeros((n, n), llt.dtype).at[ri, qj].set(llt, mode="drop")
-    m = m.at[rj, qi].set(llt, mode="drop")
+    m = jnp.where(overflow, jnp.nan, m.at[rj, qi].set(llt, mode="drop"))
     e = jnp.zeros((n, n), jnp.int32).at[ri, qj].set(evals, mode="drop")
     e = e.at[rj, qi].set(evals, mode="drop")
-    unsolved = linked & (ranks.reshape(n, n) > size)   # only when max_links is too small
-    m = jnp.where(unsolved | unsolved.T, jnp.nan, m)
     diag = jnp.arange(n)
     return m.at[diag, diag].set(jnp.inf), e
 
 
 def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
-                    max_links: int | None = None, lanes: int = DEFAULT_LANES,
+                    max_candidates: int | None = None, lanes: int = DEFAULT_LANES,
                     max_steps: int = DEFAULT_MAX_STEPS, return_evaluations: bool = False):
     """Link lifetime of every pair of UAVs, in one jitted call.
 
@@ -414,10 +413,11 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
         (r_ij = min(r_i, r_j)).
       horizon: s; lifetimes beyond it are +inf.
       tol: m; no excursion beyond the range deeper than ``tol`` is skipped.
-      max_links: static bound on the number of linked pairs. By default it is
-        counted first (one cheap call) and bucketed; under ``jax.jit`` or
-        ``vmap`` it cannot be counted and defaults to N(N-1)/2 (correct, slower).
-        Linked pairs beyond it come out NaN.
+      max_candidates: static bound on the candidate pairs of the strip sweep
+        (a superset of the linked pairs, about 2x). By default they are counted
+        first (one cheap call) and bucketed; under ``jax.jit`` or ``vmap`` they
+        cannot be counted and the bound is N(N-1)/2 (correct, slower). If the
+        bound is too small the whole matrix is NaN off the diagonal.
       lanes: size of the solver's lane pool (tuning, not semantics).
       max_steps: distance evaluations per pair before the solver stops and
         reports its certified lower bound (never reached in practice).
@@ -430,17 +430,30 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
       the horizon and on the diagonal. Symmetric. The dtype follows the inputs
       (float64 when x64 is on). Differentiable (custom JVP, see module doc).
     """
-    _check_args(horizon, tol)
-    n = swarm.position.shape[0]
-    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
-    padded, ranges = _padded(swarm, _ranges(comm_range, n, dtype), _bucket(n))
-    n_pad = padded.position.shape[0]
-    size = _queue_size(lambda: _count_matrix(padded.position, ranges, n),
-                       n_pad * (n_pad - 1) // 2, max_links)
-    m, e = _matrix_kernel(padded, ranges, n, horizon, tol, size, lanes, max_steps,
-                          return_evaluations)
-    m = m[:n, :n]
-    return (m, e[:n, :n]) if return_evaluations else m
+    qi, qj, count, llt, evals, overflow = _links(swarm, comm_range, horizon, tol,
+                                                 max_candidates, lanes, max_steps,
+                                                 return_evaluations)
+    m, e = _to_dense(qi, qj, count, llt, evals, overflow, swarm.position.shape[0])
+    return (m, e) if return_evaluations else m
+
+
+def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
+                   lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS):
+    """Linked pairs and their lifetimes as a pair list (COO): no N x N array anywhere.
+
+    For swarms too big for a dense matrix. Candidates come from a strip sweep
+    (:mod:`llt_jax.neighbours`), O(N log N + pairs). Not jittable (the output
+    length is the number of links); under ``jit`` use :func:`lifetime_pairs`.
+
+    Returns:
+      (pairs (K, 2) int, i < j in each row, rows in no particular order; lifetimes
+      (K,) s) for the K pairs linked at t0.
+    """
+    qi, qj, count, llt, _, _ = _links(swarm, comm_range, horizon, tol, None, lanes,
+                                      max_steps, False)
+    k = int(count)
+    lo, hi = jnp.minimum(qi[:k], qj[:k]), jnp.maximum(qi[:k], qj[:k])
+    return jnp.stack([lo, hi], -1), llt[:k]
 
 
 def _linked_pairs(position, ranges, pi, pj):

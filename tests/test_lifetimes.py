@@ -16,6 +16,14 @@ from llt_jax import Swarm, lifetime_matrix, lifetime_pairs, pair_lifetime
 R = 800.0
 
 
+def same(a, b, atol=1e-9):
+    """Equal 0 / inf structure and finite values within atol (compiled kernels may differ
+    by a few ulps)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return (np.array_equal(np.isinf(a), np.isinf(b)) and np.array_equal(a == 0, b == 0)
+            and np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=0, atol=atol))
+
+
 def linked_pairs(m):
     i, j = np.nonzero(np.triu(np.asarray(m) > 0, 1))
     return list(zip(i, j))
@@ -161,8 +169,6 @@ def test_i_j_swap_and_pairs_api():
     i, j = np.nonzero(np.ones_like(m, bool))
     pairs = np.c_[i, j]
     got = np.asarray(lifetime_pairs(swarm, pairs, R)).reshape(m.shape)
-    same = lambda a, b: np.array_equal(np.isinf(a), np.isinf(b)) and np.array_equal(
-        a == 0, b == 0) and np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=0, atol=1e-9)
     assert same(got, m)
     assert same(got, got.T)   # (i, j) and (j, i) are solved separately here
     one = pair_lifetime(jax.tree_util.tree_map(lambda a: a[3], swarm),
@@ -202,13 +208,29 @@ def test_float32_accuracy(float32):
     assert n_checked >= 15
 
 
-def test_max_links_overflow_is_nan_not_wrong():
+def test_buffer_overflow_is_nan_not_wrong():
     swarm = llt_jax.scenarios.standard_swarm(60, seed=2)
     full = np.asarray(lifetime_matrix(swarm, R))
-    short = np.asarray(lifetime_matrix(swarm, R, max_links=10))
-    solved = ~np.isnan(short)
-    assert np.isnan(short).any()
-    assert np.array_equal(short[solved], full[solved])
+    short = np.asarray(lifetime_matrix(swarm, R, max_candidates=10))
+    off = ~np.eye(60, dtype=bool)
+    assert np.all(np.isnan(short[off])) and np.all(np.isinf(np.diag(short)))
+    pairs = np.argwhere(np.triu(full > 0, 1))
+    some = np.asarray(lifetime_pairs(swarm, pairs, R, max_links=10))
+    solved = ~np.isnan(some)
+    assert solved.sum() == 10
+    assert same(some[solved], full[pairs[solved, 0], pairs[solved, 1]])
+
+
+def test_links_coo_matches_dense():
+    swarm = llt_jax.scenarios.standard_swarm(400, seed=12, climb_rate=1.0)
+    ranges = np.random.default_rng(0).uniform(600, 900, 400)
+    m = np.asarray(lifetime_matrix(swarm, ranges))
+    pairs, llt = llt_jax.lifetime_links(swarm, ranges)
+    pairs, llt = np.asarray(pairs), np.asarray(llt)
+    want = np.argwhere(np.triu(m > 0, 1))
+    assert np.all(pairs[:, 0] < pairs[:, 1])
+    assert sorted(map(tuple, pairs)) == sorted(map(tuple, want))   # brute-force N^2 links
+    assert same(llt, m[pairs[:, 0], pairs[:, 1]])
 
 
 def test_under_jit_and_bucketing():

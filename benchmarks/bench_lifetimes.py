@@ -1,0 +1,154 @@
+"""Benchmark: lifetime_matrix against the methods people use today, same run.
+
+Standard swarm (llt_jax.scenarios.standard_swarm): N UAVs uniform over a
+square sized for a mean of 10 neighbours within 800 m, altitudes 100-300 m,
+speeds 10-40 m/s, radii 50-600 m, a third straight; horizon 3600 s, float64.
+
+Baselines (benchmarks/baselines.py, NumPy): (a) vectorised time stepping of
+the linked pairs at 1.0 s and 0.1 s; (b) the report's method (12 Taylor terms
++ polynomial roots) on a sample of pairs, timed per pair. Errors are against
+the float64 engine, itself spot-checked against the independent dense-sampling
+reference (tests/reference.py) on a sample of pairs.
+
+    python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parent / "tests")]
+
+import baselines  # noqa: E402
+import reference  # noqa: E402
+
+from llt_jax import lifetime_matrix  # noqa: E402
+from llt_jax.formats import atomic_write  # noqa: E402
+from llt_jax.scenarios import standard_swarm  # noqa: E402
+
+RANGE, HORIZON = 800.0, 3600.0
+
+
+def best_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def errors(got, want):
+    """Max and median |got - want| over pairs where both are finite, plus the count of
+    pairs where exactly one is infinite."""
+    both = np.isfinite(got) & np.isfinite(want)
+    diff = np.abs(got[both] - want[both])
+    mismatched = int(np.sum(np.isfinite(got) != np.isfinite(want)))
+    return (float(diff.max()) if diff.size else 0.0,
+            float(np.median(diff)) if diff.size else 0.0, mismatched)
+
+
+def run(n, repeats, taylor_sample, ref_sample, seed=0):
+    swarm = standard_swarm(n, seed=seed)
+    fields = [np.asarray(f) for f in swarm]
+    llt, evals = lifetime_matrix(swarm, RANGE, HORIZON, return_evaluations=True)
+    llt, evals = np.asarray(llt), np.asarray(evals)
+    i, j = np.nonzero(np.triu(llt > 0, 1))
+    pairs = np.c_[i, j]
+    exact = llt[i, j]
+    engine = lambda: lifetime_matrix(swarm, RANGE, HORIZON).block_until_ready()
+    engine()
+    t_engine = best_time(engine, repeats)
+    rows = [dict(method="llt_jax lifetime_matrix", seconds=t_engine, pairs=len(pairs),
+                 max_err=0.0, median_err=0.0, inf_mismatch=0)]
+    for dt in (1.0, 0.1):
+        out = {}
+        step = lambda: out.setdefault("v", baselines.time_stepping_lifetimes(
+            *fields, pairs, RANGE, dt, HORIZON))
+        t = best_time(lambda: (out.clear(), step()), 1)
+        mx, med, mis = errors(out["v"], exact)
+        rows.append(dict(method=f"NumPy time stepping dt={dt:g} s", seconds=t, pairs=len(pairs),
+                         max_err=mx, median_err=med, inf_mismatch=mis))
+    rng = np.random.default_rng(seed)
+    sample = pairs[rng.choice(len(pairs), min(taylor_sample, len(pairs)), replace=False)]
+    start = time.perf_counter()
+    taylor = baselines.report_taylor_lifetimes(*fields, sample, RANGE, include_z=True)
+    t_taylor = time.perf_counter() - start
+    want = llt[sample[:, 0], sample[:, 1]]
+    mx, med, mis = errors(np.asarray(taylor), want)
+    off = float(np.mean(~np.isclose(taylor, want, rtol=0, atol=1.0)))
+    rows.append(dict(method=f"report Taylor-12 ({len(sample)} pairs)", seconds=t_taylor,
+                     pairs=len(sample), max_err=mx, median_err=med, inf_mismatch=mis,
+                     off_by_more_than_1s=off))
+    # the engine itself against the independent dense-sampling reference
+    uavs = reference.from_engine_fields(*fields)
+    spot = pairs[rng.choice(len(pairs), min(ref_sample, len(pairs)), replace=False)]
+    spot = spot[np.isfinite(llt[spot[:, 0], spot[:, 1]])]
+    ref_vals = np.array([reference.first_break(uavs[a], uavs[b], RANGE, HORIZON) for a, b in spot])
+    ref_err = errors(llt[spot[:, 0], spot[:, 1]], ref_vals)
+    e = evals[i, j]
+    return dict(n=n, linked_pairs=len(pairs), rows=rows,
+                evaluations=dict(mean=float(e.mean()), median=float(np.median(e)),
+                                 p99=float(np.percentile(e, 99)), max=int(e.max())),
+                engine_vs_reference=dict(pairs=len(spot), max_err=ref_err[0],
+                                         median_err=ref_err[1], inf_mismatch=ref_err[2]))
+
+
+def print_table(res):
+    base = res["rows"][0]
+    print(f"\nN = {res['n']}: {res['linked_pairs']} linked pairs; distance evaluations per pair "
+          f"mean {res['evaluations']['mean']:.1f}, median {res['evaluations']['median']:.0f}, "
+          f"p99 {res['evaluations']['p99']:.0f}, max {res['evaluations']['max']}")
+    print(f"{'method':38s} {'seconds':>10s} {'pairs/s':>12s} {'max err s':>10s} "
+          f"{'median err':>10s} {'inf miss':>8s} {'engine speed-up':>15s}")
+    for r in res["rows"]:
+        rate = r["pairs"] / r["seconds"]
+        ratio = (base["pairs"] / base["seconds"]) / rate
+        r["pairs_per_second"], r["engine_speedup_per_pair"] = rate, ratio
+        print(f"{r['method']:38s} {r['seconds']:10.4f} {rate:12.0f} {r['max_err']:10.2e} "
+              f"{r['median_err']:10.2e} {r['inf_mismatch']:8d} {ratio:14.1f}x")
+    taylor = res["rows"][-1]
+    print(f"report Taylor-12: {100 * taylor['off_by_more_than_1s']:.1f} % of sampled pairs off "
+          "by more than 1 s")
+    ev = res["engine_vs_reference"]
+    print(f"engine vs independent reference ({ev['pairs']} pairs): max {ev['max_err']:.2e} s, "
+          f"median {ev['median_err']:.2e} s, inf mismatches {ev['inf_mismatch']}")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[500, 1000, 2000])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--taylor-sample", type=int, default=200)
+    p.add_argument("--ref-sample", type=int, default=10)
+    p.add_argument("--json", default=str(HERE / "results" / "lifetimes.json"))
+    args = p.parse_args(argv)
+    results = [run(n, args.repeats, args.taylor_sample, args.ref_sample) for n in args.sizes]
+    for res in results:
+        print_table(res)
+    meta = dict(machine=platform.machine(), processor=platform.processor(),
+                cpus=os.cpu_count(), jax=jax.__version__, backend=jax.default_backend(),
+                precision="float64", range_m=RANGE, horizon_s=HORIZON)
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(out, json.dumps(dict(meta=meta, results=results), indent=2,
+                                 default=lambda x: None if math.isnan(x) else x).encode())
+    print(f"\nwrote {out}")
+
+
+if __name__ == "__main__":
+    main()
