@@ -353,7 +353,8 @@ def _padded(swarm: Swarm, ranges, n_pad):
 
 
 def _sweep_width(ranges, valid):
-    return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-6)
+    # slack for float32 rounding of large coordinates in the strip tests (8 cm at 800 m)
+    return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-4)
 
 
 @jax.jit
