@@ -16,7 +16,7 @@ geometric graph), LLT exponential with mean 60 s, a few links +inf, diagonal
 The three results must agree exactly (every value is a copy of an input
 entry). Prints one table and writes JSON (default benchmarks/results/routes.json).
 
-    python benchmarks/bench_routes.py [--sizes 1000 2000 4000] [--repeats 5]
+    python benchmarks/bench_routes.py [--sizes 1000 2000 4000] [--repeats 10] [--thp]
 """
 
 from __future__ import annotations
@@ -131,17 +131,35 @@ def timed(fn, repeats: int):
     return min(times), statistics.median(times), result
 
 
+def _loadavg():
+    try:
+        return [float(v) for v in Path("/proc/loadavg").read_text().split()[:3]]
+    except (OSError, ValueError):
+        return None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 4000])
-    p.add_argument("--repeats", type=int, default=5, help="timed calls per method (default 5)")
+    p.add_argument("--repeats", type=int, default=10,
+                   help="timed calls per method, best kept (default 10; networkx at most 2)")
     p.add_argument("--networkx-max", type=int, default=2000,
                    help="skip networkx above this N (its all-pairs walk is Python; default 2000)")
     p.add_argument("--degree", type=float, default=10.0, help="mean neighbours per UAV")
     p.add_argument("--precision", choices=("float32", "float64"), default="float32")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--thp", action="store_true",
+                   help="rerun this script with GLIBC_TUNABLES=glibc.malloc.hugetlb=1 (transparent "
+                        "huge pages for large allocations: fewer page faults for every method)")
     p.add_argument("--json", default=str(HERE / "results" / "routes.json"))
     args = p.parse_args(argv)
+    tunable = "glibc.malloc.hugetlb=1"
+    if args.thp and tunable not in os.environ.get("GLIBC_TUNABLES", ""):
+        env = dict(os.environ)
+        env["GLIBC_TUNABLES"] = ":".join(filter(None, [env.get("GLIBC_TUNABLES"), tunable]))
+        os.execve(sys.executable, [sys.executable, str(Path(__file__).resolve()),
+                                   *(sys.argv[1:] if argv is None else argv)], env)
+    load_before = _loadavg()
 
     import jax
 
@@ -188,16 +206,20 @@ def main(argv=None) -> int:
             print(f"N={n}: results DISAGREE (scipy {agree_sp}, networkx {agree_nx})",
                   file=sys.stderr)
 
-    head = (f"{'N':>6} {'links':>7} {'jax s':>9} {'unchecked':>9} {'scipy s':>9} "
+    head = (f"{'N':>6} {'links':>7} {'jax s':>9} {'(median)':>9} {'unchecked':>9} {'scipy s':>9} "
             f"{'networkx s':>10} {'scipy/jax':>9} {'nx/jax':>8}  agree")
     print(f"all-pairs max-min route lifetimes, {args.precision}, best of {args.repeats} warm "
-          f"calls (networkx: best of {max(1, min(args.repeats, 2))})")
+          f"calls (networkx: best of {max(1, min(args.repeats, 2))}); {os.cpu_count()} CPUs, "
+          f"load average {load_before}"
+          + ("; GLIBC_TUNABLES=" + os.environ["GLIBC_TUNABLES"] if "GLIBC_TUNABLES" in os.environ
+             else ""))
     print(head)
     for r in rows:
         nx_s = f"{r['networkx_s']:10.4f}" if r["networkx_s"] is not None else f"{'skipped':>10}"
         nx_r = f"{r['networkx_over_jax']:8.1f}" if r["networkx_s"] is not None else f"{'-':>8}"
         agree = "yes" if r["agree_scipy"] and r["agree_networkx"] in (True, None) else "NO"
-        print(f"{r['n']:>6} {r['links']:>7} {r['jax_s']:9.4f} {r['jax_unchecked_s']:9.4f} "
+        print(f"{r['n']:>6} {r['links']:>7} {r['jax_s']:9.4f} {r['jax_median_s']:9.4f} "
+              f"{r['jax_unchecked_s']:9.4f} "
               f"{r['scipy_s']:9.4f} {nx_s} {r['scipy_over_jax']:9.1f} {nx_r}  {agree}")
     if skipped:
         print(f"networkx skipped for N > {args.networkx_max} (N = "
@@ -208,7 +230,10 @@ def main(argv=None) -> int:
         "settings": {"sizes": args.sizes, "repeats": args.repeats, "degree": args.degree,
                      "llt_mean_s": 60.0, "p_inf": 0.05, "precision": args.precision,
                      "seed": args.seed, "networkx_max": args.networkx_max},
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+        "machine": {"cpu_count": os.cpu_count(), "loadavg_before": load_before,
+                    "loadavg_after": _loadavg(),
+                    "glibc_tunables": os.environ.get("GLIBC_TUNABLES"),
+                    "platform": platform.platform(),
                     "python": platform.python_version(), "jax": jax.__version__,
                     "devices": [str(d) for d in jax.devices()]},
         "results": rows,

@@ -4,17 +4,30 @@ Public surface:
 
 * :class:`Swarm` - per-UAV state (constant-curvature motion), ``Swarm.from_hello``.
 * :func:`positions`, :func:`velocities`, :func:`turn_centers` - motion.
-* :func:`lifetime_matrix`, :func:`lifetime_links` (COO), :func:`lifetime_pairs`, :func:`pair_lifetime` - link lifetimes.
+* :func:`lifetime_matrix`, :func:`lifetime_links` (COO), :func:`lifetime_pairs`,
+  :func:`pair_lifetime` - link lifetimes.
+* :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
+  :func:`route_lifetime` - max-min routes.
 * :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array` - files.
 """
 
-from .swarm import Swarm, parse_state, validate_swarm
-from .motion import positions, velocities, turn_centers
+from .formats import load_array, read_swarm, save_array, write_swarm
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links, lifetime_matrix,
-                        lifetime_pairs,
-                        pair_lifetime)
+                        lifetime_pairs, pair_lifetime)
+from .motion import positions, turn_centers, velocities
+from .routes import (SourceRoutes, route_from_predecessors, route_lifetime, route_lifetimes,
+                     validate_llt, widest_route, widest_routes_from)
+from .scenarios import standard_swarm
+from .swarm import Swarm, parse_state, validate_swarm
 
-__all__ = ["Swarm", "parse_state", "validate_swarm", "positions", "velocities",
-           "turn_centers", "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
-           "DEFAULT_HORIZON", "DEFAULT_TOL"]
+__all__ = [
+    "Swarm", "parse_state", "validate_swarm",
+    "positions", "velocities", "turn_centers",
+    "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
+    "DEFAULT_HORIZON", "DEFAULT_TOL",
+    "route_lifetimes", "widest_route", "widest_routes_from", "SourceRoutes",
+    "route_from_predecessors", "route_lifetime", "validate_llt",
+    "read_swarm", "write_swarm", "save_array", "load_array",
+    "standard_swarm",
+]
 __version__ = "0.1.0"

@@ -12,12 +12,13 @@ the key (best link into the tree) at which ``v_k`` joined. Then for ``i < j``
     B[v_i, v_j] = min(w_{i+1}, ..., w_j),
 
 (an out-cut argument gives ``<=``; every key taken between a node's parent and
-the node is at least the node's own key, which gives ``>=``). So row ``v_k`` of
-the all-pairs matrix is ``min(row v_{k-1}, w_k)`` over the nodes already in
-the tree, and the rest of the row follows from the same recurrence run
-backwards. Dense Prim is N steps of O(N) work; the fill is O(N^2) contiguous
-row writes, with no transpose and no gather. A key of 0 means no link into the
-tree: the node starts a new component and ``min(..., 0)`` gives 0 across it.
+the node is at least the node's own key, which gives ``>=``). So the all-pairs
+matrix is a range-minimum table of the Prim keys, permuted to node order. Dense
+Prim is N dependent steps of O(N) work; the fill writes each row once, a block
+of 64 Prim positions at a time (a range minimum splits into an in-block suffix,
+whole blocks, and an in-block prefix), with no transpose of the N x N matrix. A
+key of 0 means no link into the tree: the node starts a new component and the
+minimum across it is 0.
 
 Fewest hops need more than the tree: the tree path has the best lifetime but
 not always the fewest hops. ``widest_route`` runs a breadth-first search over
@@ -34,6 +35,7 @@ Precision follows the input dtype (float64 needs ``jax_enable_x64``).
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import NamedTuple
 
@@ -172,75 +174,147 @@ def _check_node(i, n: int, name: str) -> int:
 # --------------------------------------------------------------------------- Prim
 
 def _argmax_first(key):
-    """(index, value) of the first maximum. Two vectorised reductions: several times
-    faster on CPU than ``jnp.argmax``, whose variadic reduce is scalar code."""
+    """(index, value) of the first maximum of a 1-D array.
+
+    Called once per step of N dependent steps, so its cost on CPU matters: for
+    float32, ``lax.top_k(key, 1)`` is one kernel and keeps the lowest index among
+    ties; for float64 XLA's top_k is slow, and a max followed by the smallest index
+    attaining it (two vectorised reductions) is used. Both beat ``jnp.argmax``,
+    whose variadic reduce is scalar code.
+    """
+    if key.dtype == jnp.float32:
+        value, index = lax.top_k(key, 1)
+        return index[0].astype(jnp.int32), value[0]
     m = jnp.max(key)
-    n = key.shape[0]
-    return jnp.min(jnp.where(key == m, lax.iota(jnp.int32, n), n)), m
+    return jnp.min(jnp.where(key == m, lax.iota(jnp.int32, key.shape[0]), key.shape[0])), m
 
 
-def _bottleneck(x, check: bool):
-    """All-pairs bottleneck matrix; optionally NaN/negative and symmetry flags."""
+def _prim_order(x):
+    """Dense Prim for the maximum spanning forest, from node 0.
+
+    Returns ``order`` (N,) int32, the nodes in the order they join, and ``w`` (N,),
+    the key each joined at (its best link into the tree so far; ``w[0] = inf``,
+    0 where a node starts a new component). Keys of tree nodes are held at -1;
+    LLT >= 0, so a key of 0 means no link into the tree.
+    """
     n = x.shape[0]
     dt = x.dtype
-    inf = jnp.array(jnp.inf, dt)
-    # Forward: Prim from node 0. key < 0 marks tree nodes. Row v_k of B gets
-    # min(w_k, row v_{k-1}) on the nodes already in the tree (0 on the others, inf on
-    # the diagonal), written in place.
-    key0 = jnp.zeros(n, dt).at[0].set(inf)
+    ids = lax.iota(jnp.int32, n)
+    neg = jnp.array(-1, dt)
 
-    def forward(k, c):
-        key, b, prev, order, w_of, bad = c
-        v, w = _argmax_first(key)
+    def step(k, c):
+        key, order, w = c
+        v, wv = _argmax_first(key)
         r = lax.dynamic_index_in_dim(x, v, 0, keepdims=False)
-        if check:
-            bad = bad | _bad_value_flag(r)    # every row is read exactly once
-        key = jnp.where(key < 0, key, jnp.maximum(key, r)).at[v].set(-1)
-        row = jnp.minimum(prev, w).at[v].set(inf)
-        b = lax.dynamic_update_index_in_dim(b, row, v, 0)
-        return key, b, row, order.at[k].set(v), w_of.at[k].set(w), bad
+        key = jnp.where((key < 0) | (ids == v), neg, jnp.maximum(key, r))
+        return key, order.at[k].set(v), w.at[k].set(wv)
 
-    init = (key0, jnp.zeros((n, n), dt), jnp.zeros(n, dt), jnp.zeros(n, jnp.int32),
-            jnp.zeros(n, dt), jnp.zeros((), bool))
-    _, b, _, order, w_of, bad = lax.fori_loop(0, n, forward, init)
-
-    # Backward: for the nodes added after v_k, B[v_k, v_m] = min(w_{k+1..m}), i.e.
-    # U_k = min(U_{k+1}, w_{k+1}) with inf at v_{k+1}. Merge into row v_k by max
-    # (each entry is nonzero in at most one of the two halves).
-    w_next = jnp.concatenate([w_of[1:], jnp.zeros(1, dt)])
-
-    def backward(i, c):
-        b, up = c
-        k = n - 1 - i
-        v = order[k]
-        up = jnp.minimum(up, w_next[k])
-        row = jnp.maximum(lax.dynamic_index_in_dim(b, v, 0, keepdims=False), up)
-        b = lax.dynamic_update_index_in_dim(b, row, v, 0)
-        return b, up.at[v].set(inf)
-
-    b, _ = lax.fori_loop(0, n, backward, (b, jnp.zeros(n, dt)))
-    if check:
-        return b, bad, _symmetry_flag(x)
-    return b
+    key0 = jnp.zeros(n, dt).at[0].set(jnp.inf)
+    _, order, w = lax.fori_loop(0, n, step, (key0, jnp.zeros(n, jnp.int32), jnp.zeros(n, dt)))
+    return order, w
 
 
-_bottleneck_jit = jax.jit(partial(_bottleneck, check=False))
-_bottleneck_checked_jit = jax.jit(partial(_bottleneck, check=True))
+_FILL_BLOCK = 64   # rows per block of the bottleneck fill
+
+
+def _fill(buf, order, w):
+    """All-pairs bottleneck matrix from the Prim order: ``B[v_i, v_j] = min(w_{i+1..j})``.
+
+    Rows are produced ``b`` Prim positions at a time and scattered to their node rows
+    (every row of ``buf`` is overwritten, so its content does not matter). With the
+    positions cut into blocks of ``b``, a range minimum splits into a suffix inside
+    the first block, whole blocks in between, and a prefix inside the last, so each
+    block of rows is a few (b, N) elementwise ops on vectors precomputed once, plus a
+    (b, b) range-minimum table for the pairs inside the block.
+    """
+    n = order.shape[0]
+    dt = w.dtype
+    inf = jnp.array(jnp.inf, dt)
+    b = min(_FILL_BLOCK, n)
+    nb = -(-n // b)
+    pad = nb * b - n
+    # Padded positions never fall inside a range between two real positions.
+    wp = jnp.concatenate([w, jnp.zeros(pad, dt)]).reshape(nb, b)
+    pre = lax.cummin(wp, axis=1)                          # min w[block start .. t]
+    suf = lax.cummin(wp, axis=1, reverse=True)            # min w[t .. block end]
+    sufex = jnp.concatenate([suf[:, 1:], jnp.full((nb, 1), inf)], axis=1)  # w[t+1 .. end]
+    ib = lax.iota(jnp.int32, nb)
+    between = lax.cummin(jnp.where(ib[None, :] > ib[:, None], suf[:, 0][None, :], inf), axis=1)
+    mid = jnp.concatenate([jnp.full((nb, 1), inf), between[:, :-1]], axis=1)
+    # mid[c, d] = min of the block minima strictly between blocks c < d (inf if none)
+
+    ids = lax.iota(jnp.int32, n)
+    pos = jnp.zeros(n, jnp.int32).at[order].set(ids)      # Prim position of each node
+    blk, t_of = pos // b, pos % b
+    sufex_n, pre_n = sufex[blk, t_of], pre[blk, t_of]     # per node (column)
+    rows_of = jnp.concatenate([order, jnp.full(pad, n, jnp.int32)]).reshape(nb, b)
+    tb = lax.iota(jnp.int32, b)
+
+    def block(beta, out):
+        early = blk < beta
+        # per column: the part of the range outside this block (in-block columns are
+        # overwritten below); per row: the part inside it, on the column's side
+        col = jnp.where(early, jnp.minimum(sufex_n, mid[:, beta][blk]),
+                        jnp.minimum(pre_n, mid[beta][blk]))
+        rows = jnp.minimum(col[None, :], jnp.where(early[None, :], pre[beta][:, None],
+                                                    sufex[beta][:, None]))
+        inner = lax.cummin(jnp.where(tb[None, :] > tb[:, None], wp[beta][None, :], inf), axis=1)
+        inner = jnp.minimum(inner, inner.T)               # inf on the diagonal
+        node = rows_of[beta]
+        rows = rows.at[:, node].set(inner, mode="drop")   # padded ids (n) are dropped
+        return out.at[node].set(rows, mode="drop")
+
+    return lax.fori_loop(0, nb, block, buf)
+
+
+def _bottleneck(x):
+    """Traceable all-pairs bottleneck matrix (one computation, no threads)."""
+    return _fill(jnp.zeros_like(x), *_prim_order(x))
+
+
+_prim_order_jit = jax.jit(_prim_order)
+_fill_jit = jax.jit(_fill, donate_argnums=0)
+_touched_like_jit = jax.jit(jnp.zeros_like)
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(1, thread_name_prefix="llt_jax-routes")
+    return _POOL
+
+
+def _on_side_thread(fn, *args):
+    """Run ``fn(*args)`` on the helper thread under the caller's x64 setting (thread-local)."""
+    x64 = bool(jax.config.jax_enable_x64)
+
+    def call():
+        with jax.enable_x64(x64):
+            return jax.block_until_ready(fn(*args))
+
+    return _pool().submit(call)
 
 
 def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
     """Lifetime of the best route between every pair of UAVs.
 
     ``B[i, j] = max over routes R from i to j of min_{l in R} LLT_l``, the max-min
-    (bottleneck) value, read off a maximum spanning tree built by dense Prim while
-    the matrix is filled (see the module docstring). One jitted call, O(N^2) work
-    and memory.
+    (bottleneck) value. Dense Prim builds a maximum spanning forest in N steps of
+    O(N); in Prim order the bottleneck is a range minimum of the keys,
+    ``B[v_i, v_j] = min(w_{i+1}, ..., w_j)``, which fills the matrix in O(N^2) with
+    row writes only. A key of 0 (no link into the tree) starts a new component, and
+    the minimum across it is 0.
+
+    Eager calls run the input checks and the touching of the fresh output buffer (page
+    faults, a large share of the time for big N) on a helper thread while Prim runs;
+    under ``jax.jit`` the whole computation traces into the caller's program (checks
+    skipped). Either way the result is the same.
 
     Args:
       llt: (N, N) symmetric link lifetimes, seconds; a link exists where LLT > 0;
         +inf allowed (a link that never breaks). The diagonal is ignored.
-      validate: check for NaN, negatives and asymmetry (fused into the same call,
-        about 15% of its time at N = 4000). Skipped automatically under ``jax.jit``.
+      validate: check for NaN, negatives and asymmetry (see :func:`validate_llt`).
 
     Returns:
       (N, N) jax array in the input's float precision: seconds; +inf on the
@@ -251,13 +325,18 @@ def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
         asymmetric matrix.
     """
     x = _as_float_matrix(llt)
-    if x.shape[0] == 0:
+    n = x.shape[0]
+    if n == 0:
         return jnp.zeros((0, 0), x.dtype)
-    if not validate or _is_tracer(x):
-        return _bottleneck_jit(x)
-    b, bad, asym = _bottleneck_checked_jit(x)
-    _raise_for_flags(bad, asym, "llt")
-    return b
+    if _is_tracer(x):
+        return _bottleneck(x)
+    buf = _on_side_thread(_touched_like_jit, x)
+    flags = _on_side_thread(_value_flags, x) if validate else None
+    order, w = _prim_order_jit(x)
+    out = _fill_jit(buf.result(), order, w)
+    if flags is not None:
+        _raise_for_flags(*flags.result(), "llt")
+    return out
 
 
 # --------------------------------------------------------------------------- one pair
@@ -472,7 +551,8 @@ def widest_routes_from(llt, src) -> SourceRoutes:
     src = _check_node(src, n, "src")
     ids = jnp.arange(n)
     xo = jnp.where(ids[:, None] == ids[None, :], jnp.zeros((), x.dtype), x)  # no self links
-    k = max(1, int(jnp.max(jnp.sum(xo > 0, axis=1))))
+    degree = max(1, int(jnp.max(jnp.sum(xo > 0, axis=1))))
+    k = min(n, 1 << (degree - 1).bit_length())   # a power of 2 bounds recompiles
     wn, nbr = lax.top_k(xo, k)          # (N, K): neighbours by row, 0-weight padding
     beta, hops = _hop_layers(nbr, wn, src)
     top = int(jnp.max(hops))

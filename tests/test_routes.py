@@ -132,9 +132,19 @@ def test_route_lifetimes_match_floyd_warshall(n):
             np.testing.assert_array_equal(got, fw_maxmin(w))
 
 
+def test_route_lifetimes_float32_with_ties():
+    rng = np.random.default_rng(11)        # float32 takes the top_k path of Prim
+    for n in (8, 64):
+        for p in (0.05, 0.3):
+            w = random_graph(rng, n, p).astype(np.float32)
+            got = np.asarray(R.route_lifetimes(w))
+            assert got.dtype == np.float32
+            np.testing.assert_array_equal(got, fw_maxmin(w))
+
+
 def test_route_lifetimes_match_floyd_warshall_geometric():
     rng = np.random.default_rng(1)
-    for n in (40, 90):
+    for n in (64, 129):      # one fill block exactly; three blocks with padding
         w = geometric_graph(rng, n)
         got = np.asarray(R.route_lifetimes(w))
         np.testing.assert_array_equal(got, fw_maxmin(w))
@@ -157,6 +167,14 @@ def test_disconnected_components_give_zero():
     assert list(sr.hops) == [-1, -1, -1, -1, -1, 0]
     assert list(sr.lifetime) == [0, 0, 0, 0, 0, INF]
     assert R.route_from_predecessors(sr.pred, 5, 0).size == 0
+
+
+def test_many_components_across_fill_blocks():
+    rng = np.random.default_rng(2)
+    w = random_graph(rng, 129, p=0.012, values=(1.0, 2.0, 4.0))
+    got = np.asarray(R.route_lifetimes(w))
+    np.testing.assert_array_equal(got, fw_maxmin(w))
+    assert np.count_nonzero(got == 0) > 0
 
 
 def test_no_links_at_all():
@@ -207,7 +225,7 @@ def test_inf_links():
 
 
 def test_jit_and_validate_off():
-    w = geometric_graph(np.random.default_rng(3), 30)
+    w = geometric_graph(np.random.default_rng(3), 64)
     expect = fw_maxmin(w)
     np.testing.assert_array_equal(np.asarray(jax.jit(R.route_lifetimes)(jnp.asarray(w))), expect)
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w, validate=False)), expect)
@@ -216,7 +234,7 @@ def test_jit_and_validate_off():
 # --------------------------------------------------------------------------- dtypes
 
 def test_float64_input_keeps_float64():
-    w = geometric_graph(np.random.default_rng(4), 20)
+    w = geometric_graph(np.random.default_rng(4), 64)
     w[0, 1] = w[1, 0] = 1.0 + 1e-12       # not representable in float32
     got = R.route_lifetimes(w)
     assert got.dtype == jnp.float64
@@ -225,14 +243,14 @@ def test_float64_input_keeps_float64():
 
 
 def test_float32_input_stays_float32_under_x64():
-    w = geometric_graph(np.random.default_rng(5), 20).astype(np.float32)
+    w = geometric_graph(np.random.default_rng(5), 64).astype(np.float32)
     got = R.route_lifetimes(w)
     assert got.dtype == jnp.float32
     np.testing.assert_array_equal(np.asarray(got), fw_maxmin(w).astype(np.float32))
 
 
 def test_float32_mode(float32):
-    w = geometric_graph(np.random.default_rng(6), 25)      # float64 NumPy input
+    w = geometric_graph(np.random.default_rng(6), 64)      # float64 NumPy input
     got = R.route_lifetimes(w)
     assert got.dtype == jnp.float32
     w32 = w.astype(np.float32)
@@ -319,7 +337,7 @@ def test_widest_routes_from_matches_enumeration():
 
 def test_widest_routes_from_geometric_against_bfs():
     rng = np.random.default_rng(9)
-    w = geometric_graph(rng, 70, k=5.0)
+    w = geometric_graph(rng, 64, k=5.0)
     b = fw_maxmin(w)
     for s in (0, 17, 42):
         sr = R.widest_routes_from(w, s)
@@ -400,7 +418,7 @@ BAD_MATRICES = [
     (_with(_sym(), 2, 2, -1.0), "negative"),
     (_with(_sym(), 0, 1, 2.0, sym=False), "symmetric"),
     (_with(_sym(), 0, 1, INF, sym=False), "symmetric"),
-    (_with(_sym(200), 190, 3, 2.0, sym=False), "symmetric"),    # beyond the first tile
+    (_with(_sym(129), 128, 3, 2.0, sym=False), "symmetric"),    # beyond the first tile
     (np.ones((2, 2), complex), "real"),
     ([["a", "b"], ["c", "d"]], "real"),
 ]
@@ -418,6 +436,25 @@ def test_bad_matrix_raises(w, msg):
 def test_small_asymmetry_within_tolerance_is_accepted():
     w = _with(_sym(4, 10.0), 0, 1, 10.0 * (1 + 1e-7), sym=False)
     assert R.route_lifetimes(w).shape == (4, 4)
+
+
+def test_asymmetry_within_tolerance_still_routes():
+    rng = np.random.default_rng(12)
+    w = geometric_graph(rng, 64)
+    upper = np.triu_indices(64, 1)
+    w[upper] *= 1 + 1e-7 * rng.random(upper[0].size)                  # upper side nudged
+    b = np.asarray(R.route_lifetimes(w))
+    for s in (0, 33):
+        sr = R.widest_routes_from(w, s)
+        np.testing.assert_allclose(sr.lifetime, b[s], rtol=1e-6)
+        for d in range(0, 64, 4):
+            route, life = R.widest_route(w, s, d)
+            assert (route.size > 0) == (b[s, d] > 0)
+            assert life == pytest.approx(b[s, d], rel=1e-6)
+            again = R.route_from_predecessors(sr.pred, s, d)
+            assert (again.size > 0) == (b[s, d] > 0)
+            if again.size:
+                assert R.route_lifetime(again, w) == pytest.approx(b[s, d], rel=1e-6)
 
 
 @pytest.mark.parametrize("src,dst,name", [(3, 0, "src"), (-1, 0, "src"), (0, 3, "dst"),
