@@ -26,8 +26,9 @@ that lands at d >= r closes the bracket [t_lo, t_hi], on which d < r + tol/2.
 **Refine.** Safeguarded Newton on g(t) = d(t) - r inside the bracket (exact
 derivative g' = D.W/|D|), bisection when Newton leaves the bracket.
 
-**Guarantee.** The returned t* is a range crossing (|d(t*) - r| within a few
-ulps of r, or t* inside a bracket narrower than a few ulps of t), and
+**Guarantee.** The returned t* is a range crossing (Newton converged to 1e-10
+relative in time, or |d(t*) - r| within a few ulps of r, or t* inside a
+bracket narrower than a few ulps of t), and
 d(t) < r + tol for every t in [0, t*]: no excursion beyond the range deeper
 than ``tol`` (1 cm by default) is skipped, however short. In float32 the
 bound also carries the rounding of t itself (about |v| t 2^-24).
@@ -64,6 +65,7 @@ DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be sk
 DEFAULT_HORIZON = 3600.0  # s
 DEFAULT_LANES = 1024
 DEFAULT_MAX_STEPS = 1 << 16  # distance evaluations per pair before giving up
+_NEWTON_RTOL = 1e-10      # relative time step below which Newton has converged
 _SHRINK = 8
 _MIN_LANES = 16
 
@@ -167,10 +169,14 @@ def _advance(lane: _Lane, ki: Kinematics, kj: Kinematics, r, horizon, tol):
     bracketed = lane.bracketed | crossed
     new = _Lane(t_lo, t_hi, t_new, D, vi, vj, bracketed, lane.steps + 1)
 
-    on_root = jnp.abs(d - r) <= 4 * eps * r
+    # converged when the next Newton correction is below the time tolerance: taking it
+    # (inside the bracket) leaves an error of order its square
+    scale = jnp.maximum(t_new, 1.0)
+    correction = _safe_div(r - d, _safe_div(D @ (vi - vj), d, 0.0), jnp.inf)
+    on_root = (jnp.abs(d - r) <= 4 * eps * r) | (
+        jnp.abs(correction) <= jnp.maximum(_NEWTON_RTOL, 4 * eps) * scale)
     narrow = t_hi - t_lo <= 4 * eps * jnp.maximum(t_hi, 1.0)
-    # last Newton correction from the final point, kept inside the bracket
-    polish = jnp.clip(t_new + _safe_div(r - d, _safe_div(D @ (vi - vj), d, 0.0), 0.0), t_lo, t_hi)
+    polish = jnp.clip(t_new + jnp.where(jnp.isfinite(correction), correction, 0.0), t_lo, t_hi)
     root = jnp.where(on_root, polish, 0.5 * (t_lo + t_hi))
     finished = past_horizon | (bracketed & (on_root | narrow))
     value = jnp.where(past_horizon, jnp.inf, root)

@@ -250,7 +250,7 @@ def test_evaluation_counts_are_few():
     m, e = np.asarray(m), np.asarray(e)
     linked = np.triu(m > 0, 1)
     assert np.all(e[linked] >= 1) and np.all(e[~linked & np.triu(np.ones_like(linked), 1)] == 0)
-    assert np.median(e[linked]) <= 12
+    assert np.median(e[linked]) <= 8
 
 
 def test_per_pair_horizon():
