@@ -187,3 +187,8 @@ def test_cli_demo(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "UAVs: 60" in text and "wrote" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import re
+    found = re.search(r"best route .*lifetime ([0-9.]+|inf) s; shortest-hop route: .*lifetime "
+                      r"([0-9.]+|inf) s", text)
+    assert found, text
+    assert float(found.group(1)) >= float(found.group(2))   # max-min beats fewest hops
