@@ -192,3 +192,19 @@ def test_cli_demo(tmp_path, capsys):
                       r"([0-9.]+|inf) s", text)
     assert found, text
     assert float(found.group(1)) >= float(found.group(2))   # max-min beats fewest hops
+
+
+def test_cli_float32(tmp_path, capsys):
+    import jax
+    src = write(tmp_path, HEADER + "".join(GOOD))
+    out = tmp_path / "llt32.npy"
+    try:
+        assert main(["lifetimes", str(src), "--range", "800", "--precision", "float32",
+                     "--out", str(out)]) == 0
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    m32 = np.load(out)
+    assert m32.dtype == np.float32
+    want = np.asarray(lifetime_matrix(read_swarm(src), 800.0))
+    fin = np.isfinite(want)
+    assert np.allclose(m32[fin], want[fin], atol=1e-3)
