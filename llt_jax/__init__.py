@@ -8,13 +8,22 @@ Public surface:
   :func:`pair_lifetime` - link lifetimes.
 * :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
   :func:`route_lifetime` - max-min routes.
+* :func:`smooth_turn_plan`, :func:`plan_lifetimes`, :func:`recompute_lifetimes` -
+  smooth-turn mobility, ground truth along plans, recomputation at changes.
+* :func:`estimate_swarm` - trajectories from three GPS fixes.
 * :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array` - files.
 """
 
+from .estimation import estimate_swarm
 from .formats import load_array, read_swarm, save_array, write_swarm
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links, lifetime_matrix,
                         lifetime_pairs, pair_lifetime)
+from .mobility import (Plan, SmoothTurn, advance_swarm, plan_positions, plan_state,
+                       segment_counts, smooth_turn_plan)
 from .motion import positions, turn_centers, velocities
+from .plan_lifetimes import plan_lifetimes
+from .recompute import (Links, Predictions, format_recomputation_table, plan_links,
+                        recompute_lifetimes, recomputation_table)
 from .routes import (SourceRoutes, route_from_predecessors, route_lifetime, route_lifetimes,
                      validate_llt, widest_route, widest_routes_from)
 from .scenarios import standard_swarm
@@ -29,5 +38,10 @@ __all__ = [
     "route_from_predecessors", "route_lifetime", "validate_llt",
     "read_swarm", "write_swarm", "save_array", "load_array",
     "standard_swarm",
+    "SmoothTurn", "Plan", "smooth_turn_plan", "plan_positions", "plan_state", "advance_swarm",
+    "segment_counts", "plan_lifetimes",
+    "Links", "Predictions", "plan_links", "recompute_lifetimes", "recomputation_table",
+    "format_recomputation_table",
+    "estimate_swarm",
 ]
 __version__ = "0.1.0"

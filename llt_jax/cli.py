@@ -1,4 +1,4 @@
-"""Command line: ``llt-jax lifetimes | demo | routes``.
+"""Command line: ``llt-jax lifetimes | demo | routes | estimate``.
 
 Errors exit with status 2 and one line on stderr; outputs are written atomically.
 """
@@ -106,18 +106,12 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--png", default="llt_demo.png", help="output picture (default llt_demo.png)")
     q.set_defaults(func=_demo)
 
-    try:
-        from . import routes_cli
-    except ImportError:   # routes arrive with their own module
-        routes_cli = None
-    if routes_cli is not None:
-        routes_cli.add_parser(sub)
-        for action in sub.choices["routes"]._actions:
-            if action.dest == "precision":
-                break
-        else:
-            sub.choices["routes"].add_argument("--precision", choices=("float64", "float32"),
-                                               default="float64")
+    from . import estimate_cli, routes_cli
+
+    estimate_cli.add_parser(sub)
+    routes_cli.add_parser(sub)
+    sub.choices["routes"].add_argument("--precision", choices=("float64", "float32"),
+                                       default="float64")
     return p
 
 

@@ -82,11 +82,9 @@ def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0, horizon: fl
 
 def _demo_route(swarm, llt):
     """Best route between the two UAVs farthest apart, with its lifetime against the
-    shortest-hop route's (None until the routes module is present)."""
-    try:
-        from . import routes
-    except ImportError:
-        return None
+    shortest-hop route's."""
+    from . import routes
+
     p = np.asarray(swarm.position)
     d = np.linalg.norm(p[:, None] - p[None], axis=-1)
     src, dst = np.unravel_index(np.argmax(d), d.shape)

@@ -1,0 +1,147 @@
+"""``llt-jax estimate``: a swarm CSV from GPS fixes.
+
+::
+
+    llt-jax estimate FIXES.csv --out SWARM.csv [--at T] [--collinear-tol M]
+
+FIXES.csv has the columns ``id,t,x,y,z`` (s, m; any order, other columns
+ignored), three or more fixes per UAV, in any row order and with uneven
+spacing allowed. Each UAV's state comes from its newest three fixes
+(:func:`llt_jax.estimate_swarm`) and is then moved along its estimated motion
+to the common time T (default: the newest fix of all), so SWARM.csv is one
+snapshot the ``lifetimes`` and ``routes`` commands can read. Bad input raises
+``ValueError`` naming the file, line, column or UAV id; the main command turns
+it into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+from pathlib import Path
+
+__all__ = ["add_parser", "run", "read_fixes", "FIX_COLUMNS"]
+
+FIX_COLUMNS = ("id", "t", "x", "y", "z")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add the ``estimate`` subcommand to an argparse subparsers object; returns it."""
+    q = subparsers.add_parser(
+        "estimate", help="swarm CSV from three or more GPS fixes per UAV",
+        description="Constant-curvature state of every UAV from its newest three GPS fixes "
+                    "(circle through them, or straight when collinear), written as a swarm "
+                    "CSV at one common time.")
+    q.add_argument("fixes", help="fixes CSV with columns id,t,x,y,z (s, m)")
+    q.add_argument("--out", required=True, help="output swarm CSV")
+    q.add_argument("--at", type=float, default=None,
+                   help="time of the output snapshot, s (default: the newest fix)")
+    q.add_argument("--collinear-tol", type=float, default=None,
+                   help="m: a middle fix this close to the line through the other two means "
+                        "straight (default 1e-3)")
+    q.add_argument("--precision", choices=("float64", "float32"), default="float64")
+    q.set_defaults(func=run)
+    return q
+
+
+def read_fixes(path):
+    """Read a fixes CSV.
+
+    Returns:
+      (ids, fixes): ids in order of first appearance, and for each a list of
+      (t, x, y, z, line) sorted by t.
+
+    Raises:
+      ValueError: missing columns, a malformed number, fewer than three fixes
+        for a UAV, or two fixes of one UAV at the same time, naming the file,
+        line and column or id.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read fixes file ({e.strerror})") from None
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise ValueError(f"{path}: empty file; expected header {','.join(FIX_COLUMNS)}") from None
+    missing = [c for c in FIX_COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
+                         f"header {','.join(FIX_COLUMNS)}")
+    col = {c: header.index(c) for c in FIX_COLUMNS}
+    fixes: dict[str, list] = {}
+    for line, row in enumerate(reader, start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
+        uid = row[col["id"]].strip()
+        if not uid:
+            raise ValueError(f"{path}: line {line}: column id: empty")
+        values = []
+        for name in FIX_COLUMNS[1:]:
+            cell = row[col[name]].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise ValueError(f"{path}: line {line}: column {name}: {cell!r} is not a "
+                                 "number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"{path}: line {line}: column {name}: expected a finite "
+                                 f"number, got {cell!r}")
+            values.append(v)
+        fixes.setdefault(uid, []).append((*values, line))
+    if not fixes:
+        raise ValueError(f"{path}: no fixes")
+    for uid, rows in fixes.items():
+        if len(rows) < 3:
+            raise ValueError(f"{path}: id {uid!r}: {len(rows)} fix(es) (line "
+                             f"{', '.join(str(r[4]) for r in rows)}); need at least 3")
+        rows.sort(key=lambda r: r[0])
+        for prev, cur in zip(rows, rows[1:]):
+            if cur[0] == prev[0]:
+                raise ValueError(f"{path}: line {cur[4]}: column t: id {uid!r} has two fixes "
+                                 f"at t = {cur[0]!r} (also line {prev[4]})")
+    return list(fixes), fixes
+
+
+def run(args) -> int:
+    """Run ``llt-jax estimate`` for parsed arguments; returns the exit status (0)."""
+    import numpy as np
+
+    from .estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
+    from .formats import write_swarm
+    from .mobility import advance_swarm
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".csv":
+        raise ValueError(f"--out: expected a .csv path, got {args.out!r}")
+    tol = DEFAULT_COLLINEAR_TOL if args.collinear_tol is None else args.collinear_tol
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ValueError(f"--collinear-tol: expected a finite number >= 0 m, got {tol}")
+    ids, fixes = read_fixes(args.fixes)
+    last3 = np.array([[r[:4] for r in fixes[u][-3:]] for u in ids])   # (N, 3, 4): t, x, y, z
+    t = last3[:, :, 0]
+    at = float(t[:, 2].max()) if args.at is None else float(args.at)
+    if not math.isfinite(at):
+        raise ValueError(f"--at: expected a finite time, got {args.at}")
+    try:
+        swarm = estimate_swarm(last3[:, 0, 1:], last3[:, 1, 1:], last3[:, 2, 1:],
+                               (t[:, 1] - t[:, 0], t[:, 2] - t[:, 1]), collinear_tol=tol)
+    except ValueError as e:   # name the UAV by its id
+        msg = str(e)
+        for k, uid in enumerate(ids):
+            if f"UAV {k}:" in msg:
+                msg = msg.replace(f"UAV {k}:", f"id {uid!r}:", 1)
+                break
+        raise ValueError(f"{args.fixes}: {msg}") from None
+    swarm = advance_swarm(swarm, at - t[:, 2])
+    write_swarm(out, swarm, ids)
+    kappa = np.asarray(swarm.curvature)
+    print(f"estimated {len(ids)} UAVs at t = {at:g} s ({int(np.sum(kappa == 0))} straight, "
+          f"{int(np.sum(kappa > 0))} ccw, {int(np.sum(kappa < 0))} cw); wrote {out}")
+    return 0

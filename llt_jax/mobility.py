@@ -1,0 +1,566 @@
+"""Smooth-turn (ST) mobility with a buffer boundary: piecewise constant-curvature plans.
+
+Every UAV flies a sequence of segments. At each *trajectory change* it keeps its
+position and heading and picks its next motion: a turn about a centre on the
+line perpendicular to its heading (CW or CCW, radius R), or a straight line,
+for a *wait time*. Each segment is the engine's constant-curvature motion
+(:mod:`llt_jax.motion`), so a :class:`Plan` is S padded segments per UAV and the
+lifetimes engine applies segment by segment (:mod:`llt_jax.plan_lifetimes`).
+
+**Model** (:class:`SmoothTurn`): wait uniform in [min_wait, max_wait] (the
+report) or exponential with mean ``mean_wait`` (the original ST model); radius
+uniform in [min_radius, max_radius], or curvature kappa ~ N(0, curvature_std)
+with R = max(1/|kappa|, min_radius) and the turn direction the sign of kappa;
+straight with probability ``straight_prob``. CW and CCW never follow each
+other directly: a straight stretch of at least ``min_straight`` seconds lies
+between. Speed constant per UAV or drawn per segment; one altitude per UAV,
+or climb segments with probability ``climb_prob``, kept inside ``altitude``.
+
+**Buffer boundary.** Invariant at every change: one of the two circles of
+radius rho = ``min_radius`` tangent to the heading at the UAV lies inside the
+area (shrunk by a margin of 1e-6 of its size, 1e-4 in float32). A turn of
+direction s and radius R is allowed only if its whole circle lies inside; its
+centre c = p + s R n (n the left normal) gives one linear bound per wall,
+
+    R (1 - s n_x) <= p_x - x_min,   R (1 + s n_x) <= x_max - p_x   (same in y),
+
+so R <= R_max(s) in closed form, and R is clipped to it. A straight segment
+may last only while one radius-rho circle alongside it stays inside (its
+centre moves linearly, so the longest duration W is closed form too). Both
+keep the invariant. When a straight is drawn but the border leaves it less
+than ``min_straight`` seconds, the UAV turns instead, in the direction (of
+those allowed) that points it at the area's centre soonest, for exactly the
+time that takes (at least ``min_straight``). No reflection, no wrap-around;
+the circle containment makes "never leaves the area" exact, not sampled.
+(In float32, rounding on long arcs can leave a UAV a hair short of every
+option; it then goes on turning at radius rho, which stays inside the margin.)
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .motion import kinematics, mean_velocity_and_velocity
+from .swarm import Swarm
+
+__all__ = ["SmoothTurn", "Plan", "smooth_turn_plan", "plan_positions", "plan_state",
+           "advance_swarm", "segment_counts"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+class SmoothTurn(NamedTuple):
+    """Parameters of the smooth-turn model (hashable: it is a static argument).
+
+    Attributes:
+      area: (x_min, y_min, x_max, y_max), m; wider and taller than 4 min_radius.
+      altitude: (z_min, z_max), m; each UAV's altitude is uniform in it.
+      speed: (v_min, v_max), m/s, v_min > 0; uniform per UAV, or per segment
+        with ``speed_per_segment``.
+      speed_per_segment: draw a new speed at every change.
+      wait: "uniform" (in [min_wait, max_wait]) or "exponential" (mean ``mean_wait``).
+      min_wait, max_wait, mean_wait: s.
+      radius: "uniform" (R in [min_radius, max_radius]) or "gaussian"
+        (kappa ~ N(0, curvature_std), R = max(1/|kappa|, min_radius)).
+      min_radius: m; the tightest turn, and the buffer circle rho.
+      max_radius: m ("uniform").
+      curvature_std: 1/m ("gaussian").
+      straight_prob: probability that a change picks a straight segment.
+      min_straight: s, > 0; the straight stretch between a CW and a CCW turn,
+        and the shortest straight segment.
+      climb_prob: probability that a segment climbs or descends.
+      max_climb_rate: m/s; climb rates uniform in [-max, max], clipped so the
+        altitude stays in ``altitude``.
+    """
+
+    area: tuple = (0.0, 0.0, 10_000.0, 10_000.0)
+    altitude: tuple = (100.0, 300.0)
+    speed: tuple = (10.0, 40.0)
+    speed_per_segment: bool = False
+    wait: str = "uniform"
+    min_wait: float = 30.0
+    max_wait: float = 90.0
+    mean_wait: float = 60.0
+    radius: str = "uniform"
+    min_radius: float = 50.0
+    max_radius: float = 600.0
+    curvature_std: float = 1.0 / 200.0
+    straight_prob: float = 1.0 / 3.0
+    min_straight: float = 5.0
+    climb_prob: float = 0.0
+    max_climb_rate: float = 0.0
+
+
+class Plan(NamedTuple):
+    """Piecewise constant-curvature trajectories of N UAVs, S segments each (a pytree).
+
+    Attributes:
+      start: (N, S) segment start times, s, ascending per row; ``start[:, 0]``
+        is the plan's first time; unused (padding) entries are +inf.
+      segments: a :class:`Swarm` whose leaves have shape (N, S) (position
+        (N, S, 3)): each segment's state at its start time. Padding repeats the
+        last segment.
+      end: () s; the plan was generated up to this time. Positions later are
+        the last segment extrapolated.
+
+    Segment k of UAV i holds on [start[i, k], start[i, k+1]).
+    """
+
+    start: jnp.ndarray
+    segments: Swarm
+    end: jnp.ndarray
+
+
+# --------------------------------------------------------------------------- motion helpers
+
+def _wrap(angle):
+    """Angle wrapped to [-pi, pi)."""
+    return jnp.remainder(angle + math.pi, _TWO_PI) - math.pi
+
+
+def advance_swarm(swarm: Swarm, dt) -> Swarm:
+    """Every UAV moved on by ``dt`` along its own constant-curvature motion.
+
+    Args:
+      swarm: the swarm (any leading shape, e.g. (N,)).
+      dt: s, a scalar or one per UAV (broadcast against ``swarm.speed``).
+
+    Returns:
+      The swarm at time +dt: p + dt * (mean velocity over dt) (the chord of
+      :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
+      speed, curvature and climb rate unchanged.
+    """
+    dt = jnp.broadcast_to(jnp.asarray(dt, jnp.asarray(swarm.speed).dtype),
+                          jnp.shape(swarm.speed))
+    mean, _ = mean_velocity_and_velocity(kinematics(swarm), dt)
+    return swarm._replace(
+        position=jnp.asarray(swarm.position) + dt[..., None] * mean,
+        heading=_wrap(jnp.asarray(swarm.heading) + swarm.curvature * swarm.speed * dt))
+
+
+def _take_segments(plan: Plan, uav, seg) -> Swarm:
+    return jax.tree_util.tree_map(lambda a: a[uav, seg], plan.segments)
+
+
+@jax.jit
+def _segment_index(start, t):
+    """Index of the segment holding at t, per UAV row of ``start`` (0 before the plan)."""
+    idx = jax.vmap(lambda row, tt: jnp.searchsorted(row, tt, side="right"))(start, t)
+    return jnp.maximum(idx - 1, 0)
+
+
+@jax.jit
+def _positions_kernel(plan: Plan, t):
+    n = plan.start.shape[0]
+    tt = jnp.broadcast_to(t[:, None], (t.shape[0], n)).T            # (N, T)
+    k = _segment_index(plan.start, tt)                               # (N, T)
+    uav = jnp.arange(n)[:, None]
+    seg = _take_segments(plan, uav, k)
+    dt = tt - plan.start[uav, k]
+    mean, _ = mean_velocity_and_velocity(kinematics(seg), dt)
+    return jnp.swapaxes(seg.position + dt[..., None] * mean, 0, 1)   # (T, N, 3)
+
+
+def plan_positions(plan: Plan, t) -> jnp.ndarray:
+    """Positions of every UAV of a plan at time(s) t.
+
+    Args:
+      plan: the plan.
+      t: s, a scalar or a 1-D array of times.
+
+    Returns:
+      (N, 3) for a scalar t, else (T, N, 3) positions, m: in the segment k with
+      start[k] <= t < start[k+1], p_k + (t - start[k]) * (mean velocity), the
+      chord formula of :mod:`llt_jax.motion`.
+    """
+    dtype = plan.start.dtype
+    t = jnp.asarray(t, dtype)
+    if t.ndim > 1:
+        raise ValueError(f"t: expected a scalar or a 1-D array of times, got shape {t.shape}")
+    out = _positions_kernel(plan, jnp.atleast_1d(t))
+    return out[0] if t.ndim == 0 else out
+
+
+@jax.jit
+def _state_kernel(plan: Plan, uav, t):
+    k = _segment_index(plan.start[uav], t[:, None])[:, 0]
+    seg = _take_segments(plan, uav, k)
+    return advance_swarm(seg, t - plan.start[uav, k])
+
+
+def plan_state(plan: Plan, t, uavs=None) -> Swarm:
+    """The swarm state a plan gives at time t: what each UAV would broadcast then.
+
+    Args:
+      plan: the plan.
+      t: s, a scalar, or one time per row of ``uavs``.
+      uavs: optional (M,) integer UAV indices (default: all N UAVs, in order).
+
+    Returns:
+      A :class:`Swarm` with one row per requested UAV: position and heading at
+      t along the active segment (a change at exactly t counts as made), and
+      that segment's speed, curvature and climb rate.
+    """
+    n = plan.start.shape[0]
+    uav = jnp.arange(n) if uavs is None else jnp.asarray(uavs)
+    if uav.ndim != 1 or not jnp.issubdtype(uav.dtype, jnp.integer):
+        raise ValueError(f"uavs: expected a 1-D integer array, got shape {uav.shape} "
+                         f"dtype {uav.dtype}")
+    if uav.size and (int(uav.min()) < 0 or int(uav.max()) >= n):
+        raise ValueError(f"uavs: indices must lie in [0, {n}), got [{int(uav.min())}, "
+                         f"{int(uav.max())}]")
+    t = jnp.asarray(t, plan.start.dtype)
+    if t.ndim > 1 or (t.ndim == 1 and t.shape[0] != uav.shape[0]):
+        raise ValueError(f"t: expected a scalar or one time per UAV ({uav.shape[0]},), "
+                         f"got shape {t.shape}")
+    return _state_kernel(plan, uav, jnp.broadcast_to(t, uav.shape))
+
+
+def segment_counts(plan: Plan) -> np.ndarray:
+    """(N,) number of real (unpadded) segments of every UAV."""
+    return np.sum(np.isfinite(np.asarray(plan.start)), axis=1)
+
+
+# --------------------------------------------------------------------------- the model
+
+def _check_model(model: SmoothTurn) -> None:
+    def pair(name, lo_ok=None):
+        v = getattr(model, name)
+        try:
+            lo, hi = (float(x) for x in v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: expected a pair (low, high), got {v!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"{name}: expected finite low <= high, got {v!r}")
+        if lo_ok is not None and not lo_ok(lo):
+            raise ValueError(f"{name}: low end {lo} out of range")
+        return lo, hi
+
+    try:
+        x0, y0, x1, y1 = (float(v) for v in model.area)
+    except (TypeError, ValueError):
+        raise ValueError(f"area: expected (x_min, y_min, x_max, y_max), got {model.area!r}") \
+            from None
+    if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+        raise ValueError(f"area: expected finite numbers, got {model.area!r}")
+    pair("altitude")
+    pair("speed", lambda v: v > 0)
+    for name in ("min_radius", "min_straight"):
+        v = getattr(model, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: expected a finite number > 0, got {v!r}")
+    rho = float(model.min_radius)
+    if x1 - x0 <= 4 * rho or y1 - y0 <= 4 * rho:
+        raise ValueError(f"area: {model.area!r} must be wider and taller than "
+                         f"4 * min_radius = {4 * rho} m")
+    if model.wait == "uniform":
+        if not (0 < model.min_wait <= model.max_wait < math.inf):
+            raise ValueError(f"min_wait, max_wait: expected 0 < min_wait <= max_wait, got "
+                             f"{model.min_wait}, {model.max_wait}")
+    elif model.wait == "exponential":
+        if not (0 < model.mean_wait < math.inf):
+            raise ValueError(f"mean_wait: expected a finite number > 0, got {model.mean_wait}")
+    else:
+        raise ValueError(f"wait: expected 'uniform' or 'exponential', got {model.wait!r}")
+    if model.radius == "uniform":
+        if not (rho <= model.max_radius < math.inf):
+            raise ValueError(f"max_radius: expected min_radius <= max_radius < inf, got "
+                             f"{model.max_radius}")
+    elif model.radius == "gaussian":
+        if not (0 < model.curvature_std < math.inf):
+            raise ValueError(f"curvature_std: expected a finite number > 0, got "
+                             f"{model.curvature_std}")
+    else:
+        raise ValueError(f"radius: expected 'uniform' or 'gaussian', got {model.radius!r}")
+    for name in ("straight_prob", "climb_prob"):
+        v = getattr(model, name)
+        if not (0 <= v <= 1):
+            raise ValueError(f"{name}: expected a probability in [0, 1], got {v!r}")
+    if not (0 <= model.max_climb_rate < math.inf):
+        raise ValueError(f"max_climb_rate: expected a finite number >= 0, got "
+                         f"{model.max_climb_rate}")
+
+
+def _margin(model: SmoothTurn, dtype) -> float:
+    x0, y0, x1, y1 = model.area
+    rel = 1e-6 if jnp.finfo(dtype).bits == 64 else 1e-4
+    return rel * max(x1 - x0, y1 - y0, 1.0)
+
+
+class _Geometry(NamedTuple):
+    lo: jnp.ndarray      # (2,) lower corner of the area shrunk by the margin
+    hi: jnp.ndarray      # (2,)
+    rho: float
+    tol: float           # rounding slack of the invariant checks, m
+    centre: jnp.ndarray  # (2,) centre of the area
+
+
+def _geometry(model: SmoothTurn, dtype) -> _Geometry:
+    x0, y0, x1, y1 = (float(v) for v in model.area)
+    m = _margin(model, dtype)
+    return _Geometry(jnp.array([x0 + m, y0 + m], dtype), jnp.array([x1 - m, y1 - m], dtype),
+                     float(model.min_radius), m / 4,
+                     jnp.array([(x0 + x1) / 2, (y0 + y1) / 2], dtype))
+
+
+def _normal(psi):
+    return jnp.stack([-jnp.sin(psi), jnp.cos(psi)], -1)
+
+
+def _max_radius(g: _Geometry, xy, psi, s):
+    """Largest R whose circle (centre xy + s R n) lies inside the shrunk area (closed form)."""
+    sn = s[..., None] * _normal(psi)
+    below = 1.0 - sn                                   # R (1 - s n) <= p - lo
+    above = 1.0 + sn                                   # R (1 + s n) <= hi - p
+    b1 = jnp.where(below > 0, (xy - g.lo) / jnp.where(below > 0, below, 1.0), jnp.inf)
+    b2 = jnp.where(above > 0, (g.hi - xy) / jnp.where(above > 0, above, 1.0), jnp.inf)
+    return jnp.minimum(jnp.min(b1, -1), jnp.min(b2, -1))
+
+
+def _straight_room(g: _Geometry, xy, psi, v):
+    """Longest straight duration keeping one radius-rho circle alongside inside (closed form)."""
+    vel = v[..., None] * jnp.stack([jnp.cos(psi), jnp.sin(psi)], -1)
+    lo, hi = g.lo + g.rho, g.hi - g.rho
+    best = jnp.full(psi.shape, -jnp.inf, xy.dtype)
+    for s in (-1.0, 1.0):
+        c = xy + s * g.rho * _normal(psi)
+        inside = jnp.all((c >= lo - g.tol) & (c <= hi + g.tol), -1)
+        pos = vel > 0
+        neg = vel < 0
+        safe = jnp.where(pos | neg, vel, 1.0)
+        room = jnp.where(pos, (hi - c) / safe, jnp.where(neg, (lo - c) / safe, jnp.inf))
+        w = jnp.maximum(jnp.min(room, -1), 0.0)
+        best = jnp.maximum(best, jnp.where(inside, w, -jnp.inf))
+    return best
+
+
+class _Carry(NamedTuple):
+    t: jnp.ndarray          # (N,) time of this change, s
+    position: jnp.ndarray   # (N, 3)
+    heading: jnp.ndarray    # (N,)
+    speed: jnp.ndarray      # (N,) the UAV's own speed (used unless per segment)
+    last_turn: jnp.ndarray  # (N,) -1 / +1: direction of the latest turn; 0: none yet
+    straight: jnp.ndarray   # (N,) s flown straight since the latest turn
+
+
+def _draw_wait(model: SmoothTurn, u):
+    """Wait times from uniforms u in [0, 1)."""
+    if model.wait == "uniform":
+        return model.min_wait + (model.max_wait - model.min_wait) * u
+    return -model.mean_wait * jnp.log1p(-u)
+
+
+def _draw_turn(model: SmoothTurn, u_dir, u_size):
+    """(direction +-1, radius) of a drawn turn, from uniforms in [0, 1)."""
+    if model.radius == "uniform":
+        s = jnp.where(u_dir < 0.5, 1.0, -1.0).astype(u_dir.dtype)
+        return s, model.min_radius + (model.max_radius - model.min_radius) * u_size
+    # kappa ~ N(0, std) by the inverse CDF; the direction is its sign
+    tiny = jnp.finfo(u_dir.dtype).tiny
+    kappa = model.curvature_std * math.sqrt(2.0) * jax.scipy.special.erfinv(
+        jnp.clip(2.0 * u_size - 1.0, -1.0 + tiny, 1.0 - tiny))
+    s = jnp.where(kappa >= 0, 1.0, -1.0).astype(u_dir.dtype)
+    radius = jnp.where(kappa != 0, 1.0 / jnp.where(kappa != 0, jnp.abs(kappa), 1.0), jnp.inf)
+    return s, jnp.maximum(radius, model.min_radius)
+
+
+def _change(model: SmoothTurn, g: _Geometry, key, c: _Carry):
+    """One trajectory change of every UAV: the new segment and the carry at its end."""
+    n = c.t.shape[0]
+    dtype = c.position.dtype
+    u = jax.random.uniform(key, (7, n), dtype)     # one draw per step: cheap to compile
+    xy, psi = c.position[:, :2], c.heading
+    if model.speed_per_segment:
+        v = model.speed[0] + (model.speed[1] - model.speed[0]) * u[3]
+    else:
+        v = c.speed
+    want_straight = u[0] < model.straight_prob
+    s_draw, r_draw = _draw_turn(model, u[1], u[2])
+    w_draw = _draw_wait(model, u[4])
+
+    # what the rules and the border allow
+    options = []
+    for s in (s_draw, -s_draw):
+        r_max = _max_radius(g, xy, psi, s)
+        allowed = (c.last_turn == 0) | (c.last_turn == s) | (c.straight >= model.min_straight)
+        options.append((s, r_max, allowed, allowed & (r_max >= g.rho - g.tol)))
+    room = _straight_room(g, xy, psi, v)
+    straight_ok = room >= model.min_straight
+
+    # turn toward the interior: angle to sweep before heading at the centre
+    to_centre = g.centre - xy
+    bearing = jnp.arctan2(to_centre[:, 1], to_centre[:, 0])
+    sweep = [jnp.remainder(o[0] * (bearing - psi), _TWO_PI) for o in options]
+
+    (s1, rmax1, allowed1, ok1), (s2, rmax2, allowed2, ok2) = options
+    forced = want_straight & ~straight_ok
+    prefer2 = forced & ok2 & (~ok1 | (sweep[1] < sweep[0]))
+    use2 = prefer2 | (~forced & ~ok1 & ok2)
+    turn_ok = ok1 | ok2
+    is_straight = (want_straight & straight_ok) | (~want_straight & ~turn_ok & straight_ok)
+    # no option within the rounding slack: only float32 drift on long arcs gets here; the
+    # allowed turn with the most room goes on at radius rho, inside the margin's slack
+    fallback = ~is_straight & ~turn_ok
+    use2 = jnp.where(fallback, ~allowed1 | (allowed2 & (rmax2 > rmax1)), use2)
+    s = jnp.where(use2, s2, s1)
+    r_max = jnp.where(use2, rmax2, rmax1)
+    radius = jnp.maximum(jnp.minimum(r_draw, r_max), g.rho)
+    kappa = jnp.where(is_straight, 0.0, s / radius)
+
+    omega = v / radius
+    forced_wait = jnp.maximum(jnp.where(use2, sweep[1], sweep[0]) / omega, model.min_straight)
+    wait = jnp.where(is_straight,
+                     jnp.minimum(jnp.maximum(w_draw, model.min_straight), room),
+                     jnp.where(forced & turn_ok, forced_wait, w_draw))
+
+    z = c.position[:, 2]
+    if model.climb_prob > 0 and model.max_climb_rate > 0:
+        climbs = u[5] < model.climb_prob
+        rate = model.max_climb_rate * (2.0 * u[6] - 1.0)
+        z_lo, z_hi = model.altitude
+        rate = jnp.clip(rate, (z_lo - z) / wait, (z_hi - z) / wait)
+        climb = jnp.where(climbs, rate, 0.0)
+    else:
+        climb = jnp.zeros((n,), dtype)
+
+    seg = Swarm(c.position, psi, v, kappa, climb)
+    after = advance_swarm(seg, wait)
+    turned = kappa != 0
+    new = _Carry(c.t + wait, after.position, after.heading, c.speed,
+                 jnp.where(turned, jnp.sign(kappa).astype(c.last_turn.dtype), c.last_turn),
+                 jnp.where(turned, 0.0, c.straight + wait))
+    return (c.t, seg), new, jnp.sum(fallback)
+
+
+def _initial(model: SmoothTurn, g: _Geometry, key, n, dtype, initial):
+    u = jax.random.uniform(key, (5, n), dtype)
+    speed = model.speed[0] + (model.speed[1] - model.speed[0]) * u[0]
+    if initial is None:
+        lo, hi = g.lo + 2 * g.rho, g.hi - 2 * g.rho
+        xy = lo + (hi - lo) * u[1:3].T
+        z = model.altitude[0] + (model.altitude[1] - model.altitude[0]) * u[3]
+        position = jnp.concatenate([xy, z[:, None]], -1)
+        heading = math.pi * (2.0 * u[4] - 1.0)
+    else:
+        position, heading = initial.position.astype(dtype), initial.heading.astype(dtype)
+        speed = initial.speed.astype(dtype)
+    zero = jnp.zeros((n,), dtype)
+    return _Carry(zero, position, heading, speed, jnp.zeros((n,), jnp.int32),
+                  jnp.full((n,), jnp.inf, dtype))
+
+
+@functools.partial(jax.jit, static_argnames=("n", "steps", "model"))
+def _generate(key, n, steps, model, initial):
+    dtype = jnp.zeros(()).dtype if initial is None else initial.position.dtype
+    dtype = jnp.result_type(dtype, float)
+    g = _geometry(model, dtype)
+    k_init, k_steps = jax.random.split(key)
+    carry = _initial(model, g, k_init, n, dtype, initial)
+
+    def body(c, k):
+        out, new, bad = _change(model, g, jax.random.fold_in(k_steps, k), c)
+        return new, (out, bad)
+
+    last, ((start, segs), bad) = jax.lax.scan(body, carry, jnp.arange(steps))
+    segs = jax.tree_util.tree_map(lambda a: jnp.swapaxes(a, 0, 1), segs)
+    return start.T, segs, last.t, jnp.sum(bad)
+
+
+def _check_initial(model: SmoothTurn, initial: Swarm, n: int) -> None:
+    pos = np.asarray(initial.position, float)
+    if pos.shape != (n, 3):
+        raise ValueError(f"initial: expected a swarm of {n} UAVs, got position shape "
+                         f"{pos.shape}")
+    speed = np.asarray(initial.speed, float)
+    lo, hi = model.speed
+    bad = np.flatnonzero(~(speed > 0) | ~np.isfinite(speed))
+    if bad.size:
+        raise ValueError(f"initial: UAV {bad[0]}: expected a speed > 0, got {speed[bad[0]]}")
+    x0, y0, x1, y1 = model.area
+    rho = model.min_radius
+    m = _margin(model, jnp.result_type(jnp.asarray(initial.position).dtype, float))
+    head = np.asarray(initial.heading, float)
+    normal = np.stack([-np.sin(head), np.cos(head)], -1)
+    ok = np.zeros(n, bool)
+    for s in (-1.0, 1.0):
+        c = pos[:, :2] + s * rho * normal
+        ok |= ((c[:, 0] >= x0 + m + rho) & (c[:, 0] <= x1 - m - rho)
+               & (c[:, 1] >= y0 + m + rho) & (c[:, 1] <= y1 - m - rho))
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        k = bad[0]
+        raise ValueError(
+            f"initial: UAV {k} at ({pos[k, 0]:g}, {pos[k, 1]:g}) heading {head[k]:g} rad: "
+            f"neither turn of radius min_radius = {rho} m fits inside the area {model.area}")
+
+
+def _pad_to(count: int) -> int:
+    return max(8, -(-count // 8) * 8)
+
+
+def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTurn(), *,
+                     initial: Swarm | None = None, max_segments: int | None = None) -> Plan:
+    """Random smooth-turn trajectories of ``n`` UAVs over [0, duration].
+
+    One ``lax.scan`` over trajectory changes, vectorised over UAVs; step k uses
+    the key ``fold_in(key, k)``, so the same key gives the same plan.
+
+    Args:
+      key: a ``jax.random`` key.
+      n: number of UAVs.
+      duration: s, > 0.
+      model: the :class:`SmoothTurn` parameters.
+      initial: optional starting swarm (position, heading and speed are used;
+        the first motion is drawn by the model). By default positions are
+        uniform in the area less 2 min_radius from its border, headings uniform,
+        altitudes uniform in ``model.altitude``.
+      max_segments: scan length; by default estimated and doubled until every
+        UAV's changes cover ``duration``.
+
+    Returns:
+      The :class:`Plan` (dtype float64 when x64 is on, else float32), padded to
+      a multiple of 8 segments.
+
+    Raises:
+      ValueError: bad model parameters (naming the field), n < 1, duration <= 0,
+        an initial UAV with no feasible turn, or ``max_segments`` too small.
+    """
+    _check_model(model)
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"n: expected an integer >= 1, got {n!r}")
+    if not (isinstance(duration, (int, float, np.floating, np.integer))
+            and 0 < duration < math.inf):
+        raise ValueError(f"duration: expected a finite number > 0 s, got {duration!r}")
+    if initial is not None:
+        _check_initial(model, initial, int(n))
+    if model.wait == "uniform":
+        mean = 0.5 * (model.min_wait + model.max_wait)
+    else:
+        mean = model.mean_wait
+    steps = max_segments or int(math.ceil(1.5 * duration / mean)) + 16
+    while True:
+        start, segs, last_t, bad = _generate(key, int(n), int(steps), model, initial)
+        if bool(jnp.all(last_t >= duration)):
+            break
+        if max_segments is not None:
+            raise ValueError(f"max_segments: {max_segments} changes do not cover duration "
+                             f"{duration} s for every UAV")
+        steps *= 2
+    start = np.asarray(start)
+    segs = Swarm(*[np.asarray(f) for f in segs])
+    used = start < duration
+    count = int(np.max(np.sum(used, axis=1)))
+    size = min(_pad_to(count), start.shape[1])
+    start, used = start[:, :size], used[:, :size]
+    last = np.maximum(np.sum(used, axis=1) - 1, 0)                   # last real segment
+    rows = np.arange(start.shape[0])[:, None]
+    fill = np.where(used, np.arange(size)[None, :], last[:, None])
+    segs = Swarm(*[jnp.asarray(f[:, :size][rows, fill]) for f in segs])
+    start = np.where(used, start, np.inf)
+    return Plan(jnp.asarray(start), segs, jnp.asarray(duration, start.dtype))

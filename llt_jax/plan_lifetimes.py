@@ -1,0 +1,297 @@
+"""Ground truth along plans: the certified first break across trajectory changes.
+
+For a pair (i, j) the merged change times of both UAVs cut [t0, t_end] into
+intervals on which both fly constant-curvature motion. On each interval the
+core engine (:func:`llt_jax.lifetime_pairs`) is run from the two states at the
+interval's start, with the interval's length as the pair's horizon:
+
+    t_break = tau + LLT(state_i(tau), state_j(tau); horizon = next change - tau)
+
+for the first interval start tau whose solve is finite. Pairs still linked at
+the end of an interval go on to the next one; broken ones drop out. The loop runs over *intervals* (all
+pairs advance together, each through its own k-th interval), never over pairs
+or UAVs; alive pairs are packed into fixed-size chunks so one compiled kernel
+serves every call.
+
+**Guarantee.** Each interval's solve certifies d < r + tol on everything it
+skips and returns a range crossing, so the concatenation does too: the result
+is a crossing, and no excursion beyond the range deeper than ``tol`` on
+[t0, t_break] is missed, across segment boundaries included.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .lifetimes import DEFAULT_TOL, lifetime_pairs
+from .mobility import Plan, _segment_index, _take_segments, advance_swarm, plan_positions
+from .swarm import Swarm
+
+__all__ = ["plan_lifetimes", "break_times", "solve_states", "DEFAULT_CHUNK"]
+
+DEFAULT_CHUNK = 1 << 14   # pairs per solver call: one compiled kernel for every size
+
+
+# --------------------------------------------------------------------------- kernels
+
+@functools.partial(jax.jit, static_argnames=("tol",))
+def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol):
+    """LLT of C pairs of single states (row q of si with row q of sj), horizon per pair.
+
+    Invalid rows are paired with themselves (+inf, never solved)."""
+    c = ri.shape[0]
+    both = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), si, sj)
+    q = jnp.arange(c)
+    pairs = jnp.stack([q, jnp.where(valid, q + c, q)], -1)
+    ranges = jnp.concatenate([ri, rj])
+    h = jnp.where(valid & (horizon > 0), horizon, 1.0)
+    return lifetime_pairs(both, pairs, ranges, h, tol=tol, max_links=c)
+
+
+@jax.jit
+def _chunk_states(plan: Plan, pi, pj, ki, kj, t):
+    """States of both UAVs of each pair at t (segments ki, kj) and each UAV's next change."""
+    s = plan.start.shape[1]
+
+    def side(p, k):
+        state = advance_swarm(_take_segments(plan, p, k), t - plan.start[p, k])
+        nxt = jnp.where(k + 1 < s, plan.start[p, jnp.minimum(k + 1, s - 1)], jnp.inf)
+        return state, nxt
+
+    (si, ni), (sj, nj) = side(pi, ki), side(pj, kj)
+    return si, sj, ni, nj
+
+
+@jax.jit
+def _first_segments(start, pi, pj, t):
+    return (_segment_index(start[pi], t[:, None])[:, 0],
+            _segment_index(start[pj], t[:, None])[:, 0])
+
+
+def _chunks(count: int, size: int):
+    for a in range(0, count, size):
+        yield a, min(a + size, count)
+
+
+def _padded(a, size, fill):
+    a = np.asarray(a)
+    out = np.full((size,) + a.shape[1:], fill, a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
+def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
+                 chunk: int = DEFAULT_CHUNK) -> np.ndarray:
+    """Lifetimes of P pairs of states (row q of ``si`` with row q of ``sj``), chunked.
+
+    Args:
+      si, sj: swarms of P rows each.
+      ri, rj: (P,) ranges, m (r = min(ri, rj)).
+      horizon: (P,) s, > 0.
+      tol: m, as in :func:`llt_jax.lifetime_pairs`.
+      chunk: pairs per compiled call (a static size; the last call is padded).
+
+    Returns:
+      (P,) NumPy lifetimes, s: 0 if not linked, +inf if unbroken within the horizon.
+    """
+    p = int(np.shape(ri)[0])
+    out = np.empty(p, np.asarray(si.position).dtype)
+    for a, b in _chunks(p, chunk):
+        n = b - a
+        take = (lambda x: _padded(np.asarray(x)[a:b], chunk, np.asarray(x)[a]))
+        ci = Swarm(*[take(f) for f in si])
+        cj = Swarm(*[take(f) for f in sj])
+        valid = np.arange(chunk) < n
+        llt = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid, float(tol))
+        out[a:b] = np.asarray(llt)[:n]
+    return out
+
+
+def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
+                chunk: int = DEFAULT_CHUNK, return_intervals: bool = False):
+    """Absolute first-break times of pairs along a plan (the interval walk of the module doc).
+
+    Args:
+      plan: the plan.
+      ranges: (N,) per-UAV ranges, m.
+      pi, pj: (P,) UAV indices.
+      t0: (P,) s, when each pair's watch starts.
+      t_end: (P,) s, when it stops (> t0).
+      tol, chunk: as in :func:`solve_states`.
+      return_intervals: also return the (P,) number of intervals solved per pair.
+
+    Returns:
+      (P,) NumPy times, s: t0 where the pair is not linked at t0, +inf where it
+      does not break before t_end, else the first crossing.
+    """
+    dtype = np.asarray(plan.start).dtype
+    ranges = np.asarray(ranges, dtype)
+    pi, pj = np.asarray(pi, np.int32), np.asarray(pj, np.int32)
+    t0 = np.asarray(t0, dtype)
+    t_end = np.asarray(t_end, dtype)
+    p = pi.shape[0]
+    out = np.full(p, np.inf, dtype)
+    intervals = np.zeros(p, np.int64)
+    ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)
+    for a, b in _chunks(p, chunk):
+        n = b - a
+        x, y = _first_segments(plan.start, _padded(pi[a:b], chunk, 0),
+                               _padded(pj[a:b], chunk, 0), _padded(t0[a:b], chunk, 0))
+        ki[a:b], kj[a:b] = np.asarray(x)[:n], np.asarray(y)[:n]
+    alive = np.arange(p)
+    t = t0.copy()
+    while alive.size:
+        m = alive.size
+        llt = np.empty(m, dtype)
+        nb = np.empty(m, dtype)
+        step_i = np.empty(m, bool)
+        step_j = np.empty(m, bool)
+        for a, b in _chunks(m, chunk):
+            n = b - a
+            sel = alive[a:b]
+            si, sj, ni, nj = _chunk_states(
+                plan, _padded(pi[sel], chunk, 0), _padded(pj[sel], chunk, 0),
+                _padded(ki[sel], chunk, 0), _padded(kj[sel], chunk, 0),
+                _padded(t[sel], chunk, 0))
+            ni, nj = np.asarray(ni)[:n], np.asarray(nj)[:n]
+            bound = np.minimum(np.minimum(ni, nj), t_end[sel])
+            horizon = bound - t[sel]
+            valid = np.arange(chunk) < n
+            res = _solve_chunk(si, sj, _padded(ranges[pi[sel]], chunk, 1),
+                               _padded(ranges[pj[sel]], chunk, 1),
+                               _padded(horizon, chunk, 1), valid, float(tol))
+            res = np.asarray(res)[:n]
+            # a zero-length interval (two changes at one instant) only checks d < r
+            llt[a:b] = np.where(horizon > 0, res, np.where(res == 0, 0.0, np.inf))
+            nb[a:b], step_i[a:b], step_j[a:b] = bound, ni == bound, nj == bound
+        intervals[alive] += 1
+        broken = np.isfinite(llt)
+        out[alive[broken]] = t[alive][broken] + llt[broken]
+        go = ~broken & (nb < t_end[alive])
+        ki[alive] += step_i & go
+        kj[alive] += step_j & go
+        t[alive] = nb
+        alive = alive[go]
+    return (out, intervals) if return_intervals else out
+
+
+# --------------------------------------------------------------------------- public API
+
+def _check_ranges(comm_range, n, dtype):
+    r = np.asarray(comm_range, dtype)
+    if r.ndim == 0:
+        r = np.full(n, r)
+    if r.shape != (n,):
+        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
+                         f"got shape {r.shape}")
+    bad = np.flatnonzero(~(np.isfinite(r) & (r > 0)))
+    if bad.size:
+        raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, got "
+                         f"{r[bad[0]]}")
+    return r
+
+
+def _check_times(name, value, shape, dtype):
+    a = np.asarray(value, dtype)
+    if a.ndim and a.shape != shape:
+        raise ValueError(f"{name}: expected a scalar or shape {shape}, got {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(np.broadcast_to(a, shape)))
+    if bad.size:
+        raise ValueError(f"{name}: expected finite times, got {np.broadcast_to(a, shape)[bad[0]]}"
+                         + (f" (entry {bad[0]})" if a.ndim else ""))
+    return np.broadcast_to(a, shape).copy()
+
+
+def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
+                   tol=DEFAULT_TOL, chunk: int = DEFAULT_CHUNK,
+                   return_intervals: bool = False):
+    """True link lifetimes from t0 along the piecewise trajectories of a plan.
+
+    LLT_ij(t0) = inf{t >= 0 : |p_i(t0 + t) - p_j(t0 + t)| >= r_ij} with the
+    positions of :func:`llt_jax.plan_positions` (every trajectory change
+    included), certified as in :func:`llt_jax.lifetime_pairs`.
+
+    Args:
+      plan: the :class:`Plan`.
+      comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
+      t0: s, the time lifetimes are measured from: a scalar, or one per pair
+        with ``pairs``.
+      horizon: s, > 0, scalar or per pair; default: up to the plan's end.
+        Lifetimes beyond it are +inf.
+      pairs: optional (P, 2) UAV indices; default every pair (dense matrix).
+      tol: m; no excursion beyond the range deeper than this is skipped.
+      chunk: pairs per compiled solver call (tuning, not semantics).
+      return_intervals: also return how many constant-motion intervals were
+        solved per pair (same shape as the result).
+
+    Returns:
+      (N, N) symmetric matrix (diagonal +inf) or, with ``pairs``, (P,) lifetimes,
+      s: 0 where the pair is not linked at t0, +inf where it does not break
+      within the horizon. NumPy arrays of the plan's dtype.
+
+    Raises:
+      ValueError: bad ranges, times, horizon or pairs, naming the argument.
+    """
+    n = plan.start.shape[0]
+    dtype = np.asarray(plan.start).dtype
+    ranges = _check_ranges(comm_range, n, dtype)
+    end = float(plan.end)
+    if pairs is None:
+        t = float(_check_times("t0", t0, (), dtype))
+        pos = np.asarray(plan_positions(plan, t), np.float64)
+        rows_i, rows_j = [], []
+        for a in range(0, n, 256):   # row blocks: memory O(256 N)
+            d2 = np.sum((pos[a:a + 256, None, :] - pos[None, :, :]) ** 2, -1)
+            r = np.minimum(ranges[a:a + 256, None], ranges[None, :]) * (1 + 1e-6)
+            i, j = np.nonzero((d2 < r * r) & (np.arange(a, min(a + 256, n))[:, None]
+                                              < np.arange(n)[None, :]))
+            rows_i.append(i + a), rows_j.append(j)
+        pi, pj = np.concatenate(rows_i), np.concatenate(rows_j)
+        t0_p = np.full(pi.shape, t, dtype)
+        h = None if horizon is None else _check_times("horizon", horizon, (), dtype)
+        h_p = None if h is None else np.full(pi.shape, h, dtype)
+    else:
+        pairs = np.asarray(pairs)
+        if pairs.ndim != 2 or pairs.shape[1] != 2 or not np.issubdtype(pairs.dtype, np.integer):
+            raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pairs.shape} "
+                             f"dtype {pairs.dtype}")
+        if pairs.size and (pairs.min() < 0 or pairs.max() >= n):
+            raise ValueError(f"pairs: indices must lie in [0, {n}), got [{pairs.min()}, "
+                             f"{pairs.max()}]")
+        pi, pj = pairs[:, 0], pairs[:, 1]
+        t0_p = _check_times("t0", t0, pi.shape, dtype)
+        h_p = None if horizon is None else _check_times("horizon", horizon, pi.shape, dtype)
+    if h_p is None:
+        h_p = end - t0_p
+        bad = np.flatnonzero(h_p <= 0)
+        if bad.size:
+            raise ValueError(f"t0: {t0_p[bad[0]]} s is not before the plan's end {end} s; "
+                             "give a horizon to extrapolate")
+    else:
+        bad = np.flatnonzero(~(h_p > 0))
+        if bad.size:
+            raise ValueError(f"horizon: expected numbers > 0, got {h_p[bad[0]]}")
+    same = pi == pj
+    run = np.flatnonzero(~same)
+    llt = np.full(pi.shape, np.inf, dtype)
+    counts = np.zeros(pi.shape, np.int64)
+    if run.size:
+        t_break, k = break_times(plan, ranges, pi[run], pj[run], t0_p[run],
+                                 t0_p[run] + h_p[run], tol=tol, chunk=chunk,
+                                 return_intervals=True)
+        llt[run] = t_break - t0_p[run]
+        counts[run] = k
+    if pairs is not None:
+        return (llt, counts) if return_intervals else llt
+    m = np.zeros((n, n), dtype)
+    m[pi, pj] = m[pj, pi] = llt
+    np.fill_diagonal(m, np.inf)
+    if not return_intervals:
+        return m
+    c = np.zeros((n, n), np.int64)
+    c[pi, pj] = c[pj, pi] = counts
+    return m, c
