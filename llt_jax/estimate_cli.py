@@ -17,10 +17,10 @@ it into one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import math
 from pathlib import Path
+
+from .formats import csv_number, csv_table
 
 __all__ = ["add_parser", "run", "read_fixes", "FIX_COLUMNS"]
 
@@ -59,41 +59,13 @@ def read_fixes(path):
         line and column or id.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read fixes file ({e.strerror})") from None
-    reader = csv.reader(io.StringIO(text))
-    try:
-        header = [h.strip() for h in next(reader)]
-    except StopIteration:
-        raise ValueError(f"{path}: empty file; expected header {','.join(FIX_COLUMNS)}") from None
-    missing = [c for c in FIX_COLUMNS if c not in header]
-    if missing:
-        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
-                         f"header {','.join(FIX_COLUMNS)}")
-    col = {c: header.index(c) for c in FIX_COLUMNS}
+    col, table = csv_table(path, FIX_COLUMNS, FIX_COLUMNS, "fixes")
     fixes: dict[str, list] = {}
-    for line, row in enumerate(reader, start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise ValueError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
+    for line, row in table:
         uid = row[col["id"]].strip()
         if not uid:
             raise ValueError(f"{path}: line {line}: column id: empty")
-        values = []
-        for name in FIX_COLUMNS[1:]:
-            cell = row[col[name]].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise ValueError(f"{path}: line {line}: column {name}: {cell!r} is not a "
-                                 "number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"{path}: line {line}: column {name}: expected a finite "
-                                 f"number, got {cell!r}")
-            values.append(v)
+        values = [csv_number(path, line, name, row[col[name]]) for name in FIX_COLUMNS[1:]]
         fixes.setdefault(uid, []).append((*values, line))
     if not fixes:
         raise ValueError(f"{path}: no fixes")

@@ -19,7 +19,8 @@ import numpy as np
 
 from .swarm import Swarm, parse_state
 
-__all__ = ["read_swarm", "write_swarm", "save_array", "load_array", "atomic_write",
+__all__ = ["read_swarm", "write_swarm", "save_array", "load_array", "atomic_write", "csv_table",
+           "csv_number",
            "SWARM_COLUMNS"]
 
 SWARM_COLUMNS = ("id", "x", "y", "z", "state", "cx", "cy", "radius", "speed",
@@ -36,30 +37,10 @@ def read_swarm(path) -> Swarm:
         file, line and column.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read swarm file ({e.strerror})") from None
-    reader = csv.reader(io.StringIO(text))
-    try:
-        header = [h.strip() for h in next(reader)]
-    except StopIteration:
-        raise ValueError(f"{path}: empty file; expected header {','.join(SWARM_COLUMNS)}") from None
-    missing = [c for c in _REQUIRED if c not in header]
-    if missing:
-        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
-                         f"header {','.join(SWARM_COLUMNS)}")
-    col = {name: header.index(name) for name in SWARM_COLUMNS if name in header}
-    rows, lines, ids = [], [], []
-    for line_no, row in enumerate(reader, start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise ValueError(f"{path}: line {line_no}: expected {len(header)} fields, "
-                             f"got {len(row)}")
-        rows.append(row)
-        lines.append(line_no)
-        ids.append(row[col["id"]].strip())
+    col, table = csv_table(path, SWARM_COLUMNS, _REQUIRED, "swarm")
+    lines = [line_no for line_no, _ in table]
+    rows = [row for _, row in table]
+    ids = [row[col["id"]].strip() for row in rows]
     if not rows:
         raise ValueError(f"{path}: no UAV rows")
     seen = {}
@@ -72,20 +53,7 @@ def read_swarm(path) -> Swarm:
     def number(row, line_no, name, required=True, default=math.nan):
         if name not in col:
             return default
-        cell = row[col[name]].strip()
-        if not cell:
-            if required:
-                raise ValueError(f"{path}: line {line_no}: column {name}: empty, expected a number")
-            return default
-        try:
-            value = float(cell)
-        except ValueError:
-            raise ValueError(f"{path}: line {line_no}: column {name}: {cell!r} is not a "
-                             "number") from None
-        if not math.isfinite(value):
-            raise ValueError(f"{path}: line {line_no}: column {name}: expected a finite "
-                             f"number, got {cell!r}")
-        return value
+        return csv_number(path, line_no, name, row[col[name]], required, default)
 
     n = len(rows)
     position, center = np.zeros((n, 3)), np.zeros((n, 2))
@@ -120,6 +88,67 @@ def read_swarm(path) -> Swarm:
                 msg = msg.replace(f"UAV {k}", f"line {line_no} (id {ids[k]})", 1)
                 break
         raise ValueError(f"{path}: {msg}") from None
+
+
+def csv_table(path, columns, required, kind: str):
+    """Header map and non-blank rows of a CSV file, with errors that name the line.
+
+    Args:
+      path: the file.
+      columns: known column names (optional ones are mapped when present).
+      required: the columns that must be in the header.
+      kind: what the file holds, for messages ("swarm", "fixes").
+
+    Returns:
+      ({column: index}, [(line number, fields)]).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read {kind} file ({e.strerror})") from None
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise ValueError(f"{path}: empty file; expected header {','.join(columns)}") from None
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
+                         f"header {','.join(columns)}")
+    col = {name: header.index(name) for name in columns if name in header}
+    rows = []
+    for line_no, row in enumerate(reader, start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {line_no}: expected {len(header)} fields, "
+                             f"got {len(row)}")
+        rows.append((line_no, row))
+    return col, rows
+
+
+def csv_number(path, line_no: int, name: str, cell: str, required: bool = True,
+               default: float = math.nan) -> float:
+    """A finite number from a CSV cell; an empty cell gives ``default`` unless required.
+
+    Raises:
+      ValueError: naming the file, line and column.
+    """
+    cell = cell.strip()
+    if not cell:
+        if required:
+            raise ValueError(f"{path}: line {line_no}: column {name}: empty, expected a number")
+        return default
+    try:
+        value = float(cell)
+    except ValueError:
+        raise ValueError(f"{path}: line {line_no}: column {name}: {cell!r} is not a "
+                         "number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{path}: line {line_no}: column {name}: expected a finite "
+                         f"number, got {cell!r}")
+    return value
 
 
 def write_swarm(path, swarm: Swarm, ids=None) -> None:
