@@ -488,6 +488,19 @@ def _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, w
     return out, jnp.zeros(pi.shape, jnp.int32).at[slot].set(evals, mode="drop")
 
 
+def check_pairs(pairs, n: int):
+    """``pairs`` as a (P, 2) integer array of UAV indices in [0, n); ValueError otherwise."""
+    pairs = jnp.asarray(pairs)
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or not jnp.issubdtype(pairs.dtype, jnp.integer):
+        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pairs.shape} "
+                         f"dtype {pairs.dtype}")
+    if not isinstance(pairs, jax.core.Tracer) and pairs.size and (
+            int(pairs.min()) < 0 or int(pairs.max()) >= n):
+        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{int(pairs.min())}, "
+                         f"{int(pairs.max())}]")
+    return pairs
+
+
 def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
                    tol=DEFAULT_TOL, max_links: int | None = None, lanes: int = DEFAULT_LANES,
                    max_steps: int = DEFAULT_MAX_STEPS, return_evaluations: bool = False):
@@ -504,14 +517,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     """
     _check_args(horizon, tol)
     n = swarm.position.shape[0]
-    pairs = jnp.asarray(pairs)
-    if pairs.ndim != 2 or pairs.shape[1] != 2 or not jnp.issubdtype(pairs.dtype, jnp.integer):
-        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pairs.shape} "
-                         f"dtype {pairs.dtype}")
-    if not isinstance(pairs, jax.core.Tracer) and pairs.size and (
-            int(pairs.min()) < 0 or int(pairs.max()) >= n):
-        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{int(pairs.min())}, "
-                         f"{int(pairs.max())}]")
+    pairs = check_pairs(pairs, n)
     dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
     ranges = _ranges(comm_range, n, dtype)
     pi, pj = pairs[:, 0], pairs[:, 1]
