@@ -11,6 +11,9 @@ Public surface:
 * :func:`smooth_turn_plan`, :func:`plan_lifetimes`, :func:`recompute_lifetimes` -
   smooth-turn mobility, ground truth along plans, recomputation at changes.
 * :func:`estimate_swarm` - trajectories from three GPS fixes.
+* :func:`pair_gradients`, :func:`lifetime_uncertainty`,
+  :func:`differentiable_route_lifetimes` - sensitivity studies (gradients flow
+  through :func:`lifetime_matrix` and friends by a custom JVP).
 * :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array` - files.
 """
 
@@ -27,6 +30,9 @@ from .recompute import (Links, Predictions, format_recomputation_table, plan_lin
 from .routes import (SourceRoutes, route_from_predecessors, route_lifetime, route_lifetimes,
                      validate_llt, widest_route, widest_routes_from)
 from .scenarios import standard_swarm
+from .sensitivity import (LifetimeUncertainty, PairGradients, best_route_lifetime,
+                          bottleneck_links, differentiable_route_lifetime,
+                          differentiable_route_lifetimes, lifetime_uncertainty, pair_gradients)
 from .swarm import Swarm, parse_state, validate_swarm
 
 __all__ = [
@@ -43,5 +49,8 @@ __all__ = [
     "Links", "Predictions", "plan_links", "recompute_lifetimes", "recomputation_table",
     "format_recomputation_table",
     "estimate_swarm",
+    "PairGradients", "pair_gradients", "LifetimeUncertainty", "lifetime_uncertainty",
+    "bottleneck_links", "differentiable_route_lifetimes", "differentiable_route_lifetime",
+    "best_route_lifetime",
 ]
 __version__ = "0.1.0"

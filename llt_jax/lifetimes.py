@@ -47,7 +47,6 @@ diagonal and pairs whose crossing is tangential (dg/dt <= 0) get 0.
 from __future__ import annotations
 
 import functools
-import math
 from typing import NamedTuple
 
 import jax
@@ -285,9 +284,13 @@ def _queue_lifetimes_jvp(lanes, max_steps, primals, tangents):
     t = jnp.where(solved, llt, 0.0)
 
     def gap(kin, ranges):   # g = |D(t*)| - r_ij, and dg/dt
-        D, vi, vj = jax.vmap(_relative_state)(_take(kin, qi), _take(kin, qj), t[:, None])
-        d = jnp.linalg.norm(D, axis=-1)
-        rate = jnp.sum(D * (vi - vj), -1) / jnp.where(d > 0, d, 1.0)
+        D, vi, vj = jax.vmap(_relative_state)(_take(kin, qi), _take(kin, qj), t)
+        d2 = jnp.sum(D * D, -1)
+        # double where: unsolved pairs sit at t = 0, where coincident UAVs have D = 0 and
+        # the norm's derivative would turn zero cotangents into NaN in reverse mode
+        pos = solved & (d2 > 0)
+        d = jnp.where(pos, jnp.sqrt(jnp.where(pos, d2, 1.0)), 0.0)
+        rate = jnp.sum(D * (vi - vj), -1) / jnp.where(pos, d, 1.0)
         return d - jnp.minimum(ranges[qi], ranges[qj]), rate
 
     (_, rate), (dg, _) = jax.jvp(gap, (kin, ranges), (tangents[0], tangents[1]))
@@ -305,7 +308,8 @@ def _lifetimes_of(kin, ranges, qi, qj, count, horizon, tol, lanes, max_steps, wi
 
 # --------------------------------------------------------------------------- public API
 
-def _ranges(comm_range, n, dtype):
+def uav_ranges(comm_range, n, dtype):
+    """One range per UAV, m, from a scalar or an (N,) array; ValueError if not finite > 0."""
     r = jnp.asarray(comm_range, dtype)
     if r.ndim == 0:
         r = jnp.full((n,), r)
@@ -387,7 +391,7 @@ def _links(swarm, comm_range, horizon, tol, max_candidates, lanes, max_steps, wi
     _check_args(horizon, tol)
     n = swarm.position.shape[0]
     dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
-    padded, ranges = _padded(swarm, _ranges(comm_range, n, dtype), _bucket(n))
+    padded, ranges = _padded(swarm, uav_ranges(comm_range, n, dtype), _bucket(n))
     n_pad = padded.position.shape[0]
     valid = jnp.arange(n_pad) < n
     size = _queue_size(lambda: _count_candidates(padded.position, ranges, valid),
@@ -406,6 +410,27 @@ def _to_dense(qi, qj, count, llt, evals, overflow, n):
     e = e.at[rj, qi].set(evals, mode="drop")
     diag = jnp.arange(n)
     return m.at[diag, diag].set(jnp.inf), e
+
+
+@functools.partial(jax.jit, static_argnames=("size",))
+def _candidate_links(position, ranges, valid, size):
+    ci, cj, n_cand = candidates(position, _sweep_width(ranges, valid), valid, size)
+    return ci, cj, _linked_pairs(position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
+
+
+def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
+    """(K, 2) int pairs i < j within range at t0, found by the strip sweep (no N^2 pass).
+
+    Host function (the output length is data dependent); not jittable.
+    """
+    n = swarm.position.shape[0]
+    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    ranges = uav_ranges(comm_range, n, dtype)
+    valid = jnp.ones(n, bool)
+    size = _bucket(max(1, int(_count_candidates(swarm.position, ranges, valid))))
+    ci, cj, ok = (np.asarray(a) for a in _candidate_links(swarm.position, ranges, valid, size))
+    i, j = ci[ok], cj[ok]
+    return np.stack([np.minimum(i, j), np.maximum(i, j)], -1).astype(np.int64)
 
 
 def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
@@ -519,7 +544,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     n = swarm.position.shape[0]
     pairs = check_pairs(pairs, n)
     dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
-    ranges = _ranges(comm_range, n, dtype)
+    ranges = uav_ranges(comm_range, n, dtype)
     pi, pj = pairs[:, 0], pairs[:, 1]
     size = _queue_size(lambda: _count_pairs(swarm.position, ranges, pi, pj),
                        max(1, pairs.shape[0]), max_links)

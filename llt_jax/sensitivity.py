@@ -1,0 +1,470 @@
+"""Sensitivity of link and route lifetimes: per-pair gradients, GPS-noise uncertainty,
+gradients of max-min routes.
+
+Every derivative here is the engine's own: :func:`llt_jax.lifetime_matrix`,
+:func:`llt_jax.lifetime_pairs` and :func:`llt_jax.pair_lifetime` carry a
+custom JVP on the solve from the implicit function theorem. At the first
+crossing t* of g(t, theta) = |p_i(t) - p_j(t)| - r_ij = 0,
+
+    dt*/dtheta = -(dg/dtheta) / d'(t*),    d'(t*) = D.W / |D| at t*,
+
+with D = p_i - p_j and W = v_i - v_j. ``jax.jvp``, ``jax.grad``,
+``jax.jacfwd`` and ``jax.vmap`` of them all work; this module adds the
+compositions people need for sensitivity studies and does not copy the
+solver.
+
+**Zero, not NaN.** Pairs at 0 (not linked now), +inf (no break within the
+horizon, the diagonal) have zero gradient: the lifetime is locally constant
+there (an open condition in the inputs), except on the boundary d(0) = r
+where it jumps.
+
+**Grazing crossings.** Since dg/dr = -1, the range derivative is
+dLLT/dr = 1 / d'(t*): it is the reciprocal of the rate at which the pair
+separates at the break (:attr:`PairGradients.comm_range` reads it off). As the
+crossing becomes tangential (d'(t*) -> 0+), every derivative grows like
+1 / d'(t*): large, finite and exact for infinitesimal changes, but valid only
+in a shrinking neighbourhood. Example: two straight UAVs whose closest
+approach d_min barely stays below r have d'(t*) = |W| sqrt(r^2 - d_min^2) / r,
+so dLLT/dr = r / (|W| sqrt(r^2 - d_min^2)) ~ (r - d_min)^(-1/2). At an exactly
+tangential crossing (d'(t*) <= 0 within rounding) the lifetime is
+discontinuous - a tiny change makes the excursion miss the range and the
+break jumps to a later crossing - and the engine's JVP returns 0 there
+(never inf or NaN).
+
+**Near misses and shallow excursions.** The lifetime also jumps where the
+distance has a local maximum just below r before t* (a perturbation can turn
+it into an earlier break) or where the excursion beyond r after t* is shallow
+(a perturbation can remove it, and the break moves to a later crossing). The
+derivative at t* is still exact, but a linearisation holds only for changes
+smaller than those margins, whatever d'(t*). So: linearised uncertainties
+(:func:`lifetime_uncertainty`) mean little for pairs with a large
+``comm_range`` derivative or such a margin within a few sigma (compare with
+its Monte-Carlo estimate, which sees the jumps; ``examples/gps_noise.py``),
+and an optimiser can stall at a jump (it sees the true objective: the engine
+certifies every excursion deeper than ``tol``, 1 cm).
+
+**Routes.** A route lives as long as its weakest link, and the max-min route
+lifetime B_sd = max_R min_{l in R} LLT_l (:mod:`llt_jax.routes`) is piecewise
+equal to one link's lifetime: its gradient is that of the bottleneck link of
+a best route. Where that link is unique (generic) this is the derivative.
+Where best routes with different bottleneck links tie exactly (e.g. a relay
+placed symmetrically, or at a max-min optimum) B is not differentiable; a
+fixed order on links picks one best route (:func:`bottleneck_links`) and the
+gradient of its weakest link is returned: a one-sided derivative along the
+directions that keep that route best, i.e. a subgradient (one active piece).
+
+Units: metres, seconds, radians; gradients in s per unit of the field
+(s/m for positions and range, s/rad for heading, s/(m/s) for speeds,
+s*m for curvature, which is in 1/m).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, lifetime_matrix,
+                        lifetime_pairs, linked_pairs, uav_ranges)
+from .routes import route_lifetimes, validate_llt
+from .swarm import Swarm
+
+__all__ = ["PairGradients", "pair_gradients", "LifetimeUncertainty", "lifetime_uncertainty",
+           "bottleneck_links", "differentiable_route_lifetimes",
+           "differentiable_route_lifetime", "best_route_lifetime"]
+
+_MC_LANES = 1 << 18    # pairs x samples per Monte-Carlo call (memory bound)
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _dtype(swarm: Swarm):
+    return jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+
+
+def _pair_swarm(swarm: Swarm, pairs) -> Swarm:
+    """Swarm of 2P rows: row 2p is UAV pairs[p, 0], row 2p + 1 is UAV pairs[p, 1]."""
+    idx = jnp.asarray(pairs).reshape(-1)
+    return Swarm(*[jnp.asarray(f)[idx] for f in swarm])
+
+
+# --------------------------------------------------------------------------- pair gradients
+
+class PairGradients(NamedTuple):
+    """Lifetimes of a list of pairs and their gradients with respect to both UAVs.
+
+    Attributes:
+      pairs: (P, 2) int UAV indices (i, j).
+      lifetime: (P,) LLT_ij, s.
+      a: gradients of LLT_ij with respect to UAV i's fields, as a Swarm of
+        arrays with a leading pair axis: position (P, 3) s/m, heading (P,)
+        s/rad, speed (P,) s/(m/s), curvature (P,) s*m, climb_rate (P,) s/(m/s).
+      b: the same with respect to UAV j's fields.
+      comm_range: (P,) dLLT_ij / dr_ij, s/m, with r_ij = min(r_i, r_j). Equal
+        to 1 / d'(t*), the separation rate at the break: a large value flags
+        a grazing crossing (see the module docstring).
+    """
+
+    pairs: jax.Array
+    lifetime: jax.Array
+    a: Swarm
+    b: Swarm
+    comm_range: jax.Array
+
+
+def pair_gradients(swarm: Swarm, comm_range, pairs=None, horizon=DEFAULT_HORIZON, *,
+                   tol=DEFAULT_TOL) -> PairGradients:
+    """Per-pair gradients of link lifetimes with respect to both UAVs' fields and the range.
+
+    LLT_ij depends only on UAVs i and j, so its full Jacobian is 15 numbers per
+    pair. They come from one linearisation of the engine (forward mode) on a
+    swarm of 2P rows, (UAV i, UAV j) for each pair, pushed along the 15 unit
+    directions at once (``jax.linearize`` + ``jax.vmap``): one solve, 15 cheap
+    tangent evaluations.
+
+    Args:
+      swarm: the swarm at t0 (m, rad, m/s, 1/m, m/s).
+      comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
+      pairs: (P, 2) int UAV indices; default all pairs i < j linked at t0
+        (computed on the host; pass ``pairs`` to use this under ``jax.jit``).
+      horizon: s, a scalar or one per pair; lifetimes beyond it are +inf.
+      tol: m, the solver's certification tolerance (see ``lifetime_matrix``).
+
+    Returns:
+      :class:`PairGradients`: dLLT_ij/dtheta = -(dg/dtheta) / d'(t*) for each
+      field theta of UAV i and j and for r_ij; zero for pairs at 0 or +inf and
+      for i == j.
+    """
+    n = swarm.position.shape[0]
+    dtype = _dtype(swarm)
+    pairs = (jnp.asarray(linked_pairs(swarm, comm_range)) if pairs is None
+             else check_pairs(pairs, n))
+    p = pairs.shape[0]
+    ranges = uav_ranges(comm_range, n, dtype)
+    r_pair = jnp.minimum(ranges[pairs[:, 0]], ranges[pairs[:, 1]])
+    rows = _pair_swarm(Swarm(*[jnp.asarray(f, dtype) for f in swarm]), pairs)
+    local = np.arange(2 * p).reshape(p, 2)
+
+    def llt_of(sw, r):
+        return lifetime_pairs(sw, local, r, horizon, tol=tol)
+
+    if p == 0:
+        z = jnp.zeros((0,), dtype)
+        g = Swarm(jnp.zeros((0, 3), dtype), z, z, z, z)
+        return PairGradients(pairs, z, g, g, z)
+    llt, lin = jax.linearize(llt_of, rows, jnp.repeat(r_pair, 2))
+    # 15 unit directions: 7 fields (x, y, z, heading, speed, curvature, climb) x 2 sides, range
+    eye = np.zeros((15, 2 * p, 7))
+    for side in range(2):
+        for c in range(7):
+            eye[7 * side + c, side::2, c] = 1.0
+    eye = jnp.asarray(eye, dtype)
+    t_swarm = Swarm(eye[..., :3], eye[..., 3], eye[..., 4], eye[..., 5], eye[..., 6])
+    t_range = jnp.zeros((15, 2 * p), dtype).at[14].set(1.0)
+    jac = jax.vmap(lin)(t_swarm, t_range)            # (15, P)
+
+    def side(s):
+        g = jac[7 * s:7 * s + 7]
+        return Swarm(g[:3].T, g[3], g[4], g[5], g[6])
+
+    return PairGradients(pairs, llt, side(0), side(1), jac[14])
+
+
+# --------------------------------------------------------------------------- uncertainty
+
+class LifetimeUncertainty(NamedTuple):
+    """Spread of link lifetimes under noisy UAV states, per pair (COO).
+
+    Attributes:
+      pairs: (P, 2) int UAV indices.
+      lifetime: (P,) nominal LLT, s.
+      linear_std: (P,) first-order standard deviation, s (0 for pairs at
+        +inf; meaningless near grazing crossings, see the module docstring).
+      mc_mean: (P,) Monte-Carlo mean over the samples where the pair is linked
+        and breaks within the horizon (0 < LLT < inf), s; NaN if none.
+      mc_std: (P,) Monte-Carlo standard deviation over the same samples
+        (ddof = 1), s; NaN with fewer than two.
+      mc_count: (P,) int, the number of those samples.
+      range_gradient: (P,) dLLT/dr = 1 / d'(t*), s/m: large values flag
+        grazing crossings.
+    """
+
+    pairs: jax.Array
+    lifetime: jax.Array
+    linear_std: jax.Array
+    mc_mean: jax.Array
+    mc_std: jax.Array
+    mc_count: jax.Array
+    range_gradient: jax.Array
+
+    def matrix(self, field: str, n: int, fill: float = 0.0) -> jax.Array:
+        """One per-pair field as a symmetric (n, n) matrix, ``fill`` elsewhere."""
+        v = getattr(self, field)
+        i, j = self.pairs[:, 0], self.pairs[:, 1]
+        m = jnp.full((n, n), fill, jnp.result_type(v.dtype, float))
+        return m.at[i, j].set(v).at[j, i].set(v)
+
+
+def _sigmas(swarm: Swarm, position_sigma, speed_sigma, heading_sigma, curvature_sigma,
+            climb_sigma, dtype) -> Swarm:
+    """Per-UAV noise standard deviations as a Swarm of arrays (N, 3), (N,) x 4."""
+    n = swarm.position.shape[0]
+    ps = jnp.asarray(position_sigma, dtype)
+    if ps.ndim == 2 and ps.shape[1] == 1:
+        ps = jnp.broadcast_to(ps, (n, 3))
+    try:
+        ps = jnp.broadcast_to(ps, (n, 3))
+    except ValueError:
+        raise ValueError("position_sigma: expected a scalar, (3,) per axis, or (N, 3) / (N, 1) "
+                         f"per UAV, got shape {ps.shape}") from None
+    out = [ps]
+    for name, s in (("heading_sigma", heading_sigma), ("speed_sigma", speed_sigma),
+                    ("curvature_sigma", curvature_sigma), ("climb_sigma", climb_sigma)):
+        s = jnp.asarray(s, dtype)
+        if s.ndim not in (0, 1) or (s.ndim == 1 and s.shape != (n,)):
+            raise ValueError(f"{name}: expected a scalar or one per UAV ({n},), got {s.shape}")
+        out.append(jnp.broadcast_to(s, (n,)))
+    for name, s in zip(("position_sigma", "heading_sigma", "speed_sigma", "curvature_sigma",
+                        "climb_sigma"), out):
+        if not isinstance(s, jax.core.Tracer) and not bool(jnp.all(s >= 0)):
+            raise ValueError(f"{name}: expected standard deviations >= 0")
+    return Swarm(*out)
+
+
+def _noisy(key, swarm: Swarm, sigma: Swarm) -> Swarm:
+    """One draw of the swarm with independent Gaussian noise on every field."""
+    keys = jax.random.split(key, 5)
+    return Swarm(*[jnp.asarray(f) + s * jax.random.normal(k, jnp.shape(f), s.dtype)
+                   for f, s, k in zip(swarm, sigma, keys)])
+
+
+@jax.jit
+def _mc_chunk(keys, swarm: Swarm, sigma: Swarm, pairs, ranges, horizon, tol):
+    """(S, P) lifetimes of ``pairs`` in S noisy swarms: one vmapped engine call.
+
+    Under ``vmap`` the engine runs all S x P solves in lockstep lanes (its queue
+    is sized P, every pair being linked at t0 in the nominal swarm).
+    """
+    def one(key):
+        return lifetime_pairs(_noisy(key, swarm, sigma), pairs, ranges, horizon, tol=tol)
+    return jax.vmap(one)(keys)
+
+
+def _linear_std(g: PairGradients, sigma: Swarm) -> jax.Array:
+    var = 0.0
+    for side, grad in ((0, g.a), (1, g.b)):
+        u = g.pairs[:, side]
+        for f, s in zip(grad, sigma):
+            var = var + jnp.sum(jnp.reshape((s[u] * f) ** 2, (f.shape[0], -1)), -1)
+    return jnp.sqrt(var)
+
+
+def lifetime_uncertainty(swarm: Swarm, comm_range, position_sigma, speed_sigma=0.0,
+                         heading_sigma=0.0, *, curvature_sigma=0.0, climb_sigma=0.0,
+                         horizon=DEFAULT_HORIZON, tol=DEFAULT_TOL, pairs=None,
+                         n_samples: int = 256, key=None) -> LifetimeUncertainty:
+    """Standard deviation of each link lifetime under GPS (and optional speed/heading) noise.
+
+    Noise model: every UAV's engine-form fields get independent zero-mean
+    Gaussian errors (an arc's turn centre moves with its position and heading;
+    its radius stays). Linearised:
+
+        Var LLT_ij ~= sum over UAVs u in {i, j} and fields f of (sigma_{u,f} dLLT_ij/df_u)^2,
+
+    from :func:`pair_gradients`. Monte Carlo: ``n_samples`` noisy swarms drawn
+    and solved by one ``jax.vmap``-ped engine call per chunk of samples, and the
+    sample mean and standard deviation of the lifetimes that stay finite and
+    positive. The two agree to first order in sigma; near grazing crossings
+    (large :attr:`LifetimeUncertainty.range_gradient`) only Monte Carlo means
+    anything.
+
+    Args:
+      swarm: the swarm at t0.
+      comm_range: m, a scalar or one per UAV.
+      position_sigma: GPS error standard deviation, m: a scalar (all axes), (3,)
+        per axis, or (N, 3) / (N, 1) per UAV.
+      speed_sigma: m/s, a scalar or (N,).
+      heading_sigma: rad, a scalar or (N,).
+      curvature_sigma: 1/m, a scalar or (N,).
+      climb_sigma: m/s, a scalar or (N,).
+      horizon: s; tol: m (see ``lifetime_matrix``).
+      pairs: (P, 2) int; default all pairs i < j linked at t0.
+      n_samples: Monte-Carlo samples (0 skips Monte Carlo: mc fields are NaN / 0).
+      key: a ``jax.random`` key or an int seed (default 0).
+
+    Returns:
+      :class:`LifetimeUncertainty` with per-pair arrays in the swarm's dtype.
+    """
+    dtype = _dtype(swarm)
+    swarm = Swarm(*[jnp.asarray(f, dtype) for f in swarm])
+    sigma = _sigmas(swarm, position_sigma, speed_sigma, heading_sigma, curvature_sigma,
+                    climb_sigma, dtype)
+    g = pair_gradients(swarm, comm_range, pairs, horizon, tol=tol)
+    lin = _linear_std(g, sigma)
+    p = g.pairs.shape[0]
+    n = swarm.position.shape[0]
+    if n_samples <= 0 or p == 0:
+        nan = jnp.full((p,), jnp.nan, dtype)
+        return LifetimeUncertainty(g.pairs, g.lifetime, lin, nan, nan,
+                                   jnp.zeros((p,), jnp.int32), g.comm_range)
+    if key is None:
+        key = 0
+    if isinstance(key, (int, np.integer)):
+        key = jax.random.key(int(key))
+    ranges = uav_ranges(comm_range, n, dtype)
+    per_chunk = max(1, min(n_samples, _MC_LANES // p))
+    n_chunks = math.ceil(n_samples / per_chunk)
+    keys = jax.random.split(key, n_chunks * per_chunk)
+    keys = keys.reshape((n_chunks, per_chunk) + keys.shape[1:])
+    samples = [_mc_chunk(keys[c], swarm, sigma, g.pairs, ranges, horizon, tol)
+               for c in range(n_chunks)]
+    llt = jnp.concatenate(samples, 0)[:n_samples]
+    ok = jnp.isfinite(llt) & (llt > 0)
+    count = jnp.sum(ok, 0)
+    mean = jnp.sum(jnp.where(ok, llt, 0.0), 0) / jnp.where(count > 0, count, 1)
+    dev = jnp.where(ok, llt - mean, 0.0)
+    std = jnp.sqrt(jnp.sum(dev * dev, 0) / jnp.where(count > 1, count - 1, 1))
+    return LifetimeUncertainty(g.pairs, g.lifetime, lin,
+                               jnp.where(count > 0, mean, jnp.nan),
+                               jnp.where(count > 1, std, jnp.nan),
+                               count.astype(jnp.int32), g.comm_range)
+
+
+# --------------------------------------------------------------------------- routes
+
+@jax.jit
+def _link_ranks(x):
+    """Ranks 1..K of the K links (x > 0, each counted once as k < l) in the total order
+    (lifetime, then flat index k * n + l), as a symmetric float matrix (0 = no link);
+    also the sorted flat indices and the number of non-links ahead of the first link."""
+    n = x.shape[0]
+    rows = jax.lax.broadcasted_iota(jnp.int32, (n, n), 0)
+    cols = jax.lax.broadcasted_iota(jnp.int32, (n, n), 1)
+    flat = jnp.where((rows < cols) & (x > 0), x, -1.0).reshape(-1)
+    order = jnp.argsort(flat, stable=True).astype(jnp.int32)
+    skip = jnp.sum(flat < 0, dtype=jnp.int32)
+    pos = jnp.zeros(flat.shape, jnp.int32).at[order].set(jnp.arange(flat.shape[0],
+                                                                    dtype=jnp.int32))
+    rank = jnp.where(flat >= 0, pos - skip + 1, 0).astype(jnp.result_type(float))
+    rank = rank.reshape(n, n)
+    return rank + rank.T, order, skip
+
+
+@jax.jit
+def _decode_links(x, best_rank, order, skip):
+    n = x.shape[0]
+    eye = jnp.eye(n, dtype=bool)
+    r = best_rank.astype(jnp.int32)
+    c = order[jnp.clip(r - 1 + skip, 0, order.shape[0] - 1)]
+    k, l = c // n, c % n
+    valid = ~eye & (best_rank > 0) & jnp.isfinite(x[k, l])
+    links = jnp.stack([jnp.where(valid, k, -1), jnp.where(valid, l, -1)], -1)
+    return links, eye | (best_rank > 0)
+
+
+def _bottleneck(llt):
+    """(links (N, N, 2), connected (N, N) bool) for the concrete or traced matrix."""
+    x = validate_llt(jax.lax.stop_gradient(jnp.asarray(llt)))
+    if x.shape[0] == 0:
+        return jnp.zeros((0, 0, 2), jnp.int32), jnp.zeros((0, 0), bool)
+    rank, order, skip = _link_ranks(x)
+    return _decode_links(x, route_lifetimes(rank, validate=False), order, skip)
+
+
+def bottleneck_links(llt) -> jax.Array:
+    """The weakest link of a best (max-min) route between every pair of UAVs.
+
+    Ties are broken by a strict total order on links, (lifetime, then index
+    k * N + l): the max-min routes under that order (from
+    :func:`llt_jax.routes.route_lifetimes` run on the links' ranks) are best
+    routes for the lifetimes too (max-min commutes with increasing maps, and
+    the refinement only splits ties), and each has one weakest link. So the
+    link returned is exactly the bottleneck of a best simple route, ties
+    included; with distinct lifetimes it is the unique one.
+
+    Args:
+      llt: (N, N) symmetric link lifetimes, s (LLT > 0 is a link). Checked
+        with :func:`llt_jax.routes.validate_llt` when not traced.
+
+    Returns:
+      (N, N, 2) int32 (k, l), k < l; -1 on the diagonal, where there is no
+      route and where the route lifetime is +inf. Not differentiable
+      (integers). Ranks are exact in float32 up to 2^24 links.
+    """
+    return _bottleneck(llt)[0]
+
+
+def differentiable_route_lifetimes(llt) -> jax.Array:
+    """All-pairs max-min route lifetimes with gradients through the bottleneck links.
+
+    Same values as :func:`llt_jax.routes.route_lifetimes` (B_ij = max_R
+    min_{l in R} LLT_l, +inf on the diagonal, 0 without a route), written as
+    B_ij = LLT[bottleneck link of (i, j)] so that ``jax.grad`` / ``jax.jvp`` /
+    ``jax.jit`` see dB_ij = dLLT_kl. At ties between bottleneck links of
+    equal lifetime this is a subgradient (see the module docstring).
+
+    Args:
+      llt: (N, N) symmetric link lifetimes, s, e.g. from ``lifetime_matrix``
+        (differentiable with respect to the swarm).
+
+    Returns:
+      (N, N) route lifetimes, s.
+    """
+    x = jnp.asarray(llt)
+    links, connected = _bottleneck(x)
+    k, l = links[..., 0], links[..., 1]
+    ok = k >= 0
+    picked = x[jnp.where(ok, k, 0), jnp.where(ok, l, 0)]
+    # no bottleneck link: +inf (diagonal, or a route of links that never break), or 0
+    return jnp.where(ok, picked, jnp.where(connected, jnp.inf, 0.0).astype(x.dtype))
+
+
+def differentiable_route_lifetime(route, llt) -> jax.Array:
+    """Lifetime of a given route, min over its links of LLT, differentiable.
+
+    The differentiable counterpart of :func:`llt_jax.routes.route_lifetime`
+    for a fixed route, e.g. the one :func:`llt_jax.routes.widest_route`
+    returns: d min_l LLT_l = dLLT of the weakest link (links tied at the
+    minimum share the gradient equally, a subgradient).
+
+    Args:
+      route: sequence of node ids (static integers).
+      llt: (N, N) link lifetimes, s.
+
+    Returns:
+      Scalar, s: 0 for an empty route, +inf for a single node; a repeated
+      node (r_k == r_{k+1}) does not limit the lifetime.
+    """
+    x = jnp.asarray(llt)
+    r = np.asarray(route, dtype=np.int64).reshape(-1)
+    if r.size == 0:
+        return jnp.zeros((), x.dtype)
+    if r.size == 1:
+        return jnp.full((), jnp.inf, x.dtype)
+    a, b = r[:-1], r[1:]
+    return jnp.min(jnp.where(jnp.asarray(a == b), jnp.inf, x[a, b]))
+
+
+def best_route_lifetime(swarm: Swarm, comm_range, src: int, dst: int,
+                        horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL) -> jax.Array:
+    """Lifetime of the best route from ``src`` to ``dst``, differentiable in the swarm.
+
+    B_sd = max_R min_{l in R} LLT_l over the LLT matrix of ``swarm``; its
+    gradient is that of the bottleneck link of a best route (a subgradient
+    at ties). Works under ``jax.grad``, ``jax.jvp`` and ``jax.jit`` (under
+    ``jit`` the lifetime queue cannot be sized by counting: fine for small
+    swarms, see ``lifetime_matrix``).
+
+    Args:
+      swarm: the swarm at t0; comm_range: m; horizon: s; tol: m.
+      src, dst: UAV indices.
+
+    Returns:
+      Scalar route lifetime, s (0 with no route, +inf when src == dst or the
+      route outlives the horizon).
+    """
+    llt = lifetime_matrix(swarm, comm_range, horizon, tol=tol)
+    return differentiable_route_lifetimes(llt)[src, dst]
