@@ -191,7 +191,8 @@ def _take(tree, idx):
 def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, max_steps):
     """Lifetimes of the first ``count`` pairs of the queue (qi, qj), all linked at t = 0.
 
-    ``horizon`` is a scalar or one per queued pair. Returns (lifetime (P,), distance evaluations (P,)); entries past ``count`` are 0.
+    ``horizon`` is a scalar or one per queued pair. Returns (lifetime (P,), distance
+    evaluations (P,)); entries past ``count`` are 0.
     """
     p = qi.shape[0]
     dtype = kin.position.dtype
@@ -236,7 +237,7 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
     lane = init(q)
     out = jnp.zeros(p, dtype)
     evals = jnp.zeros(p, jnp.int32)
-    count = jnp.minimum(jnp.asarray(count, jnp.int32), p)   # the queue holds p pairs at most
+    count = jnp.minimum(jnp.asarray(count, jnp.int32), p)   # the queue holds p pairs
     ptr = jnp.minimum(jnp.asarray(sizes[0], jnp.int32), count)
     for phase, (size, nxt) in enumerate(zip(sizes[:-1], sizes[1:])):
         refill = phase == 0

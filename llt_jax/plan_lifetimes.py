@@ -8,7 +8,8 @@ interval's start, with the interval's length as the pair's horizon:
     t_break = tau + LLT(state_i(tau), state_j(tau); horizon = next change - tau)
 
 for the first interval start tau whose solve is finite. Pairs still linked at
-the end of an interval go on to the next one; broken ones drop out. The loop runs over *intervals* (all
+the end of an interval go on to the next one; broken ones drop out. The loop runs
+over *intervals* (all
 pairs advance together, each through its own k-th interval), never over pairs
 or UAVs; alive pairs are packed into fixed-size chunks so one compiled kernel
 serves every call.

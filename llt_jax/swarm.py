@@ -87,8 +87,8 @@ class Swarm(NamedTuple):
         n = position.shape[0] if position.ndim == 2 else -1
         if position.ndim != 2 or position.shape[1] != 3:
             raise ValueError(f"position: expected shape (N, 3), got {position.shape}")
-        direction = np.array([parse_state(s, row=k) for k, s in enumerate(_rows(state, n, "state"))],
-                             dtype=float)
+        direction = np.array([parse_state(s, row=k)
+                              for k, s in enumerate(_rows(state, n, "state"))], dtype=float)
         is_arc = direction != 0
         speed = _float_array("speed", speed, (n,))
         climb = np.zeros(n) if climb_rate is None else _float_array("climb_rate", climb_rate, (n,))

@@ -22,7 +22,8 @@ def test_velocity_is_the_derivative_and_speed_is_kept():
     swarm = llt_jax.standard_swarm(40, seed=1, climb_rate=2.0)
     t, h = 37.0, 1e-4
     v = np.asarray(llt_jax.velocities(swarm, t))
-    fd = (np.asarray(llt_jax.positions(swarm, t + h)) - np.asarray(llt_jax.positions(swarm, t - h))) / (2 * h)
+    p = lambda t: np.asarray(llt_jax.positions(swarm, t))
+    fd = (p(t + h) - p(t - h)) / (2 * h)
     assert np.allclose(v, fd, rtol=0, atol=1e-6)
     assert np.allclose(np.hypot(v[:, 0], v[:, 1]), np.asarray(swarm.speed), rtol=1e-12)
 
