@@ -27,6 +27,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from llt_jax.demo import save_figure
 from llt_jax.scenarios import standard_swarm
 from llt_jax.sensitivity import lifetime_uncertainty
 
@@ -96,9 +97,7 @@ def plot(results, samples: int, png: Path) -> None:
     last.set_ylabel("pairs")
     last.legend(fontsize=8)
     last.set_title("agreement per pair")
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    save_figure(fig, png)
 
 
 def main(argv=None) -> None:

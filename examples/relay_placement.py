@@ -31,6 +31,7 @@ import numpy as np
 import optax
 
 from llt_jax import Swarm, lifetime_matrix, lifetime_pairs, positions
+from llt_jax.demo import save_figure
 from llt_jax.sensitivity import best_route_lifetime, bottleneck_links
 
 RANGE = 800.0      # m
@@ -173,9 +174,7 @@ def plot(res: RelayResult, png: Path) -> None:
     ax[2].set_ylabel("distance, m")
     ax[2].legend(fontsize=8)
     ax[2].set_title("link distances at the optimum")
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    save_figure(fig, png)
 
 
 def main(argv=None) -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from llt_jax.demo import save_figure
 from llt_jax.mobility import SmoothTurn, plan_positions, plan_state, smooth_turn_plan
 from llt_jax.motion import positions
 from llt_jax.recompute import (format_recomputation_table, plan_links, recompute_lifetimes,
@@ -114,9 +115,7 @@ def plot(plan, links, preds, comm_range, png: Path) -> None:
     ax.set_ylabel("distance, m")
     ax.set_title("(c) one link: each change invalidates the last prediction")
     ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(png)
-    plt.close(fig)
+    save_figure(fig, png)
 
 
 def main(argv=None) -> int:

@@ -14,7 +14,7 @@ from .lifetimes import lifetime_matrix
 from .motion import positions
 from .scenarios import standard_swarm
 
-__all__ = ["run_demo", "plot_swarm"]
+__all__ = ["run_demo", "plot_swarm", "save_figure"]
 
 
 def plot_swarm(swarm, llt, png: Path, ahead: float = 60.0, route=None, title: str = "") -> None:
@@ -36,7 +36,7 @@ def plot_swarm(swarm, llt, png: Path, ahead: float = 60.0, route=None, title: st
     finite = np.isfinite(life)
     top = float(life[finite].max()) if finite.any() else 1.0
     shown = np.where(finite, life, top * 2)
-    fig, ax = plt.subplots(figsize=(9, 8), dpi=110)
+    fig, ax = plt.subplots(figsize=(9, 8))
     for k in range(p0.shape[0]):
         ax.plot(track[:, k, 0], track[:, k, 1], color="0.75", lw=0.6, zorder=1)
     segs = np.stack([p0[i, :2], p0[j, :2]], 1)
@@ -55,8 +55,16 @@ def plot_swarm(swarm, llt, png: Path, ahead: float = 60.0, route=None, title: st
     ax.set_xlabel("x, m")
     ax.set_ylabel("y, m")
     ax.set_title(title or f"{p0.shape[0]} UAVs, trajectories {ahead:.0f} s ahead")
+    save_figure(fig, png)
+
+
+def save_figure(fig, png: Path, dpi: int = 110) -> None:
+    """Write a matplotlib figure as PNG atomically (no half-written picture) and close it."""
+    import matplotlib.pyplot as plt
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     atomic_write(png, buf.getvalue())
 
