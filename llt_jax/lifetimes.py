@@ -203,17 +203,21 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
 
     horizon = jnp.broadcast_to(horizon, (p,))
 
-    def pair_kin(q):
+    def pair_kin(q):   # gathered once per refill and kept in the loop state
         qc = jnp.minimum(q, p - 1)
         i, j = qi[qc], qj[qc]
         return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j]), horizon[qc]
 
-    init = jax.vmap(lambda q: _initial_lane(*pair_kin(q)[:2], dtype))
-    advance = jax.vmap(lambda lane, q: _advance(lane, *pair_kin(q), tol))
+    init = jax.vmap(lambda pk: _initial_lane(pk[0], pk[1], dtype))
+    advance = jax.vmap(lambda lane, pk: _advance(lane, *pk, tol))
 
-    def run_lanes(q, lane, out, evals, ptr, refill):
+    def select(mask, new, old):
+        return jax.tree_util.tree_map(
+            lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (b.ndim - 1)), a, b), new, old)
+
+    def run_lanes(q, pk, lane, out, evals, ptr, refill):
         active = q < p
-        lane, done, value = advance(lane, q)
+        lane, done, value = advance(lane, pk)
         capped = lane.steps >= max_steps
         value = jnp.where(done, value, jnp.where(lane.bracketed,
                                                  0.5 * (lane.t_lo + lane.t_hi), lane.t_lo))
@@ -227,14 +231,15 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
             cand = ptr + rank
             take = finished & (cand < count)
             q = jnp.where(take, cand, q)
-            lane = jax.tree_util.tree_map(
-                lambda new, old: jnp.where(take.reshape((-1,) + (1,) * (old.ndim - 1)), new, old),
-                init(q), lane)
+            new_pk = pair_kin(q)
+            pk = select(take, new_pk, pk)
+            lane = select(take, init(new_pk), lane)
             ptr = jnp.minimum(ptr + jnp.sum(finished, dtype=ptr.dtype), count)
-        return q, lane, out, evals, ptr
+        return q, pk, lane, out, evals, ptr
 
     q = jnp.where(jnp.arange(sizes[0]) < count, jnp.arange(sizes[0]), p)
-    lane = init(q)
+    pk = pair_kin(q)
+    lane = init(pk)
     out = jnp.zeros(p, dtype)
     evals = jnp.zeros(p, jnp.int32)
     count = jnp.minimum(jnp.asarray(count, jnp.int32), p)   # the queue holds p pairs
@@ -245,18 +250,19 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
             active = q < p
             idx = jnp.nonzero(active, size=size, fill_value=0)[0]
             keep = jnp.arange(size) < jnp.sum(active)
-            lane = _take(lane, idx)
+            lane, pk = _take(lane, idx), _take(pk, idx)
             q = jnp.where(keep, q[idx], p)
 
         def cond(c, nxt=nxt, refill=refill):
-            q, _, _, _, ptr = c
+            q, ptr = c[0], c[-1]
             busy = jnp.sum(q < p) > nxt
             return (busy | (ptr < count)) if refill else busy
 
         def body(c, refill=refill):
             return run_lanes(*c, refill)
 
-        q, lane, out, evals, ptr = jax.lax.while_loop(cond, body, (q, lane, out, evals, ptr))
+        q, pk, lane, out, evals, ptr = jax.lax.while_loop(cond, body,
+                                                          (q, pk, lane, out, evals, ptr))
     return out, evals
 
 

@@ -237,7 +237,7 @@ def test_under_jit_and_bucketing():
     swarm = llt_jax.scenarios.standard_swarm(50, seed=1)
     eager = np.asarray(lifetime_matrix(swarm, R))
     jitted = np.asarray(jax.jit(lambda s: lifetime_matrix(s, R))(swarm))
-    assert np.array_equal(eager, jitted)
+    assert same(eager, jitted)   # different buffer sizes: equal up to a few ulps
     # 50 and 52 UAVs share one padded size, hence one compiled kernel
     from llt_jax.lifetimes import _bucket
     assert _bucket(50) == _bucket(52)
