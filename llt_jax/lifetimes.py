@@ -18,7 +18,10 @@ certified step wins:
 * circles: an arc keeps its UAV at distance R from its centre, so
   |D(t+h)| <= |a_i(t+h) - a_j(t+h)| + R_i + R_j with anchors a (the centre, or
   the UAV itself when straight) moving linearly: a quadratic in h, giving
-  +inf at once for pairs circling within range of each other.
+  +inf at once for pairs circling within range of each other;
+* arc/disc (small lane pools only, where the slow circling pairs end up):
+  |D_xy| <= |p_i - c_j| + R_j with p_i followed exactly on its circle, whose
+  first exit from the allowed arc is a closed-form angle.
 
 No step can therefore jump over a time where d >= r + tol/2. The first step
 that lands at d >= r closes the bracket [t_lo, t_hi], on which d < r + tol/2.
@@ -66,6 +69,7 @@ DEFAULT_LANES = 1024
 DEFAULT_MAX_STEPS = 1 << 16  # distance evaluations per pair before giving up
 _NEWTON_RTOL = 1e-10      # relative time step below which Newton has converged
 _SHRINK = 8
+_ARC_POOL = 128   # lane pools this small also use the arc/disc bound
 _MIN_LANES = 16
 
 
@@ -105,8 +109,36 @@ def _safe_div(num, den, fill):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), fill)
 
 
-def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L):
-    """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (see module doc)."""
+def _arc_step(e, o_me, w_me, m):
+    """How long a UAV on its circle stays within m of a point e away from its centre.
+
+    Args: e = c_me - c_other (xy), o_me the vector from the UAV to its centre, w_me its
+    turn rate (rad/s), m > 0. With u the unit vector from the centre to the UAV,
+    |e + R u|^2 <= m^2 iff cos(angle(e, u)) <= gamma = (m^2 - |e|^2 - R^2) / (2 R |e|);
+    the UAV's angle moves at w_me, so the first exit is a closed-form angle over |w_me|.
+    """
+    r_me = jnp.sqrt(o_me @ o_me)
+    rho = jnp.sqrt(e @ e)
+    num = m * m - rho * rho - r_me * r_me
+    gamma = jnp.where(rho * r_me > 0, num / jnp.where(rho * r_me > 0, 2 * r_me * rho, 1.0),
+                      jnp.where(num >= 0, jnp.inf, -jnp.inf))
+    beta = jnp.arccos(jnp.clip(gamma, -1.0, 1.0))
+    ux, uy = -o_me[0], -o_me[1]
+    phi = jnp.arctan2(e[0] * uy - e[1] * ux, e[0] * ux + e[1] * uy)   # angle from e to u
+    ahead = jnp.where(w_me > 0, jnp.where(phi <= -beta, -beta - phi, 2 * jnp.pi - beta - phi),
+                      jnp.where(phi >= beta, phi - beta, phi + 2 * jnp.pi - beta))
+    inside = (jnp.abs(phi) >= beta) & (gamma > -1) & (m > 0)
+    h = jnp.where(inside, _safe_div(ahead, jnp.abs(w_me), jnp.inf), 0.0)
+    return jnp.where((gamma >= 1) & (m > 0), jnp.inf, h)
+
+
+def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):
+    """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (see module doc).
+
+    With ``arcs`` (used for small lane pools, where the slow circling pairs end up), two
+    UAVs on arcs at one climb rate also get the arc/disc bound: |D_xy| <= |p_i - c_j| + R_j
+    with p_i followed exactly on its circle (and the same with i and j swapped).
+    """
     W = vi - vj
     d2 = D @ D
     d = jnp.sqrt(d2)
@@ -141,10 +173,19 @@ def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L):
     h_in = _safe_div(-c1 - sd, c2, -jnp.inf)          # circle bound <= L on [h_in, h_out]
     h_out = _safe_div(-c1 + sd, c2, jnp.where(c0 <= 0, jnp.inf, -jnp.inf))
     usable = (m > 0) & (disc >= 0) & (h_in <= base)
-    return jnp.where(usable, jnp.maximum(base, h_out), base)
+    step = jnp.where(usable, jnp.maximum(base, h_out), base)
+    if not arcs:
+        return step
+    lxy2 = L * L - D[2] * D[2]
+    lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
+    e = a0[:2]                                   # c_i - c_j
+    ri, rj = jnp.sqrt(oi[:2] @ oi[:2]), jnp.sqrt(oj[:2] @ oj[:2])
+    h_arc = jnp.maximum(_arc_step(e, oi[:2], wi, lxy - rj), _arc_step(-e, oj[:2], wj, lxy - ri))
+    both = (wi != 0) & (wj != 0) & (ki.climb_rate == kj.climb_rate) & (lxy2 > 0)
+    return jnp.where(both, jnp.maximum(step, h_arc), step)
 
 
-def _advance(lane: _Lane, ki: Kinematics, kj: Kinematics, r, horizon, tol):
+def _advance(lane: _Lane, ki: Kinematics, kj: Kinematics, r, horizon, tol, arcs=False):
     """One distance evaluation: a certified step, or a Newton/bisection step once bracketed.
 
     Returns (new lane, finished, value): value is the lifetime when finished.
@@ -152,7 +193,7 @@ def _advance(lane: _Lane, ki: Kinematics, kj: Kinematics, r, horizon, tol):
     dtype = lane.D.dtype
     eps = jnp.finfo(dtype).eps
     d_last = jnp.linalg.norm(lane.D)
-    t_cert = lane.t_lo + _certified_step(lane.D, lane.vi, lane.vj, ki, kj, r + 0.5 * tol)
+    t_cert = lane.t_lo + _certified_step(lane.D, lane.vi, lane.vj, ki, kj, r + 0.5 * tol, arcs)
     rate = _safe_div(lane.D @ (lane.vi - lane.vj), d_last, 0.0)   # d'(t_last)
     t_newton = lane.t_last + _safe_div(r - d_last, rate, jnp.inf)
     inside = (t_newton > lane.t_lo) & (t_newton < lane.t_hi)
@@ -209,7 +250,9 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
         return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j]), horizon[qc]
 
     init = jax.vmap(lambda pk: _initial_lane(pk[0], pk[1], dtype))
-    advance = jax.vmap(lambda lane, pk: _advance(lane, *pk, tol))
+    # the arc/disc bound costs two atan2/acos per step: worth it only in small pools
+    advance = {arcs: jax.vmap(lambda lane, pk, arcs=arcs: _advance(lane, *pk, tol, arcs))
+               for arcs in (False, True)}
 
     def select(mask, new, old):
         return jax.tree_util.tree_map(
@@ -217,7 +260,7 @@ def _solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, lanes, ma
 
     def run_lanes(q, pk, lane, out, evals, ptr, refill):
         active = q < p
-        lane, done, value = advance(lane, pk)
+        lane, done, value = advance[q.shape[0] <= _ARC_POOL](lane, pk)
         capped = lane.steps >= max_steps
         value = jnp.where(done, value, jnp.where(lane.bracketed,
                                                  0.5 * (lane.t_lo + lane.t_hi), lane.t_lo))

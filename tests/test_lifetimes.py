@@ -266,3 +266,32 @@ def test_per_pair_horizon():
     assert np.array_equal(np.isinf(got), np.isinf(want))
     with pytest.raises(ValueError, match="horizon"):
         lifetime_pairs(swarm, pairs, R, -cut)
+
+
+def test_grazing_pairs_with_both_uavs_on_arcs():
+    """The same grazing pairs with the slow UAV on a 1e6 m arc instead of a line, so the
+    arc/disc bound of small lane pools is in play; the first exit moves by < 1e-8 s."""
+    pairs = ref.grazing_swarm(n=8)
+    uavs = []
+    for p in pairs:
+        b = p["b"]
+        rad = 1e6
+        left = np.array([-np.sin(b["heading"]), np.cos(b["heading"])])
+        centre = np.asarray(b["position"][:2]) + rad * left
+        uavs += [p["a"], ref.uav(b["position"], 1, b["speed"], center=tuple(centre), radius=rad,
+                                 climb_rate=b.get("climb_rate", 0.0))]
+    m = np.asarray(lifetime_matrix(swarm_of(uavs), R))
+    for k, p in enumerate(pairs):
+        assert abs(m[2 * k, 2 * k + 1] - p["t_exit"]) < 1e-6, p
+
+
+def test_circling_pairs_long_horizon_against_reference():
+    """Arc/arc pairs that stay linked for minutes (the slow tail of the solver)."""
+    rng = np.random.default_rng(17)
+    uavs = random_uavs(rng, 10, 700, states=(-1, 1), radius=(50, 250))
+    m = np.asarray(lifetime_matrix(swarm_of(uavs), R, 1500.0))
+    long = [(i, j) for i, j in linked_pairs(m) if 60 < m[i, j] < 1500]
+    assert len(long) >= 3
+    for i, j in long[:4]:
+        want = ref.first_break(uavs[i], uavs[j], R, 1500.0)
+        assert abs(m[i, j] - want) < 1e-6, (i, j, m[i, j], want)
