@@ -5,7 +5,8 @@ Public surface:
 * :class:`Swarm` - per-UAV state (constant-curvature motion), ``Swarm.from_hello``.
 * :func:`positions`, :func:`velocities`, :func:`turn_centers` - motion.
 * :func:`lifetime_matrix`, :func:`lifetime_links` (COO), :func:`lifetime_pairs`,
-  :func:`pair_lifetime` - link lifetimes.
+  :func:`pair_lifetime`, :func:`linked_pairs`, :func:`lifetime_pairs_sharded` (multi-device)
+  - link lifetimes.
 * :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
   :func:`route_lifetime` - max-min routes.
 * :func:`smooth_turn_plan`, :func:`plan_lifetimes`, :func:`recompute_lifetimes` -
@@ -20,7 +21,7 @@ Public surface:
 from .estimation import estimate_swarm
 from .formats import load_array, read_swarm, save_array, write_swarm
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links, lifetime_matrix,
-                        lifetime_pairs, pair_lifetime)
+                        lifetime_pairs, linked_pairs, pair_lifetime)
 from .mobility import (Plan, SmoothTurn, advance_swarm, plan_positions, plan_state,
                        segment_counts, smooth_turn_plan)
 from .motion import positions, turn_centers, velocities
@@ -33,12 +34,14 @@ from .scenarios import standard_swarm
 from .sensitivity import (LifetimeUncertainty, PairGradients, best_route_lifetime,
                           bottleneck_links, differentiable_route_lifetime,
                           differentiable_route_lifetimes, lifetime_uncertainty, pair_gradients)
+from .sharding import lifetime_pairs_sharded
 from .swarm import Swarm, parse_state, validate_swarm
 
 __all__ = [
     "Swarm", "parse_state", "validate_swarm",
     "positions", "velocities", "turn_centers",
-    "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
+    "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime", "linked_pairs",
+    "lifetime_pairs_sharded",
     "DEFAULT_HORIZON", "DEFAULT_TOL",
     "route_lifetimes", "widest_route", "widest_routes_from", "SourceRoutes",
     "route_from_predecessors", "route_lifetime", "validate_llt",

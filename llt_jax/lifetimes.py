@@ -549,8 +549,9 @@ def _count_pairs(position, ranges, pi, pj):
     return jnp.sum(_linked_pairs(position, ranges, pi, pj))
 
 
-@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "with_evals"))
-def _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, with_evals):
+def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, with_evals):
+    """Lifetimes of the pairs (pi, pj) with a queue of ``size`` linked pairs (traceable;
+    the body of :func:`lifetime_pairs`, also run per device by :mod:`llt_jax.sharding`)."""
     kin = kinematics(swarm)
     linked = _linked_pairs(kin.position, ranges, pi, pj)
     order, count, ranks = _compact(linked, size)
@@ -561,6 +562,9 @@ def _pairs_kernel(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, w
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
     out = jnp.where(pi == pj, jnp.inf, jnp.where(linked & (ranks > size), jnp.nan, out))
     return out, jnp.zeros(pi.shape, jnp.int32).at[slot].set(evals, mode="drop")
+
+
+_pairs_kernel = jax.jit(pairs_solve, static_argnames=("size", "lanes", "max_steps", "with_evals"))
 
 
 def check_pairs(pairs, n: int):
