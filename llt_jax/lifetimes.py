@@ -161,10 +161,13 @@ def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = F
     def offset(v, w):
         return jnp.stack([_safe_div(-v[1], w, 0.0), _safe_div(v[0], w, 0.0), jnp.zeros_like(w)])
     oi, oj = offset(vi, wi), offset(vj, wj)
-    a0 = D + oi - oj
+    # same rate: the relative offset straight from W, without cancelling two large offsets
+    # (turn radii of 1e12 m in float32)
+    o_rel = jnp.where(same_rate, offset(W, wi), oi - oj)
+    a0 = D + o_rel
     a1 = jnp.where(wi != 0, vi * jnp.array([0, 0, 1], D.dtype), vi) - \
         jnp.where(wj != 0, vj * jnp.array([0, 0, 1], D.dtype), vj)
-    rho = jnp.where(same_rate, jnp.linalg.norm(oi - oj),
+    rho = jnp.where(same_rate, jnp.linalg.norm(o_rel),
                     jnp.linalg.norm(oi) + jnp.linalg.norm(oj))
     m = L - rho
     c2, c1, c0 = a1 @ a1, a0 @ a1, a0 @ a0 - m * m
@@ -181,7 +184,9 @@ def _certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = F
     e = a0[:2]                                   # c_i - c_j
     ri, rj = jnp.sqrt(oi[:2] @ oi[:2]), jnp.sqrt(oj[:2] @ oj[:2])
     h_arc = jnp.maximum(_arc_step(e, oi[:2], wi, lxy - rj), _arc_step(-e, oj[:2], wj, lxy - ri))
-    both = (wi != 0) & (wj != 0) & (ki.climb_rate == kj.climb_rate) & (lxy2 > 0)
+    # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
+    both = ((wi != 0) & (wj != 0) & (ki.climb_rate == kj.climb_rate) & (lxy2 > 0)
+            & (ri < 10 * L) & (rj < 10 * L))
     return jnp.where(both, jnp.maximum(step, h_arc), step)
 
 
@@ -502,7 +507,8 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
         bound is too small the whole matrix is NaN off the diagonal.
       lanes: size of the solver's lane pool (tuning, not semantics).
       max_steps: distance evaluations per pair before the solver stops and
-        reports its certified lower bound (never reached in practice).
+        reports its certified lower bound (never reached in practice; such a
+        pair shows ``max_steps`` in the evaluation counts).
       return_evaluations: also return the (N, N) int count of distance
         evaluations per pair (not differentiable).
 

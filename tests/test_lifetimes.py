@@ -295,3 +295,15 @@ def test_circling_pairs_long_horizon_against_reference():
     for i, j in long[:4]:
         want = ref.first_break(uavs[i], uavs[j], R, 1500.0)
         assert abs(m[i, j] - want) < 1e-6, (i, j, m[i, j], want)
+
+
+def test_nearly_straight_equal_turn_rates(float32):
+    """Two UAVs with the same tiny curvature (radius 1e12 m) behave as straight ones,
+    in float32 too: the circle bound must not lose them to cancellation."""
+    a = dict(position=[0.0, 0.0, 100.0], heading=0.0, speed=20.0)
+    b = dict(position=[100.0, 0.0, 100.0], heading=0.0, speed=30.0)
+    for kappa in (0.0, 1e-12):
+        s = Swarm.create([a["position"], b["position"]], [0.0, 0.0], [20.0, 30.0],
+                         [kappa, kappa * 20.0 / 30.0])   # equal turn rates kappa V
+        got = float(lifetime_matrix(s, R)[0, 1])
+        assert abs(got - 70.0) < 1e-3, (kappa, got)   # (800 - 100) / (30 - 20)
