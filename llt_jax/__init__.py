@@ -28,8 +28,8 @@ from .motion import positions, turn_centers, velocities
 from .plan_lifetimes import plan_lifetimes
 from .recompute import (Links, Predictions, format_recomputation_table, plan_links,
                         recompute_lifetimes, recomputation_table)
-from .routes import (SourceRoutes, route_from_predecessors, route_lifetime, route_lifetimes,
-                     validate_llt, widest_route, widest_routes_from)
+from .routes import (SourceRoutes, fewest_hop_route, route_from_predecessors, route_lifetime,
+                     route_lifetimes, validate_llt, widest_route, widest_routes_from)
 from .scenarios import standard_swarm
 from .sensitivity import (LifetimeUncertainty, PairGradients, best_route_lifetime,
                           bottleneck_links, differentiable_route_lifetime,
@@ -43,7 +43,7 @@ __all__ = [
     "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime", "linked_pairs",
     "lifetime_pairs_sharded",
     "DEFAULT_HORIZON", "DEFAULT_TOL",
-    "route_lifetimes", "widest_route", "widest_routes_from", "SourceRoutes",
+    "route_lifetimes", "widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
     "route_from_predecessors", "route_lifetime", "validate_llt",
     "read_swarm", "write_swarm", "save_array", "load_array",
     "standard_swarm",

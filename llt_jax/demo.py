@@ -100,26 +100,8 @@ def _demo_route(swarm, llt):
     if len(route) == 0:
         print(f"no route between UAVs {src} and {dst}")
         return None
-    hops = _fewest_hops(llt > 0, int(src), int(dst))
+    hops = routes.fewest_hop_route(llt, int(src), int(dst))
     hop_life = routes.route_lifetime(hops, llt)
     print(f"best route {src} -> {dst}: {len(route) - 1} hops, lifetime {life:.3f} s; "
           f"shortest-hop route: {len(hops) - 1} hops, lifetime {hop_life:.3f} s")
     return route
-
-
-def _fewest_hops(adj, src, dst):
-    """Breadth-first shortest-hop route (the baseline routing the report improves on)."""
-    pred = np.full(adj.shape[0], -1)
-    pred[src] = src
-    frontier = [src]
-    while frontier and pred[dst] < 0:
-        nxt = []
-        for u in frontier:
-            for v in np.flatnonzero(adj[u] & (pred < 0)):
-                pred[v] = u
-                nxt.append(v)
-        frontier = nxt
-    path = [dst]
-    while path[-1] != src:
-        path.append(pred[path[-1]])
-    return np.array(path[::-1])

@@ -58,7 +58,7 @@ import numpy as np
 
 from .motion import Kinematics, kinematics, mean_velocity_and_velocity
 from .neighbours import candidates, count_candidates
-from .swarm import Swarm
+from .swarm import Swarm, float_dtype
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime", "DEFAULT_TOL",
            "DEFAULT_HORIZON"]
@@ -445,7 +445,7 @@ def _links(swarm, comm_range, horizon, tol, max_candidates, lanes, max_steps, wi
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     _check_args(horizon, tol)
     n = swarm.position.shape[0]
-    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    dtype = float_dtype(swarm)
     padded, ranges = _padded(swarm, uav_ranges(comm_range, n, dtype), _bucket(n))
     n_pad = padded.position.shape[0]
     valid = jnp.arange(n_pad) < n
@@ -479,7 +479,7 @@ def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
     Host function (the output length is data dependent); not jittable.
     """
     n = swarm.position.shape[0]
-    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    dtype = float_dtype(swarm)
     ranges = uav_ranges(comm_range, n, dtype)
     valid = jnp.ones(n, bool)
     size = _bucket(max(1, int(_count_candidates(swarm.position, ranges, valid))))
@@ -603,7 +603,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     _check_args(horizon, tol)
     n = swarm.position.shape[0]
     pairs = check_pairs(pairs, n)
-    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    dtype = float_dtype(swarm)
     ranges = uav_ranges(comm_range, n, dtype)
     pi, pj = pairs[:, 0], pairs[:, 1]
     size = _queue_size(lambda: _count_pairs(swarm.position, ranges, pi, pj),

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .lifetimes import DEFAULT_TOL, lifetime_pairs
+from .lifetimes import DEFAULT_TOL, lifetime_pairs, uav_ranges
 from .mobility import Plan, _segment_index, _take_segments, advance_swarm, plan_positions
 from .swarm import Swarm
 
@@ -183,17 +183,8 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
 # --------------------------------------------------------------------------- public API
 
 def _check_ranges(comm_range, n, dtype):
-    r = np.asarray(comm_range, dtype)
-    if r.ndim == 0:
-        r = np.full(n, r)
-    if r.shape != (n,):
-        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
-                         f"got shape {r.shape}")
-    bad = np.flatnonzero(~(np.isfinite(r) & (r > 0)))
-    if bad.size:
-        raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, got "
-                         f"{r[bad[0]]}")
-    return r
+    """One range per UAV as a NumPy array (the engine's check and messages)."""
+    return np.asarray(uav_ranges(comm_range, n, dtype))
 
 
 def _check_times(name, value, shape, dtype):

@@ -44,7 +44,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-__all__ = ["route_lifetimes", "widest_route", "widest_routes_from", "SourceRoutes",
+__all__ = ["route_lifetimes", "widest_route", "fewest_hop_route", "widest_routes_from",
+           "SourceRoutes",
            "route_from_predecessors", "route_lifetime", "validate_llt",
            "SYMMETRY_RTOL", "SYMMETRY_ATOL"]
 
@@ -434,6 +435,17 @@ def widest_route(llt, src, dst) -> tuple[np.ndarray, float]:
         return np.zeros(0, np.int64), 0.0
     pred = np.asarray(_bfs_at_threshold(x, src, dst, t))
     return route_from_predecessors(pred, src, dst), float(t)
+
+
+def fewest_hop_route(llt, src, dst) -> np.ndarray:
+    """The route with the fewest hops over any links (LLT > 0), ignoring lifetimes: the
+    shortest-hop routing the report improves on. Empty when ``dst`` is not reachable."""
+    x = validate_llt(llt)
+    n = x.shape[0]
+    src = _check_node(src, n, "src")
+    dst = _check_node(dst, n, "dst")
+    pred = np.asarray(_bfs_at_threshold(x, src, dst, jnp.zeros((), x.dtype)))
+    return route_from_predecessors(pred, src, dst)
 
 
 # --------------------------------------------------------------------------- one source

@@ -70,7 +70,7 @@ import numpy as np
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, lifetime_matrix,
                         lifetime_pairs, linked_pairs, uav_ranges)
 from .routes import route_lifetimes, validate_llt
-from .swarm import Swarm
+from .swarm import Swarm, float_dtype
 
 __all__ = ["PairGradients", "pair_gradients", "LifetimeUncertainty", "lifetime_uncertainty",
            "bottleneck_links", "differentiable_route_lifetimes",
@@ -80,10 +80,6 @@ _MC_LANES = 1 << 18    # pairs x samples per Monte-Carlo call (memory bound)
 
 
 # --------------------------------------------------------------------------- helpers
-
-def _dtype(swarm: Swarm):
-    return jnp.result_type(jnp.asarray(swarm.position).dtype, float)
-
 
 def _pair_swarm(swarm: Swarm, pairs) -> Swarm:
     """Swarm of 2P rows: row 2p is UAV pairs[p, 0], row 2p + 1 is UAV pairs[p, 1]."""
@@ -139,7 +135,7 @@ def pair_gradients(swarm: Swarm, comm_range, pairs=None, horizon=DEFAULT_HORIZON
       for i == j.
     """
     n = swarm.position.shape[0]
-    dtype = _dtype(swarm)
+    dtype = float_dtype(swarm)
     pairs = (jnp.asarray(linked_pairs(swarm, comm_range)) if pairs is None
              else check_pairs(pairs, n))
     p = pairs.shape[0]
@@ -298,7 +294,7 @@ def lifetime_uncertainty(swarm: Swarm, comm_range, position_sigma, speed_sigma=0
     Returns:
       :class:`LifetimeUncertainty` with per-pair arrays in the swarm's dtype.
     """
-    dtype = _dtype(swarm)
+    dtype = float_dtype(swarm)
     swarm = Swarm(*[jnp.asarray(f, dtype) for f in swarm])
     sigma = _sigmas(swarm, position_sigma, speed_sigma, heading_sigma, curvature_sigma,
                     climb_sigma, dtype)

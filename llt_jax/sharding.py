@@ -18,7 +18,7 @@ from jax.sharding import Mesh, PartitionSpec
 
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                         _check_args, check_pairs, pairs_solve, uav_ranges)
-from .swarm import Swarm
+from .swarm import Swarm, float_dtype
 
 __all__ = ["lifetime_pairs_sharded"]
 
@@ -53,7 +53,7 @@ def lifetime_pairs_sharded(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORI
     padded = np.zeros((per * k, 2), np.int64)
     padded[:p] = pairs
     dealt = padded[order]
-    dtype = jnp.result_type(jnp.asarray(swarm.position).dtype, float)
+    dtype = float_dtype(swarm)
     ranges = uav_ranges(comm_range, n, dtype)
 
     def local(pi, pj, swarm, ranges):

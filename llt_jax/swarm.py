@@ -14,7 +14,7 @@ from typing import NamedTuple, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Swarm", "STATES", "parse_state", "validate_swarm"]
+__all__ = ["Swarm", "STATES", "parse_state", "validate_swarm", "float_dtype"]
 
 #: Movement states of the report's Hello message and their direction sign.
 STATES = {"cw": -1, "clockwise": -1, "ccw": 1, "counterclockwise": 1,
@@ -123,6 +123,11 @@ class Swarm(NamedTuple):
                         f"got {heading_a[k]}")
                 psi[k] = heading_a[k]
         return cls.create(position, np.angle(np.exp(1j * psi)), speed, curvature, climb)
+
+
+def float_dtype(swarm: Swarm):
+    """The floating dtype computations on ``swarm`` run in (its positions', at least float)."""
+    return jnp.result_type(jnp.asarray(swarm.position).dtype, float)
 
 
 def parse_state(value, row: int | None = None) -> int:

@@ -596,3 +596,22 @@ def test_cli_unknown_suffix(tmp_path):
     path.write_text("0")
     with pytest.raises(ValueError, match="npy"):
         _cli([str(path), "--src", "0", "--dst", "0"])
+
+
+def test_fewest_hop_route_against_unweighted_shortest_paths():
+    from scipy.sparse.csgraph import shortest_path
+
+    from llt_jax.routes import fewest_hop_route
+    rng = np.random.default_rng(31)
+    for n in (2, 9, 40):
+        x = np.triu(rng.random((n, n)) < 0.12, 1) * rng.uniform(1, 50, (n, n))
+        x = x + x.T
+        hops = shortest_path(x > 0, unweighted=True, directed=False)
+        for src, dst in [(0, n - 1), (n // 2, 0)]:
+            route = fewest_hop_route(x, src, dst)
+            if np.isinf(hops[src, dst]):
+                assert len(route) == 0
+                continue
+            assert route[0] == src and route[-1] == dst
+            assert len(route) - 1 == hops[src, dst]
+            assert all(x[a, b] > 0 for a, b in zip(route[:-1], route[1:]))
