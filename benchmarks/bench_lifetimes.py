@@ -37,7 +37,7 @@ import baselines  # noqa: E402
 import reference  # noqa: E402
 
 from llt_jax import lifetime_matrix  # noqa: E402
-from llt_jax.formats import atomic_write  # noqa: E402
+from llt_jax.io.atomic import atomic_write  # noqa: E402
 from llt_jax.scenarios import standard_swarm  # noqa: E402
 
 RANGE, HORIZON = 800.0, 3600.0

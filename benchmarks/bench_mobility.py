@@ -47,7 +47,7 @@ def dense_check(plan, links, comm_range, sample: int, seed: int, chunk: int = 1 
     from establishment to just past the termination, 1 cm of relative motion per step."""
     import jax
 
-    from llt_jax.mobility import Plan, plan_positions
+    from llt_jax import Plan, plan_positions
 
     rng = np.random.default_rng(seed)
     done = np.flatnonzero(np.isfinite(links.terminated))
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", args.precision == "float64")
-    from llt_jax.mobility import SmoothTurn, segment_counts, smooth_turn_plan
+    from llt_jax import SmoothTurn, segment_counts, smooth_turn_plan
     from llt_jax.recompute import plan_links, recompute_lifetimes, recomputation_table
     from llt_jax.scenarios import area_side
 

@@ -167,7 +167,7 @@ def main(argv=None) -> int:
         jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
-    from llt_jax.routes import route_lifetimes
+    from llt_jax import route_lifetimes
 
     dtype = np.float32 if args.precision == "float32" else np.float64
     rows = []

@@ -27,7 +27,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from llt_jax.demo import save_figure
+from llt_jax.plotting import save_figure
 from llt_jax.scenarios import standard_swarm
 from llt_jax.sensitivity import lifetime_uncertainty
 

@@ -31,8 +31,8 @@ import numpy as np
 import optax
 
 from llt_jax import Swarm, lifetime_matrix, lifetime_pairs, positions
-from llt_jax.demo import save_figure
-from llt_jax.sensitivity import best_route_lifetime, bottleneck_links
+from llt_jax.plotting import save_figure
+from llt_jax import best_route_lifetime, bottleneck_links
 
 RANGE = 800.0      # m
 HORIZON = 600.0    # s

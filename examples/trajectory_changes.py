@@ -22,8 +22,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from llt_jax.demo import save_figure
-from llt_jax.mobility import SmoothTurn, plan_positions, plan_state, smooth_turn_plan
+from llt_jax.plotting import save_figure
+from llt_jax import SmoothTurn, plan_positions, plan_state, smooth_turn_plan
 from llt_jax.motion import positions
 from llt_jax.recompute import (format_recomputation_table, plan_links, recompute_lifetimes,
                                recomputation_table)

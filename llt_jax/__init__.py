@@ -1,59 +1,94 @@
 """llt_jax: exact, certified, differentiable link lifetimes for UAV swarms.
 
-Public surface:
+The public surface is flat: every name below is ``llt_jax.<name>``. Submodules load
+on first use (so ``import llt_jax`` and the command line start without importing
+JAX); ``from llt_jax import X`` and static type checkers see the same names.
 
-* :class:`Swarm` - per-UAV state (constant-curvature motion), ``Swarm.from_hello``.
-* :func:`positions`, :func:`velocities`, :func:`turn_centers` - motion.
-* :func:`lifetime_matrix`, :func:`lifetime_links` (COO), :func:`lifetime_pairs`,
-  :func:`pair_lifetime`, :func:`linked_pairs`, :func:`lifetime_pairs_sharded` (multi-device)
-  - link lifetimes.
-* :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
-  :func:`route_lifetime` - max-min routes.
-* :func:`smooth_turn_plan`, :func:`plan_lifetimes`, :func:`recompute_lifetimes` -
-  smooth-turn mobility, ground truth along plans, recomputation at changes.
-* :func:`estimate_swarm` - trajectories from three GPS fixes.
-* :func:`pair_gradients`, :func:`lifetime_uncertainty`,
-  :func:`differentiable_route_lifetimes` - sensitivity studies (gradients flow
-  through :func:`lifetime_matrix` and friends by a custom JVP).
-* :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array` - files.
+* State and motion: :class:`Swarm`, :func:`positions`, :func:`velocities`,
+  :func:`turn_centers`, :func:`advance_swarm`.
+* Link lifetimes: :func:`lifetime_matrix`, :func:`lifetime_links` (COO),
+  :func:`lifetime_pairs`, :func:`pair_lifetime`, :func:`linked_pairs`,
+  :func:`lifetime_pairs_sharded` (multi-device).
+* Routes: :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
+  :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
+* Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
+  :func:`plan_state`, :func:`plan_lifetimes` (ground truth), :func:`recompute_lifetimes`.
+* Estimation from GPS fixes: :func:`estimate_swarm`.
+* Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
+  :func:`best_route_lifetime`.
+* Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`.
 """
 
-from .estimation import estimate_swarm
-from .formats import load_array, read_swarm, save_array, write_swarm
-from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links, lifetime_matrix,
-                        lifetime_pairs, linked_pairs, pair_lifetime)
-from .mobility import (Plan, SmoothTurn, advance_swarm, plan_positions, plan_state,
-                       segment_counts, smooth_turn_plan)
-from .motion import positions, turn_centers, velocities
-from .plan_lifetimes import plan_lifetimes
-from .recompute import (Links, Predictions, format_recomputation_table, plan_links,
-                        recompute_lifetimes, recomputation_table)
-from .routes import (SourceRoutes, fewest_hop_route, route_from_predecessors, route_lifetime,
-                     route_lifetimes, validate_llt, widest_route, widest_routes_from)
-from .scenarios import standard_swarm
-from .sensitivity import (LifetimeUncertainty, PairGradients, best_route_lifetime,
-                          bottleneck_links, differentiable_route_lifetime,
-                          differentiable_route_lifetimes, lifetime_uncertainty, pair_gradients)
-from .sharding import lifetime_pairs_sharded
-from .swarm import Swarm, parse_state, validate_swarm
+from __future__ import annotations
 
-__all__ = [
-    "Swarm", "parse_state", "validate_swarm",
-    "positions", "velocities", "turn_centers",
-    "lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime", "linked_pairs",
-    "lifetime_pairs_sharded",
-    "DEFAULT_HORIZON", "DEFAULT_TOL",
-    "route_lifetimes", "widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
-    "route_from_predecessors", "route_lifetime", "validate_llt",
-    "read_swarm", "write_swarm", "save_array", "load_array",
-    "standard_swarm",
-    "SmoothTurn", "Plan", "smooth_turn_plan", "plan_positions", "plan_state", "advance_swarm",
-    "segment_counts", "plan_lifetimes",
-    "Links", "Predictions", "plan_links", "recompute_lifetimes", "recomputation_table",
-    "format_recomputation_table",
-    "estimate_swarm",
-    "PairGradients", "pair_gradients", "LifetimeUncertainty", "lifetime_uncertainty",
-    "bottleneck_links", "differentiable_route_lifetimes", "differentiable_route_lifetime",
-    "best_route_lifetime",
-]
-__version__ = "0.1.0"
+import importlib
+from typing import TYPE_CHECKING
+
+__version__ = "0.2.0"
+
+# public name -> the module that defines it
+_EXPORTS = {
+    "swarm": ["Swarm", "parse_state", "validate_swarm"],
+    "motion": ["positions", "velocities", "turn_centers", "advance_swarm"],
+    "lifetimes": ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
+                  "linked_pairs", "DEFAULT_HORIZON", "DEFAULT_TOL"],
+    "sharding": ["lifetime_pairs_sharded"],
+    "routing.checks": ["validate_llt"],
+    "routing.dense": ["route_lifetimes"],
+    "routing.paths": ["widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
+                      "route_from_predecessors", "route_lifetime"],
+    "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
+                          "differentiable_route_lifetime"],
+    "plans": ["Plan", "plan_positions", "plan_state", "segment_counts"],
+    "mobility": ["SmoothTurn", "smooth_turn_plan"],
+    "ground_truth": ["plan_lifetimes"],
+    "recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
+                  "recomputation_table", "format_recomputation_table"],
+    "estimation": ["estimate_swarm"],
+    "sensitivity": ["PairGradients", "pair_gradients", "LifetimeUncertainty",
+                    "lifetime_uncertainty", "best_route_lifetime"],
+    "io.swarm_csv": ["read_swarm", "write_swarm"],
+    "io.arrays": ["save_array", "load_array"],
+    "scenarios": ["standard_swarm"],
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'llt_jax' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value      # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:   # the same names, for type checkers and IDEs
+    from .estimation import estimate_swarm  # noqa: F401
+    from .ground_truth import plan_lifetimes  # noqa: F401
+    from .io.arrays import load_array, save_array  # noqa: F401
+    from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
+                            lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
+    from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401
+    from .motion import advance_swarm, positions, turn_centers, velocities  # noqa: F401
+    from .plans import Plan, plan_positions, plan_state, segment_counts  # noqa: F401
+    from .recompute import (Links, Predictions, format_recomputation_table,  # noqa: F401
+                            plan_links, recomputation_table, recompute_lifetimes)
+    from .routing.checks import validate_llt  # noqa: F401
+    from .routing.dense import route_lifetimes  # noqa: F401
+    from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
+                                    differentiable_route_lifetimes)
+    from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401
+                                route_from_predecessors, route_lifetime, widest_route,
+                                widest_routes_from)
+    from .scenarios import standard_swarm  # noqa: F401
+    from .sensitivity import (LifetimeUncertainty, PairGradients,  # noqa: F401
+                              best_route_lifetime, lifetime_uncertainty, pair_gradients)
+    from .sharding import lifetime_pairs_sharded  # noqa: F401
+    from .swarm import Swarm, parse_state, validate_swarm  # noqa: F401

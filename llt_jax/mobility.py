@@ -5,7 +5,7 @@ position and heading and picks its next motion: a turn about a centre on the
 line perpendicular to its heading (CW or CCW, radius R), or a straight line,
 for a *wait time*. Each segment is the engine's constant-curvature motion
 (:mod:`llt_jax.motion`), so a :class:`Plan` is S padded segments per UAV and the
-lifetimes engine applies segment by segment (:mod:`llt_jax.plan_lifetimes`).
+lifetimes engine applies segment by segment (:mod:`llt_jax.ground_truth`).
 
 **Model** (:class:`SmoothTurn`): wait uniform in [min_wait, max_wait] (the
 report) or exponential with mean ``mean_wait`` (the original ST model); radius
@@ -46,13 +46,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .motion import kinematics, mean_velocity_and_velocity
+from .motion import advance_swarm
+from .numerics import TWO_PI
+from .plans import Plan
 from .swarm import Swarm
 
-__all__ = ["SmoothTurn", "Plan", "smooth_turn_plan", "plan_positions", "plan_state",
-           "advance_swarm", "segment_counts"]
-
-_TWO_PI = 2.0 * math.pi
+__all__ = ["SmoothTurn", "smooth_turn_plan"]
 
 
 class SmoothTurn(NamedTuple):
@@ -96,135 +95,6 @@ class SmoothTurn(NamedTuple):
     climb_prob: float = 0.0
     max_climb_rate: float = 0.0
 
-
-class Plan(NamedTuple):
-    """Piecewise constant-curvature trajectories of N UAVs, S segments each (a pytree).
-
-    Attributes:
-      start: (N, S) segment start times, s, ascending per row; ``start[:, 0]``
-        is the plan's first time; unused (padding) entries are +inf.
-      segments: a :class:`Swarm` whose leaves have shape (N, S) (position
-        (N, S, 3)): each segment's state at its start time. Padding repeats the
-        last segment.
-      end: () s; the plan was generated up to this time. Positions later are
-        the last segment extrapolated.
-
-    Segment k of UAV i holds on [start[i, k], start[i, k+1]).
-    """
-
-    start: jnp.ndarray
-    segments: Swarm
-    end: jnp.ndarray
-
-
-# --------------------------------------------------------------------------- motion helpers
-
-def _wrap(angle):
-    """Angle wrapped to [-pi, pi)."""
-    return jnp.remainder(angle + math.pi, _TWO_PI) - math.pi
-
-
-def advance_swarm(swarm: Swarm, dt) -> Swarm:
-    """Every UAV moved on by ``dt`` along its own constant-curvature motion.
-
-    Args:
-      swarm: the swarm (any leading shape, e.g. (N,)).
-      dt: s, a scalar or one per UAV (broadcast against ``swarm.speed``).
-
-    Returns:
-      The swarm at time +dt: p + dt * (mean velocity over dt) (the chord of
-      :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
-      speed, curvature and climb rate unchanged.
-    """
-    dt = jnp.broadcast_to(jnp.asarray(dt, jnp.asarray(swarm.speed).dtype),
-                          jnp.shape(swarm.speed))
-    mean, _ = mean_velocity_and_velocity(kinematics(swarm), dt)
-    return swarm._replace(
-        position=jnp.asarray(swarm.position) + dt[..., None] * mean,
-        heading=_wrap(jnp.asarray(swarm.heading) + swarm.curvature * swarm.speed * dt))
-
-
-def _take_segments(plan: Plan, uav, seg) -> Swarm:
-    return jax.tree_util.tree_map(lambda a: a[uav, seg], plan.segments)
-
-
-@jax.jit
-def _segment_index(start, t):
-    """Index of the segment holding at t, per UAV row of ``start`` (0 before the plan)."""
-    idx = jax.vmap(lambda row, tt: jnp.searchsorted(row, tt, side="right"))(start, t)
-    return jnp.maximum(idx - 1, 0)
-
-
-@jax.jit
-def _positions_kernel(plan: Plan, t):
-    n = plan.start.shape[0]
-    tt = jnp.broadcast_to(t[:, None], (t.shape[0], n)).T            # (N, T)
-    k = _segment_index(plan.start, tt)                               # (N, T)
-    uav = jnp.arange(n)[:, None]
-    seg = _take_segments(plan, uav, k)
-    dt = tt - plan.start[uav, k]
-    mean, _ = mean_velocity_and_velocity(kinematics(seg), dt)
-    return jnp.swapaxes(seg.position + dt[..., None] * mean, 0, 1)   # (T, N, 3)
-
-
-def plan_positions(plan: Plan, t) -> jnp.ndarray:
-    """Positions of every UAV of a plan at time(s) t.
-
-    Args:
-      plan: the plan.
-      t: s, a scalar or a 1-D array of times.
-
-    Returns:
-      (N, 3) for a scalar t, else (T, N, 3) positions, m: in the segment k with
-      start[k] <= t < start[k+1], p_k + (t - start[k]) * (mean velocity), the
-      chord formula of :mod:`llt_jax.motion`.
-    """
-    dtype = plan.start.dtype
-    t = jnp.asarray(t, dtype)
-    if t.ndim > 1:
-        raise ValueError(f"t: expected a scalar or a 1-D array of times, got shape {t.shape}")
-    out = _positions_kernel(plan, jnp.atleast_1d(t))
-    return out[0] if t.ndim == 0 else out
-
-
-@jax.jit
-def _state_kernel(plan: Plan, uav, t):
-    k = _segment_index(plan.start[uav], t[:, None])[:, 0]
-    seg = _take_segments(plan, uav, k)
-    return advance_swarm(seg, t - plan.start[uav, k])
-
-
-def plan_state(plan: Plan, t, uavs=None) -> Swarm:
-    """The swarm state a plan gives at time t: what each UAV would broadcast then.
-
-    Args:
-      plan: the plan.
-      t: s, a scalar, or one time per row of ``uavs``.
-      uavs: optional (M,) integer UAV indices (default: all N UAVs, in order).
-
-    Returns:
-      A :class:`Swarm` with one row per requested UAV: position and heading at
-      t along the active segment (a change at exactly t counts as made), and
-      that segment's speed, curvature and climb rate.
-    """
-    n = plan.start.shape[0]
-    uav = jnp.arange(n) if uavs is None else jnp.asarray(uavs)
-    if uav.ndim != 1 or not jnp.issubdtype(uav.dtype, jnp.integer):
-        raise ValueError(f"uavs: expected a 1-D integer array, got shape {uav.shape} "
-                         f"dtype {uav.dtype}")
-    if uav.size and (int(uav.min()) < 0 or int(uav.max()) >= n):
-        raise ValueError(f"uavs: indices must lie in [0, {n}), got [{int(uav.min())}, "
-                         f"{int(uav.max())}]")
-    t = jnp.asarray(t, plan.start.dtype)
-    if t.ndim > 1 or (t.ndim == 1 and t.shape[0] != uav.shape[0]):
-        raise ValueError(f"t: expected a scalar or one time per UAV ({uav.shape[0]},), "
-                         f"got shape {t.shape}")
-    return _state_kernel(plan, uav, jnp.broadcast_to(t, uav.shape))
-
-
-def segment_counts(plan: Plan) -> np.ndarray:
-    """(N,) number of real (unpadded) segments of every UAV."""
-    return np.sum(np.isfinite(np.asarray(plan.start)), axis=1)
 
 
 # --------------------------------------------------------------------------- the model
@@ -396,7 +266,7 @@ def _change(model: SmoothTurn, g: _Geometry, key, c: _Carry):
     # turn toward the interior: angle to sweep before heading at the centre
     to_centre = g.centre - xy
     bearing = jnp.arctan2(to_centre[:, 1], to_centre[:, 0])
-    sweep = [jnp.remainder(o[0] * (bearing - psi), _TWO_PI) for o in options]
+    sweep = [jnp.remainder(o[0] * (bearing - psi), TWO_PI) for o in options]
 
     (s1, rmax1, allowed1, ok1), (s2, rmax2, allowed2, ok2) = options
     forced = want_straight & ~straight_ok
@@ -564,3 +434,4 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
     segs = Swarm(*[jnp.asarray(f[:, :size][rows, fill]) for f in segs])
     start = np.where(used, start, np.inf)
     return Plan(jnp.asarray(start), segs, jnp.asarray(duration, start.dtype))
+

@@ -16,14 +16,11 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from .numerics import sinc_from_sin, wrap_angle
 from .swarm import Swarm
 
-__all__ = ["positions", "velocities", "turn_centers", "Kinematics", "kinematics",
+__all__ = ["positions", "velocities", "turn_centers", "advance_swarm", "Kinematics", "kinematics",
            "mean_velocity_and_velocity"]
-
-# Below this |phi/2| the sinc uses its series (error < 1e-17 relative).
-_SERIES_BELOW = 1e-3
-
 
 class Kinematics(NamedTuple):
     """Per-UAV motion constants in the form the kernels use (heading as a unit vector)."""
@@ -43,17 +40,6 @@ def kinematics(swarm: Swarm) -> Kinematics:
                       jnp.asarray(swarm.climb_rate))
 
 
-def _sinc(x, sin_x):
-    """sin(x)/x from a precomputed sin(x), with its series near 0.
-
-    The double ``where`` keeps gradients free of NaN at x = 0.
-    """
-    small = jnp.abs(x) < _SERIES_BELOW
-    safe = jnp.where(small, 1.0, x)
-    x2 = x * x
-    return jnp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sin_x / safe)
-
-
 def mean_velocity_and_velocity(k: Kinematics, t):
     """Mean velocity over [0, t] and velocity at t, both (..., 3) m/s.
 
@@ -66,7 +52,7 @@ def mean_velocity_and_velocity(k: Kinematics, t):
     hx, hy = k.direction[..., 0], k.direction[..., 1]
     mx, my = hx * c - hy * s, hy * c + hx * s          # heading rotated by phi/2
     vx, vy = mx * c - my * s, my * c + mx * s          # rotated by phi
-    chord = k.speed * _sinc(half, s)
+    chord = k.speed * sinc_from_sin(half, s)
     vz = k.climb_rate * jnp.ones_like(half)
     mean = jnp.stack([chord * mx, chord * my, vz], -1)
     vel = jnp.stack([k.speed * vx, k.speed * vy, vz], -1)
@@ -104,3 +90,24 @@ def turn_centers(swarm: Swarm) -> jnp.ndarray:
     h = jnp.asarray(swarm.heading)
     left = jnp.stack([-jnp.sin(h), jnp.cos(h)], -1)
     return jnp.asarray(swarm.position)[:, :2] + inv[:, None] * left
+
+
+def advance_swarm(swarm: Swarm, dt) -> Swarm:
+    """Every UAV moved on by ``dt`` along its own constant-curvature motion.
+
+    Args:
+      swarm: the swarm (any leading shape, e.g. (N,)).
+      dt: s, a scalar or one per UAV (broadcast against ``swarm.speed``).
+
+    Returns:
+      The swarm at time +dt: p + dt * (mean velocity over dt) (the chord of
+      :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
+      speed, curvature and climb rate unchanged.
+    """
+    dt = jnp.broadcast_to(jnp.asarray(dt, jnp.asarray(swarm.speed).dtype),
+                          jnp.shape(swarm.speed))
+    mean, _ = mean_velocity_and_velocity(kinematics(swarm), dt)
+    return swarm._replace(
+        position=jnp.asarray(swarm.position) + dt[..., None] * mean,
+        heading=wrap_angle(jnp.asarray(swarm.heading) + swarm.curvature * swarm.speed * dt))
+

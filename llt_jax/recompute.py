@@ -30,10 +30,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .lifetimes import DEFAULT_TOL
-from .mobility import Plan, _positions_kernel, _state_kernel
-from .plan_lifetimes import (DEFAULT_CHUNK, _check_ranges, _chunks, _first_segments,
-                             _padded, break_times, solve_states)
+from .batching import chunks, padded
+from .ground_truth import DEFAULT_CHUNK, break_times, first_segments, solve_states
+from .lifetimes import DEFAULT_TOL, uav_ranges
+from .plans import Plan, positions_at, states_at
 from .swarm import Swarm
 
 __all__ = ["Links", "Predictions", "plan_links", "recompute_lifetimes",
@@ -84,8 +84,8 @@ class Predictions(NamedTuple):
 @jax.jit
 def _window(plan: Plan, ticks, mid, ranges, vmax, half):
     """Positions at the window's ticks and the candidate mask (i < j) from the centre."""
-    pos = _positions_kernel(plan, ticks)
-    c = _positions_kernel(plan, mid[None])[0]
+    pos = positions_at(plan, ticks)
+    c = positions_at(plan, mid[None])[0]
     c = c - c[0]
     sq = jnp.sum(c * c, -1)
     d2 = sq[:, None] + sq[None, :] - 2.0 * (c @ c.T)
@@ -106,9 +106,9 @@ def _pair_states(plan: Plan, uav, t, chunk: int) -> Swarm:
     """States of UAVs ``uav`` at times ``t`` (NumPy rows), in fixed-size compiled chunks."""
     m = uav.shape[0]
     parts = []
-    for a, b in _chunks(m, chunk):
-        s = _state_kernel(plan, jnp.asarray(_padded(uav[a:b], chunk, 0)),
-                          jnp.asarray(_padded(t[a:b], chunk, 0)))
+    for a, b in chunks(m, chunk):
+        s = states_at(plan, jnp.asarray(padded(uav[a:b], chunk, 0)),
+                          jnp.asarray(padded(t[a:b], chunk, 0)))
         parts.append([np.asarray(f)[:b - a] for f in s])
     if not parts:
         dtype = np.asarray(plan.start).dtype
@@ -142,7 +142,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     """
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
-    ranges = _check_ranges(comm_range, n, dtype)
+    ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     end = float(plan.end) if t_end is None else float(t_end)
     if not (math.isfinite(end) and end > 0):
         raise ValueError(f"t_end: expected a finite time > 0 s, got {t_end!r}")
@@ -213,12 +213,12 @@ def _change_times(plan: Plan, uav, t_from, t_to, chunk):
     Returns (row index (K,), times (K,))."""
     m = uav.shape[0]
     k_from, k_to = np.empty(m, np.int64), np.empty(m, np.int64)
-    for a, b in _chunks(m, chunk):
-        x, y = _first_segments(plan.start, _padded(uav[a:b], chunk, 0),
-                               _padded(uav[a:b], chunk, 0), _padded(t_from[a:b], chunk, 0))
+    for a, b in chunks(m, chunk):
+        x, y = first_segments(plan.start, padded(uav[a:b], chunk, 0),
+                               padded(uav[a:b], chunk, 0), padded(t_from[a:b], chunk, 0))
         k_from[a:b] = np.asarray(x)[:b - a]
-        x, _ = _first_segments(plan.start, _padded(uav[a:b], chunk, 0),
-                               _padded(uav[a:b], chunk, 0), _padded(t_to[a:b], chunk, 0))
+        x, _ = first_segments(plan.start, padded(uav[a:b], chunk, 0),
+                               padded(uav[a:b], chunk, 0), padded(t_to[a:b], chunk, 0))
         k_to[a:b] = np.asarray(x)[:b - a]
     count = np.maximum(k_to - k_from, 0)
     row = np.repeat(np.arange(m), count)
@@ -247,7 +247,7 @@ def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3
     """
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
-    ranges = _check_ranges(comm_range, n, dtype)
+    ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     if not (math.isfinite(horizon) and horizon > 0):
         raise ValueError(f"horizon: expected a finite number > 0 s, got {horizon!r}")
     done = np.flatnonzero(np.isfinite(links.terminated))

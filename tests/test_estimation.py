@@ -9,10 +9,11 @@ import pytest
 from conftest import random_uavs, swarm_of
 
 import reference as ref
-from llt_jax import Swarm, estimate_cli
-from llt_jax.plan_lifetimes import solve_states
+from llt_jax import Swarm
+from llt_jax.cli import estimate as estimate_cli
+from llt_jax.ground_truth import solve_states
 from llt_jax.estimation import estimate_swarm
-from llt_jax.formats import read_swarm
+from llt_jax import read_swarm
 
 UAVS = [ref.uav((1e5 + 100, -2e5 + 200, 150), 1, 20.0, center=(1e5 + 100, -2e5 + 500),
                 radius=300.0, climb_rate=1.5),                               # CCW, climbing

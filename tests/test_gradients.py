@@ -20,10 +20,10 @@ from conftest import random_uavs, swarm_of
 
 import reference as ref
 from llt_jax import Swarm, lifetime_matrix, pair_lifetime
-from llt_jax.routes import route_lifetimes, widest_route
-from llt_jax.sensitivity import (best_route_lifetime, bottleneck_links,
-                                 differentiable_route_lifetime, differentiable_route_lifetimes,
-                                 lifetime_uncertainty, pair_gradients)
+from llt_jax import route_lifetimes, widest_route
+from llt_jax import (best_route_lifetime, bottleneck_links,
+                     differentiable_route_lifetime, differentiable_route_lifetimes,
+                     lifetime_uncertainty, pair_gradients)
 
 R, H = 800.0, 600.0
 HS = 200.0   # horizon of the swarm tests (keeps the reference's dense sampling short)

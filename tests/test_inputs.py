@@ -11,7 +11,7 @@ import llt_jax
 import llt_jax.scenarios
 from llt_jax import Swarm, lifetime_matrix, lifetime_pairs
 from llt_jax.cli import main
-from llt_jax.formats import load_array, read_swarm, save_array, write_swarm
+from llt_jax import load_array, read_swarm, save_array, write_swarm
 
 HEADER = "id,x,y,z,state,cx,cy,radius,speed,heading_deg,climb_rate\n"
 GOOD = ["1,100,0,100,ccw,0,0,100,20,,0\n", "2,0,300,120,straight,,,,15,90,0.5\n",
@@ -176,7 +176,7 @@ def test_cli_errors_exit_2_and_write_nothing(tmp_path, capsys):
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["good.csv", "swarm.csv"]
     # argparse rejects a bad --range with status 2 too
-    r = subprocess.run([sys.executable, "-m", "llt_jax.cli", "lifetimes", str(good), "--range",
+    r = subprocess.run([sys.executable, "-m", "llt_jax", "lifetimes", str(good), "--range",
                         "-5", "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and "--range" in r.stderr
 

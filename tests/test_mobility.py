@@ -12,9 +12,9 @@ import pytest
 from scipy import stats
 
 import reference as ref
-from llt_jax import Swarm
-from llt_jax.mobility import (Plan, SmoothTurn, _generate, advance_swarm, plan_positions,
-                              plan_state, segment_counts, smooth_turn_plan)
+from llt_jax import (Plan, SmoothTurn, Swarm, advance_swarm, plan_positions, plan_state,
+                     segment_counts, smooth_turn_plan)
+from llt_jax.mobility import _generate
 
 SMALL = SmoothTurn(area=(0.0, 0.0, 1500.0, 1200.0), min_wait=5.0, max_wait=40.0,
                    min_radius=50.0, max_radius=400.0, straight_prob=0.5, min_straight=3.0,

@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from llt_jax import routes as R
-from llt_jax import routes_cli
+import llt_jax as R
+from llt_jax.cli import routes as routes_cli
 
 INF = math.inf
 
@@ -550,7 +550,7 @@ def test_cli_matrix_csv_input(llt_file, tmp_path, capsys):
 
 
 def test_cli_swarm_csv_input(tmp_path, capsys):
-    formats = pytest.importorskip("llt_jax.formats")
+    formats = pytest.importorskip("llt_jax")
     import llt_jax
 
     # three UAVs on a line, 500 m apart, flying the same way: 0-1 and 1-2 linked at 800 m
@@ -601,7 +601,7 @@ def test_cli_unknown_suffix(tmp_path):
 def test_fewest_hop_route_against_unweighted_shortest_paths():
     from scipy.sparse.csgraph import shortest_path
 
-    from llt_jax.routes import fewest_hop_route
+    from llt_jax import fewest_hop_route
     rng = np.random.default_rng(31)
     for n in (2, 9, 40):
         x = np.triu(rng.random((n, n)) < 0.12, 1) * rng.uniform(1, 50, (n, n))

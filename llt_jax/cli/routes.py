@@ -22,6 +22,8 @@ import math
 import sys
 from pathlib import Path
 
+from .common import add_precision
+
 __all__ = ["add_parser", "run"]
 
 
@@ -41,6 +43,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--dst", type=int, default=None,
                    help="destination node (row index); without it, routes to every node")
     q.add_argument("--out", default=None, help="write the all-pairs route lifetimes (.npy or .csv)")
+    add_precision(q)
     q.set_defaults(func=run)
     return q
 
@@ -58,7 +61,8 @@ def _route_json(route, lifetime: float) -> dict:
 
 def _load_llt(args):
     """The LLT matrix named by ``args.input`` (computed from a swarm when --range is given)."""
-    from .formats import load_array, read_swarm
+    from ..io.arrays import load_array
+    from ..io.swarm_csv import read_swarm
 
     path = Path(args.input)
     suffix = path.suffix.lower()
@@ -69,7 +73,7 @@ def _load_llt(args):
             raise ValueError(f"--range: expected a finite range > 0 m, got {args.range}")
         if not (args.horizon > 0):
             raise ValueError(f"--horizon: expected a horizon > 0 s, got {args.horizon}")
-        from .lifetimes import lifetime_matrix
+        from ..lifetimes import lifetime_matrix
 
         return lifetime_matrix(read_swarm(path), args.range, args.horizon)
     if suffix not in (".npy", ".csv"):
@@ -87,9 +91,10 @@ def run(args) -> int:
     """Run ``llt-jax routes`` for parsed arguments; returns the exit status (0)."""
     import numpy as np
 
-    from .formats import save_array
-    from .routes import (_check_node, route_from_predecessors, route_lifetimes,
-                         validate_llt, widest_route, widest_routes_from)
+    from ..io.arrays import save_array
+    from ..routing.checks import check_node, validate_llt
+    from ..routing.dense import route_lifetimes
+    from ..routing.paths import route_from_predecessors, widest_route, widest_routes_from
 
     if args.src is None and args.dst is None and args.out is None:
         raise ValueError("nothing to do: give --src (and --dst) for routes, or --out for "
@@ -107,8 +112,8 @@ def run(args) -> int:
             from None
     n = llt.shape[0]
     if args.src is not None:
-        src = _check_node(args.src, n, "--src")
-        dst = None if args.dst is None else _check_node(args.dst, n, "--dst")
+        src = check_node(args.src, n, "--src")
+        dst = None if args.dst is None else check_node(args.dst, n, "--dst")
 
     if args.out is not None:
         table = route_lifetimes(llt, validate=False)     # validated above

@@ -28,11 +28,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .batching import chunks, padded
 from .lifetimes import DEFAULT_TOL, lifetime_pairs, uav_ranges
-from .mobility import Plan, _segment_index, _take_segments, advance_swarm, plan_positions
+from .motion import advance_swarm
+from .plans import Plan, plan_positions, segment_index, take_segments
 from .swarm import Swarm
 
-__all__ = ["plan_lifetimes", "break_times", "solve_states", "DEFAULT_CHUNK"]
+__all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CHUNK"]
 
 DEFAULT_CHUNK = 1 << 14   # pairs per solver call: one compiled kernel for every size
 
@@ -59,7 +61,7 @@ def _chunk_states(plan: Plan, pi, pj, ki, kj, t):
     s = plan.start.shape[1]
 
     def side(p, k):
-        state = advance_swarm(_take_segments(plan, p, k), t - plan.start[p, k])
+        state = advance_swarm(take_segments(plan, p, k), t - plan.start[p, k])
         nxt = jnp.where(k + 1 < s, plan.start[p, jnp.minimum(k + 1, s - 1)], jnp.inf)
         return state, nxt
 
@@ -68,21 +70,9 @@ def _chunk_states(plan: Plan, pi, pj, ki, kj, t):
 
 
 @jax.jit
-def _first_segments(start, pi, pj, t):
-    return (_segment_index(start[pi], t[:, None])[:, 0],
-            _segment_index(start[pj], t[:, None])[:, 0])
-
-
-def _chunks(count: int, size: int):
-    for a in range(0, count, size):
-        yield a, min(a + size, count)
-
-
-def _padded(a, size, fill):
-    a = np.asarray(a)
-    out = np.full((size,) + a.shape[1:], fill, a.dtype)
-    out[:a.shape[0]] = a
-    return out
+def first_segments(start, pi, pj, t):
+    return (segment_index(start[pi], t[:, None])[:, 0],
+            segment_index(start[pj], t[:, None])[:, 0])
 
 
 def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
@@ -101,9 +91,9 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
     """
     p = int(np.shape(ri)[0])
     out = np.empty(p, np.asarray(si.position).dtype)
-    for a, b in _chunks(p, chunk):
+    for a, b in chunks(p, chunk):
         n = b - a
-        take = (lambda x: _padded(np.asarray(x)[a:b], chunk, np.asarray(x)[a]))
+        take = (lambda x: padded(np.asarray(x)[a:b], chunk, np.asarray(x)[a]))
         ci = Swarm(*[take(f) for f in si])
         cj = Swarm(*[take(f) for f in sj])
         valid = np.arange(chunk) < n
@@ -138,10 +128,10 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     out = np.full(p, np.inf, dtype)
     intervals = np.zeros(p, np.int64)
     ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)
-    for a, b in _chunks(p, chunk):
+    for a, b in chunks(p, chunk):
         n = b - a
-        x, y = _first_segments(plan.start, _padded(pi[a:b], chunk, 0),
-                               _padded(pj[a:b], chunk, 0), _padded(t0[a:b], chunk, 0))
+        x, y = first_segments(plan.start, padded(pi[a:b], chunk, 0),
+                               padded(pj[a:b], chunk, 0), padded(t0[a:b], chunk, 0))
         ki[a:b], kj[a:b] = np.asarray(x)[:n], np.asarray(y)[:n]
     alive = np.arange(p)
     t = t0.copy()
@@ -151,20 +141,20 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
         nb = np.empty(m, dtype)
         step_i = np.empty(m, bool)
         step_j = np.empty(m, bool)
-        for a, b in _chunks(m, chunk):
+        for a, b in chunks(m, chunk):
             n = b - a
             sel = alive[a:b]
             si, sj, ni, nj = _chunk_states(
-                plan, _padded(pi[sel], chunk, 0), _padded(pj[sel], chunk, 0),
-                _padded(ki[sel], chunk, 0), _padded(kj[sel], chunk, 0),
-                _padded(t[sel], chunk, 0))
+                plan, padded(pi[sel], chunk, 0), padded(pj[sel], chunk, 0),
+                padded(ki[sel], chunk, 0), padded(kj[sel], chunk, 0),
+                padded(t[sel], chunk, 0))
             ni, nj = np.asarray(ni)[:n], np.asarray(nj)[:n]
             bound = np.minimum(np.minimum(ni, nj), t_end[sel])
             horizon = bound - t[sel]
             valid = np.arange(chunk) < n
-            res = _solve_chunk(si, sj, _padded(ranges[pi[sel]], chunk, 1),
-                               _padded(ranges[pj[sel]], chunk, 1),
-                               _padded(horizon, chunk, 1), valid, float(tol))
+            res = _solve_chunk(si, sj, padded(ranges[pi[sel]], chunk, 1),
+                               padded(ranges[pj[sel]], chunk, 1),
+                               padded(horizon, chunk, 1), valid, float(tol))
             res = np.asarray(res)[:n]
             # a zero-length interval (two changes at one instant) only checks d < r
             llt[a:b] = np.where(horizon > 0, res, np.where(res == 0, 0.0, np.inf))
@@ -181,11 +171,6 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
 
 
 # --------------------------------------------------------------------------- public API
-
-def _check_ranges(comm_range, n, dtype):
-    """One range per UAV as a NumPy array (the engine's check and messages)."""
-    return np.asarray(uav_ranges(comm_range, n, dtype))
-
 
 def _check_times(name, value, shape, dtype):
     a = np.asarray(value, dtype)
@@ -230,7 +215,7 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
     """
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
-    ranges = _check_ranges(comm_range, n, dtype)
+    ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     end = float(plan.end)
     if pairs is None:
         t = float(_check_times("t0", t0, (), dtype))

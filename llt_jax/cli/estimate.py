@@ -20,11 +20,9 @@ import argparse
 import math
 from pathlib import Path
 
-from .formats import csv_number, csv_table
+from .common import add_precision
 
-__all__ = ["add_parser", "run", "read_fixes", "FIX_COLUMNS"]
-
-FIX_COLUMNS = ("id", "t", "x", "y", "z")
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -41,53 +39,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--collinear-tol", type=float, default=None,
                    help="m: a middle fix this close to the line through the other two means "
                         "straight (default 1e-3)")
-    q.add_argument("--precision", choices=("float64", "float32"), default="float64")
+    add_precision(q)
     q.set_defaults(func=run)
     return q
-
-
-def read_fixes(path):
-    """Read a fixes CSV.
-
-    Returns:
-      (ids, fixes): ids in order of first appearance, and for each a list of
-      (t, x, y, z, line) sorted by t.
-
-    Raises:
-      ValueError: missing columns, a malformed number, fewer than three fixes
-        for a UAV, or two fixes of one UAV at the same time, naming the file,
-        line and column or id.
-    """
-    path = Path(path)
-    col, table = csv_table(path, FIX_COLUMNS, FIX_COLUMNS, "fixes")
-    fixes: dict[str, list] = {}
-    for line, row in table:
-        uid = row[col["id"]].strip()
-        if not uid:
-            raise ValueError(f"{path}: line {line}: column id: empty")
-        values = [csv_number(path, line, name, row[col[name]]) for name in FIX_COLUMNS[1:]]
-        fixes.setdefault(uid, []).append((*values, line))
-    if not fixes:
-        raise ValueError(f"{path}: no fixes")
-    for uid, rows in fixes.items():
-        if len(rows) < 3:
-            raise ValueError(f"{path}: id {uid!r}: {len(rows)} fix(es) (line "
-                             f"{', '.join(str(r[4]) for r in rows)}); need at least 3")
-        rows.sort(key=lambda r: r[0])
-        for prev, cur in zip(rows, rows[1:]):
-            if cur[0] == prev[0]:
-                raise ValueError(f"{path}: line {cur[4]}: column t: id {uid!r} has two fixes "
-                                 f"at t = {cur[0]!r} (also line {prev[4]})")
-    return list(fixes), fixes
 
 
 def run(args) -> int:
     """Run ``llt-jax estimate`` for parsed arguments; returns the exit status (0)."""
     import numpy as np
 
-    from .estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
-    from .formats import write_swarm
-    from .mobility import advance_swarm
+    from ..estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
+    from ..io.fixes import read_fixes
+    from ..io.swarm_csv import write_swarm
+    from ..motion import advance_swarm
 
     out = Path(args.out)
     if out.suffix.lower() != ".csv":

@@ -1,20 +1,16 @@
-"""The built-in demo: a standard swarm, its LLT matrix, and a picture of it."""
+"""Figures: the swarm with its links and routes, and atomic PNG writes for every figure."""
 
 from __future__ import annotations
 
 import io
-import time
 from pathlib import Path
 
 import numpy as np
 
-from .cli import summary_line
-from .formats import atomic_write
-from .lifetimes import lifetime_matrix
+from .io.atomic import atomic_write
 from .motion import positions
-from .scenarios import standard_swarm
 
-__all__ = ["run_demo", "plot_swarm", "save_figure"]
+__all__ = ["plot_swarm", "save_figure"]
 
 
 def plot_swarm(swarm, llt, png: Path, ahead: float = 60.0, route=None, title: str = "") -> None:
@@ -67,41 +63,3 @@ def save_figure(fig, png: Path, dpi: int = 110) -> None:
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     atomic_write(png, buf.getvalue())
-
-
-def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0, horizon: float = 3600.0,
-             png: Path = Path("llt_demo.png")) -> np.ndarray:
-    """Run the built-in scenario: print the summary and write the PNG; returns the matrix."""
-    if n < 2:
-        raise ValueError(f"--n: expected at least 2 UAVs, got {n}")
-    swarm = standard_swarm(n, seed=seed, comm_range=comm_range)
-    lifetime_matrix(swarm, comm_range, horizon).block_until_ready()   # compile
-    start = time.perf_counter()
-    llt = lifetime_matrix(swarm, comm_range, horizon)
-    llt.block_until_ready()
-    seconds = time.perf_counter() - start
-    print(f"demo swarm: {n} UAVs (seed {seed}), range {comm_range:g} m, horizon {horizon:g} s")
-    print(summary_line(llt, seconds))
-    route = _demo_route(swarm, np.asarray(llt))
-    plot_swarm(swarm, llt, png, route=route)
-    print(f"wrote {png}")
-    return np.asarray(llt)
-
-
-def _demo_route(swarm, llt):
-    """Best route between the two UAVs farthest apart, with its lifetime against the
-    shortest-hop route's."""
-    from . import routes
-
-    p = np.asarray(swarm.position)
-    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
-    src, dst = np.unravel_index(np.argmax(d), d.shape)
-    route, life = routes.widest_route(llt, int(src), int(dst))
-    if len(route) == 0:
-        print(f"no route between UAVs {src} and {dst}")
-        return None
-    hops = routes.fewest_hop_route(llt, int(src), int(dst))
-    hop_life = routes.route_lifetime(hops, llt)
-    print(f"best route {src} -> {dst}: {len(route) - 1} hops, lifetime {life:.3f} s; "
-          f"shortest-hop route: {len(hops) - 1} hops, lifetime {hop_life:.3f} s")
-    return route

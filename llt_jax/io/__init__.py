@@ -1,0 +1,1 @@
+"""Files: swarm CSV, GPS fixes, arrays, atomic writes (and, in time, traces)."""

@@ -1,0 +1,71 @@
+"""CSV tables with errors that name the file, line and column."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+__all__ = ["csv_table", "csv_number"]
+
+
+def csv_table(path, columns, required, kind: str):
+    """Header map and non-blank rows of a CSV file, with errors that name the line.
+
+    Args:
+      path: the file.
+      columns: known column names (optional ones are mapped when present).
+      required: the columns that must be in the header.
+      kind: what the file holds, for messages ("swarm", "fixes").
+
+    Returns:
+      ({column: index}, [(line number, fields)]).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read {kind} file ({e.strerror})") from None
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise ValueError(f"{path}: empty file; expected header {','.join(columns)}") from None
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
+                         f"header {','.join(columns)}")
+    col = {name: header.index(name) for name in columns if name in header}
+    rows = []
+    for line_no, row in enumerate(reader, start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"{path}: line {line_no}: expected {len(header)} fields, "
+                             f"got {len(row)}")
+        rows.append((line_no, row))
+    return col, rows
+
+
+def csv_number(path, line_no: int, name: str, cell: str, required: bool = True,
+               default: float = math.nan) -> float:
+    """A finite number from a CSV cell; an empty cell gives ``default`` unless required.
+
+    Raises:
+      ValueError: naming the file, line and column.
+    """
+    cell = cell.strip()
+    if not cell:
+        if required:
+            raise ValueError(f"{path}: line {line_no}: column {name}: empty, expected a number")
+        return default
+    try:
+        value = float(cell)
+    except ValueError:
+        raise ValueError(f"{path}: line {line_no}: column {name}: {cell!r} is not a "
+                         "number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{path}: line {line_no}: column {name}: expected a finite "
+                         f"number, got {cell!r}")
+    return value

@@ -1,0 +1,52 @@
+"""Safe elementwise operations: the one home for division, sinc, angle wrapping and the
+in-range test, so that every module handles zeros, signs and gradients the same way.
+
+All functions work on NumPy or JAX arrays (and return JAX arrays), under ``jit``,
+``vmap`` and both differentiation modes, without NaN gradients at the special points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+__all__ = ["safe_div", "sinc", "sinc_from_sin", "wrap_angle", "in_range", "TWO_PI"]
+
+TWO_PI = 2.0 * math.pi
+
+# Below this |x| sinc uses its series 1 - x^2/6 + x^4/120 (error < 1e-17 relative).
+_SERIES_BELOW = 1e-3
+
+
+def safe_div(num, den, fill):
+    """num / den where den != 0, else ``fill``; the double ``where`` keeps gradients finite."""
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), fill)
+
+
+def sinc_from_sin(x, sin_x):
+    """sin(x)/x from a precomputed sin(x) (the kernels already hold it), series near 0."""
+    small = jnp.abs(x) < _SERIES_BELOW
+    safe = jnp.where(small, 1.0, x)
+    x2 = x * x
+    return jnp.where(small, 1.0 - x2 / 6.0 + x2 * x2 / 120.0, sin_x / safe)
+
+
+def sinc(x):
+    """sin(x)/x (unnormalised), 1 at x = 0, smooth there."""
+    return sinc_from_sin(x, jnp.sin(x))
+
+
+def wrap_angle(angle):
+    """Angle wrapped to [-pi, pi), rad."""
+    return jnp.remainder(angle + math.pi, TWO_PI) - math.pi
+
+
+def in_range(d2, r):
+    """The link test: squared distance ``d2`` (m^2) strictly below ``r^2``.
+
+    A pair exactly at the range is not linked (LLT 0): the lifetime is the first t
+    with d(t) >= r.
+    """
+    return d2 < r * r

@@ -1,0 +1,2 @@
+"""Max-min routes on link lifetimes: checks, the dense all-pairs solver, routes between
+given UAVs, and route lifetimes with gradients."""
