@@ -63,7 +63,7 @@ def main(argv=None) -> None:
     p.add_argument("--json", type=Path, default=HERE / "results" / "gradients.json")
     args = p.parse_args(argv)
 
-    swarm = standard_swarm(args.n, seed=args.seed, comm_range=RANGE)
+    swarm = standard_swarm(args.n, key=args.seed, comm_range=RANGE)
     rng = np.random.default_rng(1)
     direction = Swarm(*[jnp.asarray(rng.normal(size=np.shape(f))) for f in swarm])
     grad = jax.grad(total_finite)

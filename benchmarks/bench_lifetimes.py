@@ -63,7 +63,7 @@ def errors(got, want):
 
 
 def run(n, repeats, taylor_sample, ref_sample, seed=0):
-    swarm = standard_swarm(n, seed=seed)
+    swarm = standard_swarm(n, key=seed)
     fields = [np.asarray(f) for f in swarm]
     llt, evals = lifetime_matrix(swarm, RANGE, HORIZON, return_evaluations=True)
     llt, evals = np.asarray(llt), np.asarray(evals)

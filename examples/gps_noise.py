@@ -40,7 +40,7 @@ LEVELS = {   # name: (position m, speed m/s, heading rad)
 
 def study(n: int = 80, samples: int = 300, seed: int = 0):
     """Run both noise levels; returns {level: (LifetimeUncertainty, seconds)}."""
-    swarm = standard_swarm(n, seed=seed, comm_range=RANGE)
+    swarm = standard_swarm(n, key=seed, comm_range=RANGE)
     out = {}
     for k, (name, (ps, vs, hs)) in enumerate(LEVELS.items()):
         start = time.perf_counter()

@@ -33,6 +33,7 @@ _EXPORTS = {
     "lifetimes": ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
                   "linked_pairs", "DEFAULT_HORIZON", "DEFAULT_TOL"],
     "sharding": ["lifetime_pairs_sharded"],
+    "status": ["Status", "SolveError"],
     "routing.checks": ["validate_llt"],
     "routing.dense": ["route_lifetimes"],
     "routing.paths": ["widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
@@ -91,4 +92,5 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .sensitivity import (LifetimeUncertainty, PairGradients,  # noqa: F401
                               best_route_lifetime, lifetime_uncertainty, pair_gradients)
     from .sharding import lifetime_pairs_sharded  # noqa: F401
+    from .status import SolveError, Status  # noqa: F401
     from .swarm import Swarm, parse_state, validate_swarm  # noqa: F401

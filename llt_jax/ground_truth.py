@@ -52,7 +52,7 @@ def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol):
     pairs = jnp.stack([q, jnp.where(valid, q + c, q)], -1)
     ranges = jnp.concatenate([ri, rj])
     h = jnp.where(valid & (horizon > 0), horizon, 1.0)
-    return lifetime_pairs(both, pairs, ranges, h, tol=tol, max_links=c)
+    return lifetime_pairs(both, pairs, ranges, h, tol=tol, capacity=c)
 
 
 @jax.jit

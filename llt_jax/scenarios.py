@@ -8,7 +8,7 @@ import numpy as np
 
 from .swarm import Swarm
 
-__all__ = ["standard_swarm", "area_side"]
+__all__ = ["standard_swarm", "area_side", "as_key", "uniforms"]
 
 
 def area_side(n: int, comm_range: float = 800.0, neighbours: float = 10.0) -> float:
@@ -17,7 +17,33 @@ def area_side(n: int, comm_range: float = 800.0, neighbours: float = 10.0) -> fl
     return math.sqrt(n * math.pi * comm_range ** 2 / neighbours)
 
 
-def standard_swarm(n: int, seed: int = 0, comm_range: float = 800.0,
+def as_key(key):
+    """A ``jax.random`` key from a key or an int seed (the one randomness convention)."""
+    import jax
+
+    if isinstance(key, (bool, np.bool_)):
+        raise ValueError(f"key: expected a jax.random key or an int seed, got {key!r}")
+    if isinstance(key, (int, np.integer)):
+        return jax.random.key(int(key))
+    try:
+        if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key) or (
+                key.dtype == np.uint32 and key.shape == (2,)):
+            return key
+    except AttributeError:
+        pass
+    raise ValueError(f"key: expected a jax.random key or an int seed, got {key!r}")
+
+
+def uniforms(key, shape) -> np.ndarray:
+    """Uniform [0, 1) float64 NumPy numbers from a key, the same whatever the x64 setting
+    (drawn as 32-bit integers)."""
+    import jax
+    import jax.numpy as jnp
+
+    return np.asarray(jax.random.bits(as_key(key), shape, jnp.uint32), np.float64) / 2.0 ** 32
+
+
+def standard_swarm(n: int, key=0, comm_range: float = 800.0,
                    neighbours: float = 10.0, straight_fraction: float = 1 / 3,
                    speed=(10.0, 40.0), radius=(50.0, 600.0), altitude=(100.0, 300.0),
                    climb_rate: float = 0.0) -> Swarm:
@@ -27,16 +53,21 @@ def standard_swarm(n: int, seed: int = 0, comm_range: float = 800.0,
     uniform in ``altitude`` m, a ``straight_fraction`` flying straight and the
     rest turning CW or CCW with equal odds; headings uniform. With ``climb_rate``
     > 0 each UAV climbs at a rate uniform in [-climb_rate, climb_rate] m/s.
-    Deterministic for a given seed (NumPy's PCG64).
+    ``key``: a ``jax.random`` key or an int seed; the same key gives the same swarm in
+    float32 and float64 (only the final arrays take the session's precision).
     """
-    rng = np.random.default_rng(seed)
+    u = uniforms(key, (9, n))
     side = area_side(n, comm_range, neighbours)
-    position = np.c_[rng.uniform(0, side, (n, 2)), rng.uniform(*altitude, n)]
-    v = rng.uniform(*speed, n)
-    r = rng.uniform(*radius, n)
-    straight = rng.random(n) < straight_fraction
-    direction = np.where(rng.random(n) < 0.5, -1.0, 1.0)
+
+    def between(lo_hi, x):
+        return lo_hi[0] + (lo_hi[1] - lo_hi[0]) * x
+
+    position = np.c_[side * u[0], side * u[1], between(altitude, u[2])]
+    v = between(speed, u[3])
+    r = between(radius, u[4])
+    straight = u[5] < straight_fraction
+    direction = np.where(u[6] < 0.5, -1.0, 1.0)
     curvature = np.where(straight, 0.0, direction / r)
-    heading = rng.uniform(-math.pi, math.pi, n)
-    climb = rng.uniform(-climb_rate, climb_rate, n) if climb_rate > 0 else np.zeros(n)
+    heading = between((-math.pi, math.pi), u[7])
+    climb = between((-climb_rate, climb_rate), u[8]) if climb_rate > 0 else np.zeros(n)
     return Swarm.create(position, heading, v, curvature, climb)

@@ -97,7 +97,7 @@ def test_read_swarm_good_and_roundtrip(tmp_path):
     old = HEADER.replace(",climb_rate", "")
     rows = [",".join(r.split(",")[:-1]) + "\n" for r in GOOD]
     assert read_swarm(write(tmp_path, old + "".join(rows), "old.csv")).size == 3
-    big = llt_jax.scenarios.standard_swarm(40, seed=3, climb_rate=1.0)
+    big = llt_jax.scenarios.standard_swarm(40, key=3, climb_rate=1.0)
     write_swarm(tmp_path / "big.csv", big)
     back = read_swarm(tmp_path / "big.csv")
     for a, b in zip(big, back):

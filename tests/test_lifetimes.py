@@ -137,7 +137,7 @@ def advance(swarm, s):
 
 
 def test_invariances():
-    swarm = llt_jax.scenarios.standard_swarm(120, seed=4, climb_rate=2.0)
+    swarm = llt_jax.scenarios.standard_swarm(120, key=4, climb_rate=2.0)
     m = np.asarray(lifetime_matrix(swarm, R, 3000.0))
     assert np.array_equal(m, m.T)
     finite = np.isfinite(m) & (m > 0)
@@ -164,7 +164,7 @@ def test_invariances():
 
 
 def test_i_j_swap_and_pairs_api():
-    swarm = llt_jax.scenarios.standard_swarm(80, seed=9)
+    swarm = llt_jax.scenarios.standard_swarm(80, key=9)
     m = np.asarray(lifetime_matrix(swarm, R))
     i, j = np.nonzero(np.ones_like(m, bool))
     pairs = np.c_[i, j]
@@ -208,21 +208,34 @@ def test_float32_accuracy(float32):
     assert n_checked >= 15
 
 
-def test_buffer_overflow_is_nan_not_wrong():
-    swarm = llt_jax.scenarios.standard_swarm(60, seed=2)
+def test_buffer_overflow_is_loud_and_nan_not_wrong():
+    swarm = llt_jax.scenarios.standard_swarm(60, key=2)
     full = np.asarray(lifetime_matrix(swarm, R))
-    short = np.asarray(lifetime_matrix(swarm, R, max_candidates=10))
+    with pytest.raises(llt_jax.SolveError, match="capacity=10"):
+        lifetime_matrix(swarm, R, capacity=10)
+    short, status = lifetime_matrix(swarm, R, capacity=10, on_failure="ignore",
+                                    return_status=True)
+    short, status = np.asarray(short), np.asarray(status)
     off = ~np.eye(60, dtype=bool)
-    assert np.all(np.isnan(short[off])) and np.all(np.isinf(np.diag(short)))
+    unknown = np.isnan(short)
+    assert unknown[off].sum() > 0 and np.all(np.isinf(np.diag(short)))
+    assert np.all(status[unknown] == llt_jax.Status.OVERFLOW)
+    assert np.all(status[~unknown] == llt_jax.Status.OK)
+    assert same(short[~unknown], full[~unknown])   # what was solved is right
     pairs = np.argwhere(np.triu(full > 0, 1))
-    some = np.asarray(lifetime_pairs(swarm, pairs, R, max_links=10))
+    with pytest.raises(llt_jax.SolveError, match="capacity"):
+        lifetime_pairs(swarm, pairs, R, capacity=10)
+    with pytest.warns(RuntimeWarning, match="capacity"):
+        some, st = lifetime_pairs(swarm, pairs, R, capacity=10, on_failure="warn",
+                                  return_status=True)
+    some, st = np.asarray(some), np.asarray(st)
     solved = ~np.isnan(some)
-    assert solved.sum() == 10
+    assert solved.sum() == 10 and np.all(st[~solved] == llt_jax.Status.OVERFLOW)
     assert same(some[solved], full[pairs[solved, 0], pairs[solved, 1]])
 
 
 def test_links_coo_matches_dense():
-    swarm = llt_jax.scenarios.standard_swarm(400, seed=12, climb_rate=1.0)
+    swarm = llt_jax.scenarios.standard_swarm(400, key=12, climb_rate=1.0)
     ranges = np.random.default_rng(0).uniform(600, 900, 400)
     m = np.asarray(lifetime_matrix(swarm, ranges))
     pairs, llt = llt_jax.lifetime_links(swarm, ranges)
@@ -234,18 +247,20 @@ def test_links_coo_matches_dense():
 
 
 def test_under_jit_and_bucketing():
-    swarm = llt_jax.scenarios.standard_swarm(50, seed=1)
+    swarm = llt_jax.scenarios.standard_swarm(50, key=1)
     eager = np.asarray(lifetime_matrix(swarm, R))
     jitted = np.asarray(jax.jit(lambda s: lifetime_matrix(s, R))(swarm))
-    assert same(eager, jitted)   # different buffer sizes: equal up to a few ulps
+    # different buffer and pool sizes: each pair's solve depends on that pair alone, but
+    # XLA's code for other shapes may round differently (a few ulps, amplified by Newton)
+    assert same(eager, jitted)
     # 50 and 52 UAVs share one padded size, hence one compiled kernel
-    from llt_jax.lifetimes import _bucket
-    assert _bucket(50) == _bucket(52)
-    assert all(_bucket(n) >= n and _bucket(n) <= 1.13 * n + 16 for n in range(1, 5000, 37))
+    from llt_jax.batching import bucket
+    assert bucket(50) == bucket(52)
+    assert all(bucket(n) >= n and bucket(n) <= 1.13 * n + 16 for n in range(1, 5000, 37))
 
 
 def test_evaluation_counts_are_few():
-    swarm = llt_jax.scenarios.standard_swarm(300, seed=0)
+    swarm = llt_jax.scenarios.standard_swarm(300, key=0)
     m, e = lifetime_matrix(swarm, R, return_evaluations=True)
     m, e = np.asarray(m), np.asarray(e)
     linked = np.triu(m > 0, 1)
@@ -254,7 +269,7 @@ def test_evaluation_counts_are_few():
 
 
 def test_per_pair_horizon():
-    swarm = llt_jax.scenarios.standard_swarm(60, seed=6)
+    swarm = llt_jax.scenarios.standard_swarm(60, key=6)
     m = np.asarray(lifetime_matrix(swarm, R))
     i, j = np.nonzero(np.triu(m > 0, 1))
     pairs = np.c_[i, j]

@@ -19,7 +19,7 @@ def test_positions_match_centre_angle_form():
 
 
 def test_velocity_is_the_derivative_and_speed_is_kept():
-    swarm = llt_jax.standard_swarm(40, seed=1, climb_rate=2.0)
+    swarm = llt_jax.standard_swarm(40, key=1, climb_rate=2.0)
     t, h = 37.0, 1e-4
     v = np.asarray(llt_jax.velocities(swarm, t))
     p = lambda t: np.asarray(llt_jax.positions(swarm, t))

@@ -12,7 +12,7 @@ def test_sharded_pairs_match_single_device():
         jax.config.update("jax_enable_x64", True)
         import llt_jax as L
         assert len(jax.devices()) == 4, jax.devices()
-        s = L.standard_swarm(300, seed=2, climb_rate=1.0)
+        s = L.standard_swarm(300, key=2, climb_rate=1.0)
         pairs = np.concatenate([L.linked_pairs(s, 800.0), [[0, 0], [1, 299], [5, 6]]])
         a = np.asarray(L.lifetime_pairs_sharded(s, pairs, 800.0))
         b = np.asarray(L.lifetime_pairs(s, pairs, 800.0))

@@ -41,7 +41,7 @@ def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0, horizon: fl
     from ..plotting import plot_swarm
     from ..scenarios import standard_swarm
 
-    swarm = standard_swarm(n, seed=seed, comm_range=comm_range)
+    swarm = standard_swarm(n, key=seed, comm_range=comm_range)
     lifetime_matrix(swarm, comm_range, horizon).block_until_ready()   # compile
     start = time.perf_counter()
     llt = lifetime_matrix(swarm, comm_range, horizon)
