@@ -44,7 +44,8 @@ def study(n: int = 80, samples: int = 300, seed: int = 0):
     out = {}
     for k, (name, (ps, vs, hs)) in enumerate(LEVELS.items()):
         start = time.perf_counter()
-        u = lifetime_uncertainty(swarm, RANGE, ps, vs, hs, horizon=HORIZON,
+        u = lifetime_uncertainty(swarm, RANGE, HORIZON, position_sigma=ps, speed_sigma=vs,
+                                 heading_sigma=hs,
                                  n_samples=samples, key=seed + k)
         u = jax.tree_util.tree_map(np.asarray, u)
         out[name] = (u, time.perf_counter() - start)

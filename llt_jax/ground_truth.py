@@ -29,14 +29,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
-from .lifetimes import DEFAULT_TOL, lifetime_pairs, uav_ranges
+from .lifetimes import DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
 from .motion import advance_swarm
-from .plans import Plan, plan_positions, segment_index, take_segments
+from .plans import Plan, plan_state, segment_index, take_segments
 from .swarm import Swarm
 
-__all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CHUNK"]
+__all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CAPACITY"]
 
-DEFAULT_CHUNK = 1 << 14   # pairs per solver call: one compiled kernel for every size
+DEFAULT_CAPACITY = 1 << 14   # pairs per solver call: one compiled kernel for every size
 
 
 # --------------------------------------------------------------------------- kernels
@@ -76,7 +76,7 @@ def first_segments(start, pi, pj, t):
 
 
 def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
-                 chunk: int = DEFAULT_CHUNK) -> np.ndarray:
+                 capacity: int = DEFAULT_CAPACITY) -> np.ndarray:
     """Lifetimes of P pairs of states (row q of ``si`` with row q of ``sj``), chunked.
 
     Args:
@@ -84,26 +84,26 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
       ri, rj: (P,) ranges, m (r = min(ri, rj)).
       horizon: (P,) s, > 0.
       tol: m, as in :func:`llt_jax.lifetime_pairs`.
-      chunk: pairs per compiled call (a static size; the last call is padded).
+      capacity: pairs per compiled call (a static size; the last call is padded).
 
     Returns:
       (P,) NumPy lifetimes, s: 0 if not linked, +inf if unbroken within the horizon.
     """
     p = int(np.shape(ri)[0])
     out = np.empty(p, np.asarray(si.position).dtype)
-    for a, b in chunks(p, chunk):
+    for a, b in chunks(p, capacity):
         n = b - a
-        take = (lambda x: padded(np.asarray(x)[a:b], chunk, np.asarray(x)[a]))
+        take = (lambda x: padded(np.asarray(x)[a:b], capacity, np.asarray(x)[a]))
         ci = Swarm(*[take(f) for f in si])
         cj = Swarm(*[take(f) for f in sj])
-        valid = np.arange(chunk) < n
+        valid = np.arange(capacity) < n
         llt = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid, float(tol))
         out[a:b] = np.asarray(llt)[:n]
     return out
 
 
 def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
-                chunk: int = DEFAULT_CHUNK, return_intervals: bool = False):
+                capacity: int = DEFAULT_CAPACITY, return_intervals: bool = False):
     """Absolute first-break times of pairs along a plan (the interval walk of the module doc).
 
     Args:
@@ -112,7 +112,7 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
       pi, pj: (P,) UAV indices.
       t0: (P,) s, when each pair's watch starts.
       t_end: (P,) s, when it stops (> t0).
-      tol, chunk: as in :func:`solve_states`.
+      tol, capacity: as in :func:`solve_states`.
       return_intervals: also return the (P,) number of intervals solved per pair.
 
     Returns:
@@ -128,10 +128,10 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     out = np.full(p, np.inf, dtype)
     intervals = np.zeros(p, np.int64)
     ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)
-    for a, b in chunks(p, chunk):
+    for a, b in chunks(p, capacity):
         n = b - a
-        x, y = first_segments(plan.start, padded(pi[a:b], chunk, 0),
-                               padded(pj[a:b], chunk, 0), padded(t0[a:b], chunk, 0))
+        x, y = first_segments(plan.start, padded(pi[a:b], capacity, 0),
+                               padded(pj[a:b], capacity, 0), padded(t0[a:b], capacity, 0))
         ki[a:b], kj[a:b] = np.asarray(x)[:n], np.asarray(y)[:n]
     alive = np.arange(p)
     t = t0.copy()
@@ -141,20 +141,20 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
         nb = np.empty(m, dtype)
         step_i = np.empty(m, bool)
         step_j = np.empty(m, bool)
-        for a, b in chunks(m, chunk):
+        for a, b in chunks(m, capacity):
             n = b - a
             sel = alive[a:b]
             si, sj, ni, nj = _chunk_states(
-                plan, padded(pi[sel], chunk, 0), padded(pj[sel], chunk, 0),
-                padded(ki[sel], chunk, 0), padded(kj[sel], chunk, 0),
-                padded(t[sel], chunk, 0))
+                plan, padded(pi[sel], capacity, 0), padded(pj[sel], capacity, 0),
+                padded(ki[sel], capacity, 0), padded(kj[sel], capacity, 0),
+                padded(t[sel], capacity, 0))
             ni, nj = np.asarray(ni)[:n], np.asarray(nj)[:n]
             bound = np.minimum(np.minimum(ni, nj), t_end[sel])
             horizon = bound - t[sel]
-            valid = np.arange(chunk) < n
-            res = _solve_chunk(si, sj, padded(ranges[pi[sel]], chunk, 1),
-                               padded(ranges[pj[sel]], chunk, 1),
-                               padded(horizon, chunk, 1), valid, float(tol))
+            valid = np.arange(capacity) < n
+            res = _solve_chunk(si, sj, padded(ranges[pi[sel]], capacity, 1),
+                               padded(ranges[pj[sel]], capacity, 1),
+                               padded(horizon, capacity, 1), valid, float(tol))
             res = np.asarray(res)[:n]
             # a zero-length interval (two changes at one instant) only checks d < r
             llt[a:b] = np.where(horizon > 0, res, np.where(res == 0, 0.0, np.inf))
@@ -184,7 +184,7 @@ def _check_times(name, value, shape, dtype):
 
 
 def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
-                   tol=DEFAULT_TOL, chunk: int = DEFAULT_CHUNK,
+                   tol=DEFAULT_TOL, capacity: int = DEFAULT_CAPACITY,
                    return_intervals: bool = False):
     """True link lifetimes from t0 along the piecewise trajectories of a plan.
 
@@ -201,7 +201,7 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
         Lifetimes beyond it are +inf.
       pairs: optional (P, 2) UAV indices; default every pair (dense matrix).
       tol: m; no excursion beyond the range deeper than this is skipped.
-      chunk: pairs per compiled solver call (tuning, not semantics).
+      capacity: pairs per compiled solver call (tuning, not semantics).
       return_intervals: also return how many constant-motion intervals were
         solved per pair (same shape as the result).
 
@@ -219,15 +219,10 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
     end = float(plan.end)
     if pairs is None:
         t = float(_check_times("t0", t0, (), dtype))
-        pos = np.asarray(plan_positions(plan, t), np.float64)
-        rows_i, rows_j = [], []
-        for a in range(0, n, 256):   # row blocks: memory O(256 N)
-            d2 = np.sum((pos[a:a + 256, None, :] - pos[None, :, :]) ** 2, -1)
-            r = np.minimum(ranges[a:a + 256, None], ranges[None, :]) * (1 + 1e-6)
-            i, j = np.nonzero((d2 < r * r) & (np.arange(a, min(a + 256, n))[:, None]
-                                              < np.arange(n)[None, :]))
-            rows_i.append(i + a), rows_j.append(j)
-        pi, pj = np.concatenate(rows_i), np.concatenate(rows_j)
+        # candidates from the strip sweep on the states at t0 (no N^2 pass); pairs out
+        # of range at t0 are 0 in the matrix either way
+        linked = linked_pairs(plan_state(plan, t), ranges)
+        pi, pj = linked[:, 0], linked[:, 1]
         t0_p = np.full(pi.shape, t, dtype)
         h = None if horizon is None else _check_times("horizon", horizon, (), dtype)
         h_p = None if h is None else np.full(pi.shape, h, dtype)
@@ -258,7 +253,7 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
     counts = np.zeros(pi.shape, np.int64)
     if run.size:
         t_break, k = break_times(plan, ranges, pi[run], pj[run], t0_p[run],
-                                 t0_p[run] + h_p[run], tol=tol, chunk=chunk,
+                                 t0_p[run] + h_p[run], tol=tol, capacity=capacity,
                                  return_intervals=True)
         llt[run] = t_break - t0_p[run]
         counts[run] = k

@@ -203,7 +203,7 @@ def _count_candidates(position, ranges, valid):
 @functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
 def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, dense):
     """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
-    an int n, else the pair buffers (i, j, count, lifetime, status, evaluations).
+    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations).
     Also the status counts (including candidates that did not fit ``size``)."""
     kin = kinematics(swarm)
     ok_uav = _uav_ok(swarm, ranges) & valid
@@ -220,7 +220,7 @@ def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, de
     counts = counts.at[Status.OVERFLOW].add(jnp.where(overflow, n_cand - size, 0))
     bad_uav = valid & ~ok
     counts = counts.at[Status.BAD_INPUT].add(jnp.sum(bad_uav))
-    if not dense:
+    if dense is None:
         return (qi, qj, count, llt, status, evals), counts
     n = dense
     ri, rj = jnp.where(solved, qi, n), jnp.where(solved, qj, n)
@@ -256,7 +256,7 @@ def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
                        max(1, n_pad * (n_pad - 1) // 2), capacity)
     out, counts = _links_kernel(padded, ranges_p, valid, jnp.asarray(horizon, dtype),
                                 jnp.asarray(tol, dtype), size, lanes, max_steps,
-                                n if dense else 0)
+                                n if dense else None)
     return out, counts, size
 
 

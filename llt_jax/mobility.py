@@ -46,6 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .keys import as_key
 from .motion import advance_swarm
 from .numerics import TWO_PI
 from .plans import Plan
@@ -375,14 +376,14 @@ def _pad_to(count: int) -> int:
 
 
 def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTurn(), *,
-                     initial: Swarm | None = None, max_segments: int | None = None) -> Plan:
+                     initial: Swarm | None = None, capacity: int | None = None) -> Plan:
     """Random smooth-turn trajectories of ``n`` UAVs over [0, duration].
 
     One ``lax.scan`` over trajectory changes, vectorised over UAVs; step k uses
     the key ``fold_in(key, k)``, so the same key gives the same plan.
 
     Args:
-      key: a ``jax.random`` key.
+      key: a ``jax.random`` key (or an int seed).
       n: number of UAVs.
       duration: s, > 0.
       model: the :class:`SmoothTurn` parameters.
@@ -390,7 +391,7 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
         the first motion is drawn by the model). By default positions are
         uniform in the area less 2 min_radius from its border, headings uniform,
         altitudes uniform in ``model.altitude``.
-      max_segments: scan length; by default estimated and doubled until every
+      capacity: scan length (changes per UAV); by default estimated and doubled until every
         UAV's changes cover ``duration``.
 
     Returns:
@@ -399,9 +400,10 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
 
     Raises:
       ValueError: bad model parameters (naming the field), n < 1, duration <= 0,
-        an initial UAV with no feasible turn, or ``max_segments`` too small.
+        an initial UAV with no feasible turn, or ``capacity`` too small.
     """
     _check_model(model)
+    key = as_key(key)
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise ValueError(f"n: expected an integer >= 1, got {n!r}")
     if not (isinstance(duration, (int, float, np.floating, np.integer))
@@ -413,13 +415,13 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
         mean = 0.5 * (model.min_wait + model.max_wait)
     else:
         mean = model.mean_wait
-    steps = max_segments or int(math.ceil(1.5 * duration / mean)) + 16
+    steps = capacity or int(math.ceil(1.5 * duration / mean)) + 16
     while True:
         start, segs, last_t, bad = _generate(key, int(n), int(steps), model, initial)
         if bool(jnp.all(last_t >= duration)):
             break
-        if max_segments is not None:
-            raise ValueError(f"max_segments: {max_segments} changes do not cover duration "
+        if capacity is not None:
+            raise ValueError(f"capacity: {capacity} changes do not cover duration "
                              f"{duration} s for every UAV")
         steps *= 2
     start = np.asarray(start)

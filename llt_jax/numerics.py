@@ -1,15 +1,15 @@
 """Safe elementwise operations: the one home for division, sinc, angle wrapping and the
 in-range test, so that every module handles zeros, signs and gradients the same way.
 
-All functions work on NumPy or JAX arrays (and return JAX arrays), under ``jit``,
-``vmap`` and both differentiation modes, without NaN gradients at the special points.
+All functions work on NumPy or JAX arrays, under ``jit``, ``vmap`` and both
+differentiation modes, without NaN gradients at the special points. :func:`wrap_angle`
+and :func:`in_range` use operators only, so NumPy code (file readers, which run before
+JAX is imported) gets NumPy results; the others return JAX arrays.
 """
 
 from __future__ import annotations
 
 import math
-
-import jax.numpy as jnp
 
 __all__ = ["safe_div", "sinc", "sinc_from_sin", "wrap_angle", "in_range", "TWO_PI"]
 
@@ -21,12 +21,16 @@ _SERIES_BELOW = 1e-3
 
 def safe_div(num, den, fill):
     """num / den where den != 0, else ``fill``; the double ``where`` keeps gradients finite."""
+    import jax.numpy as jnp
+
     ok = den != 0
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), fill)
 
 
 def sinc_from_sin(x, sin_x):
     """sin(x)/x from a precomputed sin(x) (the kernels already hold it), series near 0."""
+    import jax.numpy as jnp
+
     small = jnp.abs(x) < _SERIES_BELOW
     safe = jnp.where(small, 1.0, x)
     x2 = x * x
@@ -35,12 +39,14 @@ def sinc_from_sin(x, sin_x):
 
 def sinc(x):
     """sin(x)/x (unnormalised), 1 at x = 0, smooth there."""
+    import jax.numpy as jnp
+
     return sinc_from_sin(x, jnp.sin(x))
 
 
 def wrap_angle(angle):
     """Angle wrapped to [-pi, pi), rad."""
-    return jnp.remainder(angle + math.pi, TWO_PI) - math.pi
+    return (angle + math.pi) % TWO_PI - math.pi    # floor modulo for NumPy and JAX alike
 
 
 def in_range(d2, r):

@@ -31,8 +31,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
-from .ground_truth import DEFAULT_CHUNK, break_times, first_segments, solve_states
+from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
 from .lifetimes import DEFAULT_TOL, uav_ranges
+from .numerics import in_range
 from .plans import Plan, positions_at, states_at
 from .swarm import Swarm
 
@@ -102,13 +103,13 @@ def _max_speeds(plan: Plan) -> np.ndarray:
     return np.max(np.where(np.isfinite(np.asarray(plan.start)), v, 0.0), axis=1)
 
 
-def _pair_states(plan: Plan, uav, t, chunk: int) -> Swarm:
+def _pair_states(plan: Plan, uav, t, capacity: int) -> Swarm:
     """States of UAVs ``uav`` at times ``t`` (NumPy rows), in fixed-size compiled chunks."""
     m = uav.shape[0]
     parts = []
-    for a, b in chunks(m, chunk):
-        s = states_at(plan, jnp.asarray(padded(uav[a:b], chunk, 0)),
-                          jnp.asarray(padded(t[a:b], chunk, 0)))
+    for a, b in chunks(m, capacity):
+        s = states_at(plan, jnp.asarray(padded(uav[a:b], capacity, 0)),
+                          jnp.asarray(padded(t[a:b], capacity, 0)))
         parts.append([np.asarray(f)[:b - a] for f in s])
     if not parts:
         dtype = np.asarray(plan.start).dtype
@@ -116,15 +117,14 @@ def _pair_states(plan: Plan, uav, t, chunk: int) -> Swarm:
     return Swarm(*[np.concatenate(f) for f in zip(*parts)])
 
 
-def _in_range(plan: Plan, ranges, pi, pj, t, chunk) -> np.ndarray:
-    si, sj = _pair_states(plan, pi, t, chunk), _pair_states(plan, pj, t, chunk)
+def _in_range(plan: Plan, ranges, pi, pj, t, capacity) -> np.ndarray:
+    si, sj = _pair_states(plan, pi, t, capacity), _pair_states(plan, pj, t, capacity)
     d = si.position - sj.position
-    r = np.minimum(ranges[pi], ranges[pj])
-    return np.sum(d * d, -1) < r * r
+    return in_range(np.sum(d * d, -1), np.minimum(ranges[pi], ranges[pj]))
 
 
 def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=None,
-               window: int = 16, tol=DEFAULT_TOL, chunk: int = DEFAULT_CHUNK) -> Links:
+               window: int = 16, tol=DEFAULT_TOL, capacity: int = DEFAULT_CAPACITY) -> Links:
     """Every link of a run: established on Hello ticks, terminated at the true first break.
 
     Args:
@@ -133,7 +133,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
       hello_interval: s, > 0: Hello ticks at 0, dt, 2 dt, ... < t_end.
       t_end: s, end of the run (default the plan's end); breaks later are +inf.
       window: ticks per candidate window (tuning, not semantics).
-      tol, chunk: as in :func:`llt_jax.plan_lifetimes`.
+      tol, capacity: as in :func:`llt_jax.plan_lifetimes`.
 
     Returns:
       :class:`Links`: a link is established at tick t_k when d(t_k) < r and the
@@ -169,8 +169,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
             continue
         pos = np.asarray(pos)
         d = pos[:, ci] - pos[:, cj]
-        r = np.minimum(ranges[ci], ranges[cj])
-        inside = np.sum(d * d, -1) < r * r                  # (window + 1, C)
+        inside = in_range(np.sum(d * d, -1), np.minimum(ranges[ci], ranges[cj]))   # (W + 1, C)
         inside[k >= ticks] = False
         if k0 == 0:
             inside[0] = False                                # no tick before t = 0
@@ -186,7 +185,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     while pi.size:
         t0 = (tk * dt).astype(dtype)
         tb = break_times(plan, ranges, pi, pj, t0, np.full(pi.shape, end, dtype), tol=tol,
-                         chunk=chunk)
+                         capacity=capacity)
         all_i.append(pi), all_j.append(pj), all_k.append(tk), all_b.append(tb)
         # a break between two ticks that both see the pair in range: re-established
         # at the first tick after the break
@@ -194,7 +193,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
         nk = np.floor(tb[done] / dt).astype(np.int64) + 1
         ok = nk < ticks
         qi, qj, nk = pi[done][ok], pj[done][ok], nk[ok]
-        again = _in_range(plan, ranges, qi, qj, (nk * dt).astype(dtype), chunk)
+        again = _in_range(plan, ranges, qi, qj, (nk * dt).astype(dtype), capacity)
         pi, pj, tk = qi[again], qj[again], nk[again]
     if not all_i:
         return Links(np.zeros((0, 2), np.int64), np.zeros(0, dtype), np.zeros(0, dtype))
@@ -207,18 +206,18 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
 
 # --------------------------------------------------------------------------- recomputation
 
-def _change_times(plan: Plan, uav, t_from, t_to, chunk):
+def _change_times(plan: Plan, uav, t_from, t_to, capacity):
     """Start times of the segments of ``uav`` beginning in (t_from, t_to], per row, flat.
 
     Returns (row index (K,), times (K,))."""
     m = uav.shape[0]
     k_from, k_to = np.empty(m, np.int64), np.empty(m, np.int64)
-    for a, b in chunks(m, chunk):
-        x, y = first_segments(plan.start, padded(uav[a:b], chunk, 0),
-                               padded(uav[a:b], chunk, 0), padded(t_from[a:b], chunk, 0))
+    for a, b in chunks(m, capacity):
+        x, y = first_segments(plan.start, padded(uav[a:b], capacity, 0),
+                               padded(uav[a:b], capacity, 0), padded(t_from[a:b], capacity, 0))
         k_from[a:b] = np.asarray(x)[:b - a]
-        x, _ = first_segments(plan.start, padded(uav[a:b], chunk, 0),
-                               padded(uav[a:b], chunk, 0), padded(t_to[a:b], chunk, 0))
+        x, _ = first_segments(plan.start, padded(uav[a:b], capacity, 0),
+                               padded(uav[a:b], capacity, 0), padded(t_to[a:b], capacity, 0))
         k_to[a:b] = np.asarray(x)[:b - a]
     count = np.maximum(k_to - k_from, 0)
     row = np.repeat(np.arange(m), count)
@@ -229,7 +228,7 @@ def _change_times(plan: Plan, uav, t_from, t_to, chunk):
 
 
 def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3600.0, *,
-                        tol=DEFAULT_TOL, chunk: int = DEFAULT_CHUNK) -> Predictions:
+                        tol=DEFAULT_TOL, capacity: int = DEFAULT_CAPACITY) -> Predictions:
     """The LLT of every link predicted at establishment and recomputed at each change.
 
     Args:
@@ -237,7 +236,7 @@ def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3
       links: its links (:func:`plan_links`); those still up at the end are skipped.
       comm_range: m, scalar or per UAV.
       horizon: s, how far each prediction looks ahead.
-      tol, chunk: as in :func:`llt_jax.plan_lifetimes`.
+      tol, capacity: as in :func:`llt_jax.plan_lifetimes`.
 
     Returns:
       :class:`Predictions`, sorted by link then time. A prediction at time t
@@ -255,7 +254,7 @@ def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3
     te, tb = links.established[done], links.terminated[done]
     rows, times = [np.arange(done.size)], [te]
     for uav in (pi, pj):
-        r, t = _change_times(plan, uav, te, tb, chunk)
+        r, t = _change_times(plan, uav, te, tb, capacity)
         rows.append(r), times.append(t)
     row, t = np.concatenate(rows), np.concatenate(times).astype(dtype)
     order = np.lexsort((t, row))
@@ -266,10 +265,10 @@ def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3
     first = np.searchsorted(row, np.arange(done.size))
     rank = np.arange(row.size) - first[row]
     changes = np.bincount(row, minlength=done.size) - 1
-    si = _pair_states(plan, pi[row], t, chunk)
-    sj = _pair_states(plan, pj[row], t, chunk)
+    si = _pair_states(plan, pi[row], t, capacity)
+    sj = _pair_states(plan, pj[row], t, capacity)
     llt = solve_states(si, sj, ranges[pi[row]], ranges[pj[row]],
-                       np.full(row.size, horizon, dtype), tol=tol, chunk=chunk)
+                       np.full(row.size, horizon, dtype), tol=tol, capacity=capacity)
     predicted = t + llt
     return Predictions(done[row], rank, changes[row], changes[row] - rank, t, predicted,
                        predicted - tb[row])

@@ -6,41 +6,16 @@ import math
 
 import numpy as np
 
+from .keys import uniforms
 from .swarm import Swarm
 
-__all__ = ["standard_swarm", "area_side", "as_key", "uniforms"]
+__all__ = ["standard_swarm", "area_side"]
 
 
 def area_side(n: int, comm_range: float = 800.0, neighbours: float = 10.0) -> float:
     """Side of the square, m, giving a mean of ``neighbours`` UAVs within ``comm_range``
     (n pi r^2 / side^2 = neighbours, edge effects ignored)."""
     return math.sqrt(n * math.pi * comm_range ** 2 / neighbours)
-
-
-def as_key(key):
-    """A ``jax.random`` key from a key or an int seed (the one randomness convention)."""
-    import jax
-
-    if isinstance(key, (bool, np.bool_)):
-        raise ValueError(f"key: expected a jax.random key or an int seed, got {key!r}")
-    if isinstance(key, (int, np.integer)):
-        return jax.random.key(int(key))
-    try:
-        if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key) or (
-                key.dtype == np.uint32 and key.shape == (2,)):
-            return key
-    except AttributeError:
-        pass
-    raise ValueError(f"key: expected a jax.random key or an int seed, got {key!r}")
-
-
-def uniforms(key, shape) -> np.ndarray:
-    """Uniform [0, 1) float64 NumPy numbers from a key, the same whatever the x64 setting
-    (drawn as 32-bit integers)."""
-    import jax
-    import jax.numpy as jnp
-
-    return np.asarray(jax.random.bits(as_key(key), shape, jnp.uint32), np.float64) / 2.0 ** 32
 
 
 def standard_swarm(n: int, key=0, comm_range: float = 800.0,

@@ -62,6 +62,7 @@ import numpy as np
 
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, lifetime_matrix,
                         lifetime_pairs, linked_pairs, uav_ranges)
+from .keys import as_key
 from .routing.gradients import differentiable_route_lifetimes
 from .swarm import Swarm, float_dtype
 
@@ -103,7 +104,7 @@ class PairGradients(NamedTuple):
     comm_range: jax.Array
 
 
-def pair_gradients(swarm: Swarm, comm_range, pairs=None, horizon=DEFAULT_HORIZON, *,
+def pair_gradients(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, pairs=None,
                    tol=DEFAULT_TOL) -> PairGradients:
     """Per-pair gradients of link lifetimes with respect to both UAVs' fields and the range.
 
@@ -250,9 +251,9 @@ def _linear_std(g: PairGradients, sigma: Swarm) -> jax.Array:
     return jnp.sqrt(var)
 
 
-def lifetime_uncertainty(swarm: Swarm, comm_range, position_sigma, speed_sigma=0.0,
-                         heading_sigma=0.0, *, curvature_sigma=0.0, climb_sigma=0.0,
-                         horizon=DEFAULT_HORIZON, tol=DEFAULT_TOL, pairs=None,
+def lifetime_uncertainty(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
+                         position_sigma, speed_sigma=0.0, heading_sigma=0.0,
+                         curvature_sigma=0.0, climb_sigma=0.0, tol=DEFAULT_TOL, pairs=None,
                          n_samples: int = 256, key=None) -> LifetimeUncertainty:
     """Standard deviation of each link lifetime under GPS (and optional speed/heading) noise.
 
@@ -290,7 +291,7 @@ def lifetime_uncertainty(swarm: Swarm, comm_range, position_sigma, speed_sigma=0
     swarm = Swarm(*[jnp.asarray(f, dtype) for f in swarm])
     sigma = _sigmas(swarm, position_sigma, speed_sigma, heading_sigma, curvature_sigma,
                     climb_sigma, dtype)
-    g = pair_gradients(swarm, comm_range, pairs, horizon, tol=tol)
+    g = pair_gradients(swarm, comm_range, horizon, pairs=pairs, tol=tol)
     lin = _linear_std(g, sigma)
     p = g.pairs.shape[0]
     n = swarm.position.shape[0]
@@ -298,10 +299,7 @@ def lifetime_uncertainty(swarm: Swarm, comm_range, position_sigma, speed_sigma=0
         nan = jnp.full((p,), jnp.nan, dtype)
         return LifetimeUncertainty(g.pairs, g.lifetime, lin, nan, nan,
                                    jnp.zeros((p,), jnp.int32), g.comm_range)
-    if key is None:
-        key = 0
-    if isinstance(key, (int, np.integer)):
-        key = jax.random.key(int(key))
+    key = as_key(0 if key is None else key)
     ranges = uav_ranges(comm_range, n, dtype)
     per_chunk = max(1, min(n_samples, _MC_LANES // p))
     n_chunks = math.ceil(n_samples / per_chunk)

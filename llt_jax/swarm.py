@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
+from .numerics import wrap_angle
+
 if TYPE_CHECKING:
     import jax
 
@@ -156,7 +158,7 @@ def hello_fields(position, state, center, radius, speed, heading=None,
                     f"heading: UAV {k} flies straight and needs a finite heading, "
                     f"got {float(heading_a[k])}")
             psi[k] = heading_a[k]
-    fields = dict(position=position, heading=np.angle(np.exp(1j * psi)), speed=speed,
+    fields = dict(position=position, heading=wrap_angle(psi), speed=speed,
                   curvature=curvature, climb_rate=climb)
     validate_swarm(fields)
     return fields

@@ -356,7 +356,8 @@ def mc_swarm():
 def test_linearised_and_monte_carlo_agree_at_small_noise():
     uavs, swarm = mc_swarm()
     n = MC_SAMPLES
-    u = lifetime_uncertainty(swarm, R, 0.05, 0.005, 5e-5, horizon=HS, n_samples=n, key=7)
+    u = lifetime_uncertainty(swarm, R, HS, position_sigma=0.05, speed_sigma=0.005,
+                             heading_sigma=5e-5, n_samples=n, key=7)
     u = jax.tree_util.tree_map(np.asarray, u)
     finite = np.isfinite(u.lifetime)
     full = finite & (u.mc_count == n) & (np.abs(u.range_gradient) < 2.0)
@@ -376,7 +377,7 @@ def test_linearised_and_monte_carlo_agree_at_small_noise():
 
 def test_uncertainty_without_noise_and_bad_input():
     _, swarm = mc_swarm()
-    u = lifetime_uncertainty(swarm, R, 0.0, horizon=HS, n_samples=MC_SAMPLES,
+    u = lifetime_uncertainty(swarm, R, HS, position_sigma=0.0, n_samples=MC_SAMPLES,
                              key=jax.random.key(1))
     u = jax.tree_util.tree_map(np.asarray, u)
     fin = np.isfinite(u.lifetime)
@@ -389,9 +390,9 @@ def test_uncertainty_without_noise_and_bad_input():
     assert np.all(m[i, j] == u.lifetime) and np.all(m[j, i] == u.lifetime)
     assert np.sum(m != -1) == 2 * len(i)
     with pytest.raises(ValueError, match="position_sigma"):
-        lifetime_uncertainty(swarm, R, np.ones(4), n_samples=0)
+        lifetime_uncertainty(swarm, R, position_sigma=np.ones(4), n_samples=0)
     with pytest.raises(ValueError, match="speed_sigma"):
-        lifetime_uncertainty(swarm, R, 1.0, -1.0, n_samples=0)
+        lifetime_uncertainty(swarm, R, position_sigma=1.0, speed_sigma=-1.0, n_samples=0)
 
 
 # --------------------------------------------------------------------------- routes

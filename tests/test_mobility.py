@@ -157,7 +157,7 @@ def test_wait_and_radius_distributions(uniform_plan):
 def test_reproducible_and_prefix_stable(small_plan):
     again = smooth_turn_plan(jax.random.key(3), 60, 3600.0, SMALL)
     other = smooth_turn_plan(jax.random.key(4), 60, 3600.0, SMALL)
-    longer = smooth_turn_plan(jax.random.key(3), 60, 3600.0, SMALL, max_segments=400)
+    longer = smooth_turn_plan(jax.random.key(3), 60, 3600.0, SMALL, capacity=400)
     for x, y, w in zip(jax.tree_util.tree_leaves(small_plan), jax.tree_util.tree_leaves(again),
                        jax.tree_util.tree_leaves(longer)):
         assert np.array_equal(np.asarray(x), np.asarray(y))
@@ -239,8 +239,8 @@ def test_initial_swarm_and_bad_input():
             smooth_turn_plan(jax.random.key(0), 2, 600.0, m)
     with pytest.raises(ValueError, match="duration"):
         smooth_turn_plan(jax.random.key(0), 2, -1.0, model)
-    with pytest.raises(ValueError, match="max_segments"):   # the kernel of the test above
-        smooth_turn_plan(jax.random.key(3), 60, 1e6, SMALL, max_segments=400)
+    with pytest.raises(ValueError, match="capacity"):   # the kernel of the test above
+        smooth_turn_plan(jax.random.key(3), 60, 1e6, SMALL, capacity=400)
     with pytest.raises(ValueError, match="uavs"):
         plan_state(plan, 1.0, np.array([5]))
     assert isinstance(plan, Plan)
