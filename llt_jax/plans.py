@@ -124,3 +124,302 @@ def segment_counts(plan: Plan) -> np.ndarray:
     """(N,) number of real (unpadded) segments of every UAV."""
     return np.sum(np.isfinite(np.asarray(plan.start)), axis=1)
 
+
+
+# --------------------------------------------------------------------------- building plans
+
+def _finite(name: str, value, shape_tail: tuple = ()) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
+        raise ValueError(f"{name}: expected shape (M{''.join(f', {s}' for s in shape_tail)}), "
+                         f"got {a.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))
+    if bad.size:
+        raise ValueError(f"{name}: entry {bad[0]}: expected finite numbers, got "
+                         f"{a[bad[0]].tolist()}")
+    return a
+
+
+def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None) -> Plan:
+    """A :class:`Plan` from a flat list of segments, each tagged with its UAV row.
+
+    Args:
+      uav: (M,) integer row of every segment, non-decreasing (segments grouped by UAV).
+      start: (M,) s, segment start times, non-decreasing within each UAV.
+      segments: a :class:`Swarm` of (M,) leaves (position (M, 3)): each segment's
+        state at its start time.
+      end: s, the plan's end time.
+      n: number of UAVs (default ``max(uav) + 1``); every row needs a segment.
+
+    Returns:
+      The plan, padded to the most segments of any UAV (start +inf, padding
+      repeats the last segment), dtype float64 when x64 is on, else float32.
+
+    Raises:
+      ValueError: bad shapes, non-finite values, a negative speed, rows out of
+        order or without a segment, or start times going backwards.
+    """
+    uav = np.asarray(uav)
+    if uav.ndim != 1 or not (np.issubdtype(uav.dtype, np.integer) or uav.size == 0):
+        raise ValueError(f"uav: expected a 1-D integer array, got shape {uav.shape} dtype "
+                         f"{uav.dtype}")
+    uav = uav.astype(np.int64)
+    m = uav.shape[0]
+    start = _finite("start", start)
+    fields = {"position": _finite("segments.position", segments.position, (3,))}
+    for name in ("heading", "speed", "curvature", "climb_rate"):
+        fields[name] = _finite(f"segments.{name}", getattr(segments, name))
+    for name, a in [("start", start)] + list(fields.items()):
+        if a.shape[0] != m:
+            raise ValueError(f"{name}: expected {m} entries (one per segment), got {a.shape[0]}")
+    bad = np.flatnonzero(fields["speed"] < 0)
+    if bad.size:
+        raise ValueError(f"segments.speed: entry {bad[0]}: expected >= 0, got "
+                         f"{fields['speed'][bad[0]]}")
+    n = int(uav.max()) + 1 if n is None and m else (0 if n is None else int(n))
+    if m and (uav[0] < 0 or np.any(np.diff(uav) < 0) or uav[-1] >= n):
+        raise ValueError(f"uav: expected rows in [0, {n}) in non-decreasing order")
+    counts = np.bincount(uav, minlength=n) if m else np.zeros(n, np.int64)
+    empty = np.flatnonzero(counts == 0)
+    if n == 0 or empty.size:
+        raise ValueError(f"uav: UAV {empty[0] if empty.size else 0} has no segment")
+    back = np.flatnonzero((np.diff(start) < 0) & (np.diff(uav) == 0))
+    if back.size:
+        raise ValueError(f"start: UAV {uav[back[0]]}: segment start times go backwards "
+                         f"({start[back[0]]} then {start[back[0] + 1]})")
+    end = float(end)
+    if not np.isfinite(end):
+        raise ValueError(f"end: expected a finite time, got {end}")
+
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    s = int(counts.max())
+    # padding repeats each row's last segment: gather index per (row, column)
+    gather = first[:, None] + np.minimum(np.arange(s)[None, :], counts[:, None] - 1)
+    real = np.arange(s)[None, :] < counts[:, None]
+    dtype = jnp.result_type(float)
+    padded_start = np.where(real, start[gather], np.inf)
+    seg = Swarm(*(jnp.asarray(fields[k][gather], dtype) for k in
+                  ("position", "heading", "speed", "curvature", "climb_rate")))
+    return Plan(jnp.asarray(padded_start, dtype), seg, jnp.asarray(end, dtype))
+
+
+def _ragged(name: str, rows, tail: tuple) -> list:
+    out = []
+    for i, r in enumerate(rows):
+        a = np.asarray(r, dtype=float)
+        if a.ndim != 1 + len(tail) or a.shape[1:] != tail or a.shape[0] == 0:
+            want = "(K,)" if not tail else "(K, 3)"
+            raise ValueError(f"{name}: UAV {i}: expected a non-empty array of shape {want}, "
+                             f"got shape {a.shape}")
+        bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))
+        if bad.size:
+            raise ValueError(f"{name}: UAV {i}: waypoint {bad[0]}: expected finite numbers, "
+                             f"got {a[bad[0]].tolist()}")
+        out.append(a)
+    return out
+
+
+def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
+    """Piecewise-linear :class:`Plan` through per-UAV waypoints (BonnMotion semantics).
+
+    Between waypoints k and k+1 of a UAV the segment is straight with climb:
+    heading atan2(dy, dx), horizontal speed |dxy| / dt, climb dz / dt, curvature 0,
+    so ``plan_positions`` is the linear interpolation of the waypoints. Two
+    waypoints at one position are a pause (speed 0). Two waypoints at one time
+    are a jump: the UAV is at the later one from that time on (of several at one
+    time, the last counts). Before its first waypoint a UAV holds the first
+    position (from ``start``), after its last it holds the last.
+
+    Args:
+      times: N 1-D arrays (K_i,) of waypoint times, s, non-decreasing.
+      positions: N arrays (K_i, 3) of waypoint positions, m.
+      end: s, the plan's end time (>= start).
+      start: s, the plan's first time (default: the earliest first waypoint);
+        at most every UAV's first waypoint time.
+
+    Returns:
+      The plan (one segment per waypoint interval, plus a hold before the first
+      waypoint where it comes after ``start``).
+
+    Raises:
+      ValueError: ragged or mismatched shapes, non-finite values, times going
+        backwards, or a first waypoint before ``start``, naming the UAV.
+    """
+    times = _ragged("times", times, ())
+    positions = _ragged("positions", positions, (3,))
+    if len(times) != len(positions) or not times:
+        raise ValueError(f"times, positions: expected one array per UAV each (N >= 1), got "
+                         f"{len(times)} and {len(positions)}")
+    for i, (t, p) in enumerate(zip(times, positions)):
+        if t.shape[0] != p.shape[0]:
+            raise ValueError(f"positions: UAV {i}: expected {t.shape[0]} waypoints like "
+                             f"times, got {p.shape[0]}")
+        back = np.flatnonzero(np.diff(t) < 0)
+        if back.size:
+            raise ValueError(f"times: UAV {i}: waypoint {back[0] + 1} at t = {t[back[0] + 1]} "
+                             f"comes before waypoint {back[0]} at t = {t[back[0]]}")
+    first = np.array([t[0] for t in times])
+    t0 = float(first.min()) if start is None else float(start)
+    if not np.isfinite(t0):
+        raise ValueError(f"start: expected a finite time, got {start!r}")
+    early = np.flatnonzero(first < t0)
+    if early.size:
+        raise ValueError(f"times: UAV {early[0]} starts at t = {first[early[0]]}, before "
+                         f"start = {t0}")
+    end = float(end)
+    if not (np.isfinite(end) and end >= t0):
+        raise ValueError(f"end: expected a finite time >= start = {t0}, got {end}")
+
+    counts = np.array([t.shape[0] for t in times])
+    t = np.concatenate(times)
+    p = np.concatenate(positions)
+    row = np.repeat(np.arange(len(times)), counts)
+    last = np.cumsum(counts) - 1
+    is_last = np.zeros(t.shape[0], bool)
+    is_last[last] = True
+    nxt = np.minimum(np.arange(t.shape[0]) + 1, t.shape[0] - 1)
+    dt = np.where(is_last, 1.0, t[nxt] - t)
+    keep = is_last | (dt > 0)            # a zero dt is a jump: the later waypoint starts
+    d = np.where(is_last[:, None], 0.0, p[nxt] - p) / np.where(dt > 0, dt, 1.0)[:, None]
+    # a hold from start to the first waypoint where a UAV starts late
+    hold = first > t0
+    first_idx = last - counts + 1
+    seg_row = np.concatenate([row[keep], np.flatnonzero(hold)])
+    seg_start = np.concatenate([t[keep], np.full(int(hold.sum()), t0)])
+    seg_pos = np.concatenate([p[keep], p[first_idx[hold]]])
+    seg_vel = np.concatenate([d[keep], np.zeros((int(hold.sum()), 3))])
+    order = np.lexsort((seg_start, seg_row))
+    seg_vel = seg_vel[order]
+    zeros = np.zeros(order.shape[0])
+    segments = Swarm(seg_pos[order], np.arctan2(seg_vel[:, 1], seg_vel[:, 0]),
+                     np.hypot(seg_vel[:, 0], seg_vel[:, 1]), zeros, seg_vel[:, 2])
+    return plan_from_segments(seg_row[order], seg_start[order], segments, end, n=len(times))
+
+
+# --------------------------------------------------------------------------- plans as waypoints
+
+#: m, the default bound on the distance between a plan and the waypoints written for it.
+DEFAULT_CHORD_ERROR = 0.1
+
+
+def _pieces(theta, kappa, budget):
+    """Fewest equal pieces of an arc of total turn ``theta`` whose sagitta stays <= budget.
+
+    The sagitta of a piece of angle a on radius R = 1/|kappa| is R (1 - cos(a/2)) =
+    2 sin^2(a/4) / |kappa|; pieces are capped at a half turn.
+    """
+    arc = theta > 0
+    ratio = np.sqrt(np.minimum(1.0, budget * kappa / 2.0))
+    a_max = np.minimum(np.pi, 4.0 * np.arcsin(ratio))
+    n = np.where(arc, np.ceil(theta / np.where(arc, a_max, 1.0)), 1.0)
+    n = np.maximum(n, 1.0)
+    for _ in range(4):   # rounding in ceil/arcsin: bump until the bound holds as computed
+        a = theta / n
+        sag = np.where(arc, 2.0 * np.sin(a / 4.0) ** 2 / np.where(arc, kappa, 1.0), 0.0)
+        n = np.where(sag > budget, n + 1.0, n)
+    return n.astype(np.int64)
+
+
+def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
+                   max_waypoints: int = 10_000_000):
+    """Waypoints of every UAV whose linear interpolation follows a plan within a bound.
+
+    The window is [t0, end] with t0 = min(start[:, 0]) and end = ``plan.end``.
+    Straight segments (with climb) give their end points only; an arc of turn
+    angle Theta = |kappa| V dt is cut into n equal pieces in time. Between two
+    waypoints the interpolation runs along the chord at constant speed, so at
+    equal times it is off the arc by at most the piece's sagitta
+    R (1 - cos(theta/2)) = 2 sin^2(theta/4) / |kappa| (theta = Theta / n, at the
+    middle of the piece; the altitude, linear in time, is exact); n is the
+    fewest pieces with sagitta <= the bound (pieces at most a half turn).
+
+    A plan may jump (a segment starting away from where the previous one ends,
+    e.g. an ns-2 ``set X_``). A gap g >= max_chord_error / 2 is kept as a jump:
+    two waypoints at one time (before and after). A smaller gap is closed by
+    ending the previous segment's last piece at the next segment's start; that
+    segment's pieces then keep their sagitta below max_chord_error - g. So, for
+    every t in [t0, end] except jump instants, the interpolated waypoints are
+    within ``max_chord_error`` of :func:`plan_positions` (up to float rounding).
+
+    Args:
+      plan: the plan.
+      max_chord_error: m, > 0.
+      max_waypoints: refuse to make more waypoints than this in all.
+
+    Returns:
+      (times, positions): N float64 arrays (K_i,) and (K_i, 3); each UAV's first
+      waypoint is at t0 and its last at end; a jump is two waypoints at one time.
+
+    Raises:
+      ValueError: a bad bound, a non-finite end or end < t0, or too many waypoints.
+    """
+    e = float(max_chord_error)
+    if not (np.isfinite(e) and e > 0):
+        raise ValueError(f"max_chord_error: expected a finite number > 0 m, got "
+                         f"{max_chord_error!r}")
+    start = np.asarray(plan.start, dtype=float)
+    n, s = start.shape
+    t0, t_end = float(np.min(start[:, 0])), float(plan.end)
+    if not (np.isfinite(t0) and np.isfinite(t_end) and t_end >= t0):
+        raise ValueError(f"plan: expected finite times with end >= first start, got start "
+                         f"{t0} and end {t_end}")
+    nxt = np.concatenate([start[:, 1:], np.full((n, 1), np.inf)], axis=1)
+    a = np.where(np.arange(s)[None, :] == 0, t0, start)
+    b = np.minimum(nxt, t_end)
+    rows, cols = np.nonzero(np.isfinite(start) & (a < b))
+    a, b = a[rows, cols], b[rows, cols]
+    seg = jax.tree_util.tree_map(lambda x: x[rows, cols], plan.segments)
+    seg_start = start[rows, cols]
+
+    def at(idx, t):
+        sub = jax.tree_util.tree_map(lambda x: x[idx], seg)
+        return np.asarray(advance_swarm(sub, t - seg_start[idx]).position, dtype=float)
+
+    m = rows.shape[0]
+    if m:
+        ends, begins = at(np.arange(m), b), at(np.arange(m), a)
+    else:
+        ends = begins = np.zeros((0, 3))
+    same = np.concatenate([[False], rows[1:] == rows[:-1]])            # j continues j-1
+    gap = np.where(same, np.linalg.norm(begins - np.roll(ends, 1, axis=0), axis=-1), 0.0)
+    jump = gap >= e / 2
+    closed_next = np.concatenate([np.where(same[1:] & ~jump[1:], gap[1:], 0.0), [0.0]])
+    kappa = np.abs(np.asarray(seg.curvature, dtype=float))
+    theta = kappa * np.asarray(seg.speed, dtype=float) * (b - a)
+    pieces = _pieces(theta, kappa, e - closed_next)
+    total = int(pieces.sum()) + int(jump.sum()) + n
+    if total > max_waypoints:
+        raise ValueError(f"max_chord_error: {e} m needs {total} waypoints, more than "
+                         f"max_waypoints = {max_waypoints}; allow a larger error")
+
+    rep = np.repeat(np.arange(m), pieces)
+    k = np.arange(rep.shape[0]) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    t_samples = a[rep] + k * ((b - a) / pieces)[rep]
+    p_samples = at(rep, t_samples) if m else np.zeros((0, 3))
+    j_jump = np.flatnonzero(jump)
+    last = np.flatnonzero(np.concatenate([rows[1:] != rows[:-1], [True]])) if m else rows
+    row_key = np.concatenate([rows[rep], rows[j_jump], rows[last]])
+    seg_key = np.concatenate([rep, j_jump, last])
+    sub_key = np.concatenate([k + 1, np.zeros(j_jump.size, np.int64),
+                              np.full(last.size, np.iinfo(np.int64).max)])
+    times = np.concatenate([t_samples, a[j_jump], np.full(last.size, t_end)])
+    points = np.concatenate([p_samples, ends[j_jump - 1], ends[last]])
+    order = np.lexsort((sub_key, seg_key))
+    row_key, times, points = row_key[order], times[order], points[order]
+    counts = np.bincount(row_key, minlength=n)
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    if np.any(counts == 0):                # end == t0: one waypoint at t0
+        alone = np.asarray(plan_positions(plan, t0), dtype=float)
+    out_t, out_p = [], []
+    for i in range(n):
+        if counts[i]:
+            out_t.append(times[bounds[i]:bounds[i + 1]])
+            out_p.append(points[bounds[i]:bounds[i + 1]])
+        else:
+            out_t.append(np.array([t0]))
+            out_p.append(alone[i][None, :])
+    return out_t, out_p
+
+
+__all__ += ["plan_from_segments", "plan_from_waypoints", "plan_waypoints",
+            "DEFAULT_CHORD_ERROR"]
