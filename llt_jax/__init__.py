@@ -16,7 +16,9 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
 * Estimation from GPS fixes: :func:`estimate_swarm`.
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
   :func:`best_route_lifetime`.
-* Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`.
+* Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`;
+  mobility traces (BonnMotion, ns-2, CSV) as plans: :func:`read_trace`,
+  :func:`read_trace_file`, :func:`write_trace`.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ _EXPORTS = {
                       "route_from_predecessors", "route_lifetime"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
-    "plans": ["Plan", "plan_positions", "plan_state", "segment_counts"],
+    "plans": ["Plan", "plan_positions", "plan_state", "segment_counts", "plan_from_waypoints",
+              "plan_from_segments", "plan_waypoints"],
     "mobility": ["SmoothTurn", "smooth_turn_plan"],
     "ground_truth": ["plan_lifetimes"],
     "recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
@@ -49,6 +52,7 @@ _EXPORTS = {
                     "lifetime_uncertainty", "best_route_lifetime"],
     "io.swarm_csv": ["read_swarm", "write_swarm"],
     "io.arrays": ["save_array", "load_array"],
+    "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
     "scenarios": ["standard_swarm"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
@@ -73,11 +77,13 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401
     from .motion import advance_swarm, positions, turn_centers, velocities  # noqa: F401
-    from .plans import Plan, plan_positions, plan_state, segment_counts  # noqa: F401
+    from .plans import (Plan, plan_from_segments, plan_from_waypoints,  # noqa: F401
+                        plan_positions, plan_state, plan_waypoints, segment_counts)
     from .recompute import (Links, Predictions, format_recomputation_table,  # noqa: F401
                             plan_links, recomputation_table, recompute_lifetimes)
     from .routing.checks import validate_llt  # noqa: F401

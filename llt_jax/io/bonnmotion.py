@@ -1,0 +1,222 @@
+"""BonnMotion's native trace: ``NAME.movements[.gz]`` with ``NAME.params`` beside it.
+
+**Movements.** One line per node (node id = index among the non-comment lines,
+from 0; lines starting with ``#`` are skipped), a flat list of waypoints
+``t x y`` (2-D) or ``t x y z`` (3-D). The node is at (x, y[, z]) at time t and
+moves linearly between waypoints; a pause is two waypoints at one position;
+two waypoints at one time must be at one position (as BonnMotion's own reader
+demands). Before its first waypoint a node is at the first one, after its last
+at the last one (BonnMotion's ``positionAt``).
+
+**Params.** ``key=value`` lines: ``duration`` (s, required: the plan covers
+[0, duration]), ``nn`` (node count, checked when given), ``x``, ``y``, ``z``
+(area, m), ``J`` (``2D`` / ``3D``), ``model``, ... A trace is 3-D when the
+movements start with a ``#3D`` line, ``J=3D``, or ``z`` is given without ``J``
+(BonnMotion's rule); otherwise 2-D, and every z is ``altitude``.
+"""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+
+import numpy as np
+
+from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
+from .atomic import atomic_write
+from .trace_common import (TraceFile, check_altitude, fmt, number, read_text, resolve_end,
+                           trace_waypoints)
+
+__all__ = ["read_bonnmotion", "write_bonnmotion", "bonnmotion_paths"]
+
+_SUFFIXES = (".movements.gz", ".movements")
+
+
+def bonnmotion_paths(path, *, reading: bool = True) -> tuple[Path, Path]:
+    """(movements file, params file) for ``NAME.movements[.gz]`` or a bare ``NAME``.
+
+    A bare name means ``NAME.movements.gz`` (or, when reading and only it exists,
+    ``NAME.movements``).
+    """
+    name = str(path)
+    for suffix in _SUFFIXES:
+        if name.endswith(suffix):
+            base = name[: -len(suffix)]
+            return Path(name), Path(base + ".params")
+    movements = Path(name + ".movements.gz")
+    if reading and not movements.exists() and Path(name + ".movements").exists():
+        movements = Path(name + ".movements")
+    return movements, Path(name + ".params")
+
+
+def _read_params(path: Path) -> tuple[dict, dict]:
+    """key -> value and key -> line of a ``.params`` file."""
+    if not path.exists():
+        raise ValueError(f"{path}: missing; a BonnMotion movements file needs its .params "
+                         "file beside it (duration=, nn=, ...)")
+    values, lines = {}, {}
+    for line_no, raw in enumerate(read_text(path, "BonnMotion .params").splitlines(), 1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        key, sep, value = line.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"{path}: line {line_no}: expected key=value, got {raw!r}")
+        values[key.strip()] = value.strip()
+        lines[key.strip()] = line_no
+    return values, lines
+
+
+def _dimension(params: dict, param_lines: dict, params_path: Path, header_3d: bool,
+               movements: Path) -> int:
+    j = params.get("J")
+    if j is not None and j not in ("2D", "2d", "3D", "3d"):
+        raise ValueError(f"{params_path}: line {param_lines['J']}: J: expected 2D or 3D, got "
+                         f"{j!r}")
+    said_3d = (j in ("3D", "3d")) or (j is None and "z" in params)
+    if header_3d and j in ("2D", "2d"):
+        raise ValueError(f"{movements}: starts with #3D but {params_path} line "
+                         f"{param_lines['J']} says J={j}")
+    return 3 if (header_3d or said_3d) else 2
+
+
+def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
+    """Read a BonnMotion trace (see the module doc for the format).
+
+    Args:
+      path: ``NAME.movements.gz``, ``NAME.movements`` or ``NAME``; ``NAME.params``
+        must lie beside it.
+      end: s, the plan's end (default: ``duration`` from the params).
+      altitude: m, the z of every node of a 2-D trace.
+
+    Returns:
+      A :class:`TraceFile`: ids 0..N-1, params as read, spans the first and last
+      waypoint times.
+
+    Raises:
+      ValueError: naming the file and line: a missing ``.params`` or
+        ``duration``, a truncated gzip, a non-numeric or non-finite number, a
+        count of numbers that is not whole waypoints, a negative time, time
+        going backwards, two waypoints at one time in different places, ``nn``
+        not matching the node lines, or no nodes.
+    """
+    altitude = check_altitude(altitude)
+    movements, params_path = bonnmotion_paths(path)
+    params, param_lines = _read_params(params_path)
+    if "duration" not in params:
+        raise ValueError(f"{params_path}: missing duration=; expected the trace's length in s")
+    duration = number(params_path, param_lines["duration"], "duration", params["duration"])
+    if duration < 0:
+        raise ValueError(f"{params_path}: line {param_lines['duration']}: duration: expected "
+                         f">= 0 s, got {params['duration']!r}")
+    text = read_text(movements, "BonnMotion movements")
+    rows = text.splitlines()
+    while rows and not rows[-1].strip():
+        rows.pop()
+    header_3d = any(r.strip() == "#3D" for r in rows if r.startswith("#"))
+    dim = _dimension(params, param_lines, params_path, header_3d, movements)
+    width = dim + 1
+    what = "t x y z" if dim == 3 else "t x y"
+    times, positions, spans = [], [], []
+    for line_no, raw in enumerate(rows, 1):
+        if raw.startswith("#"):
+            continue
+        node = len(times)
+        tokens = raw.split()
+        if not tokens or len(tokens) % width:
+            raise ValueError(f"{movements}: line {line_no}: node {node}: {len(tokens)} numbers; "
+                             f"expected whole waypoints '{what}' ({width} numbers each)")
+        try:
+            values = np.array(tokens, dtype=float)
+            bad = np.flatnonzero(~np.isfinite(values))
+        except ValueError:
+            bad = None
+        if bad is None or bad.size:
+            for k, tok in enumerate(tokens):  # the first bad token, named
+                number(movements, line_no, f"node {node}: waypoint {k // width} field "
+                       f"{what.split()[k % width]}", tok)
+        w = values.reshape(-1, width)
+        t = w[:, 0]
+        xyz = w[:, 1:] if dim == 3 else np.column_stack([w[:, 1:], np.full(len(w), altitude)])
+        neg = np.flatnonzero(t < 0)
+        if neg.size:
+            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {neg[0]}: "
+                             f"t = {t[neg[0]]}; expected t >= 0 s")
+        back = np.flatnonzero(np.diff(t) < 0)
+        if back.size:
+            k = back[0] + 1
+            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {k}: time "
+                             f"goes backwards (t = {t[k]} after t = {t[k - 1]}); expected "
+                             "non-decreasing times")
+        clash = np.flatnonzero((np.diff(t) == 0) & np.any(np.diff(xyz, axis=0) != 0, axis=1))
+        if clash.size:
+            k = clash[0] + 1
+            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoints {k - 1} and "
+                             f"{k} are both at t = {t[k]} but in different places; expected "
+                             "one position per time")
+        times.append(t)
+        positions.append(xyz)
+        spans.append((t[0], t[-1]))
+    if not times:
+        raise ValueError(f"{movements}: no node lines; expected one line of waypoints "
+                         f"'{what} ...' per node")
+    if "nn" in params:
+        try:
+            nn = int(params["nn"])
+        except ValueError:
+            raise ValueError(f"{params_path}: line {param_lines['nn']}: nn: expected a node "
+                             f"count, got {params['nn']!r}") from None
+        if nn != len(times):
+            raise ValueError(f"{movements}: {len(times)} node lines, but {params_path} line "
+                             f"{param_lines['nn']} says nn={nn}")
+    plan = plan_from_waypoints(times, positions, resolve_end(end, duration, 0.0), start=0.0)
+    return TraceFile(plan, tuple(range(len(times))), "bonnmotion", params, np.array(spans))
+
+
+def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
+                     two_d=None) -> tuple[Path, Path]:
+    """Write a plan as BonnMotion ``NAME.movements[.gz]`` and ``NAME.params``.
+
+    Waypoints come from :func:`~llt_jax.plans.plan_waypoints` (arcs within
+    ``max_chord_error`` m); ``duration`` is ``plan.end``, ``nn`` the UAV count,
+    ``x``, ``y`` (, ``z``) the largest coordinates (at least 0).
+
+    Args:
+      plan: the plan; it must start at t >= 0 and not jump.
+      path: ``NAME.movements.gz`` (gzip), ``NAME.movements`` or ``NAME`` (gzip).
+      ids: BonnMotion has no node ids (a node is its line): only the count is
+        checked.
+      max_chord_error: m.
+      two_d: None: 2-D when every z of every node is one and the same constant
+        (all pairwise distances are then kept; the file has no z, so read it back
+        with ``altitude=`` that z), else 3-D (``#3D``, ``J=3D``); True: 2-D, or a
+        ValueError when z varies; False: 3-D.
+
+    Returns:
+      (movements path, params path).
+    """
+    n = plan.start.shape[0]
+    if ids is not None and len(ids) != n:
+        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(ids)}")
+    times, positions = trace_waypoints(plan, "BonnMotion", max_chord_error, from_zero=True)
+    p = np.concatenate(positions)
+    flat = bool(p[:, 2].min() == p[:, 2].max())
+    if two_d and not flat:
+        raise ValueError(f"two_d: altitudes vary ({p[:, 2].min()} to {p[:, 2].max()} m); a 2-D "
+                         "BonnMotion file has no z: write 3-D (two_d=False or None)")
+    dim = 2 if (flat if two_d is None else bool(two_d)) else 3
+    lines = ["#3D"] if dim == 3 else []
+    for t, xyz in zip(times, positions):
+        lines.append(" ".join(" ".join(fmt(v) for v in (tk, *pk[:dim]))
+                              for tk, pk in zip(t, xyz)))
+    top = np.maximum(p.max(axis=0), 0.0)
+    params = ["model=llt_jax", "ignore=0.0", f"x={fmt(top[0])}", f"y={fmt(top[1])}"]
+    params += [f"z={fmt(top[2])}"] if dim == 3 else []
+    params += [f"duration={fmt(plan.end)}", f"nn={n}", "circular=false", f"J={dim}D"]
+    movements, params_path = bonnmotion_paths(path, reading=False)
+    data = ("\n".join(lines) + "\n").encode()
+    if movements.name.endswith(".gz"):
+        data = gzip.compress(data, mtime=0)
+    atomic_write(params_path, ("\n".join(params) + "\n").encode())
+    atomic_write(movements, data)
+    return movements, params_path

@@ -1,0 +1,299 @@
+"""ns-2 movement files (as written by ns-2's setdest, BonnMotion and SUMO; read by ns-3's
+``Ns2MobilityHelper``).
+
+Lines understood (``#`` starts a comment; ``$god_`` lines and ``$ns_ at t "$god_ ..."``
+are skipped; anything else is an error):
+
+* ``$node_(i) set X_ v`` / ``Y_`` / ``Z_``: the initial position, wherever in the file
+  (also after the first ``$ns_ at``). X_ and Y_ are required for every node; a node
+  without Z_ is at ``altitude``.
+* ``$ns_ at t "$node_(i) setdest x y speed"``: from t the node heads in a straight line
+  for (x, y) at horizontal ``speed`` (m/s), keeping its altitude; it arrives after
+  |dxy| / speed and waits there until its next command.
+* ``$ns_ at t "$node_(i) setdest x y z speed"`` (BonnMotion's 3-D form): the same in
+  3-D, ``speed`` along the 3-D line (BonnMotion writes 3-D distance / time).
+  ns-3's helper skips this form; :func:`write_ns2` with ``two_d=True`` avoids it.
+* ``$ns_ at t "$node_(i) set X_ v"`` (or Y_, Z_): a jump; from t the node is at its
+  position then with that coordinate replaced, and stands still (as in ns-3, where
+  setting a position stops the node).
+
+A setdest issued while the node is still moving changes course from where it is at t
+(ns-2 and ns-3 agree; ns-3 drops z there, this reader keeps it). ``speed`` 0 stops
+the node where it is. Commands of one node must come in time order (nodes may
+interleave). Node ids are non-negative integers, possibly sparse: plan rows are the
+ids in ascending order (:attr:`TraceFile.ids`).
+
+The plan covers [0, end] with end = ``end`` if given, else ``set val(duration)`` of
+``NAME.ns_params`` beside the file (BonnMotion writes one), else the last command or
+arrival of any node.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
+from .atomic import atomic_write
+from .trace_common import (TraceFile, check_altitude, fmt, number, read_text, resolve_end,
+                           trace_waypoints)
+
+__all__ = ["read_ns2", "write_ns2", "ns2_params_path"]
+
+_NODE = r"\$node_\(\s*([^)\s]*)\s*\)"
+_INITIAL = re.compile(rf"^{_NODE}\s+set\s+(\S+)\s+(\S+)$")
+_AT = re.compile(r'^\$ns_?\s+at\s+(\S+)\s+"\s*(.*?)\s*"$')
+_COMMAND = re.compile(rf"^{_NODE}\s+(\S+)\s*(.*)$")
+_PARAM = re.compile(r"^set\s+val\((\w+)\)\s+(\S+)")
+_AXES = {"X_": 0, "Y_": 1, "Z_": 2}
+_EXPECTED = ('expected `$node_(i) set X_|Y_|Z_ v`, `$ns_ at t "$node_(i) setdest x y [z] '
+             'speed"` or `$ns_ at t "$node_(i) set X_|Y_|Z_ v"`')
+
+
+def ns2_params_path(path) -> Path:
+    """``NAME.ns_params`` for ``NAME.ns_movements`` (or any ``NAME.ext``, or ``NAME``)."""
+    path = Path(path)
+    return path.with_suffix(".ns_params") if path.suffix else Path(str(path) + ".ns_params")
+
+
+def _node_id(path, line_no, token) -> int:
+    if not token.isdigit():
+        raise ValueError(f"{path}: line {line_no}: node id {token!r}: expected a non-negative "
+                         "integer, as in $node_(3)")
+    return int(token)
+
+
+def _parse(path, text):
+    """Initial coordinates {id: {axis: (value, line)}} and commands {id: [(t, kind, args,
+    line)]} in file order."""
+    initial: dict[int, dict] = {}
+    commands: dict[int, list] = {}
+    for line_no, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip().rstrip(";").strip()
+        if not line or line.startswith("$god_"):
+            continue
+        m = _INITIAL.match(line)
+        if m:
+            node = _node_id(path, line_no, m.group(1))
+            if m.group(2) not in _AXES:
+                raise ValueError(f"{path}: line {line_no}: unknown variable {m.group(2)!r}; "
+                                 "expected X_, Y_ or Z_")
+            value = number(path, line_no, m.group(2), m.group(3))
+            initial.setdefault(node, {})[_AXES[m.group(2)]] = (value, line_no)
+            continue
+        m = _AT.match(line)
+        if not m:
+            raise ValueError(f"{path}: line {line_no}: unknown command {line!r}; {_EXPECTED}")
+        t = number(path, line_no, "time", m.group(1))
+        if t < 0:
+            raise ValueError(f"{path}: line {line_no}: time: expected t >= 0 s, got "
+                             f"{m.group(1)!r}")
+        inner = m.group(2)
+        if inner.startswith("$god_"):
+            continue
+        c = _COMMAND.match(inner)
+        if not c:
+            raise ValueError(f"{path}: line {line_no}: unknown command {inner!r}; {_EXPECTED}")
+        node = _node_id(path, line_no, c.group(1))
+        verb, args = c.group(2), c.group(3).split()
+        if verb == "setdest":
+            if len(args) not in (3, 4):
+                raise ValueError(f"{path}: line {line_no}: setdest: {len(args)} numbers; "
+                                 "expected setdest x y speed or setdest x y z speed")
+            names = ("x", "y", "speed") if len(args) == 3 else ("x", "y", "z", "speed")
+            values = [number(path, line_no, f"setdest {n}", a) for n, a in zip(names, args)]
+            if values[-1] < 0:
+                raise ValueError(f"{path}: line {line_no}: setdest speed: expected >= 0 m/s, "
+                                 f"got {args[-1]!r}")
+            cmd = ("setdest", values)
+        elif verb == "set" and len(args) == 2 and args[0] in _AXES:
+            cmd = ("set", (_AXES[args[0]], number(path, line_no, args[0], args[1])))
+        else:
+            raise ValueError(f"{path}: line {line_no}: unknown command {inner!r}; {_EXPECTED}")
+        todo = commands.setdefault(node, [])
+        if todo and t < todo[-1][0]:
+            raise ValueError(f"{path}: line {line_no}: node {node}: time goes backwards (t = "
+                             f"{t} after its command at t = {todo[-1][0]} on line "
+                             f"{todo[-1][3]}); expected each node's commands in time order")
+        todo.append((t, *cmd, line_no))
+    return initial, commands
+
+
+def _waypoints(start, commands):
+    """Breakpoints (t, position) of one node: piecewise linear motion, jumps as repeats."""
+    pos = np.array(start, dtype=float)
+    times, points = [0.0], [pos.copy()]
+    moving = None                       # (t_start, p_start, destination, t_arrive)
+    for t, kind, args, _ in commands:
+        if moving is not None:
+            t_s, p_s, dest, t_a = moving
+            if t_a <= t:
+                pos = dest
+                times.append(t_a)
+                points.append(dest)
+            else:                       # interrupted: where it is at t
+                pos = p_s + (dest - p_s) * ((t - t_s) / (t_a - t_s))
+            moving = None
+        times.append(t)
+        points.append(pos.copy())
+        if kind == "set":
+            axis, value = args
+            pos = pos.copy()
+            pos[axis] = value
+            times.append(t)
+            points.append(pos.copy())
+            continue
+        dest = pos.copy()
+        dest[:len(args) - 1] = args[:-1]   # 2-D setdest keeps z
+        speed = args[-1]
+        dist = math.dist(dest, pos)
+        if speed > 0 and dist > 0:
+            moving = (t, pos, dest, t + dist / speed)
+    if moving is not None:
+        times.append(moving[3])
+        points.append(moving[2])
+    return np.array(times), np.array(points)
+
+
+def _read_params(path: Path) -> tuple[dict, dict]:
+    values, lines = {}, {}
+    if not path.exists():
+        return values, lines
+    for line_no, raw in enumerate(read_text(path, "ns-2 params").splitlines(), 1):
+        m = _PARAM.match(raw.strip())
+        if m:
+            values[m.group(1)] = m.group(2)
+            lines[m.group(1)] = line_no
+    return values, lines
+
+
+def read_ns2(path, *, end=None, altitude=0.0) -> TraceFile:
+    """Read an ns-2 movement file (semantics in the module doc).
+
+    Args:
+      path: the movement file.
+      end: s, the plan's end (default: ``set val(duration)`` in ``NAME.ns_params``
+        beside it, else the last command or arrival).
+      altitude: m, z of the nodes without ``set Z_``.
+
+    Returns:
+      A :class:`TraceFile`: ids the node ids ascending, params the ``.ns_params``
+      values (empty without one), spans [0, last command or arrival].
+
+    Raises:
+      ValueError: naming the file and line: an unknown command, a non-numeric or
+        non-finite number, a negative time or speed, time going backwards for a
+        node, a node without an initial X_ and Y_, or no nodes.
+    """
+    altitude = check_altitude(altitude)
+    path = Path(path)
+    initial, commands = _parse(path, read_text(path, "ns-2 movement"))
+    ids = sorted(set(initial) | set(commands))
+    if not ids:
+        raise ValueError(f"{path}: no nodes; expected lines like `$node_(0) set X_ 10.0`")
+    times, positions = [], []
+    for node in ids:
+        axes = initial.get(node, {})
+        missing = [a for a, k in (("X_", 0), ("Y_", 1)) if k not in axes]
+        if missing:
+            where = (f"first used on line {commands[node][0][3]}" if node in commands else
+                     f"line {min(v[1] for v in axes.values())}")
+            raise ValueError(f"{path}: node {node} has no initial position ({where}): "
+                             f"expected `$node_({node}) set {' and '.join(missing)} <value>`")
+        start = [axes[0][0], axes[1][0], axes[2][0] if 2 in axes else altitude]
+        t, p = _waypoints(start, commands.get(node, []))
+        times.append(t)
+        positions.append(p)
+    params_path = ns2_params_path(path)
+    params, lines = _read_params(params_path)
+    last = max(float(t[-1]) for t in times)
+    default = last
+    if "duration" in params:
+        default = number(params_path, lines["duration"], "set val(duration)",
+                         params["duration"])
+        if default < 0:
+            raise ValueError(f"{params_path}: line {lines['duration']}: duration: expected "
+                             f">= 0 s, got {params['duration']!r}")
+    plan = plan_from_waypoints(times, positions, resolve_end(end, default, 0.0), start=0.0)
+    spans = np.array([(0.0, float(t[-1])) for t in times])
+    return TraceFile(plan, tuple(ids), "ns2", params, spans)
+
+
+def _ns2_ids(ids, n: int) -> list[int]:
+    if ids is None:
+        return list(range(n))
+    if len(ids) != n:
+        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(ids)}")
+    out = []
+    for k, v in enumerate(ids):
+        text = str(v).strip()
+        if isinstance(v, bool) or not text.isdigit():
+            raise ValueError(f"ids: entry {k}: ns-2 node ids are non-negative integers, got "
+                             f"{v!r}")
+        out.append(int(text))
+    if len(set(out)) != n:
+        raise ValueError("ids: node ids must be distinct")
+    return out
+
+
+def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
+              two_d: bool = False) -> tuple[Path, Path]:
+    """Write a plan as an ns-2 movement file and ``NAME.ns_params`` beside it.
+
+    Every node gets ``set X_``, ``Y_``, ``Z_`` (its position at the plan's start),
+    then per waypoint interval (:func:`~llt_jax.plans.plan_waypoints`, arcs within
+    ``max_chord_error`` m) a ``setdest`` at its start time towards its end at
+    distance / duration; pauses need no command (the node waits where it
+    arrived); a jump is ``set X_`` / ``Y_`` / ``Z_`` at its time. ``.ns_params``
+    holds ``set val(x)``, ``val(y)``, (``val(z)``), ``val(nn)`` (largest id + 1) and
+    ``val(duration)`` (``plan.end``).
+
+    Args:
+      plan: the plan (starting at t >= 0).
+      path: the movement file.
+      ids: node ids (non-negative integers, distinct; default 0..N-1).
+      max_chord_error: m.
+      two_d: False: 3-D ``setdest x y z speed`` (BonnMotion's form). True:
+        ``setdest x y speed`` at constant altitude (``set Z_`` once per node),
+        which ns-3's ``Ns2MobilityHelper`` reads; ValueError if a node's altitude
+        varies.
+
+    Returns:
+      (movement file, params file).
+    """
+    n = plan.start.shape[0]
+    node_ids = _ns2_ids(ids, n)
+    times, positions = trace_waypoints(plan, "ns-2", max_chord_error, jumps=True,
+                                       from_zero=True)
+    if two_d:
+        for i, p in enumerate(positions):
+            if p[:, 2].min() != p[:, 2].max():
+                raise ValueError(f"two_d: UAV {i} (node {node_ids[i]}) changes altitude "
+                                 f"({p[:, 2].min()} to {p[:, 2].max()} m); 2-D setdest keeps "
+                                 "Z_ constant: write 3-D (two_d=False)")
+    dim = 2 if two_d else 3
+    form = "setdest x y speed (2-D)" if two_d else "setdest x y z speed (3-D)"
+    lines = [f"# ns-2 movements by llt_jax: {n} nodes, {form}, until t = {fmt(plan.end)} s"]
+    for node, t, p in zip(node_ids, times, positions):
+        ref = f"$node_({node})"
+        lines += [f"{ref} set {axis} {fmt(v)}" for axis, v in zip(_AXES, p[0])]
+        for k in range(len(t) - 1):
+            step = p[k + 1] - p[k]
+            dist = float(np.linalg.norm(step[:dim]))
+            if t[k + 1] == t[k]:
+                lines += [f'$ns_ at {fmt(t[k])} "{ref} set {axis} {fmt(v)}"'
+                          for axis, v, d in zip(_AXES, p[k + 1], step) if d != 0]
+            elif dist > 0:
+                dest = " ".join(fmt(v) for v in p[k + 1][:dim])
+                lines.append(f'$ns_ at {fmt(t[k])} "{ref} setdest {dest} '
+                             f'{fmt(dist / (t[k + 1] - t[k]))}"')
+    top = np.maximum(np.concatenate(positions).max(axis=0), 0.0)
+    params = [f"set val({k}) {fmt(v)}" for k, v in zip("xyz"[:dim], top)]
+    params += [f"set val(nn) {max(node_ids) + 1}", f"set val(duration) {fmt(plan.end)}"]
+    params_path = ns2_params_path(path)
+    atomic_write(params_path, ("\n".join(params) + "\n").encode())
+    atomic_write(path, ("\n".join(lines) + "\n").encode())
+    return Path(path), params_path

@@ -1,0 +1,143 @@
+"""What the mobility-trace formats share: the :class:`TraceFile` result, reading text
+(gzip or not) with errors that name the file, numbers with errors that name the line,
+and the waypoints a writer puts in a file."""
+
+from __future__ import annotations
+
+import gzip
+import math
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_waypoints
+
+__all__ = ["TraceFile", "read_text", "number", "fmt", "trace_waypoints", "check_altitude",
+           "resolve_end"]
+
+
+class TraceFile(NamedTuple):
+    """A mobility trace as read from a file.
+
+    Attributes:
+      plan: the :class:`~llt_jax.Plan`, one row per node.
+      ids: the file's node ids in row order (ints for BonnMotion and ns-2, strings
+        for CSV).
+      format: "bonnmotion", "ns2" or "csv".
+      params: metadata read with the trace, str -> str: BonnMotion's ``.params``
+        (``duration``, ``nn``, ``x``, ``y``, ``model``, ...), the ``set val(key)``
+        lines of an ns-2 ``.ns_params`` beside the file; empty for CSV.
+      spans: (N, 2) s, the first and last time the file says where each node is
+        (first and last waypoint or fix; for ns-2, 0 and the last command or
+        arrival). The plan holds a node's position outside its span.
+    """
+
+    plan: Plan
+    ids: tuple
+    format: str
+    params: dict
+    spans: np.ndarray
+
+
+def read_text(path, kind: str) -> str:
+    """The text of a file (gunzipped when its name ends in .gz).
+
+    Raises:
+      ValueError: a missing or unreadable file, a truncated or corrupt gzip
+        stream, or bytes that are not UTF-8 (naming the line), naming the file.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file; expected a {kind} file") from None
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read {kind} file ({e.strerror})") from None
+    if path.name.endswith(".gz"):
+        try:
+            data = gzip.decompress(data)
+        except (EOFError, zlib.error, OSError) as e:
+            raise ValueError(f"{path}: truncated or corrupt gzip file ({e}); expected a "
+                             f"gzip-compressed {kind} file") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ValueError(f"{path}: line {line}: not UTF-8 text; expected a {kind} "
+                         "file") from None
+
+
+def number(path, line: int, what: str, token: str) -> float:
+    """A finite float from a token; ValueError naming the file, line and field."""
+    try:
+        value = float(token)
+    except ValueError:
+        raise ValueError(f"{path}: line {line}: {what}: {token!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{path}: line {line}: {what}: expected a finite number, got "
+                         f"{token!r}")
+    return value
+
+
+def fmt(x) -> str:
+    """A float as the shortest text that reads back to the same float64."""
+    return repr(float(x))
+
+
+def trace_waypoints(plan: Plan, fmt_name: str, max_chord_error: float = DEFAULT_CHORD_ERROR,
+                    *, jumps: bool = False, from_zero: bool = False):
+    """Waypoints for a writer (:func:`~llt_jax.plans.plan_waypoints`) with its limits.
+
+    Args:
+      plan: the plan.
+      fmt_name: the format, for messages.
+      max_chord_error: m, the bound on the distance from the plan.
+      jumps: whether the format can say that a node jumps.
+      from_zero: whether the format's times start at 0 (then the plan must too, or later).
+
+    Returns:
+      (times, positions) per UAV.
+
+    Raises:
+      ValueError: a jump the format cannot hold, or a plan starting before 0.
+    """
+    times, positions = plan_waypoints(plan, max_chord_error=max_chord_error)
+    if from_zero and times[0][0] < 0:
+        raise ValueError(f"plan: starts at t = {times[0][0]} s; {fmt_name} times start at 0: "
+                         "shift the plan's times first")
+    if not jumps:
+        for i, t in enumerate(times):
+            same = np.flatnonzero(np.diff(t) == 0)
+            if same.size:
+                k = same[0]
+                gap = float(np.linalg.norm(positions[i][k + 1] - positions[i][k]))
+                raise ValueError(f"plan: UAV {i} jumps {gap:.6g} m at t = {t[k]} s; {fmt_name} "
+                                 "waypoints cannot hold a jump (ns-2 can: format='ns2')")
+    return times, positions
+
+
+def check_altitude(altitude) -> float:
+    """The z given to nodes of 2-D traces: a finite number, m."""
+    try:
+        z = float(altitude)
+    except (TypeError, ValueError):
+        raise ValueError(f"altitude: expected a number (m), got {altitude!r}") from None
+    if not math.isfinite(z):
+        raise ValueError(f"altitude: expected a finite number (m), got {altitude!r}")
+    return z
+
+
+def resolve_end(end, default: float, start: float) -> float:
+    """The plan's end: ``end`` when given (finite, >= start), else ``default``."""
+    if end is None:
+        return float(default)
+    try:
+        value = float(end)
+    except (TypeError, ValueError):
+        raise ValueError(f"end: expected a time in s, got {end!r}") from None
+    if not (math.isfinite(value) and value >= start):
+        raise ValueError(f"end: expected a finite time >= {start} s (the trace's start), got "
+                         f"{end!r}")
+    return value

@@ -1,0 +1,195 @@
+"""Timestamped positions CSV (flight logs): ``id,t,x,y,z`` (s, m), rows in any order.
+
+**Window.** The plan covers [t_first, end]: t_first is the earliest fix of any UAV,
+end the latest (or ``end``). A UAV whose fixes start later holds its first fix
+before them and one whose fixes end earlier holds its last fix after them (as
+BonnMotion does outside a node's waypoints); :attr:`TraceFile.spans` gives every
+UAV's own [first, last] fix times so callers can mask those stretches.
+
+**Between fixes**, by default, straight lines with climb: positions are the linear
+interpolation of the fixes. With ``arcs=True`` each interval between consecutive
+fixes b -> c is an arc (constant curvature, speed and climb) of the circle through
+a, b, c, where a is the fix before b (for a UAV's first interval, whose b has no fix
+before it, the circle through its first three fixes); the circle comes from
+:func:`llt_jax.estimate_swarm` (a, b, c): its heading psi_c at c, or a straight line
+when b lies within ``collinear_tol`` of the line a-c. The interval's arc turns by
+phi = 2 wrap(psi_c - dir(c - b)) (the chord's direction is the heading at b plus
+phi / 2), so it starts at b with heading dir(c - b) - phi / 2, curvature
+2 sin(phi/2) / |c - b|, speed |c - b| / (dt sinc(phi/2)) and climb dz / dt: it
+ends exactly at c at c's time, so the positions pass through every fix (to
+rounding) and the plan is continuous; heading and speed may change at a fix. A
+UAV with two fixes flies straight; with one it hovers.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+
+from ..estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
+from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_segments, plan_from_waypoints
+from ..swarm import Swarm
+from .atomic import atomic_write
+from .tables import csv_number, csv_table
+from .trace_common import TraceFile, fmt, resolve_end, trace_waypoints
+
+__all__ = ["read_trace_csv", "write_trace_csv", "TRACE_COLUMNS"]
+
+TRACE_COLUMNS = ("id", "t", "x", "y", "z")
+
+
+def _fixes(path):
+    """ids (first appearance), per id (t (K,), xyz (K, 3), lines (K,)) sorted by t."""
+    col, table = csv_table(path, TRACE_COLUMNS, TRACE_COLUMNS, "trace")
+    rows: dict[str, list] = {}
+    for line, row in table:
+        uid = row[col["id"]].strip()
+        if not uid:
+            raise ValueError(f"{path}: line {line}: column id: empty; expected a UAV id")
+        values = [csv_number(path, line, name, row[col[name]]) for name in TRACE_COLUMNS[1:]]
+        rows.setdefault(uid, []).append((*values, line))
+    if not rows:
+        raise ValueError(f"{path}: no fixes; expected rows id,t,x,y,z after the header")
+    out = {}
+    for uid, fixes in rows.items():
+        a = np.array(sorted(fixes, key=lambda r: r[0]))
+        same = np.flatnonzero(np.diff(a[:, 0]) == 0)
+        if same.size:
+            k = same[0]
+            raise ValueError(f"{path}: line {int(a[k + 1, 4])}: column t: id {uid!r} has two "
+                             f"fixes at t = {a[k, 0]!r} (also line {int(a[k, 4])})")
+        out[uid] = (a[:, 0], a[:, 1:4], a[:, 4].astype(int))
+    return list(rows), out
+
+
+def _wrap(x):
+    return np.arctan2(np.sin(x), np.cos(x))
+
+
+def _arc_from(chord, dt, psi_end, straight):
+    """Heading, speed, curvature of the arc from b to b + chord in dt, heading psi_end at
+    the end (straight where flagged or the chord is 0)."""
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    direction = np.arctan2(chord[:, 1], chord[:, 0])
+    half = np.where(straight | (length == 0), 0.0, _wrap(psi_end - direction))
+    heading = np.where(length == 0, psi_end, direction - half)
+    speed = length / (dt * np.sinc(half / np.pi))
+    curvature = np.where(length > 0, 2.0 * np.sin(half) / np.where(length > 0, length, 1.0),
+                         0.0)
+    return heading, speed, curvature
+
+
+def _arc_plan(path, ids, fixes, t0, end, collinear_tol) -> Plan:
+    t = np.concatenate([fixes[u][0] for u in ids])
+    p = np.concatenate([fixes[u][1] for u in ids])
+    lines = np.concatenate([fixes[u][2] for u in ids])
+    counts = np.array([fixes[u][0].shape[0] for u in ids])
+    row = np.repeat(np.arange(len(ids)), counts)
+    first = np.cumsum(counts) - counts
+    pos = np.arange(t.shape[0]) - first[row]              # index of the fix in its UAV
+    j = np.flatnonzero(pos < counts[row] - 1)               # interval j: fix j -> j + 1
+    chord, dt = p[j + 1] - p[j], t[j + 1] - t[j]
+    mid = j[pos[j] >= 1]                                    # intervals with a fix before
+    a, b, c = p[mid - 1], p[mid], p[mid + 1]
+    loop = np.flatnonzero(np.all(a[:, :2] == c[:, :2], -1) & np.any(a[:, :2] != b[:, :2], -1))
+    if loop.size:
+        k = mid[loop[0]]
+        raise ValueError(f"{path}: lines {lines[k - 1]}, {lines[k]}, {lines[k + 1]}: id "
+                         f"{ids[row[k]]!r}: the first and last of three fixes coincide but the "
+                         "middle one differs (a full circle between fixes); arcs=True needs "
+                         "fixes closer in time")
+    psi_end = np.zeros(j.shape[0])
+    straight = np.ones(j.shape[0], bool)
+    if mid.size:
+        est = estimate_swarm(a, b, c, (t[mid] - t[mid - 1], t[mid + 1] - t[mid]),
+                             collinear_tol=collinear_tol)
+        at = np.searchsorted(j, mid)
+        psi_end[at] = np.asarray(est.heading, dtype=float)
+        straight[at] = np.asarray(est.curvature) == 0
+    heading, speed, curvature = _arc_from(chord, dt, psi_end, straight)
+    # a first interval followed by another ends where that one starts: same circle
+    lead = np.flatnonzero((pos[j] == 0) & (counts[row[j]] >= 3))
+    psi_end[lead], straight[lead] = heading[lead + 1], straight[lead + 1]
+    h, v, k = _arc_from(chord[lead], dt[lead], psi_end[lead], straight[lead])
+    heading[lead], speed[lead], curvature[lead] = h, v, k
+    # holds: before a late first fix, and after every last fix
+    late = np.flatnonzero(t[first] > t0)
+    last = first + counts - 1
+    seg_row = np.concatenate([row[j], late, np.arange(len(ids))])
+    seg_t = np.concatenate([t[j], np.full(late.size, t0), t[last]])
+    seg_p = np.concatenate([p[j], p[first[late]], p[last]])
+    zeros = np.zeros(late.size + len(ids))
+    climb = chord[:, 2] / dt
+    fields = [np.concatenate([x, zeros]) for x in (heading, speed, curvature, climb)]
+    order = np.lexsort((seg_t, seg_row))
+    segments = Swarm(seg_p[order], *(f[order] for f in fields))
+    return plan_from_segments(seg_row[order], seg_t[order], segments, end, n=len(ids))
+
+
+def read_trace_csv(path, *, end=None, arcs=False,
+                   collinear_tol=DEFAULT_COLLINEAR_TOL) -> TraceFile:
+    """Read a timestamped positions CSV (semantics in the module doc).
+
+    Args:
+      path: the CSV file, header ``id,t,x,y,z``.
+      end: s, the plan's end (default: the latest fix).
+      arcs: arcs through consecutive fixes instead of straight lines.
+      collinear_tol: m, with ``arcs``: three fixes this close to a line fly straight.
+
+    Returns:
+      A :class:`TraceFile`: ids as strings in order of first appearance, no
+      params, spans every UAV's first and last fix times.
+
+    Raises:
+      ValueError: naming the file, line and column: a missing column, an empty
+        id, a non-numeric or non-finite number, two fixes of one UAV at one
+        time, no fixes, or (``arcs``) a full circle between three fixes.
+    """
+    ids, fixes = _fixes(path)
+    spans = np.array([(fixes[u][0][0], fixes[u][0][-1]) for u in ids])
+    t0 = float(spans[:, 0].min())
+    t_end = resolve_end(end, float(spans[:, 1].max()), t0)
+    if arcs:
+        if not (np.isfinite(collinear_tol) and collinear_tol >= 0):
+            raise ValueError(f"collinear_tol: expected a finite number >= 0 m, got "
+                             f"{collinear_tol!r}")
+        plan = _arc_plan(path, ids, fixes, t0, t_end, collinear_tol)
+    else:
+        plan = plan_from_waypoints([fixes[u][0] for u in ids], [fixes[u][1] for u in ids],
+                                   t_end, start=t0)
+    return TraceFile(plan, tuple(ids), "csv", {}, spans)
+
+
+def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR):
+    """Write a plan as ``id,t,x,y,z`` rows (UAV by UAV, in time order).
+
+    The rows are the waypoints of :func:`~llt_jax.plans.plan_waypoints` (arcs
+    within ``max_chord_error`` m); read back without ``arcs`` they give the same
+    positions. A plan that jumps cannot be written (two fixes at one time).
+
+    Args:
+      plan: the plan.
+      path: the CSV file.
+      ids: UAV ids (distinct, non-empty, no surrounding spaces; default 0..N-1).
+      max_chord_error: m.
+    """
+    n = plan.start.shape[0]
+    names = [str(k) for k in range(n)] if ids is None else [str(v) for v in ids]
+    if len(names) != n:
+        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(names)}")
+    bad = [k for k, v in enumerate(names) if not v or v != v.strip()]
+    if bad:
+        raise ValueError(f"ids: entry {bad[0]}: {names[bad[0]]!r}; expected a non-empty id "
+                         "without surrounding spaces")
+    if len(set(names)) != n:
+        raise ValueError("ids: UAV ids must be distinct")
+    times, positions = trace_waypoints(plan, "CSV", max_chord_error)
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(TRACE_COLUMNS)
+    for name, t, p in zip(names, times, positions):
+        for tk, pk in zip(t, p):
+            w.writerow([name, fmt(tk), *(fmt(v) for v in pk)])
+    atomic_write(path, out.getvalue().encode())

@@ -1,0 +1,136 @@
+"""Mobility traces as plans: BonnMotion, ns-2 movement files, timestamped positions CSV.
+
+A trace becomes a :class:`~llt_jax.Plan`: per node, straight segments with climb
+between waypoints (a pause is speed 0), so :func:`~llt_jax.plan_positions` is the
+linear interpolation of the file's waypoints (CSV ``arcs=True``: arcs through the
+fixes). Writers turn arcs into waypoints whose interpolation stays within
+``max_chord_error`` of the plan (:func:`~llt_jax.plans.plan_waypoints`). Formats:
+:mod:`~llt_jax.io.bonnmotion`, :mod:`~llt_jax.io.ns2`, :mod:`~llt_jax.io.trace_csv`.
+
+The format comes from the name when not given: ``.movements`` / ``.movements.gz``
+BonnMotion, ``.ns_movements`` / ``.ns2`` / ``.tcl`` ns-2, ``.csv`` CSV.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..estimation import DEFAULT_COLLINEAR_TOL
+from ..plans import DEFAULT_CHORD_ERROR, Plan
+from .bonnmotion import read_bonnmotion, write_bonnmotion
+from .ns2 import read_ns2, write_ns2
+from .trace_common import TraceFile
+from .trace_csv import read_trace_csv, write_trace_csv
+
+__all__ = ["read_trace", "read_trace_file", "write_trace", "TraceFile", "trace_format",
+           "TRACE_FORMATS"]
+
+TRACE_FORMATS = ("bonnmotion", "ns2", "csv")
+_BY_SUFFIX = {".movements.gz": "bonnmotion", ".movements": "bonnmotion",
+              ".ns_movements": "ns2", ".ns2": "ns2", ".tcl": "ns2", ".csv": "csv"}
+
+
+def trace_format(path, format=None) -> str:
+    """The trace format: ``format`` if given (checked), else from the file name."""
+    if format is not None:
+        if format not in TRACE_FORMATS:
+            raise ValueError(f"format: expected one of {', '.join(TRACE_FORMATS)}, got "
+                             f"{format!r}")
+        return format
+    name = Path(path).name
+    for suffix, fmt_name in _BY_SUFFIX.items():
+        if name.endswith(suffix):
+            return fmt_name
+    raise ValueError(f"{path}: cannot tell the trace format from the name (expected "
+                     f"{', '.join(_BY_SUFFIX)}); pass format='bonnmotion', 'ns2' or 'csv'")
+
+
+def _only(fmt_name: str, given: dict, allowed: tuple) -> None:
+    extra = [k for k, v in given.items() if v is not None and k not in allowed]
+    if extra:
+        raise ValueError(f"{extra[0]}: not an option of the {fmt_name} format (its options: "
+                         f"{', '.join(allowed) or 'none'})")
+
+
+def read_trace_file(path, *, format=None, end=None, altitude=None, arcs=None,
+                    collinear_tol=None) -> TraceFile:
+    """Read a mobility trace with its node ids and metadata.
+
+    Args:
+      path: the file (BonnMotion: ``NAME.movements[.gz]`` with ``NAME.params``
+        beside it, or ``NAME`` with ``format="bonnmotion"``).
+      format: "bonnmotion", "ns2" or "csv"; default from the name.
+      end: s, the plan's end time (defaults: BonnMotion ``duration``; ns-2
+        ``set val(duration)`` of ``NAME.ns_params`` beside it, else the last
+        command or arrival; CSV the latest fix).
+      altitude: m, z of the nodes of a 2-D trace (BonnMotion 2-D; ns-2 nodes
+        without ``set Z_``), default 0.
+      arcs: CSV only: arcs through consecutive fixes (module
+        :mod:`~llt_jax.io.trace_csv`) instead of straight lines.
+      collinear_tol: CSV with ``arcs`` only, m.
+
+    Returns:
+      A :class:`TraceFile` (plan, ids, format, params, spans).
+
+    Raises:
+      ValueError: on malformed input, naming the file, the line and what was
+        expected; on an option the format does not have.
+    """
+    fmt_name = trace_format(path, format)
+    given = dict(end=end, altitude=altitude, arcs=arcs, collinear_tol=collinear_tol)
+    if fmt_name == "csv":
+        _only(fmt_name, given, ("end", "arcs", "collinear_tol"))
+        if collinear_tol is not None and not arcs:
+            raise ValueError("collinear_tol: only with arcs=True")
+        return read_trace_csv(path, end=end, arcs=bool(arcs),
+                              collinear_tol=(DEFAULT_COLLINEAR_TOL if collinear_tol is None
+                                             else collinear_tol))
+    _only(fmt_name, given, ("end", "altitude"))
+    reader = read_bonnmotion if fmt_name == "bonnmotion" else read_ns2
+    return reader(path, end=end, altitude=0.0 if altitude is None else altitude)
+
+
+def read_trace(path, *, format=None, **options) -> Plan:
+    """The :class:`~llt_jax.Plan` of a mobility trace (:func:`read_trace_file` for the
+    node ids and metadata; same arguments)."""
+    return read_trace_file(path, format=format, **options).plan
+
+
+def write_trace(plan: Plan, path, *, format=None, ids=None,
+                max_chord_error: float = DEFAULT_CHORD_ERROR, two_d=None) -> None:
+    """Write a plan as a mobility trace, atomically (no half-written file is left).
+
+    Arcs (curvature != 0) become waypoints: for every t in the plan's window
+    [min start, end], the linear interpolation of the written waypoints is within
+    ``max_chord_error`` m of :func:`~llt_jax.plan_positions` (an arc piece of angle
+    theta on radius R is off its chord by at most R (1 - cos(theta / 2)), its
+    sagitta; see :func:`~llt_jax.plans.plan_waypoints`). Straight segments are
+    written exactly (to float64 text, which reads back bit for bit).
+
+    Args:
+      plan: the plan.
+      path: the file; the format's side file goes beside it (BonnMotion
+        ``NAME.params``, ns-2 ``NAME.ns_params``).
+      format: "bonnmotion", "ns2" or "csv"; default from the name.
+      ids: node ids to write (e.g. :attr:`TraceFile.ids`): ns-2 non-negative
+        integers, CSV any distinct strings; BonnMotion has none (count checked).
+      max_chord_error: m, > 0.
+      two_d: BonnMotion: None (default) 2-D when all z are one constant, else
+        3-D; True / False force 2-D (error if z varies) / 3-D. ns-2: True writes
+        ``setdest x y speed`` at constant altitude per node (``set Z_``; error if
+        a node's altitude varies), False / None 3-D ``setdest x y z speed``. Not
+        for CSV.
+
+    Raises:
+      ValueError: a bad option, ids, or a plan the format cannot hold (a jump in
+        BonnMotion or CSV; times before 0 in BonnMotion or ns-2).
+    """
+    fmt_name = trace_format(path, format)
+    if fmt_name == "csv":
+        if two_d is not None:
+            raise ValueError("two_d: not an option of the csv format (it always has z)")
+        write_trace_csv(plan, path, ids=ids, max_chord_error=max_chord_error)
+    elif fmt_name == "bonnmotion":
+        write_bonnmotion(plan, path, ids=ids, max_chord_error=max_chord_error, two_d=two_d)
+    else:
+        write_ns2(plan, path, ids=ids, max_chord_error=max_chord_error, two_d=bool(two_d))
