@@ -125,17 +125,17 @@ def segment_counts(plan: Plan) -> np.ndarray:
     return np.sum(np.isfinite(np.asarray(plan.start)), axis=1)
 
 
-
 # --------------------------------------------------------------------------- building plans
 
-def _finite(name: str, value, shape_tail: tuple = ()) -> np.ndarray:
+def _finite(name: str, value, tail: tuple = (), item: str = "entry",
+            nonempty: bool = False) -> np.ndarray:
     a = np.asarray(value, dtype=float)
-    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
-        raise ValueError(f"{name}: expected shape (M{''.join(f', {s}' for s in shape_tail)}), "
-                         f"got {a.shape}")
+    if a.ndim != 1 + len(tail) or a.shape[1:] != tail or (nonempty and a.shape[0] == 0):
+        raise ValueError(f"{name}: expected {'a non-empty array of ' if nonempty else ''}"
+                         f"shape (K{''.join(f', {s}' for s in tail)}), got {a.shape}")
     bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))
     if bad.size:
-        raise ValueError(f"{name}: entry {bad[0]}: expected finite numbers, got "
+        raise ValueError(f"{name}: {item} {bad[0]}: expected finite numbers, got "
                          f"{a[bad[0]].tolist()}")
     return a
 
@@ -204,19 +204,8 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
 
 
 def _ragged(name: str, rows, tail: tuple) -> list:
-    out = []
-    for i, r in enumerate(rows):
-        a = np.asarray(r, dtype=float)
-        if a.ndim != 1 + len(tail) or a.shape[1:] != tail or a.shape[0] == 0:
-            want = "(K,)" if not tail else "(K, 3)"
-            raise ValueError(f"{name}: UAV {i}: expected a non-empty array of shape {want}, "
-                             f"got shape {a.shape}")
-        bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))
-        if bad.size:
-            raise ValueError(f"{name}: UAV {i}: waypoint {bad[0]}: expected finite numbers, "
-                             f"got {a[bad[0]].tolist()}")
-        out.append(a)
-    return out
+    return [_finite(f"{name}: UAV {i}", r, tail, "waypoint", nonempty=True)
+            for i, r in enumerate(rows)]
 
 
 def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:

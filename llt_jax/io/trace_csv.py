@@ -59,7 +59,7 @@ def _fixes(path):
         if same.size:
             k = same[0]
             raise ValueError(f"{path}: line {int(a[k + 1, 4])}: column t: id {uid!r} has two "
-                             f"fixes at t = {a[k, 0]!r} (also line {int(a[k, 4])})")
+                             f"fixes at t = {float(a[k, 0])!r} (also line {int(a[k, 4])})")
         out[uid] = (a[:, 0], a[:, 1:4], a[:, 4].astype(int))
     return list(rows), out
 
