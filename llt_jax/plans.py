@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .batching import bucket, padded
 from .motion import advance_swarm, kinematics, mean_velocity_and_velocity
 from .swarm import Swarm
 
@@ -309,6 +310,11 @@ def _pieces(theta, kappa, budget):
     return n.astype(np.int64)
 
 
+@jax.jit
+def _advanced_positions(seg: Swarm, dt):
+    return advance_swarm(seg, dt).position
+
+
 def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
                    max_waypoints: int = 10_000_000):
     """Waypoints of every UAV whose linear interpolation follows a plan within a bound.
@@ -340,7 +346,8 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
       waypoint is at t0 and its last at end; a jump is two waypoints at one time.
 
     Raises:
-      ValueError: a bad bound, a non-finite end or end < t0, or too many waypoints.
+      ValueError: a bad bound, a non-finite end or end < t0, too many waypoints,
+        or a non-finite position.
     """
     e = float(max_chord_error)
     if not (np.isfinite(e) and e > 0):
@@ -357,12 +364,14 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
     b = np.minimum(nxt, t_end)
     rows, cols = np.nonzero(np.isfinite(start) & (a < b))
     a, b = a[rows, cols], b[rows, cols]
-    seg = jax.tree_util.tree_map(lambda x: x[rows, cols], plan.segments)
+    seg = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows, cols], plan.segments)
     seg_start = start[rows, cols]
 
-    def at(idx, t):
-        sub = jax.tree_util.tree_map(lambda x: x[idx], seg)
-        return np.asarray(advance_swarm(sub, t - seg_start[idx]).position, dtype=float)
+    def at(idx, t):   # padded to a bucket size: one compile serves similar sizes
+        size = bucket(idx.shape[0])
+        sub = jax.tree_util.tree_map(lambda x: padded(x[idx], size, 0), seg)
+        dt = padded(t - seg_start[idx], size, 0.0).astype(seg.speed.dtype)
+        return np.asarray(_advanced_positions(sub, dt), dtype=float)[:idx.shape[0]]
 
     m = rows.shape[0]
     if m:
@@ -395,6 +404,10 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
     points = np.concatenate([p_samples, ends[j_jump - 1], ends[last]])
     order = np.lexsort((sub_key, seg_key))
     row_key, times, points = row_key[order], times[order], points[order]
+    bad = np.flatnonzero(~np.all(np.isfinite(points), axis=1))
+    if bad.size:
+        raise ValueError(f"plan: UAV {row_key[bad[0]]}: position at t = {times[bad[0]]} s is "
+                         f"not finite ({points[bad[0]].tolist()}); expected finite segments")
     counts = np.bincount(row_key, minlength=n)
     bounds = np.concatenate([[0], np.cumsum(counts)])
     if np.any(counts == 0):                # end == t0: one waypoint at t0

@@ -101,6 +101,25 @@ def test_plan_from_waypoints_jump_and_bad_input():
         plan_from_waypoints([[0, 1]], [np.zeros((2, 3))], math.inf)
 
 
+def test_plan_from_segments_checks():
+    seg = Swarm(np.zeros((2, 3)), np.zeros(2), np.array([1.0, -1.0]), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match=r"segments.speed: entry 1: expected >= 0"):
+        plan_from_segments([0, 0], [0, 1], seg, 5)
+    ok = seg._replace(speed=np.ones(2))
+    with pytest.raises(ValueError, match=r"uav: UAV 1 has no segment"):
+        plan_from_segments([0, 2], [0, 1], ok, 5)
+    with pytest.raises(ValueError, match=r"uav: expected rows in \[0, 2\) in non-decreasing"):
+        plan_from_segments([1, 0], [0, 1], ok, 5)
+    with pytest.raises(ValueError, match=r"start: UAV 0: segment start times go backwards"):
+        plan_from_segments([0, 0], [1, 0], ok, 5)
+    with pytest.raises(ValueError, match=r"start: expected 2 entries \(one per segment\)"):
+        plan_from_segments([0, 0], [1], ok, 5)
+    plan = plan_from_segments([0, 1, 1], [0, 0, 2], Swarm(
+        np.zeros((3, 3)), np.zeros(3), np.array([1.0, 2.0, 3.0]), np.zeros(3), np.zeros(3)), 4)
+    assert np.array_equal(np.asarray(plan.start), [[0, np.inf], [0, 2]])
+    assert np.array_equal(np.asarray(plan.segments.speed), [[1, 1], [2, 3]])   # padding
+
+
 def test_plan_waypoints_chord_bound_is_exact():
     """A 3-turn climbing circle: waypoints within the bound of the closed form, and the
     fewest equal pieces with R (1 - cos(theta / 2)) <= bound (brute force)."""
@@ -471,6 +490,10 @@ def test_writer_refusals_leave_nothing(tmp_path):
         write_trace(plan, tmp_path / "m.txt")
     with pytest.raises(ValueError, match=r"two_d: not an option of the csv format"):
         write_trace(plan, tmp_path / "m.csv", two_d=True)
+    broken = plan._replace(segments=plan.segments._replace(
+        speed=plan.segments.speed.at[0, 0].set(np.nan)))
+    with pytest.raises(ValueError, match=r"plan: UAV 0: position at t = -5.0 s is not finite"):
+        write_trace(broken, tmp_path / "m.csv")
     assert sorted(os.listdir(tmp_path)) == ["n.csv"]          # no temporary files left
 
 

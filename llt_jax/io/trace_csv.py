@@ -114,6 +114,12 @@ def _arc_plan(path, ids, fixes, t0, end, collinear_tol) -> Plan:
     psi_end[lead], straight[lead] = heading[lead + 1], straight[lead + 1]
     h, v, k = _arc_from(chord[lead], dt[lead], psi_end[lead], straight[lead])
     heading[lead], speed[lead], curvature[lead] = h, v, k
+    bad = np.flatnonzero(~np.isfinite(speed))
+    if bad.size:    # only a turn of a whole circle between two fixes gets here
+        k = j[bad[0]]
+        raise ValueError(f"{path}: lines {lines[k]}, {lines[k + 1]}: id {ids[row[k]]!r}: no "
+                         "finite arc through these fixes and their neighbour; arcs=True "
+                         "needs fixes closer in time")
     # holds: before a late first fix, and after every last fix
     late = np.flatnonzero(t[first] > t0)
     last = first + counts - 1
