@@ -24,8 +24,8 @@ import numpy as np
 
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
 from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, number, read_text, resolve_end,
-                           trace_waypoints)
+from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
+                           resolve_end, trace_waypoints)
 
 __all__ = ["read_bonnmotion", "write_bonnmotion", "bonnmotion_paths"]
 
@@ -207,8 +207,7 @@ def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHOR
     dim = 2 if (flat if two_d is None else bool(two_d)) else 3
     lines = ["#3D"] if dim == 3 else []
     for t, xyz in zip(times, positions):
-        lines.append(" ".join(" ".join(fmt(v) for v in (tk, *pk[:dim]))
-                              for tk, pk in zip(t, xyz)))
+        lines.append(" ".join(fmt_rows(np.column_stack([t, xyz[:, :dim]]).reshape(1, -1))[0]))
     top = np.maximum(p.max(axis=0), 0.0)
     params = ["model=llt_jax", "ignore=0.0", f"x={fmt(top[0])}", f"y={fmt(top[1])}"]
     params += [f"z={fmt(top[2])}"] if dim == 3 else []
@@ -216,7 +215,7 @@ def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHOR
     movements, params_path = bonnmotion_paths(path, reading=False)
     data = ("\n".join(lines) + "\n").encode()
     if movements.name.endswith(".gz"):
-        data = gzip.compress(data, mtime=0)
+        data = gzip.compress(data, compresslevel=6, mtime=0)
     atomic_write(params_path, ("\n".join(params) + "\n").encode())
     atomic_write(movements, data)
     return movements, params_path

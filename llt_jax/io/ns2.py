@@ -38,8 +38,8 @@ import numpy as np
 
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
 from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, number, read_text, resolve_end,
-                           trace_waypoints)
+from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
+                           resolve_end, trace_waypoints)
 
 __all__ = ["read_ns2", "write_ns2", "ns2_params_path"]
 
@@ -47,6 +47,9 @@ _NODE = r"\$node_\(\s*([^)\s]*)\s*\)"
 _INITIAL = re.compile(rf"^{_NODE}\s+set\s+(\S+)\s+(\S+)$")
 _AT = re.compile(r'^\$ns_?\s+at\s+(\S+)\s+"\s*(.*?)\s*"$')
 _COMMAND = re.compile(rf"^{_NODE}\s+(\S+)\s*(.*)$")
+# the common line, parsed in one go (anything unusual takes the checked path below)
+_SETDEST = re.compile(r'^\$ns_?\s+at\s+(\S+)\s+"\s*\$node_\((\d+)\)\s+setdest\s+(\S+)\s+(\S+)'
+                      r'\s+(\S+)(?:\s+(\S+))?\s*"$')
 _PARAM = re.compile(r"^set\s+val\((\w+)\)\s+(\S+)")
 _AXES = {"X_": 0, "Y_": 1, "Z_": 2}
 _EXPECTED = ('expected `$node_(i) set X_|Y_|Z_ v`, `$ns_ at t "$node_(i) setdest x y [z] '
@@ -71,10 +74,30 @@ def _parse(path, text):
     line)]} in file order."""
     initial: dict[int, dict] = {}
     commands: dict[int, list] = {}
+
+    def add(node, t, cmd, line_no):
+        todo = commands.setdefault(node, [])
+        if todo and t < todo[-1][0]:
+            raise ValueError(f"{path}: line {line_no}: node {node}: time goes backwards (t = "
+                             f"{t} after its command at t = {todo[-1][0]} on line "
+                             f"{todo[-1][3]}); expected each node's commands in time order")
+        todo.append((t, *cmd, line_no))
+
     for line_no, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip().rstrip(";").strip()
         if not line or line.startswith("$god_"):
             continue
+        fast = _SETDEST.match(line)
+        if fast:
+            g = fast.groups()
+            try:
+                t, *values = map(float, (g[0], *g[2:5], *g[5:][:1 if g[5] else 0]))
+            except ValueError:
+                t, values = math.nan, []
+            if math.isfinite(t) and t >= 0 and all(map(math.isfinite, values)) and \
+                    values and values[-1] >= 0:
+                add(int(g[1]), t, ("setdest", values), line_no)
+                continue
         m = _INITIAL.match(line)
         if m:
             node = _node_id(path, line_no, m.group(1))
@@ -113,12 +136,7 @@ def _parse(path, text):
             cmd = ("set", (_AXES[args[0]], number(path, line_no, args[0], args[1])))
         else:
             raise ValueError(f"{path}: line {line_no}: unknown command {inner!r}; {_EXPECTED}")
-        todo = commands.setdefault(node, [])
-        if todo and t < todo[-1][0]:
-            raise ValueError(f"{path}: line {line_no}: node {node}: time goes backwards (t = "
-                             f"{t} after its command at t = {todo[-1][0]} on line "
-                             f"{todo[-1][3]}); expected each node's commands in time order")
-        todo.append((t, *cmd, line_no))
+        add(node, t, cmd, line_no)
     return initial, commands
 
 
@@ -265,6 +283,9 @@ def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR
       (movement file, params file).
     """
     n = plan.start.shape[0]
+    if ns2_params_path(path) == Path(path):
+        raise ValueError(f"{path}: is where the .ns_params file goes; name the movement file "
+                         "NAME.ns_movements")
     node_ids = _ns2_ids(ids, n)
     times, positions = trace_waypoints(plan, "ns-2", max_chord_error, jumps=True,
                                        from_zero=True)
@@ -279,17 +300,18 @@ def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR
     lines = [f"# ns-2 movements by llt_jax: {n} nodes, {form}, until t = {fmt(plan.end)} s"]
     for node, t, p in zip(node_ids, times, positions):
         ref = f"$node_({node})"
-        lines += [f"{ref} set {axis} {fmt(v)}" for axis, v in zip(_AXES, p[0])]
-        for k in range(len(t) - 1):
-            step = p[k + 1] - p[k]
-            dist = float(np.linalg.norm(step[:dim]))
-            if t[k + 1] == t[k]:
-                lines += [f'$ns_ at {fmt(t[k])} "{ref} set {axis} {fmt(v)}"'
-                          for axis, v, d in zip(_AXES, p[k + 1], step) if d != 0]
-            elif dist > 0:
-                dest = " ".join(fmt(v) for v in p[k + 1][:dim])
-                lines.append(f'$ns_ at {fmt(t[k])} "{ref} setdest {dest} '
-                             f'{fmt(dist / (t[k + 1] - t[k]))}"')
+        lines += [f"{ref} set {axis} {v}" for axis, v in zip(_AXES, fmt_rows(p[:1])[0])]
+        step, dt = np.diff(p, axis=0), np.diff(t)
+        dist = np.linalg.norm(step[:, :dim], axis=1)
+        speed = np.where(dt > 0, dist / np.where(dt > 0, dt, 1.0), 0.0)
+        text = fmt_rows(np.column_stack([t[:-1], p[1:], speed]))    # t x y z speed
+        for k in np.flatnonzero((dt == 0) | (dist > 0)):            # pauses need no line
+            tk, *xyz, v = text[k]
+            if dt[k] == 0:                                          # a jump
+                lines += [f'$ns_ at {tk} "{ref} set {axis} {c}"'
+                          for axis, c, d in zip(_AXES, xyz, step[k]) if d != 0]
+            else:
+                lines.append(f'$ns_ at {tk} "{ref} setdest {" ".join(xyz[:dim])} {v}"')
     top = np.maximum(np.concatenate(positions).max(axis=0), 0.0)
     params = [f"set val({k}) {fmt(v)}" for k, v in zip("xyz"[:dim], top)]
     params += [f"set val(nn) {max(node_ids) + 1}", f"set val(duration) {fmt(plan.end)}"]

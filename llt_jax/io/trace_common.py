@@ -14,7 +14,8 @@ import numpy as np
 
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_waypoints
 
-__all__ = ["TraceFile", "read_text", "number", "fmt", "trace_waypoints", "check_altitude",
+__all__ = ["TraceFile", "read_text", "number", "fmt", "fmt_rows", "trace_waypoints",
+           "check_altitude",
            "resolve_end"]
 
 
@@ -84,6 +85,11 @@ def number(path, line: int, what: str, token: str) -> float:
 def fmt(x) -> str:
     """A float as the shortest text that reads back to the same float64."""
     return repr(float(x))
+
+
+def fmt_rows(rows) -> list[list[str]]:
+    """:func:`fmt` of every entry of a 2-D array, as lists of strings per row."""
+    return [list(map(repr, r)) for r in np.asarray(rows, dtype=float).tolist()]
 
 
 def trace_waypoints(plan: Plan, fmt_name: str, max_chord_error: float = DEFAULT_CHORD_ERROR,

@@ -33,7 +33,7 @@ from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_segments, plan_from_way
 from ..swarm import Swarm
 from .atomic import atomic_write
 from .tables import csv_number, csv_table
-from .trace_common import TraceFile, fmt, resolve_end, trace_waypoints
+from .trace_common import TraceFile, fmt_rows, resolve_end, trace_waypoints
 
 __all__ = ["read_trace_csv", "write_trace_csv", "TRACE_COLUMNS"]
 
@@ -196,6 +196,5 @@ def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD
     w = csv.writer(out, lineterminator="\n")
     w.writerow(TRACE_COLUMNS)
     for name, t, p in zip(names, times, positions):
-        for tk, pk in zip(t, p):
-            w.writerow([name, fmt(tk), *(fmt(v) for v in pk)])
+        w.writerows([name, *r] for r in fmt_rows(np.column_stack([t, p])))
     atomic_write(path, out.getvalue().encode())
