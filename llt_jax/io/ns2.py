@@ -63,7 +63,7 @@ def ns2_params_path(path) -> Path:
 
 
 def _node_id(path, line_no, token) -> int:
-    if not token.isdigit():
+    if not (token.isascii() and token.isdigit()):
         raise ValueError(f"{path}: line {line_no}: node id {token!r}: expected a non-negative "
                          "integer, as in $node_(3)")
     return int(token)
@@ -89,9 +89,9 @@ def _parse(path, text):
             continue
         fast = _SETDEST.match(line)
         if fast:
-            g = fast.groups()
+            g = fast.groups()            # t, node, x, y, speed or z, speed or None
             try:
-                t, *values = map(float, (g[0], *g[2:5], *g[5:][:1 if g[5] else 0]))
+                t, *values = map(float, [g[0], g[2], g[3], g[4]] + ([g[5]] if g[5] else []))
             except ValueError:
                 t, values = math.nan, []
             if math.isfinite(t) and t >= 0 and all(map(math.isfinite, values)) and \
@@ -248,7 +248,7 @@ def _ns2_ids(ids, n: int) -> list[int]:
     out = []
     for k, v in enumerate(ids):
         text = str(v).strip()
-        if isinstance(v, bool) or not text.isdigit():
+        if isinstance(v, bool) or not (text.isascii() and text.isdigit()):
             raise ValueError(f"ids: entry {k}: ns-2 node ids are non-negative integers, got "
                              f"{v!r}")
         out.append(int(text))
