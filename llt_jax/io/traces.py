@@ -104,8 +104,9 @@ def write_trace(plan: Plan, path, *, format=None, ids=None,
     [min start, end], the linear interpolation of the written waypoints is within
     ``max_chord_error`` m of :func:`~llt_jax.plan_positions` (an arc piece of angle
     theta on radius R is off its chord by at most R (1 - cos(theta / 2)), its
-    sagitta; see :func:`~llt_jax.plans.plan_waypoints`). Straight segments are
-    written exactly (to float64 text, which reads back bit for bit).
+    sagitta; see :func:`~llt_jax.plans.plan_waypoints`). Straight segments need
+    only their end points, so waypoint plans read back equal to float rounding
+    (numbers are written as the shortest text that reads back the same float64).
 
     Args:
       plan: the plan.
