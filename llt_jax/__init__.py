@@ -13,6 +13,9 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
 * Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
   :func:`plan_state`, :func:`plan_lifetimes` (ground truth), :func:`recompute_lifetimes`.
+* Beyond circles: :class:`Ellipse` orbits at constant ground speed
+  (:func:`ellipse_coefficients`, :func:`ellipse_position_velocity`, ...) and loiter
+  patterns as plans (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
 * Estimation from GPS fixes: :func:`estimate_swarm`.
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
   :func:`best_route_lifetime`.
@@ -50,6 +53,10 @@ _EXPORTS = {
     "io.swarm_csv": ["read_swarm", "write_swarm"],
     "io.arrays": ["save_array", "load_array"],
     "scenarios": ["standard_swarm"],
+    "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
+                "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
+                "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase"],
+    "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)
@@ -69,10 +76,15 @@ def __dir__():
 
 
 if TYPE_CHECKING:   # the same names, for type checkers and IDEs
+    from .ellipse import (Ellipse, EllipseSeries, ellipse_coefficients,  # noqa: F401
+                          ellipse_error_bound, ellipse_max_curvature, ellipse_perimeter,
+                          ellipse_phase, ellipse_position_velocity, ellipse_positions,
+                          ellipse_state, ellipse_terms)
     from .estimation import estimate_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .loiter import circle_orbit, figure_eight, loiter_period, racetrack  # noqa: F401
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401

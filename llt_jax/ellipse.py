@@ -1,0 +1,647 @@
+"""Motion on an ellipse at constant ground speed: the inverse arc length as a Fourier series.
+
+**Geometry.** A UAV flies the ellipse with centre c, semi-axes a >= b > 0 and major axis
+along u = (cos psi, sin psi) (v = (-sin psi, cos psi), the minor axis):
+
+    p(E) = c + a cos(E) u + b sin(E) v,        E the eccentric anomaly (increasing CCW).
+
+The phase of a UAV is E0, its eccentric anomaly at t = 0. Arc length s is measured from
+the vertex c + a u, counter-clockwise positive; P is the perimeter and
+sigma = 2 pi s / P the *arc angle* (sigma = E on a circle). At ground speed V in direction
+d (+1 CCW, -1 CW) the arc angle is affine in time,
+
+    sigma(t) = sigma(E0) + d (2 pi V / P) t,        z(t) = z0 + vz t.
+
+**Inverse arc length.** E(sigma) = sigma + f(sigma) with f odd and pi-periodic (the
+ellipse's two mirror symmetries), so
+
+    f(sigma) = sum_{k>=1} c_k sin(2 k sigma),   c_k = 1/(pi k) int_0^pi cos(2 k sigma(E)) dE
+
+(integrate (2/pi) int f sin(2 k sigma) dsigma by parts and substitute E for sigma). The
+forward map is explicit: the speed along E is w(E) = sqrt(a^2 sin^2 E + b^2 cos^2 E)
+= ((a + b)/2) |1 - q e^(2iE)| with q = (a - b)/(a + b), and sigma(E) = (1/wbar) int_0^E w,
+wbar = P / (2 pi).
+
+**Error bound (proof sketch).** W(E), the continuation of w, is analytic for
+|Im E| < lambda = artanh(b/a) = ln(1/q)/2, where it vanishes (E = i lambda) and
+Re W > 0. The integrand e^(2ik sigma(E)) is pi-periodic, so the contour of c_k may be
+moved to Im E = lambda: |c_k| <= e^(-2 k eta) / k with eta = inf_u Im sigma(u + i lambda).
+Writing Im sigma(u + i tau) = (1/wbar) int_0^tau Re W(u + iv) dv and using
+Re W >= sqrt(Re W^2) >= sqrt(b^2 cosh^2 v - a^2 sinh^2 v) (Re W^2 is smallest at u = 0):
+
+    eta >= (1/wbar) int_0^lambda sqrt(b^2 cosh^2 v - a^2 sinh^2 v) dv      (sharp: u = 0),
+
+computed as a right Riemann sum of the decreasing integrand (a lower bound). Hence
+
+    |E_K(sigma) - E(sigma)| <= e^(-2(K+1) eta) / ((K+1)(1 - e^(-2 eta)))      (truncation)
+
+and the horizontal position error is at most a times the error in E. The coefficients
+are computed from an M-point grid in E (M = ``grid``): sigma on the grid by spectral
+integration of the sampled w (Fourier coefficients of |1 - q e^(i theta)| are at most
+q^n / (1 - q^2), so the grid error is delta <= q^(M/2) (q/(1 - q^M) + 1/M) /
+((1 - q)(1 - q^2))) and c_k by the trapezoidal rule, exact up to aliasing
+<= (2/k) q^(M/2 - k) / (1 - q^(M/2)) (shift the contour to |Im E| = lambda/2, where
+|sigma'| <= 2 because wbar >= (a + b)/2). :func:`ellipse_error_bound` adds the three
+terms; :func:`ellipse_terms` picks the smallest K meeting a position tolerance. The bound
+is for exact arithmetic; float64 rounding adds about 1e-15 a (measured in the tests).
+
+eta ~ (pi^2/8)(b/a)^2 for thin ellipses, so K ~ (4/pi^2)(a/b)^2 ln(a/tol): a position
+error of 1e-6 m on a = 1 km takes K = 31 terms at b/a = 0.5, 187 at 0.2, 732 at 0.1 and
+2904 at 0.05. This is intrinsic to any smooth global series in time (the vertex turn of
+radius b^2/a lasts a fraction ~(b/a)^2 of a lap); ellipses needing more than
+``max_terms`` are rejected.
+
+**Cost per evaluation** (:func:`ellipse_position_velocity`): one sin and one cos of
+2 sigma, K Clenshaw steps (one multiply, two adds each), one sin and one cos of E, one
+sqrt and one division (the unit tangent). The velocity is V times the exact unit tangent
+at the computed E, so |v| = V to rounding.
+
+**Bounds for certification.** |v| = V and |acceleration| = V^2 kappa(E) <= V^2 a / b^2
+(:func:`ellipse_max_curvature`); the series positions differ from the exact ellipse by at
+most :func:`ellipse_error_bound`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .numerics import TWO_PI, wrap_angle
+from .swarm import Swarm, parse_state
+
+__all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
+           "ellipse_coefficients", "ellipse_terms", "ellipse_error_bound", "default_grid",
+           "ellipse_position_velocity", "ellipse_positions", "ellipse_state",
+           "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "ON_ELLIPSE_RTOL",
+           "DEFAULT_MAX_TERMS", "ELLIPSE_FIELDS"]
+
+#: Relative tolerance (of the semi-major axis) on the distance of a position from its ellipse.
+ON_ELLIPSE_RTOL = 1e-6
+
+#: Largest number of Fourier terms :func:`ellipse_terms` accepts by default.
+DEFAULT_MAX_TERMS = 1024
+
+ELLIPSE_FIELDS = ("center", "altitude", "semi_major", "semi_minor", "orientation",
+                  "direction", "speed", "climb_rate", "phase")
+
+_AGM_STEPS = 10      # quadratic convergence: exact to rounding for b/a >= 1e-12
+_RIEMANN = 4096      # intervals of the lower Riemann sum for eta
+
+
+class Ellipse(NamedTuple):
+    """Elliptical orbits of N UAVs (a pytree; row k is UAV k).
+
+    Attributes:
+      center: (N, 2) centre, m.
+      altitude: (N,) altitude at t = 0, m.
+      semi_major: (N,) a, m.
+      semi_minor: (N,) b, m, 0 < b <= a.
+      orientation: (N,) psi, direction of the major axis, rad CCW from +x.
+      direction: (N,) +1 counter-clockwise, -1 clockwise.
+      speed: (N,) ground speed V >= 0, m/s (constant along the ellipse).
+      climb_rate: (N,) m/s.
+      phase: (N,) eccentric anomaly E0 at t = 0, rad: the UAV is at
+        c + a cos(E0) u + b sin(E0) v (see the module doc).
+    """
+
+    center: jnp.ndarray
+    altitude: jnp.ndarray
+    semi_major: jnp.ndarray
+    semi_minor: jnp.ndarray
+    orientation: jnp.ndarray
+    direction: jnp.ndarray
+    speed: jnp.ndarray
+    climb_rate: jnp.ndarray
+    phase: jnp.ndarray
+
+    @classmethod
+    def create(cls, center, semi_major, semi_minor, orientation, direction, speed, phase,
+               altitude=0.0, climb_rate=0.0) -> "Ellipse":
+        """Validated orbits; every argument but ``center`` (N, 2) may be a scalar (shared).
+
+        ``direction`` takes +1 / -1 or "ccw" / "cw".
+
+        Raises:
+          ValueError: naming the argument and the UAV (see :func:`validate_ellipse`).
+        """
+        center = per_uav("center", center, None, (2,))
+        n = center.shape[0]
+        fields = dict(center=center, altitude=altitude, semi_major=semi_major,
+                      semi_minor=semi_minor, orientation=orientation,
+                      direction=_directions(direction, n), speed=speed,
+                      climb_rate=climb_rate, phase=phase)
+        fields = {k: per_uav(k, v, n) if k != "center" else v for k, v in fields.items()}
+        validate_ellipse(fields)
+        return cls(**{k: jnp.asarray(fields[k]) for k in ELLIPSE_FIELDS})
+
+    @classmethod
+    def from_position(cls, position, center, semi_major, semi_minor, orientation, direction,
+                      speed, climb_rate=0.0) -> "Ellipse":
+        """Orbits from the UAVs' current positions, which must lie on their ellipses.
+
+        Args:
+          position: (N, 3) current positions, m (z is the altitude).
+          center ... climb_rate: as in :meth:`create`.
+
+        Raises:
+          ValueError: as :meth:`create`, or a position farther than
+            ``ON_ELLIPSE_RTOL * semi_major`` from its ellipse (naming the UAV, the
+            distance and the tolerance).
+        """
+        position = per_uav("position", position, None, (3,))
+        n = position.shape[0]
+        base = cls.create(per_uav("center", center, n, (2,)), semi_major, semi_minor,
+                          orientation, direction, speed, 0.0, position[:, 2], climb_rate)
+        phase = ellipse_phase(position[:, :2], base.center, base.semi_major, base.semi_minor,
+                              base.orientation)
+        return base._replace(phase=jnp.asarray(phase))
+
+
+class EllipseSeries(NamedTuple):
+    """Per-UAV constants of the elliptical motion in the form the kernels use (a pytree).
+
+    Leaves have the UAVs' leading shape (...,) (``center``, ``major`` (..., 2);
+    ``coefficients`` (..., K)). Built by :func:`ellipse_coefficients`.
+    """
+
+    center: jnp.ndarray        # (..., 2) m
+    altitude: jnp.ndarray      # (...,) m at t = 0
+    major: jnp.ndarray         # (..., 2) unit major axis (cos psi, sin psi)
+    semi_major: jnp.ndarray    # (...,) a, m
+    semi_minor: jnp.ndarray    # (...,) b, m
+    direction: jnp.ndarray     # (...,) +1 CCW, -1 CW
+    speed: jnp.ndarray         # (...,) V, m/s
+    climb_rate: jnp.ndarray    # (...,) m/s
+    sigma0: jnp.ndarray        # (...,) arc angle at t = 0, rad
+    rate: jnp.ndarray          # (...,) d sigma / dt = direction 2 pi V / P, rad/s
+    perimeter: jnp.ndarray     # (...,) P, m
+    max_curvature: jnp.ndarray  # (...,) a / b^2, 1/m
+    coefficients: jnp.ndarray  # (..., K) c_k of E(sigma) = sigma + sum c_k sin(2 k sigma)
+
+
+# --------------------------------------------------------------------------- validation
+
+def per_uav(name: str, value, n: int | None, tail: tuple = ()) -> np.ndarray:
+    """``value`` as a float64 NumPy array of shape (n, *tail), finite (scalars broadcast).
+
+    With ``n`` None the leading size is taken from ``value`` (no broadcasting).
+
+    Raises:
+      ValueError: naming ``name`` (and the UAV) for booleans, non-numbers, a wrong shape
+        or a non-finite entry.
+    """
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray)
+                                               and value.dtype == bool):
+        raise ValueError(f"{name}: expected numbers, got booleans")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+    if n is None:
+        if arr.ndim != 1 + len(tail) or arr.shape[1:] != tuple(tail):
+            raise ValueError(f"{name}: expected shape (N, {', '.join(map(str, tail))}), "
+                             f"got {arr.shape}")
+    else:
+        want = (n, *tail)
+        if arr.ndim == 0 and not tail:
+            arr = np.full(want, float(arr))
+        elif arr.shape != want:
+            raise ValueError(f"{name}: expected a scalar or shape {want}, got {arr.shape}")
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        row = int(bad[0][0])
+        got = arr[row].tolist() if arr.ndim > 1 else float(arr[row])
+        raise ValueError(f"{name}: UAV {row}: expected finite numbers, got {got}")
+    return arr
+
+
+def _directions(direction, n: int) -> np.ndarray:
+    values = np.asarray(direction, dtype=object)
+    values = np.full(n, values.item(), dtype=object) if values.ndim == 0 else values
+    if values.shape != (n,):
+        raise ValueError(f"direction: expected a scalar or shape ({n},), got {values.shape}")
+    out = np.array([parse_state(v, row=k) for k, v in enumerate(values)], dtype=float)
+    bad = np.flatnonzero(out == 0)
+    if bad.size:
+        raise ValueError(f"direction: UAV {bad[0]}: an orbit turns: expected +1 / 'ccw' or "
+                         f"-1 / 'cw', got {values[bad[0]]!r}")
+    return out
+
+
+def validate_ellipse(fields) -> None:
+    """Check shapes and values of orbit fields; ValueError names the field and the UAV.
+
+    Accepts an :class:`Ellipse` or a dict of its fields (concrete values): finite
+    numbers, 0 < semi_minor <= semi_major, direction +1 or -1, speed >= 0.
+    """
+    get = fields._asdict() if isinstance(fields, Ellipse) else fields
+    center = per_uav("center", get["center"], None, (2,))
+    n = center.shape[0]
+    f = {k: per_uav(k, get[k], n) for k in ELLIPSE_FIELDS if k != "center"}
+    a, b = f["semi_major"], f["semi_minor"]
+    for k in range(n):
+        if not a[k] > 0:
+            raise ValueError(f"semi_major: UAV {k}: expected a > 0, got {float(a[k])!r}")
+        if not b[k] > 0:
+            raise ValueError(f"semi_minor: UAV {k}: expected b > 0, got {float(b[k])!r}")
+        if b[k] > a[k]:
+            raise ValueError(f"semi_minor: UAV {k}: expected b <= semi_major a = "
+                             f"{float(a[k])!r}, got b = {float(b[k])!r} (swap the axes and "
+                             "turn orientation by pi/2)")
+    bad = np.flatnonzero(np.abs(f["direction"]) != 1)
+    if bad.size:
+        raise ValueError(f"direction: UAV {bad[0]}: expected +1 (CCW) or -1 (CW), got "
+                         f"{float(f['direction'][bad[0]])!r}")
+    bad = np.flatnonzero(f["speed"] < 0)
+    if bad.size:
+        raise ValueError(f"speed: UAV {bad[0]}: expected a speed >= 0, got "
+                         f"{float(f['speed'][bad[0]])!r}")
+
+
+def _concrete(tree) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
+
+
+# --------------------------------------------------------------------------- geometry
+
+def ellipse_perimeter(semi_major, semi_minor):
+    """Perimeter P of the ellipse, m, by the arithmetic-geometric mean (jittable).
+
+    P = 2 pi (a^2 - sum_n 2^(n-1) c_n^2) / AGM(a, b), c_0^2 = a^2 - b^2,
+    c_(n+1) = (a_n - b_n)/2 (Gauss-Legendre; quadratic convergence, a fixed 10 steps).
+    """
+    a = jnp.asarray(semi_major)
+    b = jnp.asarray(semi_minor)
+    total = 0.5 * (a - b) * (a + b)          # 2^-1 c_0^2, without the sqrt of 0 at a = b
+    an, bn, scale = a, b, 0.5
+    for _ in range(_AGM_STEPS):
+        c = 0.5 * (an - bn)
+        an, bn = 0.5 * (an + bn), jnp.sqrt(an * bn)
+        scale = 2.0 * scale
+        total = total + scale * c * c
+    return TWO_PI * (a * a - total) / an
+
+
+def ellipse_max_curvature(semi_major, semi_minor):
+    """Largest curvature of the ellipse, a / b^2 (1/m), at the ends of the major axis.
+
+    Curvature at E is a b / (a^2 sin^2 E + b^2 cos^2 E)^(3/2), so at ground speed V
+    the acceleration is at most V^2 a / b^2.
+    """
+    b = jnp.asarray(semi_minor)
+    return jnp.asarray(semi_major) / (b * b)
+
+
+def _nearest_point(x, y, a, b, steps: int = 160):
+    """Nearest point of (x/a)^2 + (y/b)^2 = 1 (a >= b > 0) to (x, y) and its distance (NumPy).
+
+    Eberly's method: in the first quadrant the nearest point is
+    (r y0 / (s + r), y1 / (s + 1)) with r = (a/b)^2, z = (y0/a, y1/b), s the root of
+    (r z0 / (s + r))^2 + (z1 / (s + 1))^2 = 1, found by bisection; points on an axis
+    are closed form.
+    """
+    sx = np.where(x < 0, -1.0, 1.0)
+    sy = np.where(y < 0, -1.0, 1.0)
+    y0, y1 = np.abs(x), np.abs(y)
+    z0, z1 = y0 / a, y1 / b
+    r = (a / b) ** 2
+    g = z0 * z0 + z1 * z1 - 1.0
+    lo = z1 - 1.0
+    hi = np.where(g < 0, 0.0, np.hypot(r * z0, z1) - 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):   # axis points: replaced below
+        for _ in range(steps):
+            s = 0.5 * (lo + hi)
+            f = (r * z0 / (s + r)) ** 2 + (z1 / (s + 1.0)) ** 2 - 1.0
+            lo = np.where(f > 0, s, lo)
+            hi = np.where(f < 0, s, hi)
+        s = 0.5 * (lo + hi)
+        x0 = r * y0 / (s + r)
+        x1 = y1 / (s + 1.0)
+    # on the major axis (y1 = 0): inside the evolute the nearest point is off the axis
+    numer, denom = a * y0, (a - b) * (a + b)
+    inside = numer < denom
+    xde = np.where(inside, numer / np.where(denom > 0, denom, 1.0), 1.0)
+    ax0 = np.where(inside, a * xde, a)
+    ax1 = np.where(inside, b * np.sqrt(np.maximum(1.0 - xde * xde, 0.0)), 0.0)
+    on_major = y1 == 0
+    on_minor = (y0 == 0) & ~on_major
+    x0 = np.where(on_major, ax0, np.where(on_minor, 0.0, x0))
+    x1 = np.where(on_major, ax1, np.where(on_minor, b, x1))
+    exact = (g == 0) & ~on_major & ~on_minor
+    x0, x1 = np.where(exact, y0, x0), np.where(exact, y1, x1)
+    return sx * x0, sy * x1, np.hypot(x0 - y0, x1 - y1)
+
+
+def ellipse_phase(position, center, semi_major, semi_minor, orientation) -> np.ndarray:
+    """Eccentric anomaly E0 of positions that must lie on their ellipses (NumPy, validated).
+
+    Args:
+      position: (N, 2) (or (N, 3); z is ignored) positions, m.
+      center: (N, 2) m; semi_major, semi_minor: (N,) m, 0 < b <= a; orientation: (N,) rad.
+
+    Returns:
+      (N,) E0 in (-pi, pi] of the nearest point of the ellipse (the position itself to
+      rounding).
+
+    Raises:
+      ValueError: a position farther than ``ON_ELLIPSE_RTOL * semi_major`` from its
+        ellipse, naming the UAV, the distance and the tolerance; bad axes as in
+        :func:`validate_ellipse`.
+    """
+    p = np.asarray(position, float)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise ValueError(f"position: expected shape (N, 2) or (N, 3), got {p.shape}")
+    n = p.shape[0]
+    p = per_uav("position", p[:, :2], n, (2,))
+    c = per_uav("center", center, n, (2,))
+    a, b = per_uav("semi_major", semi_major, n), per_uav("semi_minor", semi_minor, n)
+    psi = per_uav("orientation", orientation, n)
+    validate_ellipse(dict(center=c, altitude=0.0, semi_major=a, semi_minor=b,
+                          orientation=psi, direction=1.0, speed=0.0, climb_rate=0.0,
+                          phase=0.0))
+    d = p - c
+    cu, su = np.cos(psi), np.sin(psi)
+    xl, yl = cu * d[:, 0] + su * d[:, 1], -su * d[:, 0] + cu * d[:, 1]
+    x0, x1, dist = _nearest_point(xl, yl, a, b)
+    tol = ON_ELLIPSE_RTOL * a
+    bad = np.flatnonzero(dist > tol)
+    if bad.size:
+        k = bad[0]
+        raise ValueError(f"position: UAV {k} is not on its ellipse: distance from the "
+                         f"ellipse = {float(dist[k])!r} m but tolerance = "
+                         f"{ON_ELLIPSE_RTOL:g} * semi_major = {float(tol[k])!r} m")
+    return np.arctan2(x1 / b, x0 / a)
+
+
+# --------------------------------------------------------------------------- the series
+
+def sine_series(coefficients, x):
+    """sum_{k=1}^{K} coefficients[..., k-1] sin(k x) by Clenshaw's recurrence.
+
+    One sin and one cos of x and K steps b_k = c_k + 2 cos(x) b_(k+1) - b_(k+2); the sum
+    is b_1 sin x. ``coefficients`` (..., K) broadcasts against ``x``.
+    """
+    x = jnp.asarray(x)
+    k_terms = coefficients.shape[-1]
+    if k_terms == 0:
+        return jnp.zeros(jnp.broadcast_shapes(x.shape, coefficients.shape[:-1]), x.dtype)
+    two_cos = 2.0 * jnp.cos(x)
+    shape = jnp.broadcast_shapes(x.shape, coefficients.shape[:-1])
+    zero = jnp.zeros(shape, jnp.result_type(x, coefficients))
+
+    def step(carry, ck):
+        b1, b2 = carry
+        return (ck + two_cos * b1 - b2, b1), None
+
+    (b1, _), _ = jax.lax.scan(step, (zero, zero), jnp.moveaxis(coefficients, -1, 0)[::-1],
+                              unroll=min(k_terms, 8))
+    return b1 * jnp.sin(x)
+
+
+def default_grid(terms: int) -> int:
+    """Grid size M used for K = ``terms`` coefficients: a power of two >= max(256, 4 K)."""
+    return max(256, 1 << max(0, math.ceil(math.log2(max(4 * terms, 1)))))
+
+
+@functools.partial(jax.jit, static_argnames=("terms", "grid"))
+def _series(e: Ellipse, terms: int, grid: int) -> EllipseSeries:
+    a = jnp.asarray(e.semi_major)
+    b = jnp.asarray(e.semi_minor)
+    dtype = jnp.result_type(a, b, float)
+    a, b = a.astype(dtype), b.astype(dtype)
+    perimeter = ellipse_perimeter(a, b)
+    wbar = perimeter / TWO_PI
+    ee = jnp.pi * jnp.arange(grid, dtype=dtype) / grid                 # E_j, one half lap
+    w = jnp.hypot(a[..., None] * jnp.sin(ee), b[..., None] * jnp.cos(ee))
+    spec = jnp.fft.rfft(w, axis=-1).real / grid                       # w = wbar + 2 sum F_n cos
+    n = jnp.arange(1, grid // 2, dtype=dtype)
+    forward = spec[..., 1:grid // 2] / (n * wbar[..., None])          # sigma = E + sum d_n sin 2nE
+    pad = jnp.zeros(forward.shape[:-1] + (1,), dtype)
+    half = jnp.concatenate([pad, -0.5j * grid * forward, pad], -1)    # irfft: sum d_n sin 2nE
+    sigma = ee + jnp.fft.irfft(half, n=grid, axis=-1)                 # sigma(E_j)
+
+    def coefficient(k):   # trapezoidal rule for c_k = 1/(pi k) int_0^pi cos(2 k sigma) dE
+        return jnp.mean(jnp.cos(2.0 * k * sigma), axis=-1) / k
+
+    if terms:
+        ks = jnp.arange(1, terms + 1, dtype=dtype)
+        coeffs = jnp.moveaxis(jax.lax.map(coefficient, ks), 0, -1)
+    else:
+        coeffs = jnp.zeros(a.shape + (0,), dtype)
+    phase = jnp.asarray(e.phase, dtype)
+    sigma0 = phase + sine_series(forward, 2.0 * phase)
+    psi = jnp.asarray(e.orientation, dtype)
+    speed = jnp.asarray(e.speed, dtype)
+    direction = jnp.asarray(e.direction, dtype)
+    return EllipseSeries(
+        center=jnp.asarray(e.center, dtype), altitude=jnp.asarray(e.altitude, dtype),
+        major=jnp.stack([jnp.cos(psi), jnp.sin(psi)], -1), semi_major=a, semi_minor=b,
+        direction=direction, speed=speed, climb_rate=jnp.asarray(e.climb_rate, dtype),
+        sigma0=sigma0, rate=direction * TWO_PI * speed / perimeter, perimeter=perimeter,
+        max_curvature=ellipse_max_curvature(a, b), coefficients=coeffs)
+
+
+def ellipse_coefficients(ellipse: Ellipse, terms: int, *, grid: int | None = None
+                         ) -> EllipseSeries:
+    """Precompute the per-UAV series form of elliptical orbits (jittable; once per UAV).
+
+    Args:
+      ellipse: the orbits (any leading shape; values are validated when concrete).
+      terms: K, the number of Fourier terms (static); :func:`ellipse_terms` gives the
+        smallest K for a position tolerance.
+      grid: M, points of the half-lap grid in E (static, a power of two > 2 K; default
+        :func:`default_grid`).
+
+    Returns:
+      The :class:`EllipseSeries`: arc angle at t = 0, its rate, the perimeter (AGM),
+      the curvature bound a / b^2 and the coefficients c_1..c_K.
+
+    Raises:
+      ValueError: bad orbit fields (concrete values only), or ``grid`` <= 2 ``terms``.
+    """
+    terms = int(terms)
+    grid = default_grid(terms) if grid is None else int(grid)
+    if terms < 0:
+        raise ValueError(f"terms: expected an integer >= 0, got {terms}")
+    if grid <= 2 * terms or grid % 2:
+        raise ValueError(f"grid: expected an even number > 2 terms = {2 * terms}, got {grid}")
+    if not isinstance(ellipse, Ellipse):
+        raise ValueError(f"ellipse: expected a llt_jax.Ellipse, got {type(ellipse).__name__}")
+    if _concrete(ellipse) and np.ndim(ellipse.semi_major) == 1:
+        validate_ellipse(ellipse)
+    return _series(ellipse, terms, grid)
+
+
+def _eta_and_q(a: np.ndarray, b: np.ndarray):
+    """Lower bound on the strip half-width eta of E(sigma), and q = (a - b)/(a + b)."""
+    q = (a - b) / (a + b)
+    lam = np.where(b < a, np.arctanh(np.minimum(b / a, 1.0 - 1e-16)), 0.0)
+    v = lam[:, None] * np.arange(1, _RIEMANN + 1) / _RIEMANN           # right end points
+    sh = np.sinh(v)
+    g = np.sqrt(np.maximum(b[:, None] ** 2 - ((a - b) * (a + b))[:, None] * sh * sh, 0.0))
+    wbar = np.asarray(ellipse_perimeter(a, b), float) / TWO_PI
+    eta = np.where(b < a, g.sum(1) * lam / _RIEMANN / wbar, np.inf)
+    return eta, q
+
+
+def _bound(a, eta, q, terms: int, grid: int) -> np.ndarray:
+    """a (truncation + coefficient aliasing + sigma grid error), the module doc's bound."""
+    finite = np.isfinite(eta)
+    safe_eta = np.where(finite, eta, 1.0)
+    k1 = terms + 1
+    with np.errstate(over="ignore", under="ignore"):
+        trunc = np.where(finite, np.exp(-2.0 * k1 * safe_eta) / (k1 * -np.expm1(-2.0 * safe_eta)),
+                         0.0)
+        qm = q ** (grid / 2)
+        delta = qm * (q / (1.0 - q ** grid) + 1.0 / grid) / ((1.0 - q) * (1.0 - q * q))
+        alias = (2.0 * (1.0 + math.log(terms)) * q ** (grid / 2 - terms) / (1.0 - qm)
+                 if terms else 0.0)
+    return a * np.where(q > 0, trunc + alias + 2.0 * terms * delta, 0.0)
+
+
+def ellipse_error_bound(ellipse: Ellipse, terms: int, *, grid: int | None = None) -> np.ndarray:
+    """Proven bound on the horizontal position error of the K-term series, per UAV (m).
+
+    a (truncation + aliasing of the coefficients + grid error of sigma), see the module
+    doc; valid for exact arithmetic (float64 rounding adds about 1e-15 a).
+
+    Returns:
+      (N,) NumPy float64 bounds, m; +inf where ``grid`` <= 2 ``terms``.
+    """
+    validate_ellipse(ellipse)
+    terms = int(terms)
+    grid = default_grid(terms) if grid is None else int(grid)
+    a = np.asarray(ellipse.semi_major, float)
+    if grid <= 2 * terms:
+        return np.full(a.shape, np.inf)
+    eta, q = _eta_and_q(a, np.asarray(ellipse.semi_minor, float))
+    return _bound(a, eta, q, terms, grid)
+
+
+def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
+                  max_terms: int = DEFAULT_MAX_TERMS) -> int:
+    """Smallest K whose proven position error bound is <= ``tol`` for every UAV.
+
+    Args:
+      ellipse: the orbits (concrete).
+      tol: m, > 0, the position error allowed (well below the solver's 1 cm).
+      max_terms: the largest K accepted.
+
+    Returns:
+      K (0 when every orbit is a circle), for the grid :func:`default_grid` (K).
+
+    Raises:
+      ValueError: bad orbits or ``tol``, or an orbit too eccentric for ``max_terms``
+        terms (naming the UAV, b/a and about how many terms it needs).
+    """
+    validate_ellipse(ellipse)
+    tol = float(tol)
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol: expected a finite number > 0 (m), got {tol}")
+    a = np.asarray(ellipse.semi_major, float)
+    b = np.asarray(ellipse.semi_minor, float)
+    if a.size == 0:
+        return 0
+    eta, q = _eta_and_q(a, b)
+    finite = np.isfinite(eta)
+    safe = np.where(finite, eta, 1.0)
+    # truncation alone, without its 1/(K+1): an upper estimate of the K it needs
+    upper = np.where(finite, np.log(a / (tol * -np.expm1(-2.0 * safe))) / (2.0 * safe), 0.0)
+    worst = int(np.argmax(upper))
+    if upper[worst] - 1 > max_terms:
+        raise ValueError(
+            f"semi_minor: UAV {worst}: b/a = {b[worst] / a[worst]:.4g} needs about "
+            f"{int(upper[worst])} Fourier terms for a position error <= {tol:g} m (about "
+            f"(4/pi^2) (a/b)^2 ln(a/tol)); max_terms = {max_terms}: use a rounder ellipse, "
+            "a larger tol or a larger max_terms")
+    lower = np.maximum(upper - np.log1p(upper) / (2.0 * safe) - 2, 0)   # with the 1/(K+1)
+    k = int(np.max(lower))
+    while k <= max_terms:
+        if np.all(_bound(a, eta, q, k, default_grid(k)) <= tol):
+            return k
+        k += 1
+    raise ValueError(f"semi_minor: no K <= max_terms = {max_terms} meets tol = {tol:g} m "
+                     f"for every UAV (the most eccentric has b/a = "
+                     f"{float(np.min(b / a)):.4g})")
+
+
+# --------------------------------------------------------------------------- the kernel
+
+@jax.jit
+def _evaluate(s: EllipseSeries, t):
+    """Position (..., 3), unit tangent in the flight direction (..., 2) and w(E) at t."""
+    sigma = s.sigma0 + s.rate * t
+    turns = jnp.round(sigma / jnp.pi)                   # E = e + turns pi, |e| <~ pi/2
+    r = sigma - turns * jnp.pi
+    e = r + sine_series(s.coefficients, 2.0 * r)
+    sign = 1.0 - 2.0 * jnp.remainder(turns, 2.0)
+    ce, se = sign * jnp.cos(e), sign * jnp.sin(e)
+    a, b = s.semi_major, s.semi_minor
+    lx, ly = a * ce, b * se                             # local position
+    tx, ty = -a * se, b * ce                            # dp/dE, local
+    w = jnp.hypot(tx, ty)
+    ux, uy = s.major[..., 0], s.major[..., 1]
+    px = s.center[..., 0] + ux * lx - uy * ly
+    py = s.center[..., 1] + uy * lx + ux * ly
+    pz = s.altitude + s.climb_rate * t
+    gain = s.direction / w
+    dx, dy = gain * (ux * tx - uy * ty), gain * (uy * tx + ux * ty)
+    px, py, pz, dx, dy, w = jnp.broadcast_arrays(px, py, pz, dx, dy, w)
+    return jnp.stack([px, py, pz], -1), jnp.stack([dx, dy], -1), w
+
+
+def ellipse_position_velocity(series: EllipseSeries, t):
+    """Position and velocity on the ellipse at time(s) t.
+
+    Args:
+      series: from :func:`ellipse_coefficients`, leaves of leading shape B.
+      t: s, broadcastable against B (e.g. a scalar, (N,), or (T, 1) for (T, N)).
+
+    Returns:
+      (position, velocity), each (*broadcast(t, B), 3), m and m/s:
+      p = c + a cos E u + b sin E v + (0, 0, z0 + vz t) with E = E(sigma(t)) from the
+      series, and v = d V (-a sin E u + b cos E v) / w(E) + (0, 0, vz): V times the exact
+      unit tangent at the computed E.
+    """
+    pos, tangent, _ = _evaluate(series, jnp.asarray(t))
+    v = jnp.broadcast_to(series.speed, pos.shape[:-1])[..., None] * tangent
+    vz = jnp.broadcast_to(series.climb_rate, pos.shape[:-1])[..., None]
+    return pos, jnp.concatenate([v, vz], -1)
+
+
+def ellipse_state(series: EllipseSeries, t) -> Swarm:
+    """The osculating constant-curvature state at t (what the UAV would broadcast then).
+
+    Returns:
+      A :class:`Swarm` (leaves of shape broadcast(t, B)): position, heading (the tangent
+      in the flight direction, also when V = 0), speed V, signed curvature
+      d a b / w(E)^3 and climb rate.
+    """
+    s = series
+    pos, tangent, w = _evaluate(s, jnp.asarray(t))
+    shape = pos.shape[:-1]
+    kappa = s.direction * s.semi_major * s.semi_minor / (w * w * w)
+    return Swarm(pos, wrap_angle(jnp.arctan2(tangent[..., 1], tangent[..., 0])),
+                 jnp.broadcast_to(s.speed, shape), jnp.broadcast_to(kappa, shape),
+                 jnp.broadcast_to(s.climb_rate, shape))
+
+
+def ellipse_positions(ellipse: Ellipse, t, *, tol: float = 1e-6,
+                      max_terms: int = DEFAULT_MAX_TERMS):
+    """Positions of every orbiting UAV at time(s) t, with K chosen for ``tol`` (convenience).
+
+    Args:
+      ellipse: (N,) orbits.
+      t: s, scalar or array (broadcast against the UAV axis as ``t[..., None]``).
+      tol: m, position error bound (see :func:`ellipse_terms`).
+
+    Returns:
+      (..., N, 3) positions, m.
+    """
+    series = ellipse_coefficients(ellipse, ellipse_terms(ellipse, tol, max_terms=max_terms))
+    return ellipse_position_velocity(series, jnp.asarray(t)[..., None])[0]
