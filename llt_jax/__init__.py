@@ -56,7 +56,7 @@ _EXPORTS = {
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
                 "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase"],
-    "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period"],
+    "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)
@@ -84,7 +84,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
-    from .loiter import circle_orbit, figure_eight, loiter_period, racetrack  # noqa: F401
+    from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
+                         racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401

@@ -77,7 +77,8 @@ from .swarm import Swarm, parse_state
 __all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
            "ellipse_coefficients", "ellipse_terms", "ellipse_error_bound", "default_grid",
            "ellipse_position_velocity", "ellipse_positions", "ellipse_state",
-           "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "ON_ELLIPSE_RTOL",
+           "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "turn_directions",
+           "sine_series", "ON_ELLIPSE_RTOL",
            "DEFAULT_MAX_TERMS", "ELLIPSE_FIELDS"]
 
 #: Relative tolerance (of the semi-major axis) on the distance of a position from its ellipse.
@@ -133,7 +134,7 @@ class Ellipse(NamedTuple):
         n = center.shape[0]
         fields = dict(center=center, altitude=altitude, semi_major=semi_major,
                       semi_minor=semi_minor, orientation=orientation,
-                      direction=_directions(direction, n), speed=speed,
+                      direction=turn_directions(direction, n), speed=speed,
                       climb_rate=climb_rate, phase=phase)
         fields = {k: per_uav(k, v, n) if k != "center" else v for k, v in fields.items()}
         validate_ellipse(fields)
@@ -220,7 +221,8 @@ def per_uav(name: str, value, n: int | None, tail: tuple = ()) -> np.ndarray:
     return arr
 
 
-def _directions(direction, n: int) -> np.ndarray:
+def turn_directions(direction, n: int) -> np.ndarray:
+    """(n,) float +1 / -1 from +1 / -1 / "ccw" / "cw" (a scalar is shared); ValueError else."""
     values = np.asarray(direction, dtype=object)
     values = np.full(n, values.item(), dtype=object) if values.ndim == 0 else values
     if values.shape != (n,):
