@@ -35,21 +35,32 @@ computed as a right Riemann sum of the decreasing integrand (a lower bound). Hen
 
     |E_K(sigma) - E(sigma)| <= e^(-2(K+1) eta) / ((K+1)(1 - e^(-2 eta)))      (truncation)
 
-and the horizontal position error is at most a times the error in E. The coefficients
-are computed from an M-point grid in E (M = ``grid``): sigma on the grid by spectral
-integration of the sampled w (Fourier coefficients of |1 - q e^(i theta)| are at most
-q^n / (1 - q^2), so the grid error is delta <= q^(M/2) (q/(1 - q^M) + 1/M) /
-((1 - q)(1 - q^2))) and c_k by the trapezoidal rule, exact up to aliasing
-<= (2/k) q^(M/2 - k) / (1 - q^(M/2)) (shift the contour to |Im E| = lambda/2, where
-|sigma'| <= 2 because wbar >= (a + b)/2). :func:`ellipse_error_bound` adds the three
-terms; :func:`ellipse_terms` picks the smallest K meeting a position tolerance. The bound
-is for exact arithmetic; float64 rounding adds about 1e-15 a (measured in the tests).
+and the horizontal position error is at most a times the error in E (|dp/dE| <= a).
+The coefficients are computed from an M-point grid in E (M = ``grid``): sigma on the
+grid by spectral integration of the sampled w (the Fourier coefficients of
+|1 - q e^(i theta)| are at most q^n / (1 - q^2), so aliasing and truncation leave a grid
+error delta <= q^(M/2) (q/(1 - q^M) + 1/M) / ((1 - q)(1 - q^2)), which moves each c_k by
+at most 2 delta), and c_k by the trapezoidal rule, exact up to aliasing
+<= (2/k) q^(M/2 - k) / (1 - q^(M/2)) (shift the contour to |Im E| = -+lambda/2, where
+|sigma'| <= 2 because wbar >= (a + b)/2). sigma(E0) comes from the same forward series
+(error delta; |dp/dsigma| = wbar <= a). :func:`ellipse_error_bound` adds it up:
+
+    |p_K(t) - p(t)| <= a [trunc + 2 (1 + ln K) q^(M/2 - K) / (1 - q^(M/2)) + (2K + 1) delta],
+
+and :func:`ellipse_terms` picks the smallest K meeting a position tolerance (M = 4K or
+more). The bound is for exact arithmetic; float64 rounding measured below 2e-15 a.
 
 eta ~ (pi^2/8)(b/a)^2 for thin ellipses, so K ~ (4/pi^2)(a/b)^2 ln(a/tol): a position
 error of 1e-6 m on a = 1 km takes K = 31 terms at b/a = 0.5, 187 at 0.2, 732 at 0.1 and
-2904 at 0.05. This is intrinsic to any smooth global series in time (the vertex turn of
-radius b^2/a lasts a fraction ~(b/a)^2 of a lap); ellipses needing more than
-``max_terms`` are rejected.
+2904 at 0.05. This is intrinsic to any Fourier series in time: the position itself is
+singular at the complex arc angle i eta (the vertex turn, radius b^2/a, lasts a fraction
+~(b/a)^2 of a lap). Ellipses needing more than ``max_terms`` are rejected by
+:func:`ellipse_terms`; a thin ellipse needs a piecewise or Newton inverse instead.
+
+**Differentiation.** Everything is jittable and differentiable (``jax.grad`` through
+the FFT, the AGM and the series, w.r.t. a, b, V, psi, E0, c and t). At a == b the
+derivative of c_1 w.r.t. the axes is not 0: use K >= 1 there when differentiating w.r.t.
+a or b (:func:`ellipse_terms` returns K = 0 for circles, exact for positions only).
 
 **Cost per evaluation** (:func:`ellipse_position_velocity`): one sin and one cos of
 2 sigma, K Clenshaw steps (one multiply, two adds each), one sin and one cos of E, one
@@ -503,14 +514,14 @@ def _bound(a, eta, q, terms: int, grid: int) -> np.ndarray:
         delta = qm * (q / (1.0 - q ** grid) + 1.0 / grid) / ((1.0 - q) * (1.0 - q * q))
         alias = (2.0 * (1.0 + math.log(terms)) * q ** (grid / 2 - terms) / (1.0 - qm)
                  if terms else 0.0)
-    return a * np.where(q > 0, trunc + alias + 2.0 * terms * delta, 0.0)
+    return a * np.where(q > 0, trunc + alias + (2.0 * terms + 1.0) * delta, 0.0)
 
 
 def ellipse_error_bound(ellipse: Ellipse, terms: int, *, grid: int | None = None) -> np.ndarray:
     """Proven bound on the horizontal position error of the K-term series, per UAV (m).
 
     a (truncation + aliasing of the coefficients + grid error of sigma), see the module
-    doc; valid for exact arithmetic (float64 rounding adds about 1e-15 a).
+    doc; valid for exact arithmetic (float64 rounding measured below 2e-15 a).
 
     Returns:
       (N,) NumPy float64 bounds, m; +inf where ``grid`` <= 2 ``terms``.

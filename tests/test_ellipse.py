@@ -391,3 +391,19 @@ def test_float32_positions_close_to_float64(float32):
     got = np.asarray(ellipse_position_velocity(series, t)[0], float)
     for i, o in enumerate(ORBITS[:3]):
         assert np.abs(got[:, i] - ref_positions(o, t[:, 0])).max() < 2e-3   # ~1e-6 a
+
+
+def test_gradient_at_a_circle_needs_one_term():
+    o = orbit((0.0, 0.0), 500.0, 500.0, 0.3, 1, 20.0, 0.8, 100.0, 0.0)
+    e = make([o])
+
+    def jac(k):
+        f = lambda b: ellipse_position_velocity(
+            ellipse_coefficients(e._replace(semi_minor=jnp.reshape(b, (1,))), k), 37.0)[0][0, :2]
+        return np.asarray(jax.jit(jax.jacfwd(f))(500.0))
+
+    h = 1e-3        # one-sided: the reference needs b <= a
+    r = lambda b: ref_positions(dict(o, b=b), [37.0])[0, :2]
+    fd = (-3 * r(500.0) + 4 * r(500.0 - h) - r(500.0 - 2 * h)) / (-2 * h)
+    assert np.allclose(jac(1), fd, rtol=1e-6, atol=1e-7)
+    assert not np.allclose(jac(0), fd, rtol=1e-2)      # K = 0 drops dc_1/db (documented)
