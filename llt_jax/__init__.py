@@ -13,6 +13,9 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
 * Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
   :func:`plan_state`, :func:`plan_lifetimes` (ground truth), :func:`recompute_lifetimes`.
+* Beyond circles: :class:`Ellipse` orbits at constant ground speed
+  (:func:`ellipse_coefficients`, :func:`ellipse_position_velocity`, ...) and loiter
+  patterns as plans (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
 * Estimation from GPS fixes: :func:`estimate_swarm`.
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
   :func:`best_route_lifetime`.
@@ -55,6 +58,10 @@ _EXPORTS = {
     "io.arrays": ["save_array", "load_array"],
     "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
     "scenarios": ["standard_swarm"],
+    "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
+                "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
+                "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase"],
+    "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)
@@ -74,11 +81,17 @@ def __dir__():
 
 
 if TYPE_CHECKING:   # the same names, for type checkers and IDEs
+    from .ellipse import (Ellipse, EllipseSeries, ellipse_coefficients,  # noqa: F401
+                          ellipse_error_bound, ellipse_max_curvature, ellipse_perimeter,
+                          ellipse_phase, ellipse_position_velocity, ellipse_positions,
+                          ellipse_state, ellipse_terms)
     from .estimation import estimate_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
+    from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
+                         racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401
