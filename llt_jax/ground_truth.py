@@ -75,6 +75,12 @@ def first_segments(start, pi, pj, t):
             segment_index(start[pj], t[:, None])[:, 0])
 
 
+def _call_size(count: int, capacity: int) -> int:
+    """Pairs per compiled call: ``capacity``, or the next power of two (>= 64) for fewer
+    pairs, so small problems are not padded to the full capacity and sizes stay few."""
+    return min(capacity, max(64, 1 << max(0, count - 1).bit_length()))
+
+
 def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
                  capacity: int = DEFAULT_CAPACITY) -> np.ndarray:
     """Lifetimes of P pairs of states (row q of ``si`` with row q of ``sj``), chunked.
@@ -90,6 +96,7 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
       (P,) NumPy lifetimes, s: 0 if not linked, +inf if unbroken within the horizon.
     """
     p = int(np.shape(ri)[0])
+    capacity = _call_size(p, capacity)
     out = np.empty(p, np.asarray(si.position).dtype)
     for a, b in chunks(p, capacity):
         n = b - a
@@ -125,6 +132,7 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     t0 = np.asarray(t0, dtype)
     t_end = np.asarray(t_end, dtype)
     p = pi.shape[0]
+    capacity = _call_size(p, capacity)
     out = np.full(p, np.inf, dtype)
     intervals = np.zeros(p, np.int64)
     ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)

@@ -258,12 +258,12 @@ def test_plan_lifetimes_of_loitering_uavs():
     comm_range = 1000.0
     kinds = []
     for t0, h in ((0.0, 1200.0), (217.3, 900.0)):
-        got = plan_lifetimes(plan, comm_range, t0, h, pairs=pairs, chunk=64)
+        got = plan_lifetimes(plan, comm_range, t0, h, pairs=pairs, capacity=64)
         want = true_breaks(plan, pairs, comm_range, t0, h)
         assert np.array_equal(np.isinf(got), np.isinf(want)), (t0, got, want)
         fin = np.isfinite(want)
         assert np.abs(got[fin] - want[fin]).max() < 1e-6, (t0, got, want)
         kinds += [0 if w == 0 else 2 if np.isinf(w) else 1 for w in want]
     assert kinds.count(1) >= 3 and kinds.count(0) >= 2 and kinds.count(2) >= 4
-    dense = plan_lifetimes(plan, comm_range, 0.0, 1200.0, chunk=64)
+    dense = plan_lifetimes(plan, comm_range, 0.0, 1200.0, capacity=64)
     assert dense.shape == (4, 4) and np.allclose(dense, dense.T)
