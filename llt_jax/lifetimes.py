@@ -3,7 +3,7 @@
 LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij}, r_ij = min(r_i, r_j): 0 when the pair
 is not linked now, +inf when it does not break within the horizon (and on the
 diagonal). The engine behind these front ends is :mod:`llt_jax.engine`: candidate
-pairs from a strip sweep, certified steps and a safeguarded refine per pair, a lane
+pairs from a cell grid, certified steps and a safeguarded refine per pair, a lane
 queue that batches them, and an implicit-function JVP.
 
 **Guarantee.** A returned finite t* is a range crossing (Newton converged to 1e-10
@@ -39,8 +39,10 @@ import numpy as np
 
 from .batching import bucket
 from .engine.adjoint import queue_lifetimes
-from .engine.candidates import candidates, count_candidates
-from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS, compact
+from .engine.candidates import expand, grid, grid_budget
+from .engine.pair import uav_table
+from .engine.prefix import compact
+from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .motion import kinematics
 from .numerics import in_range
 from .status import ON_FAILURE, Status, check_status, concrete, status_counts
@@ -169,12 +171,12 @@ def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps):
     ok = ok[pi] & ok[pj] & _options_ok(horizon, tol)
     linked = _linked(kin.position, ranges, pi, pj) & ok
     order, count, ranks = compact(linked, size)
-    llt, status, evals = queue_lifetimes(kin, ranges, pi[order], pj[order], count,
+    llt, status, evals = queue_lifetimes(uav_table(kin, ranges), pi[order], pj[order], count,
                                          horizon[order], tol, lanes, max_steps)
     slot = jnp.where(jnp.arange(size) < count, order, pi.shape[0])
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
     st = jnp.zeros(pi.shape, jnp.int8).at[slot].set(status, mode="drop")
-    overflow = linked & (ranks > size)
+    overflow = linked & (ranks >= size)
     out = jnp.where(pi == pj, jnp.inf, out)
     out = jnp.where(overflow | ~ok, jnp.nan, out)
     st = jnp.where(overflow, jnp.int8(Status.OVERFLOW), st)
@@ -191,34 +193,55 @@ def _count_pairs(position, ranges, pi, pj):
 
 
 def _sweep_width(ranges, valid):
-    # slack for float32 rounding of large coordinates in the strip tests (8 cm at 800 m)
+    # slack for float32 rounding of large coordinates in the cell tests (8 cm at 800 m)
     return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-4)
 
 
 @jax.jit
-def _count_candidates(position, ranges, valid):
-    return count_candidates(position, _sweep_width(ranges, valid), valid)
-
-
-@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
-def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, dense):
-    """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
-    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations).
-    Also the status counts (including candidates that did not fit ``size``)."""
+def _grid_kernel(swarm, ranges, valid, horizon, tol):
+    """The cell grid of the valid UAVs and their table in sorted order (the first of the
+    two calls: its candidate count sizes the second's buffers). Also the per-UAV input
+    check."""
     kin = kinematics(swarm)
     ok_uav = _uav_ok(swarm, ranges) & valid
     ok = ok_uav & _options_ok(horizon, tol)
-    ci, cj, n_cand = candidates(kin.position, _sweep_width(ranges, ok), ok, size)
-    linked = _linked(kin.position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
+    g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(ok.shape[0]))
+    return g, uav_table(kin, ranges)[:, g.order], ok_uav
+
+
+def _candidate_links(g, table, size):
+    """Candidates (sorted positions a, b), the mask of the linked ones, and the count."""
+    a, b, n_cand = expand(g, size)
+    ta, tb = jnp.take(table[_XYZR], a, axis=1), jnp.take(table[_XYZR], b, axis=1)
+    d = ta[:3] - tb[:3]
+    linked = in_range(jnp.sum(d * d, 0), jnp.minimum(ta[3], tb[3]))
+    return a, b, linked & (jnp.arange(size) < n_cand), n_cand
+
+
+_XYZR = slice(0, 4)    # the x, y, z, range rows of the UAV table
+
+
+@functools.partial(jax.jit, static_argnames=("size",))
+def _linked_kernel(g, table, size):
+    return _candidate_links(g, table, size)[:3]
+
+
+@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
+def _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps, dense):
+    """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
+    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations)
+    in original indices. Also the status counts (including candidates that did not fit
+    ``size``)."""
+    a, b, linked, n_cand = _candidate_links(g, table, size)
     order, count, _ = compact(linked, size)
-    qi, qj = ci[order], cj[order]
-    llt, status, evals = queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes,
-                                         max_steps)
+    qa, qb = a[order], b[order]
+    llt, status, evals = queue_lifetimes(table, qa, qb, count, horizon, tol, lanes, max_steps)
+    qi, qj = g.order[qa], g.order[qb]
     solved = jnp.arange(size) < count
     counts = status_counts(jnp.where(solved, status, Status.OK))
     overflow = n_cand > size
     counts = counts.at[Status.OVERFLOW].add(jnp.where(overflow, n_cand - size, 0))
-    bad_uav = valid & ~ok
+    bad_uav = valid & ~ok_uav
     counts = counts.at[Status.BAD_INPUT].add(jnp.sum(bad_uav))
     if dense is None:
         return (qi, qj, count, llt, status, evals), counts
@@ -239,6 +262,15 @@ def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, de
     return (m, s, e), counts
 
 
+def _padded(swarm, ranges, n_pad):
+    """Swarm and ranges padded to n_pad rows (copies of row 0, finite) and the valid mask."""
+    n = swarm.position.shape[0]
+    pad = n_pad - n
+    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
+                     if n else jnp.zeros((pad,) + f.shape[1:], f.dtype) for f in swarm])
+    return padded, jnp.pad(ranges, (0, pad), constant_values=1.0), jnp.arange(n_pad) < n
+
+
 def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
@@ -246,16 +278,11 @@ def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
     dtype = swarm.position.dtype
     ranges = uav_ranges(comm_range, n, dtype)
     n_pad = bucket(n)
-    pad = n_pad - n
-    # padding rows are copies of row 0 (finite), excluded from every pair by ``valid``
-    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
-                     if n else jnp.zeros((pad,) + f.shape[1:], dtype) for f in swarm])
-    ranges_p = jnp.pad(ranges, (0, pad), constant_values=1.0)
-    valid = jnp.arange(n_pad) < n
-    size = _queue_size(lambda: _count_candidates(padded.position, ranges_p, valid),
-                       max(1, n_pad * (n_pad - 1) // 2), capacity)
-    out, counts = _links_kernel(padded, ranges_p, valid, jnp.asarray(horizon, dtype),
-                                jnp.asarray(tol, dtype), size, lanes, max_steps,
+    padded, ranges_p, valid = _padded(swarm, ranges, n_pad)
+    horizon, tol = jnp.asarray(horizon, dtype), jnp.asarray(tol, dtype)
+    g, table, ok_uav = _grid_kernel(padded, ranges_p, valid, horizon, tol)
+    size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
+    out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
                                 n if dense else None)
     return out, counts, size
 
@@ -281,7 +308,7 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
         (r_ij = min(r_i, r_j)).
       horizon: s, a scalar; lifetimes beyond it are +inf.
       tol: m; no excursion beyond the range deeper than ``tol`` is skipped.
-      capacity: static bound on the candidate pairs of the strip sweep (a superset
+      capacity: static bound on the candidate pairs of the cell grid (a superset
         of the linked pairs, about 2x). By default they are counted first (one cheap
         call) and bucketed; under ``jax.jit`` or ``vmap`` they cannot be counted and
         the bound is N(N-1)/2 (correct, slower). Pairs that do not fit are NaN with
@@ -321,7 +348,7 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
                    return_evaluations: bool = False):
     """Linked pairs and their lifetimes as a pair list (COO): no N x N array anywhere.
 
-    For swarms too big for a dense matrix. Candidates come from a strip sweep
+    For swarms too big for a dense matrix. Candidates come from a cell grid
     (:mod:`llt_jax.engine.candidates`), O(N log N + pairs). Not jittable (the output
     length is the number of links); under ``jit`` use :func:`lifetime_pairs`.
     Arguments as in :func:`lifetime_matrix`.
@@ -340,24 +367,21 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
         ((evals[:k],) if return_evaluations else ())
 
 
-@functools.partial(jax.jit, static_argnames=("size",))
-def _candidate_links(position, ranges, valid, size):
-    ci, cj, n_cand = candidates(position, _sweep_width(ranges, valid), valid, size)
-    return ci, cj, _linked(position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
-
-
 def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
-    """(K, 2) int64 NumPy pairs i < j within range at t0, found by the strip sweep (no
+    """(K, 2) int64 NumPy pairs i < j within range at t0, found by the cell grid (no
     N^2 pass). Host function (the output length is data dependent); not jittable."""
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
     if n == 0:
         return np.zeros((0, 2), np.int64)
-    ranges = uav_ranges(comm_range, n, swarm.position.dtype)
-    valid = jnp.ones(n, bool)
-    size = bucket(max(1, int(_count_candidates(swarm.position, ranges, valid))))
-    ci, cj, ok = (np.asarray(a) for a in _candidate_links(swarm.position, ranges, valid, size))
-    i, j = ci[ok], cj[ok]
+    dtype = swarm.position.dtype
+    ranges = uav_ranges(comm_range, n, dtype)
+    n_pad = bucket(n)
+    padded, ranges_p, valid = _padded(swarm, ranges, n_pad)
+    g, table, _ = _grid_kernel(padded, ranges_p, valid, jnp.ones((), dtype), jnp.ones((), dtype))
+    a, b, ok = (np.asarray(x) for x in _linked_kernel(g, table, bucket(max(1, int(g.count)))))
+    order = np.asarray(g.order)
+    i, j = order[a[ok]], order[b[ok]]
     return np.stack([np.minimum(i, j), np.maximum(i, j)], -1).astype(np.int64)
 
 

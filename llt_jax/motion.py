@@ -18,9 +18,10 @@ import jax.numpy as jnp
 
 from .numerics import sinc_from_sin, wrap_angle
 from .swarm import Swarm
+from .trig import sincos
 
 __all__ = ["positions", "velocities", "turn_centers", "advance_swarm", "Kinematics", "kinematics",
-           "mean_velocity_and_velocity"]
+           "mean_velocity_and_velocity", "chord_velocity", "displacement_velocity"]
 
 class Kinematics(NamedTuple):
     """Per-UAV motion constants in the form the kernels use (heading as a unit vector)."""
@@ -40,23 +41,57 @@ def kinematics(swarm: Swarm) -> Kinematics:
                       jnp.asarray(swarm.climb_rate))
 
 
+def _turned(hx, hy, turn_rate, t):
+    """phi/2 = omega t / 2, sin(phi/2), and the heading rotated by phi/2 and by phi (one
+    sincos: (cos, sin)(psi + phi/2) and (cos, sin)(psi + phi) are rotations of the stored
+    heading)."""
+    half = 0.5 * turn_rate * t
+    s, c = sincos(half)
+    mx, my = hx * c - hy * s, hy * c + hx * s          # heading rotated by phi/2
+    return half, s, mx, my, mx * c - my * s, my * c + mx * s
+
+
+def chord_velocity(hx, hy, speed, turn_rate, t):
+    """Mean horizontal velocity over [0, t] and the velocity at t, scalar components.
+
+    Args (elementwise, broadcast): hx, hy the unit heading at time 0; speed V, m/s;
+    turn_rate omega = kappa V, rad/s (0 straight); t, s.
+
+    Returns:
+      (mx, my, vx, vy), m/s: position at t is p0 + t m, |m| = V sinc(phi/2).
+    """
+    half, s, mx, my, vx, vy = _turned(hx, hy, turn_rate, t)
+    chord = speed * sinc_from_sin(half, s)
+    return chord * mx, chord * my, speed * vx, speed * vy
+
+
+def displacement_velocity(hx, hy, speed, turn_rate, t, diameter):
+    """Horizontal displacement over [0, t] and the velocity at t, without a division.
+
+    The same motion as :func:`chord_velocity` (the engine's form): the chord is
+    ``diameter * sin(phi/2)`` with ``diameter`` = 2 V / omega (precomputed per UAV, 0
+    when straight), or V t (1 - x^2/6 + x^4/120) with x = phi/2 when |x| < 1e-3
+    (truncation error below 1e-22 relative), which also covers straight flight.
+
+    Returns:
+      (dx, dy, vx, vy): displacement m, velocity m/s.
+    """
+    half, s, mx, my, vx, vy = _turned(hx, hy, turn_rate, t)
+    x2 = half * half
+    length = jnp.where(jnp.abs(half) < 1e-3, speed * t * (1.0 - x2 / 6.0 + x2 * x2 / 120.0),
+                       diameter * s)
+    return length * mx, length * my, speed * vx, speed * vy
+
+
 def mean_velocity_and_velocity(k: Kinematics, t):
     """Mean velocity over [0, t] and velocity at t, both (..., 3) m/s.
 
-    Position at t is ``k.position + t * mean``; one sin and one cos of phi/2
-    per call: (cos, sin)(psi + phi/2) and (cos, sin)(psi + phi) are rotations of
-    the stored heading by phi/2 and phi.
+    Position at t is ``k.position + t * mean`` (:func:`chord_velocity`, stacked).
     """
-    half = 0.5 * k.curvature * k.speed * t
-    s, c = jnp.sin(half), jnp.cos(half)
-    hx, hy = k.direction[..., 0], k.direction[..., 1]
-    mx, my = hx * c - hy * s, hy * c + hx * s          # heading rotated by phi/2
-    vx, vy = mx * c - my * s, my * c + mx * s          # rotated by phi
-    chord = k.speed * sinc_from_sin(half, s)
-    vz = k.climb_rate * jnp.ones_like(half)
-    mean = jnp.stack([chord * mx, chord * my, vz], -1)
-    vel = jnp.stack([k.speed * vx, k.speed * vy, vz], -1)
-    return mean, vel
+    mx, my, vx, vy = chord_velocity(k.direction[..., 0], k.direction[..., 1], k.speed,
+                                    k.curvature * k.speed, t)
+    vz = k.climb_rate * jnp.ones_like(mx)
+    return jnp.stack([mx, my, vz], -1), jnp.stack([vx, vy, vz], -1)
 
 
 def positions(swarm: Swarm, t) -> jnp.ndarray:

@@ -23,6 +23,10 @@ distance reaches r + tol/2.
   fast it circles;
 * arc/disc (the slow pass only): |D_xy| <= |p_i - c_j| + R_j with p_i followed exactly
   on its circle, whose first exit from the allowed arc is a closed-form angle.
+
+The solver calls :func:`step_bound` on scalar components (:mod:`llt_jax.engine.pair`);
+:func:`certified_step` is the same bound on (..., 3) vectors and
+:class:`~llt_jax.motion.Kinematics`.
 """
 
 from __future__ import annotations
@@ -31,23 +35,25 @@ import jax.numpy as jnp
 
 from ..motion import Kinematics
 from ..numerics import safe_div
+from .pair import Pair, State, pair_from_kinematics
 
-__all__ = ["certified_step", "quadratic_interval"]
+__all__ = ["certified_step", "step_bound", "quadratic_interval"]
 
 
 def quadratic_interval(c2, c1, c0):
     """[h_in, h_out] on which the convex quadratic c2 h^2 + 2 c1 h + c0 is <= 0.
 
     Roots in cancellation-free form (each root from the one of the two formulas
-    without a difference of near-equal numbers). c2 = 0 must come with c1 = 0 (a
-    constant): the interval is everything when c0 <= 0. Empty intervals come back as
-    (+inf, -inf).
+    without a difference of near-equal numbers; one division per root). c2 = 0 must
+    come with c1 = 0 (a constant): the interval is everything when c0 <= 0. Empty
+    intervals come back as (+inf, -inf).
     """
     disc = c1 * c1 - c2 * c0
     sd = jnp.sqrt(jnp.maximum(disc, 0.0))
     forever = jnp.where(c0 <= 0, jnp.inf, -jnp.inf)
-    h_out = jnp.where(c1 > 0, safe_div(-c0, c1 + sd, forever), safe_div(sd - c1, c2, forever))
-    h_in = jnp.where(c1 < 0, safe_div(c0, sd - c1, -forever), safe_div(-c1 - sd, c2, -forever))
+    up, down = c1 > 0, c1 < 0
+    h_out = safe_div(jnp.where(up, -c0, sd - c1), jnp.where(up, c1 + sd, c2), forever)
+    h_in = safe_div(jnp.where(down, c0, -c1 - sd), jnp.where(down, sd - c1, c2), -forever)
     empty = (disc < 0) | (h_out < h_in)
     return jnp.where(empty, jnp.inf, h_in), jnp.where(empty, -jnp.inf, h_out)
 
@@ -58,22 +64,22 @@ def _extend(step, interval):
     return jnp.where(h_in <= step, jnp.maximum(step, h_out), step)
 
 
-def _arc_step(e, o_me, w_me, m):
+def _arc_step(ex, ey, ox, oy, w_me, m):
     """How long a UAV on its circle stays within m of a point e away from its centre.
 
-    Args: e = c_me - c_other (xy), o_me the vector from the UAV to its centre, w_me its
+    Args: e = c_me - c_other (xy), o the vector from the UAV to its centre, w_me its
     turn rate (rad/s), m > 0. With u the unit vector from the centre to the UAV,
     |e + R u|^2 <= m^2 iff cos(angle(e, u)) <= gamma = (m^2 - |e|^2 - R^2) / (2 R |e|);
     the UAV's angle moves at w_me, so the first exit is a closed-form angle over |w_me|.
     """
-    r_me = jnp.sqrt(o_me @ o_me)
-    rho = jnp.sqrt(e @ e)
+    r_me = jnp.sqrt(ox * ox + oy * oy)
+    rho = jnp.sqrt(ex * ex + ey * ey)
     num = m * m - rho * rho - r_me * r_me
     gamma = jnp.where(rho * r_me > 0, num / jnp.where(rho * r_me > 0, 2 * r_me * rho, 1.0),
                       jnp.where(num >= 0, jnp.inf, -jnp.inf))
     beta = jnp.arccos(jnp.clip(gamma, -1.0, 1.0))
-    ux, uy = -o_me[0], -o_me[1]
-    phi = jnp.arctan2(e[0] * uy - e[1] * ux, e[0] * ux + e[1] * uy)   # angle from e to u
+    ux, uy = -ox, -oy
+    phi = jnp.arctan2(ex * uy - ey * ux, ex * ux + ey * uy)   # angle from e to u
     ahead = jnp.where(w_me > 0, jnp.where(phi <= -beta, -beta - phi, 2 * jnp.pi - beta - phi),
                       jnp.where(phi >= beta, phi - beta, phi + 2 * jnp.pi - beta))
     inside = (jnp.abs(phi) >= beta) & (gamma > -1) & (m > 0)
@@ -81,59 +87,70 @@ def _arc_step(e, o_me, w_me, m):
     return jnp.where((gamma >= 1) & (m > 0), jnp.inf, h)
 
 
-def certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):
+def step_bound(s: State, c: Pair, L, arcs: bool = False):
     """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (module doc).
 
     Args:
-      D: (3,) relative position p_i - p_j at t, m. vi, vj: (3,) velocities at t, m/s.
-      ki, kj: the two UAVs' motion constants (speed, curvature, climb are used).
+      s: the pair's state at t. c: its constants (speeds, turn rates, radii).
       L: m, the level no step may cross (r + tol/2).
       arcs: also use the arc/disc bound (two atan2 and two acos more per step).
 
     Returns:
       h >= 0, s (+inf when the pair can never reach L).
     """
-    W = vi - vj
-    d2 = D @ D
+    ci, cj = c.i, c.j
+    wx, wy, wz = s.vix - s.vjx, s.viy - s.vjy, ci.climb - cj.climb     # W = v_i - v_j
+    d2 = s.dx * s.dx + s.dy * s.dy + s.dz * s.dz
     d = jnp.sqrt(d2)
-    wi, wj = ki.curvature * ki.speed, kj.curvature * kj.speed   # turn rates, rad/s
-    same_rate = wi == wj
-    w_xy = jnp.sqrt(W[0] ** 2 + W[1] ** 2)
-    accel = jnp.where(same_rate, jnp.abs(wi) * w_xy,
-                      ki.speed ** 2 * jnp.abs(ki.curvature) + kj.speed ** 2 * jnp.abs(kj.curvature))
+    same_rate = ci.turn == cj.turn
+    w_xy = jnp.sqrt(wx * wx + wy * wy)
+    accel = jnp.where(same_rate, jnp.abs(ci.turn) * w_xy, ci.accel + cj.accel)
     # second order (currently inside: its upper root) and first order
-    h2 = quadratic_interval(W @ W + L * accel, D @ W, d2 - L * L)[1]
-    h1 = safe_div(L - d, jnp.linalg.norm(vi) + jnp.linalg.norm(vj), jnp.inf)
+    h2 = quadratic_interval(w_xy * w_xy + wz * wz + L * accel,
+                            s.dx * wx + s.dy * wy + s.dz * wz, d2 - L * L)[1]
+    h1 = safe_div(L - d, ci.speed3 + cj.speed3, jnp.inf)
     step = jnp.maximum(h1, h2)
 
     # anchors: a = p + J v / omega (the centre) for arcs, a = p for straight
-    def offset(v, w):
-        return jnp.stack([safe_div(-v[1], w, 0.0), safe_div(v[0], w, 0.0), jnp.zeros_like(w)])
-    oi, oj = offset(vi, wi), offset(vj, wj)
+    oix, oiy = -s.viy * ci.inv_turn, s.vix * ci.inv_turn
+    ojx, ojy = -s.vjy * cj.inv_turn, s.vjx * cj.inv_turn
     # same rate: the relative offset straight from W, without cancelling two large offsets
     # (turn radii of 1e12 m in float32)
-    o_rel = jnp.where(same_rate, offset(W, wi), oi - oj)
-    a0 = D + o_rel
-    vertical = jnp.array([0, 0, 1], D.dtype)
-    a1 = jnp.where(wi != 0, vi * vertical, vi) - jnp.where(wj != 0, vj * vertical, vj)
-    rho = jnp.where(same_rate, jnp.linalg.norm(o_rel),
-                    jnp.linalg.norm(oi) + jnp.linalg.norm(oj))
+    orx = jnp.where(same_rate, -wy * ci.inv_turn, oix - ojx)
+    ory = jnp.where(same_rate, wx * ci.inv_turn, oiy - ojy)
+    a0x, a0y, a0z = s.dx + orx, s.dy + ory, s.dz
+    a1x = jnp.where(ci.turn != 0, 0.0, s.vix) - jnp.where(cj.turn != 0, 0.0, s.vjx)
+    a1y = jnp.where(ci.turn != 0, 0.0, s.viy) - jnp.where(cj.turn != 0, 0.0, s.vjy)
+    a1z = wz
+    rho = jnp.where(same_rate, w_xy * jnp.abs(ci.inv_turn), ci.radius + cj.radius)
     m = L - rho
-    step = _extend(step, quadratic_interval(a1 @ a1, a0 @ a1,
-                                            jnp.where(m > 0, a0 @ a0 - m * m, jnp.inf)))
-    # split: horizontal anchors and radii, vertical offset exact
-    A0, A1 = a0[:2], a1[:2]
-    nA0, nA1 = jnp.sqrt(A0 @ A0), jnp.sqrt(A1 @ A1)
+    a11_xy = a1x * a1x + a1y * a1y
+    a11 = a11_xy + a1z * a1z
+    a00_xy = a0x * a0x + a0y * a0y
+    a01_xy = a0x * a1x + a0y * a1y
     step = _extend(step, quadratic_interval(
-        a1 @ a1, A0 @ A1 + rho * nA1 + a0[2] * a1[2], (nA0 + rho) ** 2 + a0[2] ** 2 - L * L))
+        a11, a01_xy + a0z * a1z, jnp.where(m > 0, a00_xy + a0z * a0z - m * m, jnp.inf)))
+    # split: horizontal anchors and radii, vertical offset exact
+    n_a0, n_a1 = jnp.sqrt(a00_xy), jnp.sqrt(a11_xy)
+    step = _extend(step, quadratic_interval(
+        a11, a01_xy + rho * n_a1 + a0z * a1z, (n_a0 + rho) ** 2 + a0z * a0z - L * L))
     if not arcs:
         return step
-    lxy2 = L * L - D[2] * D[2]
+    lxy2 = L * L - s.dz * s.dz
     lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
-    e = a0[:2]                                   # c_i - c_j
-    ri, rj = jnp.sqrt(oi[:2] @ oi[:2]), jnp.sqrt(oj[:2] @ oj[:2])
-    h_arc = jnp.maximum(_arc_step(e, oi[:2], wi, lxy - rj), _arc_step(-e, oj[:2], wj, lxy - ri))
+    ri, rj = jnp.sqrt(oix * oix + oiy * oiy), jnp.sqrt(ojx * ojx + ojy * ojy)
+    h_arc = jnp.maximum(_arc_step(a0x, a0y, oix, oiy, ci.turn, lxy - rj),      # e = c_i - c_j
+                        _arc_step(-a0x, -a0y, ojx, ojy, cj.turn, lxy - ri))
     # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
-    both = ((wi != 0) & (wj != 0) & (ki.climb_rate == kj.climb_rate) & (lxy2 > 0)
+    both = ((ci.turn != 0) & (cj.turn != 0) & (ci.climb == cj.climb) & (lxy2 > 0)
             & (ri < 10 * L) & (rj < 10 * L))
     return jnp.where(both, jnp.maximum(step, h_arc), step)
+
+
+def certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):
+    """:func:`step_bound` on vectors: D (..., 3) relative position p_i - p_j at t, m;
+    vi, vj (..., 3) velocities at t, m/s; ki, kj the two UAVs' motion constants (speed,
+    curvature, climb are used); L, m. Returns h >= 0, s (+inf: never reaches L)."""
+    c = pair_from_kinematics(ki, kj, climb_i=vi[..., 2], climb_j=vj[..., 2])
+    s = State(D[..., 0], D[..., 1], D[..., 2], vi[..., 0], vi[..., 1], vj[..., 0], vj[..., 1])
+    return step_bound(s, c, L, arcs)
