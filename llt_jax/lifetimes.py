@@ -173,7 +173,7 @@ def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps):
     order, count, ranks = compact(linked, size)
     llt, status, evals = queue_lifetimes(uav_table(kin, ranges), pi[order], pj[order], count,
                                          horizon[order], tol, lanes, max_steps)
-    slot = jnp.where(jnp.arange(size) < count, order, pi.shape[0])
+    slot = jnp.where(jnp.arange(size, dtype=jnp.int32) < count, order, pi.shape[0])
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
     st = jnp.zeros(pi.shape, jnp.int8).at[slot].set(status, mode="drop")
     overflow = linked & (ranks >= size)
@@ -212,13 +212,11 @@ def _grid_kernel(swarm, ranges, valid, horizon, tol):
 def _candidate_links(g, table, size):
     """Candidates (sorted positions a, b), the mask of the linked ones, and the count."""
     a, b, n_cand = expand(g, size)
-    ta, tb = jnp.take(table[_XYZR], a, axis=1), jnp.take(table[_XYZR], b, axis=1)
-    d = ta[:3] - tb[:3]
-    linked = in_range(jnp.sum(d * d, 0), jnp.minimum(ta[3], tb[3]))
-    return a, b, linked & (jnp.arange(size) < n_cand), n_cand
-
-
-_XYZR = slice(0, 4)    # the x, y, z, range rows of the UAV table
+    # one gather per row, fused into the test (a gathered (4, size) block would be stored)
+    x, y, z, r = (table[k] for k in range(4))
+    dx, dy, dz = x[a] - x[b], y[a] - y[b], z[a] - z[b]
+    linked = in_range(dx * dx + dy * dy + dz * dz, jnp.minimum(r[a], r[b]))
+    return a, b, linked & (jnp.arange(size, dtype=jnp.int32) < n_cand), n_cand
 
 
 @functools.partial(jax.jit, static_argnames=("size",))
@@ -237,7 +235,7 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
     qa, qb = a[order], b[order]
     llt, status, evals = queue_lifetimes(table, qa, qb, count, horizon, tol, lanes, max_steps)
     qi, qj = g.order[qa], g.order[qb]
-    solved = jnp.arange(size) < count
+    solved = jnp.arange(size, dtype=jnp.int32) < count
     counts = status_counts(jnp.where(solved, status, Status.OK))
     overflow = n_cand > size
     counts = counts.at[Status.OVERFLOW].add(jnp.where(overflow, n_cand - size, 0))

@@ -141,7 +141,7 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
         out, evals, slow = _run_pass(table, qi, qj, horizon, entries, n_slow,
                                      max(MIN_LANES, pool // _SLOW), max_steps, True, tol, out,
                                      evals, FAST_STEPS)
-    failed = jnp.where(slow, jnp.arange(p), p)
+    failed = jnp.where(slow, jnp.arange(p, dtype=jnp.int32), p)
     out = out.at[failed].set(jnp.nan, mode="drop")
     evals = evals.at[failed].set(fast + (max_steps if max_steps > FAST_STEPS else 0),
                                  mode="drop")
