@@ -61,10 +61,15 @@ DEFAULT_HORIZON = 3600.0  # s
 def uav_ranges(comm_range, n, dtype):
     """One range per UAV, m, from a scalar or an (N,) array; ValueError if not finite > 0
     (checked when concrete)."""
+    r = _range_arg(comm_range, n, dtype)
+    return jnp.full((n,), r) if r.ndim == 0 else r
+
+
+def _range_arg(comm_range, n, dtype):
+    """:func:`uav_ranges`' checks, the scalar left a scalar (broadcast inside the jitted
+    kernels, so that an eager call runs no extra compiled program)."""
     r = jnp.asarray(comm_range, dtype)
-    if r.ndim == 0:
-        r = jnp.full((n,), r)
-    if r.shape != (n,):
+    if r.shape not in ((), (n,)):
         raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
                          f"got shape {r.shape}")
     c = concrete(r)
@@ -197,16 +202,30 @@ def _sweep_width(ranges, valid):
     return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-4)
 
 
-@jax.jit
-def _grid_kernel(swarm, ranges, valid, horizon, tol):
-    """The cell grid of the valid UAVs and their table in sorted order (the first of the
-    two calls: its candidate count sizes the second's buffers). Also the per-UAV input
-    check."""
+def _padded(swarm, ranges, n_pad):
+    """Swarm and (N,) ranges padded to n_pad rows (copies of row 0, finite) and the valid
+    mask (traceable)."""
+    n = swarm.position.shape[0]
+    pad = n_pad - n
+    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
+                     if n else jnp.zeros((pad,) + f.shape[1:], f.dtype) for f in swarm])
+    return padded, jnp.pad(ranges, (0, pad), constant_values=1.0), jnp.arange(n_pad) < n
+
+
+@functools.partial(jax.jit, static_argnames=("n_pad",))
+def _grid_kernel(swarm, comm_range, horizon, tol, n_pad):
+    """The swarm padded to ``n_pad`` rows, the cell grid of its valid UAVs and their
+    table in sorted order (the first of two calls: its candidate count sizes the second's
+    buffers). Returns (grid, table, ok_uav, valid, horizon, tol)."""
+    dtype = swarm.position.dtype
+    n = swarm.position.shape[0]
+    swarm, ranges, valid = _padded(swarm, jnp.broadcast_to(comm_range, (n,)), n_pad)
+    horizon, tol = jnp.asarray(horizon, dtype), jnp.asarray(tol, dtype)
     kin = kinematics(swarm)
     ok_uav = _uav_ok(swarm, ranges) & valid
     ok = ok_uav & _options_ok(horizon, tol)
-    g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(ok.shape[0]))
-    return g, uav_table(kin, ranges)[:, g.order], ok_uav
+    g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
+    return g, uav_table(kin, ranges)[:, g.order], ok_uav, valid, horizon, tol
 
 
 def _candidate_links(g, table, size):
@@ -244,41 +263,30 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
     if dense is None:
         return (qi, qj, count, llt, status, evals), counts
     n = dense
-    ri, rj = jnp.where(solved, qi, n), jnp.where(solved, qj, n)
-    # unsolved pairs are 0 (not linked), or unknown (NaN) when candidates overflowed
-    m = jnp.full((n, n), jnp.where(overflow, jnp.nan, 0.0), llt.dtype)
-    s = jnp.full((n, n), jnp.where(overflow, Status.OVERFLOW, Status.OK), jnp.int8)
-    e = jnp.zeros((n, n), jnp.int32)
-    for a, b in ((ri, qj), (rj, qi)):
-        m, s, e = (m.at[a, b].set(llt, mode="drop"), s.at[a, b].set(status, mode="drop"),
-                   e.at[a, b].set(evals, mode="drop"))
-    diag = jnp.arange(n)
-    m, s = m.at[diag, diag].set(jnp.inf), s.at[diag, diag].set(Status.OK)
+    # both triangles in one scatter per array; unsolved pairs are 0 (not linked), or
+    # unknown (NaN) when candidates overflowed
+    rows = jnp.concatenate([jnp.where(solved, qi, n), jnp.where(solved, qj, n)])
+    cols = jnp.concatenate([qj, qi])
+    fill = jnp.where(overflow, jnp.nan, 0.0).astype(llt.dtype)
+    m = jnp.full((n, n), fill).at[rows, cols].set(jnp.tile(llt, 2), mode="drop")
+    s = jnp.where(overflow, jnp.int8(Status.OVERFLOW), jnp.int8(Status.OK))
+    s = jnp.full((n, n), s).at[rows, cols].set(jnp.tile(status, 2), mode="drop")
+    e = jnp.zeros((n, n), jnp.int32).at[rows, cols].set(jnp.tile(evals, 2), mode="drop")
+    diag = jnp.eye(n, dtype=bool)
+    m, s = jnp.where(diag, jnp.inf, m), jnp.where(diag, jnp.int8(Status.OK), s)
     bad = bad_uav[:n, None] | bad_uav[None, :n] | ~_options_ok(horizon, tol)
     m = jnp.where(bad, jnp.nan, m)
     s = jnp.where(bad, jnp.int8(Status.BAD_INPUT), s)
     return (m, s, e), counts
 
 
-def _padded(swarm, ranges, n_pad):
-    """Swarm and ranges padded to n_pad rows (copies of row 0, finite) and the valid mask."""
-    n = swarm.position.shape[0]
-    pad = n_pad - n
-    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
-                     if n else jnp.zeros((pad,) + f.shape[1:], f.dtype) for f in swarm])
-    return padded, jnp.pad(ranges, (0, pad), constant_values=1.0), jnp.arange(n_pad) < n
-
-
 def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
-    dtype = swarm.position.dtype
-    ranges = uav_ranges(comm_range, n, dtype)
+    r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
-    padded, ranges_p, valid = _padded(swarm, ranges, n_pad)
-    horizon, tol = jnp.asarray(horizon, dtype), jnp.asarray(tol, dtype)
-    g, table, ok_uav = _grid_kernel(padded, ranges_p, valid, horizon, tol)
+    g, table, ok_uav, valid, horizon, tol = _grid_kernel(swarm, r, horizon, tol, n_pad)
     size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
     out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
                                 n if dense else None)
@@ -372,11 +380,8 @@ def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
     n = swarm.position.shape[0]
     if n == 0:
         return np.zeros((0, 2), np.int64)
-    dtype = swarm.position.dtype
-    ranges = uav_ranges(comm_range, n, dtype)
-    n_pad = bucket(n)
-    padded, ranges_p, valid = _padded(swarm, ranges, n_pad)
-    g, table, _ = _grid_kernel(padded, ranges_p, valid, jnp.ones((), dtype), jnp.ones((), dtype))
+    r = _range_arg(comm_range, n, swarm.position.dtype)
+    g, table = _grid_kernel(swarm, r, 1.0, 1.0, bucket(n))[:2]
     a, b, ok = (np.asarray(x) for x in _linked_kernel(g, table, bucket(max(1, int(g.count)))))
     order = np.asarray(g.order)
     i, j = order[a[ok]], order[b[ok]]

@@ -31,13 +31,14 @@ The solver calls :func:`step_bound` on scalar components (:mod:`llt_jax.engine.p
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from ..motion import Kinematics
 from ..numerics import safe_div
 from .pair import Pair, State, pair_from_kinematics
 
-__all__ = ["certified_step", "step_bound", "quadratic_interval"]
+__all__ = ["certified_step", "step_bound", "arc_bound", "quadratic_interval"]
 
 
 def quadratic_interval(c2, c1, c0):
@@ -93,7 +94,8 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     Args:
       s: the pair's state at t. c: its constants (speeds, turn rates, radii).
       L: m, the level no step may cross (r + tol/2).
-      arcs: also use the arc/disc bound (two atan2 and two acos more per step).
+      arcs: also use the arc/disc bound (two atan2 and two acos more per step): a
+        Python bool, or a traced scalar bool (the bound then sits under ``lax.cond``).
 
     Returns:
       h >= 0, s (+inf when the pair can never reach L).
@@ -134,17 +136,31 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     n_a0, n_a1 = jnp.sqrt(a00_xy), jnp.sqrt(a11_xy)
     step = _extend(step, quadratic_interval(
         a11, a01_xy + rho * n_a1 + a0z * a1z, (n_a0 + rho) ** 2 + a0z * a0z - L * L))
-    if not arcs:
+    if arcs is False:
         return step
+    if arcs is True:
+        return jnp.maximum(step, arc_bound(s, c, L))
+    # a traced flag (one solve loop for both passes): the arc bound runs only when set
+    return jnp.maximum(step, jax.lax.cond(arcs, arc_bound, lambda s, c, L: jnp.zeros_like(step),
+                                          s, c, L))
+
+
+def arc_bound(s: State, c: Pair, L):
+    """The arc/disc bound alone (0 where it does not apply): each UAV followed exactly on
+    its circle, the other's disc of radius R around its centre (module doc)."""
+    ci, cj = c.i, c.j
+    oix, oiy = -s.viy * ci.inv_turn, s.vix * ci.inv_turn
+    ojx, ojy = -s.vjy * cj.inv_turn, s.vjx * cj.inv_turn
+    ex, ey = s.dx + oix - ojx, s.dy + oiy - ojy          # e = c_i - c_j
     lxy2 = L * L - s.dz * s.dz
     lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
     ri, rj = jnp.sqrt(oix * oix + oiy * oiy), jnp.sqrt(ojx * ojx + ojy * ojy)
-    h_arc = jnp.maximum(_arc_step(a0x, a0y, oix, oiy, ci.turn, lxy - rj),      # e = c_i - c_j
-                        _arc_step(-a0x, -a0y, ojx, ojy, cj.turn, lxy - ri))
+    h_arc = jnp.maximum(_arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj),
+                        _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri))
     # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
     both = ((ci.turn != 0) & (cj.turn != 0) & (ci.climb == cj.climb) & (lxy2 > 0)
             & (ri < 10 * L) & (rj < 10 * L))
-    return jnp.where(both, jnp.maximum(step, h_arc), step)
+    return jnp.where(both, h_arc, 0.0)
 
 
 def certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):

@@ -18,7 +18,8 @@ import jax.numpy as jnp
 from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
-__all__ = ["Uav", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_kinematics",
+__all__ = ["Uav", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
+           "pair_from_kinematics",
            "State", "state_at", "initial_state", "distance_rate"]
 
 
@@ -78,7 +79,13 @@ def _pair(ui: Uav, uj: Uav, r, horizon) -> Pair:
 def pair_of(table, i, j, horizon) -> Pair:
     """The pairs (i, j) of a :func:`uav_table`, r_ij = min(r_i, r_j); ``horizon``
     broadcast to them. One gather of the table per side."""
-    ui, uj = Uav(*jnp.take(table, i, axis=1)), Uav(*jnp.take(table, j, axis=1))
+    return pair_from_columns(jnp.take(table, i, axis=1), jnp.take(table, j, axis=1), horizon)
+
+
+def pair_from_columns(ti, tj, horizon) -> Pair:
+    """The pairs whose UAVs' table columns are ``ti``, ``tj`` (F, P) (gathered once; a
+    solver loop builds the pair from them inside its step, where the row slices fuse)."""
+    ui, uj = Uav(*ti), Uav(*tj)
     return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon)
 
 

@@ -28,12 +28,12 @@ import jax
 import jax.numpy as jnp
 
 from ..status import Status
-from .pair import pair_of
-from .prefix import compact, ranks
+from .pair import pair_from_columns, pair_of
+from .prefix import ranks
 from .step import advance, initial_lane
 
 __all__ = ["solve_queue", "pool_size", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS",
-           "MIN_LANES", "ROUND"]
+           "MIN_LANES", "ROUND", "ONE_LOOP"]
 
 DEFAULT_LANES = 2048
 DEFAULT_MAX_STEPS = 1 << 16   # evaluations per pair in the slow pass before giving up
@@ -43,6 +43,7 @@ _SHARE = 64                   # queue entries per lane the pool is sized for
 _SLOW = 8                     # the slow pass's pool is this many times smaller
 _RUNNING, _STOPPED, _IDLE = -1.0, -2.0, -3.0   # lane outcome codes (lifetimes are >= 0)
 ROUND = 4                     # steps between refills
+ONE_LOOP = 1 << 17            # queues up to this length: both passes in one loop
 
 
 def pool_size(entries: int, lanes: int) -> int:
@@ -57,57 +58,65 @@ def _select(mask, new, old):
     return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
-def _run_pass(table, qi, qj, horizon, entries, count, pool, cap, arcs, tol, out, evals,
-              offset):
-    """Solve queue entries ``entries[:count]`` with at most ``cap`` evaluations each.
+def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, pool: int,
+            fast: int, max_steps: int, slow: bool):
+    """Run phases ``first``..``last`` (0: the fast pass over the queue, 1: the slow pass
+    over the deferred list) in one ``while_loop`` with ``pool`` lanes.
 
-    A finished entry e writes its lifetime and evaluation count (plus ``offset``) to
-    ``out[e]`` / ``evals[e]``; one stopped at ``cap`` is marked in ``deferred[e]``. Returns
-    (out, evals, deferred). A lane's outcome is one array in the loop state (a lifetime
-    >= 0, or a negative code) written out at the start of the next round, so that XLA
-    computes the outcome logic once, not once per array it feeds.
+    ``state`` = (out, evals, deferred, n_deferred, failed) over the P queue entries, in
+    and out. ``slow``: whether a slow pass exists (else a pair stopped at ``fast`` fails).
     """
     p = qi.shape[0]
-    last = entries.shape[0] - 1
+    dtype = table.dtype
 
     def body(c):
-        ptr, e, live, outcome, used, lane, out, evals, deferred = c
+        phase, ptr, e, live, outcome, used, lane, (out, evals, deferred, n_def, failed) = c
         fin, stop = outcome >= 0, outcome == _STOPPED
         slot = jnp.where(fin, e, p)                    # retire last round's outcomes
         out = out.at[slot].set(outcome, mode="drop")
-        evals = evals.at[slot].set(used + offset, mode="drop")
-        deferred = deferred.at[jnp.where(stop, e, p)].set(True, mode="drop")
-        free = ~live | fin | stop
-        rank, n_free = ranks(free)               # refill free lanes from the queue
-        take = free & (ptr + rank < count)
-        e = jnp.where(take, entries[jnp.minimum(ptr + rank, last)], e)
-        ptr = jnp.minimum(ptr + n_free, count)
-        pair = pair_of(table, qi[e], qj[e], horizon[e])
-        lane = _select(take, initial_lane(pair), lane)
-        live = (live & ~free) | take
+        evals = evals.at[slot].set(used + phase * FAST_STEPS, mode="drop")
+        # stopped at the cap: deferred to the slow pass (phase 0), else failed
+        defer = stop & (phase == 0) if slow else jnp.zeros_like(stop)
+        rank, n_new = ranks(defer)
+        deferred = deferred.at[jnp.where(defer, n_def + rank, p)].set(e, mode="drop")
+        n_def = n_def + n_new
+        failed = failed.at[jnp.where(stop & ~defer, e, p)].set(True, mode="drop")
+        live = live & ~(fin | stop)
+        switch = (ptr >= jnp.where(phase == 0, count, n_def)) & ~jnp.any(live)
+        phase = jnp.where(switch, phase + 1, phase)    # past ``last``: done
+        ptr = jnp.where(switch, 0, ptr)
+        n_src = jnp.where(phase > last, 0, jnp.where(phase == 0, count, n_def))
+        free = ~live
+        rank, n_free = ranks(free)                     # refill free lanes from the queue
+        take = free & (ptr + rank < n_src)
+        k = jnp.minimum(ptr + rank, p - 1)
+        e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
+        ptr = jnp.minimum(ptr + n_free, n_src)
+        cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
+        lane = _select(take, initial_lane(pair_from_columns(*cols)), lane)
+        live = live | take
         outcome = jnp.where(live, _RUNNING, _IDLE)
+        cap = jnp.where(phase == 0, fast, max_steps)
+        arcs = (phase == 1) if first < 1 <= last else (first == 1)
 
         def inner(_, c):   # ROUND steps; a lane that is done runs on, its outcome kept
             lane, outcome, used = c
-            lane, done, value = advance(lane, pair, tol, arcs)
+            lane, done, value = advance(lane, pair_from_columns(*cols), tol, arcs)
             running = outcome == _RUNNING
             outcome = jnp.where(running & done, value,
                                 jnp.where(running & (lane.steps >= cap), _STOPPED, outcome))
             return lane, outcome, jnp.where(running, lane.steps, used)
 
         lane, outcome, used = jax.lax.fori_loop(0, ROUND, inner, (lane, outcome, used))
-        return ptr, e, live, outcome, used, lane, out, evals, deferred
-
-    def busy(c):
-        return (c[0] < count) | jnp.any(c[2])
+        return (phase, ptr, e, live, outcome, used, lane,
+                (out, evals, deferred, n_def, failed))
 
     e0 = jnp.zeros(pool, jnp.int32)
     lane0 = initial_lane(pair_of(table, qi[e0], qj[e0], horizon[e0]))
-    carry = (jnp.zeros((), jnp.int32), e0, jnp.zeros(pool, bool),
-             jnp.full(pool, _RUNNING, lane0.t_lo.dtype), lane0.steps, lane0, out, evals,
-             jnp.zeros(p, bool))
-    carry = jax.lax.while_loop(busy, body, carry)
-    return carry[6], carry[7], carry[8]
+    zero = jnp.zeros((), jnp.int32)
+    carry = (zero + first, zero, e0, jnp.zeros(pool, bool), jnp.full(pool, _IDLE, dtype),
+             lane0.steps, lane0, state)
+    return jax.lax.while_loop(lambda c: c[0] <= last, body, carry)[-1]
 
 
 def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANES,
@@ -125,25 +134,29 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     Returns:
       (lifetime (P,), status (P,) int8, evaluations (P,) int32); entries past ``count``
       are 0 / OK / 0; pairs stopped at ``max_steps`` are NaN / MAX_STEPS.
+
+    Queues up to :data:`ONE_LOOP` entries run both passes in one ``while_loop`` (one
+    compiled step; the slow pass's arc bound under a ``lax.cond`` on the phase), which
+    halves the compile time; longer ones give the slow pass its own loop with an eighth
+    of the lanes, so that its last few long pairs do not drag the whole pool.
     """
     p = qi.shape[0]
     dtype = table.dtype
     horizon = jnp.broadcast_to(jnp.asarray(horizon, dtype), (p,))
     count = jnp.minimum(jnp.asarray(count, jnp.int32), p)
-    out = jnp.zeros(p, dtype)
-    evals = jnp.zeros(p, jnp.int32)
-    fast = min(FAST_STEPS, max_steps)
     pool = pool_size(p, lanes)
-    out, evals, slow = _run_pass(table, qi, qj, horizon, jnp.arange(p, dtype=jnp.int32), count,
-                                 pool, fast, False, tol, out, evals, 0)
-    if max_steps > FAST_STEPS:
-        entries, n_slow, _ = compact(slow, p)
-        out, evals, slow = _run_pass(table, qi, qj, horizon, entries, n_slow,
-                                     max(MIN_LANES, pool // _SLOW), max_steps, True, tol, out,
-                                     evals, FAST_STEPS)
-    failed = jnp.where(slow, jnp.arange(p, dtype=jnp.int32), p)
-    out = out.at[failed].set(jnp.nan, mode="drop")
-    evals = evals.at[failed].set(fast + (max_steps if max_steps > FAST_STEPS else 0),
-                                 mode="drop")
-    status = jnp.where(slow, jnp.int8(Status.MAX_STEPS), jnp.int8(Status.OK))
+    fast = min(FAST_STEPS, max_steps)
+    slow = max_steps > FAST_STEPS
+    state = (jnp.zeros(p, dtype), jnp.zeros(p, jnp.int32), jnp.zeros(p, jnp.int32),
+             jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
+    args = (table, qi, qj, horizon, count, tol)
+    if slow and p > ONE_LOOP:
+        state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
+        state = _phases(*args, state, 1, 1, max(MIN_LANES, pool // _SLOW), fast, max_steps, slow)
+    else:
+        state = _phases(*args, state, 0, 1 if slow else 0, pool, fast, max_steps, slow)
+    out, evals, _, _, failed = state
+    out = jnp.where(failed, jnp.nan, out)
+    evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
+    status = jnp.where(failed, jnp.int8(Status.MAX_STEPS), jnp.int8(Status.OK))
     return out, status, evals
