@@ -8,7 +8,8 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`turn_centers`, :func:`advance_swarm`.
 * Link lifetimes: :func:`lifetime_matrix`, :func:`lifetime_links` (COO),
   :func:`lifetime_pairs`, :func:`pair_lifetime`, :func:`linked_pairs`,
-  :func:`lifetime_pairs_sharded` (multi-device).
+  :func:`lifetime_pairs_sharded` (multi-device), :func:`lifetime_links_distributed`
+  (multi-process, ``jax.distributed``).
 * Routes: :func:`route_lifetimes`, :func:`widest_route`, :func:`widest_routes_from`,
   :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
 * Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
@@ -38,6 +39,7 @@ _EXPORTS = {
     "lifetimes": ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
                   "linked_pairs", "DEFAULT_HORIZON", "DEFAULT_TOL"],
     "sharding": ["lifetime_pairs_sharded"],
+    "distributed": ["lifetime_links_distributed"],
     "status": ["Status", "SolveError"],
     "routing.checks": ["validate_llt"],
     "routing.dense": ["route_lifetimes"],
@@ -111,5 +113,6 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .sensitivity import (LifetimeUncertainty, PairGradients,  # noqa: F401
                               best_route_lifetime, lifetime_uncertainty, pair_gradients)
     from .sharding import lifetime_pairs_sharded  # noqa: F401
+    from .distributed import lifetime_links_distributed  # noqa: F401
     from .status import SolveError, Status  # noqa: F401
     from .swarm import Swarm, parse_state, validate_swarm  # noqa: F401

@@ -49,7 +49,8 @@ from .status import ON_FAILURE, Status, check_status, concrete, status_counts
 from .swarm import Swarm, check_swarm
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
-           "linked_pairs", "uav_ranges", "check_pairs", "check_options", "pairs_solve",
+           "linked_pairs", "owned_links", "uav_ranges", "check_pairs", "check_options",
+           "pairs_solve",
            "DEFAULT_TOL", "DEFAULT_HORIZON", "DEFAULT_LANES", "DEFAULT_MAX_STEPS"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
@@ -213,10 +214,11 @@ def _padded(swarm, ranges, n_pad):
 
 
 @functools.partial(jax.jit, static_argnames=("n_pad",))
-def _grid_kernel(swarm, comm_range, horizon, tol, n_pad):
+def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None):
     """The swarm padded to ``n_pad`` rows, the cell grid of its valid UAVs and their
     table in sorted order (the first of two calls: its candidate count sizes the second's
-    buffers). Returns (grid, table, ok_uav, valid, horizon, tol)."""
+    buffers). Returns (grid, table, ok_uav, valid, horizon, tol, own in sorted order or
+    None)."""
     dtype = swarm.position.dtype
     n = swarm.position.shape[0]
     swarm, ranges, valid = _padded(swarm, jnp.broadcast_to(comm_range, (n,)), n_pad)
@@ -225,16 +227,20 @@ def _grid_kernel(swarm, comm_range, horizon, tol, n_pad):
     ok_uav = _uav_ok(swarm, ranges) & valid
     ok = ok_uav & _options_ok(horizon, tol)
     g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
-    return g, uav_table(kin, ranges)[:, g.order], ok_uav, valid, horizon, tol
+    own = None if own is None else jnp.pad(own, (0, n_pad - n))[g.order]
+    return g, uav_table(kin, ranges)[:, g.order], ok_uav, valid, horizon, tol, own
 
 
-def _candidate_links(g, table, size):
-    """Candidates (sorted positions a, b), the mask of the linked ones, and the count."""
+def _candidate_links(g, table, size, own=None):
+    """Candidates (sorted positions a, b), the mask of the linked ones (with at least one
+    UAV in ``own`` when given), and the count."""
     a, b, n_cand = expand(g, size)
     # one gather per row, fused into the test (a gathered (4, size) block would be stored)
     x, y, z, r = (table[k] for k in range(4))
     dx, dy, dz = x[a] - x[b], y[a] - y[b], z[a] - z[b]
     linked = in_range(dx * dx + dy * dy + dz * dz, jnp.minimum(r[a], r[b]))
+    if own is not None:
+        linked = linked & (own[a] | own[b])
     return a, b, linked & (jnp.arange(size, dtype=jnp.int32) < n_cand), n_cand
 
 
@@ -244,14 +250,18 @@ def _linked_kernel(g, table, size):
 
 
 @functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
-def _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps, dense):
+def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_steps, dense):
     """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
     an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations)
     in original indices. Also the status counts (including candidates that did not fit
     ``size``)."""
-    a, b, linked, n_cand = _candidate_links(g, table, size)
+    a, b, linked, n_cand = _candidate_links(g, table, size, own)
     order, count, _ = compact(linked, size)
     qa, qb = a[order], b[order]
+    # solve each pair as (lower, higher) original index, however the UAVs are sorted, so
+    # that any split of the swarm (llt_jax.distributed) does the same arithmetic
+    swap = g.order[qa] > g.order[qb]
+    qa, qb = jnp.where(swap, qb, qa), jnp.where(swap, qa, qb)
     llt, status, evals = queue_lifetimes(table, qa, qb, count, horizon, tol, lanes, max_steps)
     qi, qj = g.order[qa], g.order[qb]
     solved = jnp.arange(size, dtype=jnp.int32) < count
@@ -280,16 +290,17 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
     return (m, s, e), counts
 
 
-def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
+def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
     r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
-    g, table, ok_uav, valid, horizon, tol = _grid_kernel(swarm, r, horizon, tol, n_pad)
+    g, table, ok_uav, valid, horizon, tol, own = _grid_kernel(swarm, r, horizon, tol, n_pad,
+                                                              own)
     size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
-    out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, size, lanes, max_steps,
-                                n if dense else None)
+    out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes,
+                                max_steps, n if dense else None)
     return out, counts, size
 
 
@@ -363,10 +374,28 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
       (pairs (K, 2) int, i < j in each row, rows in no particular order; lifetimes
       (K,) s) for the K pairs linked at t0, then status / evaluations (K,) if asked.
     """
+    return owned_links(swarm, comm_range, horizon, None, tol=tol, lanes=lanes,
+                       max_steps=max_steps, on_failure=on_failure, return_status=return_status,
+                       return_evaluations=return_evaluations, what="lifetime_links")
+
+
+def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
+                lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS,
+                on_failure: str = "raise", return_status: bool = False,
+                return_evaluations: bool = False, what: str = "owned_links"):
+    """:func:`lifetime_links` restricted to the linked pairs with at least one UAV in
+    ``own`` ((N,) bool, or None for all): the pairs a process of a spatial split solves
+    (:mod:`llt_jax.distributed`); pairs of two other UAVs are never solved."""
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, on_failure=on_failure)
+    if own is not None:
+        own = jnp.asarray(own)
+        n = np.shape(swarm.position)[0]
+        if own.shape != (n,) or own.dtype != jnp.bool_:
+            raise ValueError(f"own: expected ({n},) bool, got shape {own.shape} dtype "
+                             f"{own.dtype}")
     (qi, qj, count, llt, status, evals), counts, size = _links(
-        swarm, comm_range, horizon, tol, None, lanes, max_steps, False)
-    check_status(counts, on_failure, "lifetime_links", max_steps=max_steps, capacity=size)
+        swarm, comm_range, horizon, tol, None, lanes, max_steps, False, own)
+    check_status(counts, on_failure, what, max_steps=max_steps, capacity=size)
     k = int(count)
     pairs = jnp.stack([jnp.minimum(qi[:k], qj[:k]), jnp.maximum(qi[:k], qj[:k])], -1)
     return (pairs, llt[:k]) + ((status[:k],) if return_status else ()) + \
