@@ -75,6 +75,7 @@ def _range_arg(comm_range, n, dtype):
                          f"got shape {r.shape}")
     c = concrete(r)
     if c is not None:
+        c = np.broadcast_to(c, (n,))
         bad = np.flatnonzero(~(np.isfinite(c) & (c > 0)))
         if bad.size:
             raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, "
