@@ -83,7 +83,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .numerics import TWO_PI, wrap_angle
-from .swarm import Swarm, parse_state
+from .swarm import Swarm, check_finite, parse_state
 
 __all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
            "ellipse_coefficients", "ellipse_terms", "ellipse_error_bound", "default_grid",
@@ -224,11 +224,7 @@ def per_uav(name: str, value, n: int | None, tail: tuple = ()) -> np.ndarray:
             arr = np.full(want, float(arr))
         elif arr.shape != want:
             raise ValueError(f"{name}: expected a scalar or shape {want}, got {arr.shape}")
-    bad = np.argwhere(~np.isfinite(arr))
-    if bad.size:
-        row = int(bad[0][0])
-        got = arr[row].tolist() if arr.ndim > 1 else float(arr[row])
-        raise ValueError(f"{name}: UAV {row}: expected finite numbers, got {got}")
+    check_finite(name, arr)
     return arr
 
 

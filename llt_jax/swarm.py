@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     import jax
 
 __all__ = ["Swarm", "STATES", "parse_state", "validate_swarm", "check_swarm", "hello_fields",
-           "float_dtype", "FIELDS"]
+           "float_dtype", "check_finite", "FIELDS"]
 
 #: Movement states of the report's Hello message and their direction sign.
 STATES = {"cw": -1, "clockwise": -1, "ccw": 1, "counterclockwise": 1,
@@ -277,9 +277,14 @@ def _float_array(name: str, value, shape=None, finite: bool = True) -> np.ndarra
     if shape is not None and arr.shape != tuple(shape):
         raise ValueError(f"{name}: expected shape {tuple(shape)}, got {arr.shape}")
     if finite:
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            row = int(bad[0][0])
-            got = arr[row].tolist() if arr.ndim > 1 else float(arr[row])
-            raise ValueError(f"{name}: UAV {row}: expected finite numbers, got {got}")
+        check_finite(name, arr)
     return arr
+
+
+def check_finite(name: str, arr: np.ndarray) -> None:
+    """ValueError naming ``name`` and the first UAV (row) with a non-finite entry."""
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        row = int(bad[0][0])
+        got = arr[row].tolist() if arr.ndim > 1 else float(arr[row])
+        raise ValueError(f"{name}: UAV {row}: expected finite numbers, got {got}")
