@@ -13,10 +13,15 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
 * Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
   :func:`plan_state`, :func:`plan_lifetimes` (ground truth), :func:`recompute_lifetimes`.
-* Estimation from GPS fixes: :func:`estimate_swarm`.
+* Estimation from GPS fixes: :func:`fit_swarm` (least squares over a window, straight
+  vs arc tested against the GPS noise), :func:`estimate_swarm` (three fixes).
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
   :func:`best_route_lifetime`.
-* Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`.
+* Files: :func:`read_swarm`, :func:`read_swarm_file` (with ids and per-UAV ranges),
+  :func:`write_swarm`, :func:`save_array`, :func:`load_array`; lifetime files with ids:
+  :func:`write_matrix`, :func:`write_pairs` (pair lists), :func:`read_lifetimes`.
+* Compile cache: JAX's persistent compilation cache is on by default (``LLT_JAX_CACHE``
+  moves it, empty turns it off; :func:`enable_compile_cache`).
 """
 
 from __future__ import annotations
@@ -24,7 +29,11 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
+from .cache import enable_compile_cache
+
 __version__ = "0.2.0"
+
+enable_compile_cache()   # JAX's persistent compile cache, unless configured (see llt_jax.cache)
 
 # public name -> the module that defines it
 _EXPORTS = {
@@ -44,11 +53,13 @@ _EXPORTS = {
     "ground_truth": ["plan_lifetimes"],
     "recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
                   "recomputation_table", "format_recomputation_table"],
-    "estimation": ["estimate_swarm"],
+    "estimation": ["estimate_swarm", "fit_swarm", "TrackFit"],
     "sensitivity": ["PairGradients", "pair_gradients", "LifetimeUncertainty",
                     "lifetime_uncertainty", "best_route_lifetime"],
-    "io.swarm_csv": ["read_swarm", "write_swarm"],
+    "io.swarm_csv": ["read_swarm", "read_swarm_file", "SwarmFile", "write_swarm"],
     "io.arrays": ["save_array", "load_array"],
+    "io.links": ["write_matrix", "write_pairs", "read_lifetimes", "LifetimeFile"],
+    "cache": ["enable_compile_cache"],
     "scenarios": ["standard_swarm"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
@@ -69,10 +80,12 @@ def __dir__():
 
 
 if TYPE_CHECKING:   # the same names, for type checkers and IDEs
-    from .estimation import estimate_swarm  # noqa: F401
+    from .cache import enable_compile_cache  # noqa: F401
+    from .estimation import TrackFit, estimate_swarm, fit_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
-    from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .io.links import LifetimeFile, read_lifetimes, write_matrix, write_pairs  # noqa: F401
+    from .io.swarm_csv import SwarmFile, read_swarm, read_swarm_file, write_swarm  # noqa: F401
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401

@@ -1,8 +1,11 @@
 """Bad input gets a clear error naming the field, row or argument; files are atomic."""
 
 import math
+import os
+import stat
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -10,8 +13,10 @@ import pytest
 import llt_jax
 import llt_jax.scenarios
 from llt_jax import Swarm, lifetime_matrix, lifetime_pairs
-from llt_jax.cli import main
-from llt_jax import load_array, read_swarm, save_array, write_swarm
+from llt_jax import load_array, read_swarm, read_swarm_file, save_array, write_swarm
+from llt_jax.io import links
+from llt_jax.io.atomic import atomic_write
+from llt_jax.io.fixes import natural_key, read_fixes
 
 HEADER = "id,x,y,z,state,cx,cy,radius,speed,heading_deg,climb_rate\n"
 GOOD = ["1,100,0,100,ccw,0,0,100,20,,0\n", "2,0,300,120,straight,,,,15,90,0.5\n",
@@ -98,7 +103,7 @@ def test_read_swarm_good_and_roundtrip(tmp_path):
     rows = [",".join(r.split(",")[:-1]) + "\n" for r in GOOD]
     assert read_swarm(write(tmp_path, old + "".join(rows), "old.csv")).size == 3
     big = llt_jax.scenarios.standard_swarm(40, seed=3, climb_rate=1.0)
-    write_swarm(tmp_path / "big.csv", big)
+    write_swarm(big, tmp_path / "big.csv")
     back = read_swarm(tmp_path / "big.csv")
     for a, b in zip(big, back):
         assert np.allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-9)
@@ -134,77 +139,173 @@ def test_read_swarm_rejects_bad_files(tmp_path):
 
 def test_arrays_atomic(tmp_path):
     m = np.array([[np.inf, 1.5], [1.5, np.inf]])
-    save_array(tmp_path / "m.npy", m)
-    save_array(tmp_path / "m.csv", m)
+    save_array(m, tmp_path / "m.npy")
+    save_array(m, tmp_path / "m.csv")
     assert np.array_equal(load_array(tmp_path / "m.npy"), m)
     assert np.array_equal(load_array(tmp_path / "m.csv"), m)
     with pytest.raises(ValueError, match="suffix"):
-        save_array(tmp_path / "m.txt", m)
+        save_array(m, tmp_path / "m.txt")
     with pytest.raises(ValueError, match="does not exist"):
-        save_array(tmp_path / "nope" / "m.npy", m)
+        save_array(m, tmp_path / "nope" / "m.npy")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv", "m.npy"]   # no temp files
     (tmp_path / "bad.npy").write_bytes(b"not numpy")
     with pytest.raises(ValueError, match="bad.npy"):
         load_array(tmp_path / "bad.npy")
+    (tmp_path / "empty.csv").write_text("")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # NumPy's own warning must not reach the user
+        with pytest.raises(ValueError, match="empty.csv: empty file"):
+            load_array(tmp_path / "empty.csv")
 
 
-def test_cli_lifetimes(tmp_path, capsys):
+# --------------------------------------------------------------------------- columns, ids, range
+
+@pytest.mark.parametrize("header, bad, hint", [
+    (HEADER.replace("climb_rate", "climb_rte"), "climb_rte", "climb_rate"),
+    (HEADER.replace("heading_deg", "heading"), "heading", "heading_deg"),
+    (HEADER.replace("climb_rate", "colour"), "colour", None),
+])
+def test_unknown_column_named_with_closest(tmp_path, header, bad, hint):
+    with pytest.raises(ValueError) as e:
+        read_swarm(write(tmp_path, header + "".join(GOOD)))
+    msg = str(e.value)
+    assert f"unknown column {bad!r}" in msg and "line 1" in msg
+    assert (f"did you mean {hint!r}" in msg) if hint else "did you mean" not in msg
+
+
+def test_repeated_column_and_bom(tmp_path):
+    with pytest.raises(ValueError, match="'speed' appears twice"):
+        read_swarm(write(tmp_path, HEADER.replace("climb_rate", "speed") + "".join(GOOD)))
+    s = read_swarm(write(tmp_path, "\ufeff" + HEADER + "".join(GOOD), "bom.csv"))  # Excel
+    assert s.size == 3
+
+
+def test_ids_and_range_column(tmp_path):
+    text = HEADER.replace("climb_rate", "climb_rate,range") + "".join(
+        g.replace("\n", f",{r}\n") for g, r in zip(GOOD, (800, 650.5, 900)))
+    f = read_swarm_file(write(tmp_path, text))
+    assert f.ids == ("1", "2", "3")
+    assert f.comm_range.tolist() == [800.0, 650.5, 900.0]
+    assert read_swarm_file(write(tmp_path, HEADER + "".join(GOOD), "plain.csv")).comm_range is None
+    # the range column changes the lifetimes exactly as per-UAV ranges do
+    want = np.asarray(lifetime_matrix(f.swarm, np.array([800.0, 650.5, 900.0])))
+    assert np.array_equal(np.asarray(lifetime_matrix(f.swarm, f.comm_range)), want)
+    # round trip through write_swarm keeps ids, ranges and every field
+    write_swarm(f.swarm, tmp_path / "back.csv", ids=["a,b", "c", "d"], comm_range=f.comm_range)
+    g = read_swarm_file(tmp_path / "back.csv")
+    assert g.ids == ("a,b", "c", "d") and g.comm_range.tolist() == f.comm_range.tolist()
+    for a, b in zip(f.swarm, g.swarm):
+        assert np.allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("cell, words", [("0", "expected > 0"), ("-5", "expected > 0"),
+                                         ("", "empty"), ("nan", "finite"), ("far", "number")])
+def test_range_column_rejects(tmp_path, cell, words):
+    text = HEADER.replace("climb_rate", "climb_rate,range") + GOOD[0].replace("\n", ",800\n") \
+        + GOOD[1].replace("\n", f",{cell}\n")
+    with pytest.raises(ValueError) as e:
+        read_swarm_file(write(tmp_path, text))
+    assert "line 3" in str(e.value) and "range" in str(e.value) and words in str(e.value)
+
+
+def test_write_swarm_rejects():
+    s = llt_jax.scenarios.standard_swarm(3)
+    with pytest.raises(ValueError, match="expected 3 ids"):
+        write_swarm(s, "x.csv", ids=["a", "b"])
+    with pytest.raises(ValueError, match="duplicate id 'a'"):
+        write_swarm(s, "x.csv", ids=["a", "b", "a"])
+    with pytest.raises(ValueError, match="comm_range: UAV 1"):
+        write_swarm(s, "x.csv", comm_range=[800.0, 0.0, 800.0])
+
+
+def test_parse_swarm_csv_needs_no_jax(tmp_path):
+    """The command line checks files before importing JAX: the NumPy parse never imports it."""
     src = write(tmp_path, HEADER + "".join(GOOD))
-    out = tmp_path / "llt.npy"
-    assert main(["lifetimes", str(src), "--range", "800", "--out", str(out)]) == 0
-    text = capsys.readouterr().out
-    assert "UAVs: 3" in text and "linked pairs: 3" in text and "median LLT" in text
-    m = np.load(out)
-    assert m.shape == (3, 3) and np.array_equal(m, m.T) and np.all(np.isinf(np.diag(m)))
-    want = np.asarray(lifetime_matrix(read_swarm(src), 800.0))
-    assert np.array_equal(m, want)
-    assert main(["lifetimes", str(src), "--range", "800", "--out", str(tmp_path / "l.csv")]) == 0
-    assert np.array_equal(load_array(tmp_path / "l.csv"), want)
+    code = ("import sys; from llt_jax.io.swarm_csv import parse_swarm_csv; "
+            f"f = parse_swarm_csv({str(src)!r}); "
+            "assert 'jax' not in sys.modules, 'jax imported'; print(f.ids, f.swarm.curvature)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "('1', '2', '3') [ 0.01  0.   -0.01]" in r.stdout
 
 
-def test_cli_errors_exit_2_and_write_nothing(tmp_path, capsys):
-    bad = write(tmp_path, HEADER + GOOD[0].replace("ccw", "loop"))
-    out = tmp_path / "llt.npy"
-    assert main(["lifetimes", str(bad), "--range", "800", "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "line 2" in err[0] and "loop" in err[0]
-    assert not out.exists()
-    good = write(tmp_path, HEADER + "".join(GOOD), "good.csv")
-    assert main(["lifetimes", str(good), "--range", "800", "--out", str(tmp_path / "x.txt")]) == 2
-    assert main(["lifetimes", str(tmp_path / "none.csv"), "--range", "800",
-                 "--out", str(out)]) == 2
-    assert not out.exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.csv", "swarm.csv"]
-    # argparse rejects a bad --range with status 2 too
-    r = subprocess.run([sys.executable, "-m", "llt_jax", "lifetimes", str(good), "--range",
-                        "-5", "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode == 2 and "--range" in r.stderr
+def test_fixes_unknown_column_and_stable_order(tmp_path):
+    p = tmp_path / "fixes.csv"
+    p.write_text("id,t,x,y,z,speed\n")
+    with pytest.raises(ValueError, match="unknown column 'speed'"):
+        read_fixes(p)
+    rows = [f"{u},{t},{t},0,0" for u in ("uav10", "uav2", "b", "uav1") for t in (0, 1, 2)]
+    orders = []
+    for seed in (0, 1):
+        np.random.default_rng(seed).shuffle(rows)
+        p.write_text("id,t,x,y,z\n" + "\n".join(rows) + "\n")
+        f = read_fixes(p)
+        orders.append(f.ids)
+        assert all(np.array_equal(t, [0.0, 1.0, 2.0]) for t in f.times)
+    assert orders[0] == orders[1] == ("b", "uav1", "uav2", "uav10")
+    assert sorted(["x10y2", "x2y10", "x2y9"], key=natural_key) == ["x2y9", "x2y10", "x10y2"]
 
 
-def test_cli_demo(tmp_path, capsys):
-    png = tmp_path / "demo.png"
-    assert main(["demo", "--n", "60", "--png", str(png)]) == 0
-    text = capsys.readouterr().out
-    assert "UAVs: 60" in text and "wrote" in text
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    import re
-    found = re.search(r"best route .*lifetime ([0-9.]+|inf) s; shortest-hop route: .*lifetime "
-                      r"([0-9.]+|inf) s", text)
-    assert found, text
-    assert float(found.group(1)) >= float(found.group(2))   # max-min beats fewest hops
+# --------------------------------------------------------------------------- lifetime files
+
+M3 = np.array([[np.inf, 1.5, 0.0], [1.5, np.inf, np.inf], [0.0, np.inf, np.inf]])
 
 
-def test_cli_float32(tmp_path, capsys):
-    import jax
-    src = write(tmp_path, HEADER + "".join(GOOD))
-    out = tmp_path / "llt32.npy"
+@pytest.mark.parametrize("name", ["m.csv", "m.npy", "m.pairs.csv", "m.npz"])
+def test_lifetime_files_round_trip(tmp_path, name):
+    path = tmp_path / name
+    ids = ("a", "b,c", "d\"q")
+    if links.is_pairs_path(path):
+        pairs, life = links.upper_links(M3)
+        assert pairs.tolist() == [[0, 1], [1, 2]] and life.tolist() == [1.5, np.inf]
+        links.write_pairs(pairs[::-1], life[::-1], ids, path)      # any order in, sorted out
+    else:
+        links.write_matrix(M3, path, ids=None if name.endswith(".npy") else ids)
+    back = links.read_lifetimes(path)
+    assert np.array_equal(back.matrix, M3)
+    assert back.ids == (None if name.endswith(".npy") else ids)
+    if name == "m.pairs.csv":
+        assert path.read_text().splitlines() == ['id_i,id_j,llt', 'a,"b,c",1.5',
+                                                 '"b,c","d""q",inf']
+    if name == "m.csv":
+        assert path.read_text().splitlines()[:2] == ['id,a,"b,c","d""q"', "a,inf,1.5,0.0"]
+
+
+def test_lifetime_files_reject(tmp_path):
+    def fails(text, match, name="x.csv"):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError, match=match) as e:
+            links.read_lifetimes(tmp_path / name)
+        assert str(e.value).startswith(str(tmp_path / name))
+
+    fails("id_i,id_j,llt\na,b,1\nb,a,2\n", "line 3: pair 'b', 'a' listed twice")
+    fails("id_i,id_j,llt\na,a,1\n", "line 2: a pair of 'a' with itself")
+    fails("id_i,id_j,llt\na,b,-1\n", "line 2: column llt: expected >= 0")
+    fails("id_i,id_j,llt\na,b,nan\n", "line 2: column llt")
+    fails("id,a,b\nb,inf,1\na,1,inf\n", "line 2: row id 'b', expected 'a'")
+    fails("id,a,b\na,inf,x\nb,1,inf\n", "line 2: 'x' is not a number")
+    fails(HEADER + GOOD[0], "a swarm CSV")
+    fails("", "empty file")
+    np.savez(tmp_path / "bad.npz", ids=np.array(["a", "b"]), i=np.array([0]), j=np.array([5]),
+             llt=np.array([1.0]))
+    with pytest.raises(ValueError, match="bad.npz: pair indices"):
+        links.read_lifetimes(tmp_path / "bad.npz")
+
+
+# --------------------------------------------------------------------------- file permissions
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_outputs_honour_the_umask(tmp_path, umask, mode):
+    old = os.umask(umask)
     try:
-        assert main(["lifetimes", str(src), "--range", "800", "--precision", "float32",
-                     "--out", str(out)]) == 0
+        atomic_write(tmp_path / "new.bin", b"x")
+        write_swarm(llt_jax.scenarios.standard_swarm(2), tmp_path / "s.csv")
     finally:
-        jax.config.update("jax_enable_x64", True)
-    m32 = np.load(out)
-    assert m32.dtype == np.float32
-    want = np.asarray(lifetime_matrix(read_swarm(src), 800.0))
-    fin = np.isfinite(want)
-    assert np.allclose(m32[fin], want[fin], atol=1e-3)
+        os.umask(old)
+    for name in ("new.bin", "s.csv"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == mode, name
+    (tmp_path / "keep.bin").write_bytes(b"")
+    os.chmod(tmp_path / "keep.bin", 0o640)
+    atomic_write(tmp_path / "keep.bin", b"y")          # a replaced file keeps its mode
+    assert stat.S_IMODE((tmp_path / "keep.bin").stat().st_mode) == 0o640
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.bin", "new.bin", "s.csv"]

@@ -1,43 +1,87 @@
-"""``llt-jax lifetimes SWARM.csv --range R --out LLT.npy``: the LLT matrix of a swarm CSV."""
+"""``llt-jax lifetimes SWARM.csv [--range R] --out OUT``: link lifetimes of a swarm CSV.
+
+::
+
+    llt-jax lifetimes swarm.csv --range 800 --out llt.csv         # dense matrix, ids
+    llt-jax lifetimes swarm.csv --range 800 --out llt.pairs.csv   # id_i,id_j,llt
+    llt-jax lifetimes swarm.csv --out llt.npz                     # pair list, range column
+
+OUT is a dense matrix (``.npy``; ``.csv`` with the ids as header and first column) or a
+pair list of the linked pairs (``.pairs.csv``, ``.npz``, or any ``.csv`` with
+``--pairs``); formats in :mod:`llt_jax.io.links`. A ``.csv`` for more than
+:data:`DENSE_CSV_LIMIT` UAVs gets the pair list unless ``--dense`` says otherwise. The
+ranges are ``--range`` or the file's ``range`` column. The file and arguments are
+checked before JAX is imported.
+"""
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
+from .common import (add_precision, output_path, positive, progress, setup_jax, solve_links,
+                     summary_line, swarm_input)
 
-from .common import add_precision, positive, summary_line
+__all__ = ["add_parser", "run", "DENSE_CSV_LIMIT"]
 
-__all__ = ["add_parser", "run"]
+#: Above this many UAVs a ``.csv`` output is a pair list unless ``--dense`` is given.
+DENSE_CSV_LIMIT = 1000
 
 
 def add_parser(subparsers):
     """Add the ``lifetimes`` subcommand; returns its parser."""
-    q = subparsers.add_parser("lifetimes", help="LLT matrix of a swarm CSV")
+    q = subparsers.add_parser(
+        "lifetimes", help="LLT of every linked pair of a swarm CSV (matrix or pair list)",
+        description="Link lifetimes of a swarm CSV: a dense matrix or a pair list.")
     q.add_argument("swarm", help="swarm CSV (id,x,y,z,state,cx,cy,radius,speed,heading_deg"
-                                 "[,climb_rate])")
-    q.add_argument("--range", type=positive, required=True, help="transmission range, m")
+                                 "[,climb_rate][,range])")
+    q.add_argument("--range", type=positive, default=None,
+                   help="transmission range, m (default: the file's range column)")
     q.add_argument("--horizon", type=positive, default=3600.0, help="s (default 3600)")
     add_precision(q)
-    q.add_argument("--out", required=True, help="output .npy (or .csv)")
+    q.add_argument("--out", required=True,
+                   help="output: .npy or .csv (matrix), .pairs.csv or .npz (pair list)")
+    form = q.add_mutually_exclusive_group()
+    form.add_argument("--pairs", action="store_true",
+                      help="write the pair list id_i,id_j,llt (also for a plain .csv)")
+    form.add_argument("--dense", action="store_true",
+                      help=f"write the dense matrix even above {DENSE_CSV_LIMIT} UAVs")
     q.set_defaults(func=run)
     return q
 
 
+def _pair_list(args, out, n: int) -> tuple[bool, str]:
+    """Whether to write a pair list, and why (for the message)."""
+    from ..io.links import is_pairs_path
+
+    suffix = out.suffix.lower()
+    if args.dense and is_pairs_path(out):
+        raise ValueError(f"--dense: {out.name} names a pair list; use .npy or .csv")
+    if args.pairs and suffix == ".npy":
+        raise ValueError("--pairs: a pair list is written as .csv or .npz, not .npy")
+    if args.pairs or is_pairs_path(out):
+        return True, ""
+    if suffix == ".csv" and n > DENSE_CSV_LIMIT and not args.dense:
+        return True, f" (more than {DENSE_CSV_LIMIT} UAVs: --dense for the matrix)"
+    return False, ""
+
+
 def run(args) -> int:
     """Run ``llt-jax lifetimes``; returns the exit status (0)."""
-    from ..io.arrays import save_array
-    from ..io.swarm_csv import read_swarm
-    from ..lifetimes import lifetime_matrix
+    from ..io.links import write_matrix, write_pairs
 
-    out = Path(args.out)
-    if out.suffix.lower() not in (".npy", ".csv"):
-        raise ValueError(f"--out: expected a .npy or .csv path, got {args.out!r}")
-    swarm = read_swarm(args.swarm)
-    start = time.perf_counter()
-    llt = lifetime_matrix(swarm, args.range, args.horizon)
-    llt.block_until_ready()
-    seconds = time.perf_counter() - start
-    save_array(out, llt)
-    print(summary_line(llt, seconds))
-    print(f"wrote {out}")
+    out = output_path(args.out, "--out", (".npy", ".csv", ".npz"))
+    parsed, ranges = swarm_input(args.swarm, args.range)
+    n = len(parsed.ids)
+    pairs_out, why = _pair_list(args, out, n)
+    with progress("lifetimes") as stage:
+        setup_jax(args.precision)
+        stage(f"solving {n} UAVs")
+        clock, pairs, life, matrix = solve_links(parsed, ranges, args.horizon,
+                                                 dense=not pairs_out)
+        stage("writing")
+        if pairs_out:
+            write_pairs(pairs, life, parsed.ids, out)
+        else:
+            write_matrix(matrix, out, ids=parsed.ids)
+    print(summary_line(n, life, clock))
+    what = f"pair list of {len(life)} links{why}" if pairs_out else f"{n} x {n} matrix"
+    print(f"wrote {out} ({what})")
     return 0

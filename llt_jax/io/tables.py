@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import math
 from pathlib import Path
@@ -21,22 +22,36 @@ def csv_table(path, columns, required, kind: str):
 
     Returns:
       ({column: index}, [(line number, fields)]).
+
+    Raises:
+      ValueError: an unreadable or empty file, a missing, unknown (with the closest
+        known name: a misspelt optional column must not silently become its default)
+        or repeated column, or a row with the wrong number of fields.
     """
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read {kind} file ({e.strerror})") from None
+        text = path.read_text(encoding="utf-8-sig")   # a spreadsheet's BOM is not a name
+    except (OSError, UnicodeDecodeError) as e:
+        why = e.strerror if isinstance(e, OSError) else "not UTF-8 text"
+        raise ValueError(f"{path}: cannot read {kind} file ({why})") from None
     reader = csv.reader(io.StringIO(text))
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise ValueError(f"{path}: empty file; expected header {','.join(columns)}") from None
+    for k, name in enumerate(header):
+        if name not in columns:
+            close = difflib.get_close_matches(name, columns, n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{path}: line 1: unknown column {name!r}{hint}; {kind} files "
+                             f"have the columns {','.join(columns)}")
+        if name in header[:k]:
+            raise ValueError(f"{path}: line 1: column {name!r} appears twice")
     missing = [c for c in required if c not in header]
     if missing:
         raise ValueError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected "
                          f"header {','.join(columns)}")
-    col = {name: header.index(name) for name in columns if name in header}
+    col = {name: k for k, name in enumerate(header)}
     rows = []
     for line_no, row in enumerate(reader, start=2):
         if not row or all(not c.strip() for c in row):
