@@ -13,9 +13,10 @@ from .motion import positions
 
 __all__ = ["plot_swarm", "save_figure", "RouteDrawing", "require_matplotlib"]
 
-# drawing order and styles: the first route is drawn solid on top, the others dashed
-_ROUTE_STYLES = [dict(color="crimson", lw=3.0, ls="-"), dict(color="black", lw=1.8, ls="--"),
-                 dict(color="darkorange", lw=1.8, ls=":")]
+# route styles, in colours the link scale (inferno: black-purple-red-orange) does not use;
+# the first route is drawn solid on top, the others dashed
+_ROUTE_STYLES = [dict(color="#0a84ff", lw=3.2, ls="-"), dict(color="#00c853", lw=2.2, ls="--"),
+                 dict(color="#00e5ff", lw=2.2, ls=":")]
 _UNBROKEN = "#a6bddb"     # links that outlive the horizon: one quiet colour, not the scale
 
 
@@ -57,6 +58,7 @@ def plot_swarm(swarm, llt, png: Path, *, ahead: float = 60.0, routes=(), ids=Non
       title: the figure title (default: the UAV count and ``ahead``).
     """
     plt = require_matplotlib()
+    from matplotlib import patheffects
     from matplotlib.collections import LineCollection
     from matplotlib.colors import ListedColormap, LogNorm
     from mpl_toolkits.axes_grid1 import make_axes_locatable
@@ -97,9 +99,13 @@ def plot_swarm(swarm, llt, png: Path, *, ahead: float = 60.0, routes=(), ids=Non
         if r.size < 2:
             continue
         style = _ROUTE_STYLES[k % len(_ROUTE_STYLES)]
-        ax.plot(p0[r, 0], p0[r, 1], zorder=6 - k * 0.1, label=route.label, **style)
+        halo = [patheffects.Stroke(linewidth=style["lw"] + 2.5, foreground="white"),
+                patheffects.Normal()]
+        ax.plot(p0[r, 0], p0[r, 1], zorder=6 - k * 0.1, label=route.label, path_effects=halo,
+                **style)
         if k == 0:
-            ax.scatter(p0[r[[0, -1]], 0], p0[r[[0, -1]], 1], s=70, c=style["color"], zorder=7)
+            ax.scatter(p0[r[[0, -1]], 0], p0[r[[0, -1]], 1], s=80, c=style["color"], zorder=7,
+                       edgecolors="white", linewidths=1.5)
             for end, tag in ((r[0], "source"), (r[-1], "destination")):
                 ax.annotate(f"{tag} {ids[end]}", p0[end, :2], xytext=(6, 6),
                             textcoords="offset points", fontsize=10, fontweight="bold",

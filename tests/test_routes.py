@@ -557,10 +557,10 @@ def test_cli_swarm_csv_input(tmp_path, capsys):
     swarm = llt_jax.Swarm.create(position=np.array([[0.0, 0, 100], [500, 0, 100], [1000, 0, 100]]),
                                  heading=np.zeros(3), speed=np.full(3, 20.0))
     path = tmp_path / "swarm.csv"
-    formats.write_swarm(path, swarm)
+    formats.write_swarm(swarm, path)
     assert _cli([str(path), "--range", "800", "--src", "0", "--dst", "2"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out == {"route": [0, 1, 2], "lifetime": None, "hops": 2}
+    assert out == {"route": ["0", "1", "2"], "lifetime": None, "hops": 2}   # the file's ids
     with pytest.raises(ValueError, match="range"):
         _cli([str(path), "--src", "0", "--dst", "2"])
 
