@@ -15,10 +15,10 @@ that load on a shared machine hits all rows alike; best and median of
 * pair_gradients: all 15 partial derivatives of every linked pair
   (``llt_jax.sensitivity.pair_gradients``, forward mode over 15 directions).
 
-Target: gradient <= 3x forward. Prints a table and writes JSON (default
-benchmarks/results/gradients.json).
+Target: gradient <= 3x forward. Prints a table; with ``--save`` also writes JSON
+(default benchmarks/results/gradients.json).
 
-    python benchmarks/bench_gradients.py [--n 1000] [--repeats 7] [--json PATH]
+    python benchmarks/bench_gradients.py [--n 1000] [--repeats 7] [--save [--json PATH]]
 """
 
 from __future__ import annotations
@@ -61,6 +61,9 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--json", type=Path, default=HERE / "results" / "gradients.json")
+    p.add_argument("--save", action="store_true",
+                   help="write the JSON result to --json (default: print only, keep the "
+                        "committed results)")
     args = p.parse_args(argv)
 
     swarm = standard_swarm(args.n, seed=args.seed, comm_range=RANGE)
@@ -119,6 +122,9 @@ def main(argv=None) -> None:
                   target_gradient_over_forward=TARGET,
                   machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
                                device=str(jax.devices()[0]), jax=jax.__version__))
+    if not args.save:
+        print(f"not saved (--save writes {args.json})")
+        return
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.json}")

@@ -10,7 +10,7 @@ the linked pairs at 1.0 s and 0.1 s; (b) the report's method (12 Taylor terms
 the float64 engine, itself spot-checked against the independent dense-sampling
 reference (tests/reference.py) on a sample of pairs.
 
-    python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--json PATH]
+    python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--save [--json PATH]]
 """
 
 from __future__ import annotations
@@ -136,6 +136,9 @@ def main(argv=None):
     p.add_argument("--taylor-sample", type=int, default=200)
     p.add_argument("--ref-sample", type=int, default=10)
     p.add_argument("--json", default=str(HERE / "results" / "lifetimes.json"))
+    p.add_argument("--save", action="store_true",
+                   help="write the JSON result to --json (default: print only, keep the "
+                        "committed results)")
     args = p.parse_args(argv)
     results = [run(n, args.repeats, args.taylor_sample, args.ref_sample) for n in args.sizes]
     for res in results:
@@ -144,6 +147,9 @@ def main(argv=None):
                 cpus=os.cpu_count(), jax=jax.__version__, backend=jax.default_backend(),
                 precision="float64", range_m=RANGE, horizon_s=HORIZON)
     out = Path(args.json)
+    if not args.save:
+        print(f"\nnot saved (--save writes {out})")
+        return
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out, json.dumps(dict(meta=meta, results=results), indent=2,
                                  default=lambda x: None if math.isnan(x) else x).encode())

@@ -12,10 +12,10 @@ in the process: compilation included) and warm (the same call again):
   at establishment and at every change of either UAV before the break.
 
 A sample of terminations is cross-checked by dense sampling of the plan's
-distance (1 cm of relative motion per sample). Prints a table and writes JSON
-(default benchmarks/results/mobility.json).
+distance (1 cm of relative motion per sample). Prints a table; with ``--save`` also
+writes JSON (default benchmarks/results/mobility.json).
 
-    python benchmarks/bench_mobility.py [--n 1000] [--duration 3600] [--precision float64]
+    python benchmarks/bench_mobility.py [--n 1000] [--duration 3600] [--precision float64] [--save]
 """
 
 from __future__ import annotations
@@ -90,6 +90,9 @@ def main(argv=None) -> int:
     p.add_argument("--check", type=int, default=30, help="links cross-checked densely")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=str(HERE / "results" / "mobility.json"))
+    p.add_argument("--save", action="store_true",
+                   help="write the JSON result to --json (default: print only, keep the "
+                        "committed results)")
     args = p.parse_args(argv)
 
     import jax
@@ -153,6 +156,9 @@ def main(argv=None) -> int:
         "recomputation": table,
     }
     out = Path(args.json)
+    if not args.save:
+        print(f"not saved (--save writes {out})")
+        return 0 if ok else 1
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(json.dumps(result, indent=2, default=str) + "\n")

@@ -44,7 +44,7 @@ def test_lifetimes_dense_csv_carries_ids(swarm_csv, tmp_path, capsys):
     text = capsys.readouterr().out
     assert re.search(r"UAVs: 8  linked pairs: \d+ .* time: [0-9.]+ s compute \+ [0-9.]+ s "
                      r"compile", text), text
-    assert f"wrote {out} (8 x 8 matrix)" in text
+    assert f"wrote {out}: 8 x 8 matrix" in text
     lines = out.read_text().splitlines()
     assert lines[0] == "id," + ",".join(IDS)
     assert [row.split(",")[0] for row in lines[1:]] == IDS
@@ -84,7 +84,7 @@ def test_lifetimes_picks_pair_list_above_the_stated_size(swarm_csv, tmp_path, ca
     monkeypatch.setattr(lifetimes_cli, "DENSE_CSV_LIMIT", 5)
     out = tmp_path / "llt.csv"
     assert main(["lifetimes", str(swarm_csv), "--range", "800", "--out", str(out)]) == 0
-    assert "more than 5 UAVs: --dense for the matrix" in capsys.readouterr().out
+    assert "more than 5 UAVs; --dense for the matrix" in capsys.readouterr().out
     assert out.read_text().startswith("id_i,id_j,llt\n")
     assert main(["lifetimes", str(swarm_csv), "--range", "800", "--out", str(out),
                  "--dense"]) == 0
@@ -291,7 +291,7 @@ def test_progress_only_on_a_terminal(monkeypatch):
     with common.progress("lifetimes", stream=term, delay=0.0) as stage:
         stage("solving 8 UAVs")
         time.sleep(0.7)
-    assert "llt-jax lifetimes: solving 8 UAVs [00:0" in term.text
+    assert "llt-jax lifetimes: solving 8 UAVs [00:00]" in term.text
     late = _Terminal()
     with common.progress("lifetimes", stream=late, delay=30.0) as stage:
         time.sleep(0.6)

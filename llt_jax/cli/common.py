@@ -193,21 +193,24 @@ def progress(command: str, stream=None, delay: float = PROGRESS_DELAY_S):
     lock, done = threading.Lock(), threading.Event()
     start = time.monotonic()
 
+    def show():      # under the lock; our clock, so the time counts from the start
+        elapsed = tqdm.format_interval(time.monotonic() - start)
+        state["bar"].set_description_str(f"llt-jax {command}: {state['text']} [{elapsed}]")
+
     def tick():
         while not done.wait(0.5):
             with lock:
                 if state["bar"] is None and time.monotonic() - start >= delay:
                     state["bar"] = tqdm(total=None, file=stream, leave=False,
-                                        bar_format="{desc} [{elapsed}]",
-                                        desc=f"llt-jax {command}: {state['text']}")
+                                        bar_format="{desc}")
                 if state["bar"] is not None:
-                    state["bar"].refresh()
+                    show()
 
     def stage(text: str) -> None:
         with lock:
             state["text"] = text
             if state["bar"] is not None:
-                state["bar"].set_description_str(f"llt-jax {command}: {text}")
+                show()
 
     thread = threading.Thread(target=tick, daemon=True)
     thread.start()

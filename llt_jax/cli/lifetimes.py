@@ -59,7 +59,7 @@ def _pair_list(args, out, n: int) -> tuple[bool, str]:
     if args.pairs or is_pairs_path(out):
         return True, ""
     if suffix == ".csv" and n > DENSE_CSV_LIMIT and not args.dense:
-        return True, f" (more than {DENSE_CSV_LIMIT} UAVs: --dense for the matrix)"
+        return True, f" (more than {DENSE_CSV_LIMIT} UAVs; --dense for the matrix)"
     return False, ""
 
 
@@ -83,5 +83,5 @@ def run(args) -> int:
             write_matrix(matrix, out, ids=parsed.ids)
     print(summary_line(n, life, clock))
     what = f"pair list of {len(life)} links{why}" if pairs_out else f"{n} x {n} matrix"
-    print(f"wrote {out} ({what})")
+    print(f"wrote {out}: {what}")
     return 0
