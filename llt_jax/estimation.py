@@ -20,6 +20,22 @@ a sigma stated too small). The fit gives the state at any time, so all UAVs are
 reported at one common time ``at``. A UAV that turns more than half a circle between
 two consecutive fixes is aliased (no method can tell); keep fixes closer in time.
 
+Measured on 400 random UAVs (V 10-40 m/s, R 50-600 m, a third straight, range 800 m,
+2742 linked pairs with a finite LLT; 10 fixes per UAV, window 10), |LLT error| median /
+90th percentile, s, against the three-fix method on the newest three fixes
+(``collinear_tol`` = max(1 mm, 3 sigma)):
+
+    sigma     fixes 1 s apart                  fixes 5 s apart
+              window fit     three fixes       window fit       three fixes
+    0.01 m    0.002 / 0.02   0.03 / 0.5        0.0004 / 0.002   0.003 / 0.03
+    0.1 m     0.02  / 0.2    0.3  / 9          0.004  / 0.02    0.03  / 0.3
+    1 m       0.2   / 2.7    4    / 45         0.04   / 0.2     0.2   / 3
+
+Every straight flight came back straight at all six settings; arcs were found except
+2 % of them at 1 m with fixes 1 s apart (radii the noise hides). A few grazing pairs
+(their distance barely touches the range) keep large errors under any estimate: a
+centimetre decides whether they break now or much later.
+
 **Three fixes, closed form** (:func:`estimate_swarm`). Three fixes a, b, c (oldest
 first) on a circle determine it. With horizontal chords B = b - a, C = c - b,
 A = c - a and angles measured by atan2(cross, dot), inscribed angles give everything

@@ -106,7 +106,7 @@ def test_lifetimes_range_column(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["--out", "x.txt"], "--out: expected a path ending .npy or .csv or .npz"),
-    (["--out", "nodir/x.csv"], "--out: folder nodir does not exist"),
+    (["--out", "nodir/x.csv"], "--out: nodir/x.csv: folder nodir does not exist"),
     (["--out", "x.pairs.csv", "--dense"], "--dense"),
     (["--out", "x.npy", "--pairs"], "--pairs"),
 ])
@@ -219,7 +219,7 @@ def test_library_warnings_become_one_line(tmp_path, capsys, monkeypatch):
     (["lifetimes", "typo.csv", "--range", "800", "--out", "x.txt"], "--out"),
     (["routes", "typo.csv", "--range", "800", "--src", "a"], "unknown column"),
     (["routes", "nope.npy", "--src", "0"], "nope.npy"),
-    (["demo", "--png", "nodir/x.png"], "--png: folder nodir does not exist"),
+    (["demo", "--png", "nodir/x.png"], "--png: nodir/x.png: folder nodir does not exist"),
     (["demo", "--png", "d.txt"], "--png: expected a path ending .png"),
     (["estimate", "nope.csv", "--sigma", "0.01", "--out", "s.csv"], "cannot read fixes file"),
 ])

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cache import enable_compile_cache
+from ..io.atomic import check_folder
 
 __all__ = ["setup_jax", "summary_line", "positive", "add_precision", "output_path", "Clock",
            "progress", "swarm_input", "solve_links", "PROGRESS_DELAY_S"]
@@ -59,12 +60,10 @@ def output_path(text: str, option: str, suffixes) -> Path:
     if not any(name.endswith(s) for s in suffixes):
         raise ValueError(f"{option}: expected a path ending {' or '.join(suffixes)}, got "
                          f"{text!r}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise ValueError(f"{option}: folder {folder} does not exist")
-    if path.is_dir():
-        raise ValueError(f"{option}: {text} is a folder, expected a file name")
-    return path
+    try:
+        return check_folder(path)
+    except ValueError as e:
+        raise ValueError(f"{option}: {e}") from None
 
 
 def swarm_input(path, comm_range):
