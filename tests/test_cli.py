@@ -364,6 +364,7 @@ def _clean_env():
     (dict(HOME="{tmp}"), ["{tmp}/.cache/llt_jax/xla"] * 2),              # the default
     (dict(LLT_JAX_CACHE="{tmp}/x"), ["{tmp}/x"] * 2),                   # moved
     (dict(LLT_JAX_CACHE=""), ["None", None]),                            # off
+    (dict(LLT_JAX_CACHE="/proc/llt_jax_cache"), ["None", None]),         # cannot be made
     (dict(LLT_JAX_CACHE="{tmp}/x", JAX_COMPILATION_CACHE_DIR="{tmp}/mine"),
      ["None", "{tmp}/mine"]),                                            # the user's own wins
     # a child of an llt_jax process inherits its setting but follows its own LLT_JAX_CACHE

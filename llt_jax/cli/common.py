@@ -49,7 +49,7 @@ def positive(text: str) -> float:
 def add_precision(q) -> None:
     """The ``--precision`` option every subcommand that computes takes."""
     q.add_argument("--precision", choices=("float64", "float32"), default="float64",
-                   help="float64 (default) or float32 (faster on GPUs, ~1e-3 s)")
+                   help="float64 (default) or float32")
 
 
 def output_path(text: str, option: str, suffixes) -> Path:
