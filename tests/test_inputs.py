@@ -268,7 +268,7 @@ def test_lifetime_files_round_trip(tmp_path, name):
         assert path.read_text().splitlines() == ['id_i,id_j,llt', 'a,"b,c",1.5',
                                                  '"b,c","d""q",inf']
     if name == "m.csv":
-        assert path.read_text().splitlines()[:2] == ['id,a,"b,c","d""q"', "a,inf,1.5,0.0"]
+        assert path.read_text().splitlines()[:2] == ['id,a,"b,c","d""q"', "a,inf,1.5,0"]
 
 
 def test_lifetime_files_reject(tmp_path):

@@ -78,14 +78,14 @@ def write_matrix(llt, path, *, ids=None) -> None:
     if suffix != ".csv":
         raise ValueError(f"{path}: unknown suffix {path.suffix!r}; expected .npy or .csv")
     out = io.StringIO()
-    rows = m.astype(float).tolist()
+    rows = [",".join("0" if x == 0 else repr(x) for x in row) + "\n"   # most cells are 0
+            for row in m.astype(float).tolist()]
     if ids is None:
-        out.writelines(",".join(map(repr, row)) + "\n" for row in rows)
+        out.writelines(rows)
     else:
         ids = check_ids(ids, m.shape[0])
         csv.writer(out, lineterminator="\n").writerow(["id", *ids])
-        out.writelines(uid + "," + ",".join(map(repr, row)) + "\n"
-                       for uid, row in zip(_cells(ids), rows))
+        out.writelines(uid + "," + row for uid, row in zip(_cells(ids), rows))
     atomic_write(path, out.getvalue().encode())
 
 
