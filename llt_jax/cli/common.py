@@ -124,25 +124,30 @@ class Clock:
 
     def __init__(self):
         self.total = self.compile = 0.0
+        self._timed = True
 
     @property
     def compute(self) -> float:
         return max(0.0, self.total - self.compile)
 
     def __enter__(self):
-        import jax.monitoring
+        import jax.monitoring as monitoring
 
         self._spans = []
         self._listener = lambda event, start, end, **kw: self._spans.append((start, end))
-        jax.monitoring.register_event_time_span_listener(self._listener)
+        # JAX too old for span events: total time only (compile reads 0, said as such)
+        self._timed = hasattr(monitoring, "unregister_event_time_span_listener")
+        if self._timed:
+            monitoring.register_event_time_span_listener(self._listener)
         self._start = time.perf_counter()
         return self
 
     def __exit__(self, *exc):
-        import jax.monitoring
+        import jax.monitoring as monitoring
 
         self.total = time.perf_counter() - self._start
-        jax.monitoring.unregister_event_time_span_listener(self._listener)
+        if self._timed:
+            monitoring.unregister_event_time_span_listener(self._listener)
         covered, end = 0.0, -math.inf
         for a, b in sorted(self._spans):      # union: nested traces count once
             if b > end:
@@ -152,6 +157,8 @@ class Clock:
         return False
 
     def line(self) -> str:
+        if not self._timed:
+            return f"time: {self.total:.3f} s"
         return f"time: {self.compute:.3f} s compute + {self.compile:.2f} s compile"
 
 
