@@ -28,11 +28,10 @@ PROGRESS_DELAY_S = 2.0
 def setup_jax(precision: str = "float64") -> None:
     """Import JAX for this process: the precision (before any JAX array exists) and the
     persistent compilation cache (:mod:`llt_jax.cache`)."""
-    enable_compile_cache()     # before the import when JAX is not loaded yet
+    enable_compile_cache()     # environment defaults before the import, else jax.config
     import jax
 
     jax.config.update("jax_enable_x64", precision == "float64")
-    enable_compile_cache()     # no-op unless JAX was already imported
 
 
 def positive(text: str) -> float:
