@@ -187,11 +187,13 @@ def progress(command: str, stream=None, delay: float = PROGRESS_DELAY_S):
     ticks every half second and is erased at the end. Otherwise nothing is written.
     """
     stream = sys.stderr if stream is None else stream
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        tqdm = None
-    if tqdm is None or not getattr(stream, "isatty", lambda: False)():
+    tqdm = None
+    if getattr(stream, "isatty", lambda: False)():      # before the import: it costs 0.1 s
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            pass
+    if tqdm is None:
         yield lambda text: None
         return
     state = {"text": "starting", "bar": None}
