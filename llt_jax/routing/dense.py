@@ -5,20 +5,26 @@ selects ``R* = argmax_R min_{l in R} LLT_l`` (the widest, or bottleneck, path).
 A link exists where ``LLT > 0``. Among routes with the same lifetime we return
 the one with the fewest hops.
 
-The engine rests on one fact about Prim's algorithm for the *maximum* spanning
-tree. Let Prim add the nodes in the order ``v_0, v_1, ...`` and let ``w_k`` be
-the key (best link into the tree) at which ``v_k`` joined. Then for ``i < j``
+The all-pairs matrix is a range-minimum table over an order of the nodes. Two
+orders have the property: Prim's order for the *maximum* spanning tree, with
+``w_k`` the key (best link into the tree) at which ``v_k`` joined, and the leaf
+order of the Kruskal reconstruction tree of the maximum spanning forest, with
+``w_k`` the merge lifetime between consecutive leaves
+(:mod:`llt_jax.routing.forest`). In either, for ``i < j``
 
-    B[v_i, v_j] = min(w_{i+1}, ..., w_j),
+    B[v_i, v_j] = min(w_{i+1}, ..., w_j)
 
-(an out-cut argument gives ``<=``; every key taken between a node's parent and
-the node is at least the node's own key, which gives ``>=``). So the all-pairs
-matrix is a range-minimum table of the Prim keys, permuted to node order. Dense
-Prim is N dependent steps of O(N) work; the fill writes each row once, a block
-of 64 Prim positions at a time (a range minimum splits into an in-block suffix,
-whole blocks, and an in-block prefix), with no transpose of the N x N matrix. A
-key of 0 means no link into the tree: the node starts a new component and the
-minimum across it is 0.
+(for Prim, an out-cut argument gives ``<=``; every key taken between a node's
+parent and the node is at least the node's own key, which gives ``>=``; for
+Kruskal, every component of the links with ``LLT >= t`` is a contiguous run of
+leaves). A swarm's LLT graph has ~5N links, not N^2, so the sparse route is the
+default: one pass over the matrix lists the links (and checks them), Boruvka and
+the Kruskal order take O(K log N) and O(N); dense Prim (N dependent steps of
+O(N)) remains for dense graphs and under ``jax.jit``. The fill writes each row
+once, a block of 64 positions at a time (a range minimum splits into an
+in-block suffix, whole blocks, and an in-block prefix), with no transpose of the
+N x N matrix. A key of 0 means no link into the tree: the node starts a new
+component and the minimum across it is 0.
 
 Units: seconds for lifetimes; node ids are row indices of the LLT matrix.
 Precision follows the input dtype (float64 needs ``jax_enable_x64``).
@@ -30,11 +36,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
-from .checks import as_float_matrix, is_tracer, raise_for_flags, value_flags
+from .checks import (SYMMETRY_ATOL, SYMMETRY_RTOL, as_float_matrix, is_tracer, raise_for_flags,
+                     value_flags)
+from .forest import spanning_order
 
-__all__ = ["route_lifetimes", "bottleneck_matrix", "argmax_first"]
+__all__ = ["route_lifetimes", "bottleneck_matrix", "argmax_first", "matrix_links"]
 
 
 def argmax_first(key):
@@ -160,20 +169,71 @@ def _on_side_thread(fn, *args):
     return _pool().submit(call)
 
 
+#: Dense Prim above this many nonzero 8-entry words per row (about that many links per
+#: row in a random-order swarm): then the link list costs more than Prim saves.
+SPARSE_WORDS_PER_ROW = 64
+
+
+def matrix_links(x: np.ndarray, validate: bool = True):
+    """The links ``(i, j, LLT)``, i < j, of an LLT matrix in one pass, with its checks.
+
+    The nonzero mask is read 8 entries (one 64-bit word) at a time, so the scan costs
+    little more than the comparison. Every NaN, negative or asymmetric entry is
+    nonzero on at least one side, so checking the listed entries against their
+    transposes is the whole of :func:`llt_jax.validate_llt` (same messages, same
+    tolerance).
+
+    Args:
+      x: (N, N) float NumPy array.
+      validate: raise for NaN, negative or asymmetric entries.
+
+    Returns:
+      ``(lo, hi, w)`` NumPy arrays (row-major order; ``w`` from the upper triangle), or
+      None when the matrix has more than ``SPARSE_WORDS_PER_ROW`` nonzero words per row.
+
+    Raises:
+      ValueError: naming ``llt``, as :func:`llt_jax.validate_llt`.
+    """
+    n = x.shape[0]
+    flat = (x != 0).reshape(-1)
+    m = flat.size // 8 * 8
+    hot = np.flatnonzero(flat[:m].view(np.uint64))
+    if hot.size > SPARSE_WORDS_PER_ROW * n:
+        return None
+    r, c = np.nonzero(flat[:m].reshape(-1, 8)[hot])
+    idx = np.concatenate([hot[r] * 8 + c, np.flatnonzero(flat[m:]) + m])
+    i, j = np.divmod(idx, n)
+    v = x.reshape(-1)[idx]
+    if validate:
+        off = i != j
+        a, b = v[off], x[j[off], i[off]]
+        # the tolerance of llt_jax.routing.checks (inf == inf; inf vs finite differs)
+        with np.errstate(invalid="ignore"):
+            tol = SYMMETRY_ATOL + SYMMETRY_RTOL * np.minimum(np.abs(a), np.abs(b))
+            asym = (a != b) & ~(np.abs(a - b) <= tol)
+        raise_for_flags(np.any(~(v >= 0)), np.any(asym), "llt")
+    keep = (i < j) & (v > 0)
+    return i[keep], j[keep], v[keep]
+
+
 def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
     """Lifetime of the best route between every pair of UAVs.
 
     ``B[i, j] = max over routes R from i to j of min_{l in R} LLT_l``, the max-min
-    (bottleneck) value. Dense Prim builds a maximum spanning forest in N steps of
-    O(N); in Prim order the bottleneck is a range minimum of the keys,
+    (bottleneck) value. In the leaf order of the maximum spanning forest's Kruskal
+    reconstruction tree (or in Prim's order) the bottleneck is a range minimum,
     ``B[v_i, v_j] = min(w_{i+1}, ..., w_j)``, which fills the matrix in O(N^2) with
-    row writes only. A key of 0 (no link into the tree) starts a new component, and
-    the minimum across it is 0.
+    row writes only; a ``w`` of 0 starts a new component, and the minimum across it
+    is 0.
 
-    Eager calls run the input checks and the touching of the fresh output buffer (page
-    faults, a large share of the time for big N) on a helper thread while Prim runs;
-    under ``jax.jit`` the whole computation traces into the caller's program (checks
-    skipped). Either way the result is the same.
+    Eager calls list the K links in one pass over the matrix (checking it on the way)
+    and build the forest from them (:func:`llt_jax.route_forest`'s algorithm,
+    O(K log N)) while a helper thread touches the fresh output buffer (page faults, a
+    large share of the time for big N). Graphs with more than about
+    ``SPARSE_WORDS_PER_ROW`` links per row, where dense Prim (N steps of O(N)) is
+    faster, take Prim with the checks on the helper thread. Under ``jax.jit`` the Prim
+    computation traces into the caller's program (checks skipped). Every way gives
+    the same matrix.
 
     Args:
       llt: (N, N) symmetric link lifetimes, seconds; a link exists where LLT > 0;
@@ -195,10 +255,18 @@ def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
     if is_tracer(x):
         return bottleneck_matrix(x)
     buf = _on_side_thread(_touched_like_jit, x)
-    flags = _on_side_thread(value_flags, x) if validate else None
-    order, w = _prim_order_jit(x)
-    out = _fill_jit(buf.result(), order, w)
-    if flags is not None:
-        raise_for_flags(*flags.result(), "llt")
-    return out
+    try:
+        links = matrix_links(np.asarray(x), validate)
+    except ValueError:
+        buf.result()
+        raise
+    if links is None:                                   # dense graph: Prim
+        flags = _on_side_thread(value_flags, x) if validate else None
+        order, w = _prim_order_jit(x)
+        out = _fill_jit(buf.result(), order, w)
+        if flags is not None:
+            raise_for_flags(*flags.result(), "llt")
+        return out
+    order, w, _, _ = spanning_order(*links, n)
+    return _fill_jit(buf.result(), jnp.asarray(order, jnp.int32), jnp.asarray(w, x.dtype))
 
