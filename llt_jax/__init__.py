@@ -37,6 +37,8 @@ _EXPORTS = {
     "routing.dense": ["route_lifetimes"],
     "routing.paths": ["widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
                       "route_from_predecessors", "route_lifetime"],
+    "routing.forest": ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
+                       "route_lifetimes_from", "forest_route"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
     "plans": ["Plan", "plan_positions", "plan_state", "segment_counts"],
@@ -82,6 +84,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
                             plan_links, recomputation_table, recompute_lifetimes)
     from .routing.checks import validate_llt  # noqa: F401
     from .routing.dense import route_lifetimes  # noqa: F401
+    from .routing.forest import (LinkAdjacency, RouteForest, forest_route,  # noqa: F401
+                                 route_forest, route_lifetime_between, route_lifetimes_from)
     from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
                                     differentiable_route_lifetimes)
     from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401

@@ -18,6 +18,7 @@ import pytest
 
 import llt_jax as R
 from llt_jax.cli import routes as routes_cli
+from llt_jax.routing import dense
 
 INF = math.inf
 
@@ -229,6 +230,49 @@ def test_jit_and_validate_off():
     expect = fw_maxmin(w)
     np.testing.assert_array_equal(np.asarray(jax.jit(R.route_lifetimes)(jnp.asarray(w))), expect)
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w, validate=False)), expect)
+
+
+def _prim_calls(monkeypatch):
+    """Count the calls of dense Prim made by route_lifetimes."""
+    calls = []
+    prim = dense._prim_order_jit
+
+    def spy(x):
+        calls.append(x.shape[0])
+        return prim(x)
+
+    monkeypatch.setattr(dense, "_prim_order_jit", spy)
+    return calls
+
+
+@pytest.mark.parametrize("force_prim", [False, True])
+def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
+    calls = _prim_calls(monkeypatch)
+    if force_prim:
+        monkeypatch.setattr(dense, "SPARSE_WORDS_PER_ROW", -1)
+    rng = np.random.default_rng(13)
+    cases = [random_graph(rng, n, p) for n in (9, 70) for p in (0.05, 0.3, 0.9)]
+    cases += [geometric_graph(rng, 70), np.zeros((9, 9))]
+    for w in cases:
+        np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
+    assert len(calls) == (len(cases) if force_prim else 0)
+    for w, msg in BAD_MATRICES[3:9]:
+        with pytest.raises(ValueError, match=msg):
+            R.route_lifetimes(w)
+
+
+def test_dense_graph_takes_prim(monkeypatch):
+    calls = _prim_calls(monkeypatch)
+    rng = np.random.default_rng(14)
+    n = 8 * dense.SPARSE_WORDS_PER_ROW + 8       # complete graph: n / 8 words per row
+    w = rng.choice([1.0, 2.0, 5.0, INF], (n, n))
+    w = np.triu(w, 1) + np.triu(w, 1).T
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
+    assert calls == [n]
+    calls.clear()
+    sparse = geometric_graph(rng, n)
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
+    assert calls == []
 
 
 # --------------------------------------------------------------------------- dtypes

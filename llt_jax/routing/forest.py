@@ -34,12 +34,12 @@ import numpy as np
 
 from .checks import check_node
 
-__all__ = ["RouteForest", "Adjacency", "route_forest", "route_lifetime_between",
+__all__ = ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
            "route_lifetimes_from", "forest_route", "merge_order", "maximum_forest",
            "leaf_order", "spanning_order"]
 
 
-class Adjacency(NamedTuple):
+class LinkAdjacency(NamedTuple):
     """All links as a CSR adjacency (each link listed from both ends).
 
     Attributes:
@@ -69,7 +69,7 @@ class RouteForest(NamedTuple):
       tree: (M, 2) int64, the forest's links (i < j), M = N - C, by decreasing
         lifetime (ties by input row).
       tree_lifetime: (M,) float, their lifetimes, seconds.
-      links: :class:`Adjacency` of all links with LLT > 0 (for :func:`forest_route`).
+      links: :class:`LinkAdjacency` of all links with LLT > 0 (for :func:`forest_route`).
     """
 
     order: np.ndarray
@@ -79,7 +79,7 @@ class RouteForest(NamedTuple):
     table: np.ndarray
     tree: np.ndarray
     tree_lifetime: np.ndarray
-    links: Adjacency
+    links: LinkAdjacency
 
 
 # --------------------------------------------------------------------------- input
@@ -333,7 +333,7 @@ def _sparse_table(gap: np.ndarray) -> np.ndarray:
     return table
 
 
-def _adjacency(lo, hi, w, n: int) -> Adjacency:
+def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
     """CSR of the links from both ends, rows by node (order within a row unspecified)."""
     src = np.concatenate([lo, hi])
     dst = np.concatenate([hi, lo])
@@ -349,7 +349,7 @@ def _adjacency(lo, hi, w, n: int) -> Adjacency:
     counts = np.bincount(src, minlength=n)
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
-    return Adjacency(indptr, dst[slot], life[slot])
+    return LinkAdjacency(indptr, dst[slot], life[slot])
 
 
 def route_forest(pairs, lifetimes, n_uavs) -> RouteForest:
@@ -466,7 +466,7 @@ def route_lifetimes_from(forest: RouteForest, src) -> np.ndarray:
     return along[f.position]
 
 
-def _bfs(links: Adjacency, src: int, dst: int, t) -> np.ndarray:
+def _bfs(links: LinkAdjacency, src: int, dst: int, t) -> np.ndarray:
     """Predecessors of a breadth-first search from src over links with LLT >= t, until dst.
 
     Level by level; a node's predecessor is its lowest-id neighbour one hop closer to
