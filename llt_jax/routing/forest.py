@@ -178,10 +178,11 @@ def _index_dtype(*sizes: int) -> type:
 def merge_order(w: np.ndarray) -> np.ndarray:
     """Permutation of the links by decreasing lifetime, ties by increasing row.
 
-    An unstable argsort (much faster than a stable one on this many floats), then the
-    runs of equal lifetimes, if any, re-sorted by row with one packed integer sort.
+    An unstable argsort (much faster than a stable one on this many floats), reversed,
+    then the runs of equal lifetimes, if any, re-sorted by row with one packed integer
+    sort.
     """
-    order = np.argsort(-w)
+    order = np.argsort(w)[::-1].copy()
     ws = w[order]
     tie = np.flatnonzero(ws[1:] == ws[:-1])
     if tie.size:
@@ -247,15 +248,26 @@ def maximum_forest(lo, hi, n: int) -> np.ndarray:
     return np.sort(np.concatenate(chosen)) if chosen else np.zeros(0, np.int64)
 
 
+#: Stop the vectorised rounds of :func:`leaf_order` once a round merges fewer than this
+#: share of the remaining links (a merge in the Python loop costs ~20x one in a round).
+_ROUND_SHARE = 0.05
+
+
 def leaf_order(a, b, x, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Leaf order of the Kruskal reconstruction tree of a forest, and the gaps.
 
     Merging the forest links in the given order (decreasing lifetime), each merge
     appends one component's leaf list to the other's (the one with the larger smallest
     id goes second), and the merge lifetime becomes the gap in front of the appended
-    list. Union-find with path halving whose roots are the list heads, i.e. each
-    component's smallest id (so only tails are stored): a loop over the M <= N - 1
-    forest links, not the K links. Components are laid out by their smallest id.
+    list. The lists live in a union-find whose roots are the list heads, i.e. each
+    component's smallest id (so only tails are stored).
+
+    Merges run in two stages. First vectorised rounds: a link that comes before every
+    other remaining link at both its ends (in merge order) merges two components that
+    no earlier link touches, so all such links merge at once (a matching); ~70 % of a
+    swarm's forest goes this way in a few rounds. The rest run in merge order in a
+    Python loop with path halving, over at most the M <= N - 1 forest links, never the
+    K links. Components are laid out by their smallest id.
 
     Args:
       a, b: (M,) int node ids of the forest links, in merge order (decreasing lifetime).
@@ -267,27 +279,46 @@ def leaf_order(a, b, x, n: int) -> tuple[np.ndarray, np.ndarray]:
       with ``B[order[i], order[j]] = min(gap[i+1 .. j])`` for i < j; ``gap[0] = inf``,
       0 where a component starts.
     """
-    parent = list(range(n))
-    tail = list(range(n))
-    nxt = [-1] * n                   # next leaf in the merged list
-    joined = [-1] * n                # the merge (index into x) in front of a list head
-    for k, (u, v) in enumerate(zip(np.asarray(a).tolist(), np.asarray(b).tolist())):
-        while parent[u] != u:
-            parent[u] = u = parent[parent[u]]
-        while parent[v] != v:
-            parent[v] = v = parent[parent[v]]
-        if v < u:
-            u, v = v, u
-        nxt[tail[u]] = v
-        joined[v] = k
-        parent[v] = u
-        tail[u] = tail[v]
+    it = _index_dtype(n)
+    parent = np.arange(n, dtype=it)
+    tail = np.arange(n, dtype=it)
+    nxt = np.full(n, -1, it)                    # next leaf in the merged list
+    joined = np.full(n, -1, np.int64)           # the merge (index into x) in front of a head
+    u, v = np.minimum(a, b).astype(it), np.maximum(a, b).astype(it)  # roots of the ends
+    k = np.arange(u.shape[0])
+    while k.size:
+        first = np.full(n, k.size, np.int64)    # first remaining link at each root
+        np.minimum.at(first, u, k)
+        np.minimum.at(first, v, k)
+        now = (first[u] == k) & (first[v] == k)
+        if now.sum() < _ROUND_SHARE * k.size:
+            break
+        hu, hv = u[now], v[now]                 # distinct roots, hu < hv
+        nxt[tail[hu]] = hv
+        tail[hu] = tail[hv]
+        parent[hv] = hu
+        joined[hv] = k[now]
+        later = ~now
+        u, v, k = parent[u[later]], parent[v[later]], k[later]   # roots again: one step
+        u, v = np.minimum(u, v), np.maximum(u, v)
+    parent, tail, nxt, joined = parent.tolist(), tail.tolist(), nxt.tolist(), joined.tolist()
+    for q, p, r in zip(k.tolist(), u.tolist(), v.tolist()):
+        while parent[p] != p:
+            parent[p] = p = parent[parent[p]]
+        while parent[r] != r:
+            parent[r] = r = parent[parent[r]]
+        if r < p:
+            p, r = r, p
+        nxt[tail[p]] = r
+        tail[p] = tail[r]
+        parent[r] = p
+        joined[r] = q
     joined = np.asarray(joined, np.int64)
     order = []
-    for v in np.flatnonzero(joined < 0).tolist():      # heads: each component's smallest id
-        while v >= 0:
-            order.append(v)
-            v = nxt[v]
+    for h in np.flatnonzero(joined < 0).tolist():      # heads: each component's smallest id
+        while h >= 0:
+            order.append(h)
+            h = nxt[h]
     order = np.asarray(order, np.int64)
     x = np.asarray(x)
     into = joined[order]
@@ -334,22 +365,30 @@ def _sparse_table(gap: np.ndarray) -> np.ndarray:
 
 
 def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
-    """CSR of the links from both ends, rows by node (order within a row unspecified)."""
-    src = np.concatenate([lo, hi])
-    dst = np.concatenate([hi, lo])
-    life = np.concatenate([w, w])
-    m = src.shape[0]
+    """CSR of the links from both ends, rows by node (order within a row unspecified).
+
+    Entry e < K is link e seen from ``lo``, entry K + e the same link from ``hi``; one
+    sort of packed (node, entry) keys orders them by node (far faster than an argsort).
+    """
+    k = lo.shape[0]
+    m = 2 * k
     bits = max(1, (m - 1).bit_length())
     if m and n.bit_length() + bits <= 64:
-        # one packed key (node, entry) sorts much faster than an argsort
-        packed = np.sort((src.astype(np.uint64) << np.uint64(bits)) | np.arange(m, dtype=np.uint64))
-        slot = (packed & np.uint64((1 << bits) - 1)).astype(np.int64)
+        key = np.empty(m, np.uint64)
+        key[:k], key[k:] = lo, hi
+        key <<= np.uint64(bits)
+        key |= np.arange(m, dtype=np.uint64)
+        key.sort()
+        key &= np.uint64((1 << bits) - 1)
+        entry = key.view(np.int64)
     else:
-        slot = np.argsort(src, kind="stable")
-    counts = np.bincount(src, minlength=n)
+        entry = np.argsort(np.concatenate([lo, hi]), kind="stable")
+    back = entry >= k
+    link = np.where(back, entry - k, entry)
+    neighbour = np.where(back, lo[link], hi[link]).astype(np.int64)
     indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    return LinkAdjacency(indptr, dst[slot], life[slot])
+    np.cumsum(np.bincount(lo, minlength=n) + np.bincount(hi, minlength=n), out=indptr[1:])
+    return LinkAdjacency(indptr, neighbour, w[link])
 
 
 def route_forest(pairs, lifetimes, n_uavs) -> RouteForest:
