@@ -15,7 +15,8 @@ LLT exponential with mean 60 s, 5 % of links +inf):
   ``--networkx-max-links``. Query answers are checked against the SciPy tree
   paths.
 * Dense (N x N matrix): ``llt_jax.route_lifetimes`` (timed warm, with its input
-  checks and without) in float64 and float32, against SciPy
+  checks and without; and with its dense-Prim path forced, for the gain of the
+  forest path) in float64 and float32, against SciPy
   ``minimum_spanning_tree`` on ``-LLT`` with an all-pairs fill from the tree in
   NumPy (tree edges by decreasing LLT, joining two components sets their whole
   block) and networkx (``maximum_spanning_tree`` and, from every node, a walk of
@@ -257,6 +258,7 @@ def bench_dense(n: int, precision: str, args) -> dict:
     import jax.numpy as jnp
 
     from llt_jax import route_lifetimes
+    from llt_jax.routing import dense
 
     dtype = np.float32 if precision == "float32" else np.float64
     w = swarm_like_llt(n, args.degree, seed=args.seed + n, dtype=dtype)
@@ -271,6 +273,13 @@ def bench_dense(n: int, precision: str, args) -> dict:
     t_jax, m_jax, b_jax = timed(ours, args.repeats)
     t_raw, m_raw, _ = timed(lambda: ours(False), args.repeats)
     b_jax = np.asarray(b_jax).astype(np.float64)
+    keep, dense.FOREST_MIN_N = dense.FOREST_MIN_N, n + 1     # the Prim path, same matrix
+    try:
+        ours()
+        t_prim, m_prim, b_prim = timed(ours, args.repeats)
+    finally:
+        dense.FOREST_MIN_N = keep
+    agree_prim = bool(np.array_equal(b_jax, np.asarray(b_prim)))
     t_sp, m_sp, b_sp = timed(lambda: scipy_route(w), args.repeats)
     agree_sp = bool(np.array_equal(b_jax, b_sp))
     t_nx = m_nx = agree_nx = None
@@ -280,6 +289,8 @@ def bench_dense(n: int, precision: str, args) -> dict:
     return {"n": n, "precision": precision, "links": links, "mean_degree": 2 * links / n,
             "jax_s": t_jax, "jax_median_s": m_jax,
             "jax_unchecked_s": t_raw, "jax_unchecked_median_s": m_raw,
+            "prim_s": t_prim, "prim_median_s": m_prim, "prim_over_jax": t_prim / t_jax,
+            "path": "forest" if n >= dense.FOREST_MIN_N else "prim", "agree_prim": agree_prim,
             "scipy_s": t_sp, "scipy_median_s": m_sp,
             "networkx_s": t_nx, "networkx_median_s": m_nx,
             "scipy_over_jax": t_sp / t_jax,
@@ -315,14 +326,19 @@ def print_dense(rows, args, load):
           f"(networkx: best of {max(1, min(args.repeats, 2))}); {os.cpu_count()} CPUs, load "
           f"average {load}" + ("; GLIBC_TUNABLES=" + os.environ["GLIBC_TUNABLES"]
                               if "GLIBC_TUNABLES" in os.environ else ""))
-    print(f"{'N':>6} {'dtype':>7} {'links':>7} {'jax s':>8} {'(median)':>8} {'unchecked':>9} "
-          f"{'scipy s':>8} {'nx s':>8} {'scipy/jax':>9} {'nx/jax':>7}  agree")
+    print(f"{'N':>6} {'dtype':>7} {'links':>7} {'path':>6} {'jax s':>8} {'(median)':>8} "
+          f"{'unchecked':>9} {'prim s':>8} {'scipy s':>8} {'nx s':>8} {'prim/jax':>8} "
+          f"{'scipy/jax':>9} {'nx/jax':>7}  agree")
     for r in rows:
-        agree = "yes" if r["agree_scipy"] and r["agree_networkx"] in (True, None) else "NO"
+        agree = ("yes" if r["agree_scipy"] and r["agree_prim"]
+                 and r["agree_networkx"] in (True, None) else "NO")
         nx_r = _num(r["networkx_over_jax"], 7, ".1f")
-        print(f"{r['n']:>6} {r['precision']:>7} {r['links']:>7} {r['jax_s']:8.4f} "
-              f"{r['jax_median_s']:8.4f} {r['jax_unchecked_s']:9.4f} {r['scipy_s']:8.4f} "
-              f"{_num(r['networkx_s'], 8, '.3f')} {r['scipy_over_jax']:9.1f} {nx_r}  {agree}")
+        print(f"{r['n']:>6} {r['precision']:>7} {r['links']:>7} {r['path']:>6} {r['jax_s']:8.4f} "
+              f"{r['jax_median_s']:8.4f} {r['jax_unchecked_s']:9.4f} {r['prim_s']:8.4f} "
+              f"{r['scipy_s']:8.4f} {_num(r['networkx_s'], 8, '.3f')} {r['prim_over_jax']:8.2f} "
+              f"{r['scipy_over_jax']:9.1f} {nx_r}  {agree}")
+    print("path: the one route_lifetimes took; prim s: the same call with dense Prim forced "
+          "(checks on)")
 
 
 def main(argv=None) -> int:
@@ -375,7 +391,8 @@ def main(argv=None) -> int:
     if dense_rows and skipped:
         print(f"networkx skipped for dense N > {args.networkx_max} (N = "
               f"{', '.join(map(str, skipped))}); raise --networkx-max to include it")
-    ok = all(r["agree_scipy"] and r["agree_networkx"] in (True, None) for r in dense_rows)
+    ok = all(r["agree_scipy"] and r["agree_prim"] and r["agree_networkx"] in (True, None)
+             for r in dense_rows)
     ok &= all(r["agree_scipy"] and r["same_forest_lifetimes"] for r in forest_rows)
     if not ok:
         print("results DISAGREE with a baseline", file=sys.stderr)

@@ -248,8 +248,8 @@ def _prim_calls(monkeypatch):
 @pytest.mark.parametrize("force_prim", [False, True])
 def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
     calls = _prim_calls(monkeypatch)
-    if force_prim:
-        monkeypatch.setattr(dense, "SPARSE_WORDS_PER_ROW", -1)
+    monkeypatch.setattr(dense, "FOREST_MIN_N", 10**9 if force_prim else 0)
+    monkeypatch.setattr(dense, "PRIM_WORD_SHARE", 1.0)
     rng = np.random.default_rng(13)
     cases = [random_graph(rng, n, p) for n in (9, 70) for p in (0.05, 0.3, 0.9)]
     cases += [geometric_graph(rng, 70), np.zeros((9, 9))]
@@ -259,13 +259,21 @@ def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
     for w, msg in BAD_MATRICES[3:9]:
         with pytest.raises(ValueError, match=msg):
             R.route_lifetimes(w)
+    nudged = _with(_sym(4, 10.0), 0, 1, 10.0 * (1 + 1e-7), sym=False)   # within tolerance
+    np.testing.assert_allclose(np.asarray(R.route_lifetimes(nudged)), fw_maxmin(nudged),
+                               rtol=1e-6)
+    tiny = _with(np.zeros((3, 3)), 0, 1, 5e-7, sym=False)                # within atol of 0
+    assert np.asarray(R.route_lifetimes(tiny))[2, 0] == 0.0
+    signed = _with(_sym(3, 2.0), 0, 1, -0.0)                             # -0.0: no link
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(signed)), fw_maxmin(signed))
 
 
 def test_dense_graph_takes_prim(monkeypatch):
     calls = _prim_calls(monkeypatch)
     rng = np.random.default_rng(14)
-    n = 8 * dense.SPARSE_WORDS_PER_ROW + 8       # complete graph: n / 8 words per row
-    w = rng.choice([1.0, 2.0, 5.0, INF], (n, n))
+    n = dense.FOREST_MIN_N
+    w = rng.choice([1.0, 2.0, 5.0, INF], (n, n))     # half of all pairs linked
+    w[rng.random((n, n)) < 0.5] = 0.0
     w = np.triu(w, 1) + np.triu(w, 1).T
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
     assert calls == [n]
@@ -273,6 +281,9 @@ def test_dense_graph_takes_prim(monkeypatch):
     sparse = geometric_graph(rng, n)
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
     assert calls == []
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse[:-1, :-1])),
+                                  fw_maxmin(sparse[:-1, :-1]))          # below FOREST_MIN_N
+    assert calls == [n - 1]
 
 
 # --------------------------------------------------------------------------- dtypes

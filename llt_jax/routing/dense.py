@@ -169,12 +169,14 @@ def _on_side_thread(fn, *args):
     return _pool().submit(call)
 
 
-#: Dense Prim above this many nonzero 8-entry words per row (about that many links per
-#: row in a random-order swarm): then the link list costs more than Prim saves.
-SPARSE_WORDS_PER_ROW = 64
+#: Below this N dense Prim is faster than listing links (fixed costs of the forest).
+FOREST_MIN_N = 1024
+#: Dense Prim when more than this share of the N^2 / 8 eight-entry words of the matrix
+#: hold a link (measured crossover: ~N / 40 links per row in a random-order swarm).
+PRIM_WORD_SHARE = 0.2
 
 
-def matrix_links(x: np.ndarray, validate: bool = True):
+def matrix_links(x: np.ndarray, validate: bool = True, max_words: float = np.inf):
     """The links ``(i, j, LLT)``, i < j, of an LLT matrix in one pass, with its checks.
 
     The nonzero mask is read 8 entries (one 64-bit word) at a time, so the scan costs
@@ -186,10 +188,11 @@ def matrix_links(x: np.ndarray, validate: bool = True):
     Args:
       x: (N, N) float NumPy array.
       validate: raise for NaN, negative or asymmetric entries.
+      max_words: give up (return None, nothing checked) above this many nonzero words.
 
     Returns:
       ``(lo, hi, w)`` NumPy arrays (row-major order; ``w`` from the upper triangle), or
-      None when the matrix has more than ``SPARSE_WORDS_PER_ROW`` nonzero words per row.
+      None.
 
     Raises:
       ValueError: naming ``llt``, as :func:`llt_jax.validate_llt`.
@@ -198,7 +201,7 @@ def matrix_links(x: np.ndarray, validate: bool = True):
     flat = (x != 0).reshape(-1)
     m = flat.size // 8 * 8
     hot = np.flatnonzero(flat[:m].view(np.uint64))
-    if hot.size > SPARSE_WORDS_PER_ROW * n:
+    if hot.size > max_words:
         return None
     r, c = np.nonzero(flat[:m].reshape(-1, 8)[hot])
     idx = np.concatenate([hot[r] * 8 + c, np.flatnonzero(flat[m:]) + m])
@@ -229,11 +232,11 @@ def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
     Eager calls list the K links in one pass over the matrix (checking it on the way)
     and build the forest from them (:func:`llt_jax.route_forest`'s algorithm,
     O(K log N)) while a helper thread touches the fresh output buffer (page faults, a
-    large share of the time for big N). Graphs with more than about
-    ``SPARSE_WORDS_PER_ROW`` links per row, where dense Prim (N steps of O(N)) is
-    faster, take Prim with the checks on the helper thread. Under ``jax.jit`` the Prim
-    computation traces into the caller's program (checks skipped). Every way gives
-    the same matrix.
+    large share of the time for big N). Where dense Prim (N steps of O(N)) is faster,
+    below ``FOREST_MIN_N`` UAVs or with more than about N / 40 links per row
+    (``PRIM_WORD_SHARE``), Prim runs, with the checks on the helper thread. Under
+    ``jax.jit`` the Prim computation traces into the caller's program (checks
+    skipped). Every way gives the same matrix.
 
     Args:
       llt: (N, N) symmetric link lifetimes, seconds; a link exists where LLT > 0;
@@ -255,12 +258,14 @@ def route_lifetimes(llt, *, validate: bool = True) -> jax.Array:
     if is_tracer(x):
         return bottleneck_matrix(x)
     buf = _on_side_thread(_touched_like_jit, x)
-    try:
-        links = matrix_links(np.asarray(x), validate)
-    except ValueError:
-        buf.result()
-        raise
-    if links is None:                                   # dense graph: Prim
+    links = None
+    if n >= FOREST_MIN_N:
+        try:
+            links = matrix_links(np.asarray(x), validate, PRIM_WORD_SHARE * n * n / 8)
+        except ValueError:
+            buf.result()
+            raise
+    if links is None:                                   # small or dense graph: Prim
         flags = _on_side_thread(value_flags, x) if validate else None
         order, w = _prim_order_jit(x)
         out = _fill_jit(buf.result(), order, w)

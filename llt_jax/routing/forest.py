@@ -4,8 +4,8 @@ For swarms too big for an N x N matrix. The route lifetime ``B[s, d] = max over
 routes R of min_{l in R} LLT_l`` is the bottleneck on the path between s and d in a
 maximum spanning forest. The forest comes from Boruvka's algorithm vectorised in
 NumPy (every component takes its longest-lived link at once; O(log N) rounds of
-O(K) work); links are totally ordered by (lifetime descending, then input row), so
-the forest is exactly Kruskal's with a stable sort.
+O(K) work) over links totally ordered by (lifetime descending, then input row), so
+it is exactly Kruskal's with a stable sort.
 
 Queries rest on the leaf order of the Kruskal reconstruction tree: merge the forest
 links in decreasing lifetime, each merge appending one component's leaf list to the
@@ -44,7 +44,7 @@ class LinkAdjacency(NamedTuple):
 
     Attributes:
       indptr: (N + 1,) int64; the links of node v are entries ``indptr[v]:indptr[v+1]``.
-      neighbour: (2K,) int64, the node at the other end.
+      neighbour: (2K,) int32 (int64 from 2**31 nodes), the node at the other end.
       lifetime: (2K,) float, the link's lifetime, seconds.
     """
 
@@ -85,10 +85,10 @@ class RouteForest(NamedTuple):
 # --------------------------------------------------------------------------- input
 
 def _count(n_uavs) -> int:
-    if isinstance(n_uavs, (bool, np.bool_)) or not isinstance(n_uavs, (int, np.integer)):
-        if not (isinstance(n_uavs, np.ndarray) and n_uavs.ndim == 0
-                and np.issubdtype(n_uavs.dtype, np.integer)):
-            raise ValueError(f"n_uavs: expected a non-negative integer, got {n_uavs!r}")
+    whole = isinstance(n_uavs, (int, np.integer)) or (
+        isinstance(n_uavs, np.ndarray) and n_uavs.shape == () and n_uavs.dtype.kind in "iu")
+    if not whole or isinstance(n_uavs, (bool, np.bool_)):
+        raise ValueError(f"n_uavs: expected a non-negative integer, got {n_uavs!r}")
     n = int(n_uavs)
     if n < 0:
         raise ValueError(f"n_uavs: expected a non-negative integer, got {n}")
@@ -103,7 +103,8 @@ def _float_dtype(dtype: np.dtype) -> np.dtype:
 
 
 def _checked_links(pairs, lifetimes, n_uavs):
-    """Validated ``(lo, hi, w, n)``: lo < hi int64, w > 0 float; zero-lifetime rows dropped."""
+    """Validated ``(lo, hi, w, n)``: int node ids lo < hi, lifetimes w > 0 (rows with
+    lifetime 0, i.e. no link, dropped)."""
     n = _count(n_uavs)
     try:
         p = np.asarray(pairs)
@@ -385,7 +386,7 @@ def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
         entry = np.argsort(np.concatenate([lo, hi]), kind="stable")
     back = entry >= k
     link = np.where(back, entry - k, entry)
-    neighbour = np.where(back, lo[link], hi[link]).astype(np.int64)
+    neighbour = np.where(back, lo[link], hi[link])
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(lo, minlength=n) + np.bincount(hi, minlength=n), out=indptr[1:])
     return LinkAdjacency(indptr, neighbour, w[link])
