@@ -17,10 +17,11 @@ order of the Kruskal reconstruction tree of the maximum spanning forest, with
 (for Prim, an out-cut argument gives ``<=``; every key taken between a node's
 parent and the node is at least the node's own key, which gives ``>=``; for
 Kruskal, every component of the links with ``LLT >= t`` is a contiguous run of
-leaves). A swarm's LLT graph has ~5N links, not N^2, so the sparse route is the
-default: one pass over the matrix lists the links (and checks them), Boruvka and
-the Kruskal order take O(K log N) and O(N); dense Prim (N dependent steps of
-O(N)) remains for dense graphs and under ``jax.jit``. The fill writes each row
+leaves). A swarm's LLT graph has ~5N links, not N^2, so from ``FOREST_MIN_N``
+UAVs the sparse route is the default: one pass over the matrix lists the links
+(and checks them), Boruvka and the Kruskal order take O(K log N) and ~O(N);
+dense Prim (N dependent steps of O(N)) remains for small N, dense graphs and
+under ``jax.jit``. The fill writes each row
 once, a block of 64 positions at a time (a range minimum splits into an
 in-block suffix, whole blocks, and an in-block prefix), with no transpose of the
 N x N matrix. A key of 0 means no link into the tree: the node starts a new

@@ -249,6 +249,33 @@ def maximum_forest(lo, hi, n: int) -> np.ndarray:
     return np.sort(np.concatenate(chosen)) if chosen else np.zeros(0, np.int64)
 
 
+def _list_order(nxt: np.ndarray, heads: np.ndarray) -> np.ndarray:
+    """The nodes of linked lists laid end to end, lists in the order of ``heads``.
+
+    List ranking by pointer doubling: ``d[v]`` (hops from v to its list's tail) and
+    the tail itself in O(log length) vectorised rounds; then v's position is its
+    list's offset plus ``length - 1 - d[v]``.
+    """
+    n = nxt.shape[0]
+    end = nxt < 0
+    ptr = np.where(end, np.arange(n), nxt)
+    d = (~end).astype(np.int64)
+    while True:
+        jump = ptr[ptr]
+        if np.array_equal(jump, ptr):
+            break
+        d += d[ptr]
+        ptr = jump
+    length = d[heads] + 1
+    start = np.empty(n, np.int64)                     # per tail: its list's offset
+    start[ptr[heads]] = np.cumsum(length) - length
+    last = np.empty(n, np.int64)
+    last[ptr[heads]] = length - 1
+    order = np.empty(n, np.int64)
+    order[start[ptr] + last[ptr] - d] = np.arange(n)
+    return order
+
+
 #: Stop the vectorised rounds of :func:`leaf_order` once a round merges fewer than this
 #: share of the remaining links (a merge in the Python loop costs ~20x one in a round).
 _ROUND_SHARE = 0.05
@@ -268,7 +295,7 @@ def leaf_order(a, b, x, n: int) -> tuple[np.ndarray, np.ndarray]:
     no earlier link touches, so all such links merge at once (a matching); ~70 % of a
     swarm's forest goes this way in a few rounds. The rest run in merge order in a
     Python loop with path halving, over at most the M <= N - 1 forest links, never the
-    K links. Components are laid out by their smallest id.
+    K links. Components are laid out by their smallest id (list ranking, vectorised).
 
     Args:
       a, b: (M,) int node ids of the forest links, in merge order (decreasing lifetime).
@@ -315,12 +342,7 @@ def leaf_order(a, b, x, n: int) -> tuple[np.ndarray, np.ndarray]:
         parent[r] = p
         joined[r] = q
     joined = np.asarray(joined, np.int64)
-    order = []
-    for h in np.flatnonzero(joined < 0).tolist():      # heads: each component's smallest id
-        while h >= 0:
-            order.append(h)
-            h = nxt[h]
-    order = np.asarray(order, np.int64)
+    order = _list_order(np.asarray(nxt, np.int64), np.flatnonzero(joined < 0))
     x = np.asarray(x)
     into = joined[order]
     gap = np.zeros(n, x.dtype)
