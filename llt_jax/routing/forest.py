@@ -532,28 +532,22 @@ def _bfs(links: LinkAdjacency, src: int, dst: int, t) -> np.ndarray:
     """Predecessors of a breadth-first search from src over links with LLT >= t, until dst.
 
     Level by level; a node's predecessor is its lowest-id neighbour one hop closer to
-    src (the frontier is kept sorted, so the first occurrence has the lowest id).
+    src (a minimum over the new level's entries, ``np.minimum.at``).
     """
     n = links.indptr.shape[0] - 1
-    pred = np.full(n, -1, np.int64)
-    seen = np.zeros(n, bool)
-    seen[src] = True
+    pred = np.full(n, n, np.int64)          # n: not reached
+    pred[src] = src
     frontier = np.array([src], np.int64)
-    while frontier.size and not seen[dst]:
+    while frontier.size and pred[dst] == n:
         start = links.indptr[frontier]
         count = links.indptr[frontier + 1] - start
-        total = int(count.sum())
-        if total == 0:
-            break
         owner = np.repeat(frontier, count)
-        base = np.repeat(start - (np.cumsum(count) - count), count)
-        entry = base + np.arange(total)
+        entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner.size)
         nb = links.neighbour[entry]
-        ok = (links.lifetime[entry] >= t) & ~seen[nb]
+        ok = (links.lifetime[entry] >= t) & (pred[nb] == n)
         nb, owner = nb[ok], owner[ok]
-        frontier, first = np.unique(nb, return_index=True)
-        pred[frontier] = owner[first]
-        seen[frontier] = True
+        np.minimum.at(pred, nb, owner)      # links are distinct: one entry per (owner, nb)
+        frontier = nb[pred[nb] == owner]
     return pred
 
 
