@@ -255,7 +255,11 @@ def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
     cases += [geometric_graph(rng, 70), np.zeros((9, 9))]
     for w in cases:
         np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
-    assert len(calls) == (len(cases) if force_prim else 0)
+        w32 = w.astype(np.float32)
+        got = R.route_lifetimes(w32)
+        assert got.dtype == jnp.float32
+        np.testing.assert_array_equal(np.asarray(got), fw_maxmin(w32).astype(np.float32))
+    assert len(calls) == (2 * len(cases) if force_prim else 0)
     for w, msg in BAD_MATRICES[3:9]:
         with pytest.raises(ValueError, match=msg):
             R.route_lifetimes(w)
@@ -271,7 +275,8 @@ def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
 def test_dense_graph_takes_prim(monkeypatch):
     calls = _prim_calls(monkeypatch)
     rng = np.random.default_rng(14)
-    n = dense.FOREST_MIN_N
+    n = 400                                          # a smaller threshold keeps FW quick
+    monkeypatch.setattr(dense, "FOREST_MIN_N", n)
     w = rng.choice([1.0, 2.0, 5.0, INF], (n, n))     # half of all pairs linked
     w[rng.random((n, n)) < 0.5] = 0.0
     w = np.triu(w, 1) + np.triu(w, 1).T
@@ -281,9 +286,9 @@ def test_dense_graph_takes_prim(monkeypatch):
     sparse = geometric_graph(rng, n)
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
     assert calls == []
-    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse[:-1, :-1])),
-                                  fw_maxmin(sparse[:-1, :-1]))          # below FOREST_MIN_N
-    assert calls == [n - 1]
+    monkeypatch.setattr(dense, "FOREST_MIN_N", n + 1)                  # now below it
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
+    assert calls == [n]
 
 
 # --------------------------------------------------------------------------- dtypes
