@@ -135,8 +135,9 @@ def _checked_links(pairs, lifetimes, n_uavs):
             raise ValueError(f"pairs: node ids must be in [0, {n}) (n_uavs = {n}); row {bad} "
                              f"is {p[bad].tolist()}")
         it = _index_dtype(n)
-        i, j = p[:, 0].astype(it), p[:, 1].astype(it)
-        lo, hi = np.minimum(i, j), np.maximum(i, j)
+        lo, hi = p[:, 0].astype(it), p[:, 1].astype(it)
+        swap = lo > hi
+        lo[swap], hi[swap] = hi[swap], lo[swap]
         self_links = lo == hi
         if self_links.any():
             bad = int(np.flatnonzero(self_links)[0])
@@ -147,7 +148,10 @@ def _checked_links(pairs, lifetimes, n_uavs):
             bad = int(np.flatnonzero(bad_w)[0])
             raise ValueError(f"lifetimes: must be >= 0 seconds (inf = never breaks) and not "
                              f"NaN; row {bad} is {w[bad]}")
-        key = np.sort(lo.astype(np.uint64) * np.uint64(n) + hi.astype(np.uint64))
+        key = lo.astype(np.uint64)           # one buffer: key = lo * n + hi, sorted in place
+        key *= np.uint64(n)
+        np.add(key, hi, out=key, casting="unsafe")
+        key.sort()
         same = key[1:] == key[:-1]
         if same.any():
             dup = int(key[1:][same][0])
@@ -183,7 +187,7 @@ def merge_order(w: np.ndarray) -> np.ndarray:
     then the runs of equal lifetimes, if any, re-sorted by row with one packed integer
     sort.
     """
-    order = np.argsort(w)[::-1].copy()
+    order = np.argsort(w)[::-1]
     ws = w[order]
     tie = np.flatnonzero(ws[1:] == ws[:-1])
     if tie.size:
@@ -218,7 +222,8 @@ def maximum_forest(lo, hi, n: int) -> np.ndarray:
       (M,) ranks of the forest links, ascending (merge order); M = N - components.
     """
     it = _index_dtype(n, lo.shape[0])
-    rank = np.arange(lo.shape[0], dtype=it)
+    count = np.arange(max(n, lo.shape[0]), dtype=it)    # 0, 1, 2, ... sliced each round
+    rank = count[:lo.shape[0]].copy()
     cu, cv = lo.astype(it), hi.astype(it)    # component ids of the link ends
     c = n                                     # components
     chosen = []
@@ -229,19 +234,19 @@ def maximum_forest(lo, hi, n: int) -> np.ndarray:
         if rank.size == 0:
             break
         first = np.full(c, rank.size, it)     # each component's first link (entry index)
-        entry = np.arange(rank.size, dtype=it)
+        entry = count[:rank.size]
         np.minimum.at(first, cu, entry)
         np.minimum.at(first, cv, entry)
         has = np.flatnonzero(first < rank.size).astype(it)
         j = first[has]
         other = np.where(cu[j] == has, cv[j], cu[j])
-        ptr = np.arange(c, dtype=it)
+        ptr = count[:c].copy()
         ptr[has] = other
         root = (ptr[other] == has) & (has < other)    # chosen by both: lower id is root
         ptr[has[root]] = has[root]
         chosen.append(rank[j[~root]])
         ptr = _jump(ptr)
-        tops = ptr == np.arange(c)
+        tops = ptr == count[:c]
         dense = (np.cumsum(tops) - 1).astype(it)      # renumber roots 0 .. c' - 1
         c = int(dense[-1]) + 1
         new = dense[ptr]
@@ -407,11 +412,12 @@ def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
     else:
         entry = np.argsort(np.concatenate([lo, hi]), kind="stable")
     back = entry >= k
-    link = np.where(back, entry - k, entry)
-    neighbour = np.where(back, lo[link], hi[link])
+    entry[back] -= k                        # now the link of each entry
+    neighbour = hi[entry]
+    neighbour[back] = lo[entry[back]]
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(lo, minlength=n) + np.bincount(hi, minlength=n), out=indptr[1:])
-    return LinkAdjacency(indptr, neighbour, w[link])
+    return LinkAdjacency(indptr, neighbour, w[entry])
 
 
 def route_forest(pairs, lifetimes, n_uavs) -> RouteForest:
