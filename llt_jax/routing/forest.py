@@ -262,9 +262,10 @@ def _list_order(nxt: np.ndarray, heads: np.ndarray) -> np.ndarray:
     list's offset plus ``length - 1 - d[v]``.
     """
     n = nxt.shape[0]
+    it = _index_dtype(n)
     end = nxt < 0
-    ptr = np.where(end, np.arange(n), nxt)
-    d = (~end).astype(np.int64)
+    ptr = np.where(end, np.arange(n, dtype=it), nxt.astype(it))
+    d = (~end).astype(it)
     while True:
         jump = ptr[ptr]
         if np.array_equal(jump, ptr):
@@ -318,9 +319,9 @@ def leaf_order(a, b, x, n: int) -> tuple[np.ndarray, np.ndarray]:
     nxt = np.full(n, -1, it)                    # next leaf in the merged list
     joined = np.full(n, -1, np.int64)           # the merge (index into x) in front of a head
     u, v = np.minimum(a, b).astype(it), np.maximum(a, b).astype(it)  # roots of the ends
-    k = np.arange(u.shape[0])
+    k = np.arange(u.shape[0], dtype=it)
     while k.size:
-        first = np.full(n, k.size, np.int64)    # first remaining link at each root
+        first = np.full(n, k.size, k.dtype)     # first remaining link at each root
         np.minimum.at(first, u, k)
         np.minimum.at(first, v, k)
         now = (first[u] == k) & (first[v] == k)
