@@ -18,6 +18,7 @@ import pytest
 
 import llt_jax as R
 from llt_jax.cli import routes as routes_cli
+from llt_jax.routing import dense
 
 INF = math.inf
 
@@ -229,6 +230,65 @@ def test_jit_and_validate_off():
     expect = fw_maxmin(w)
     np.testing.assert_array_equal(np.asarray(jax.jit(R.route_lifetimes)(jnp.asarray(w))), expect)
     np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w, validate=False)), expect)
+
+
+def _prim_calls(monkeypatch):
+    """Count the calls of dense Prim made by route_lifetimes."""
+    calls = []
+    prim = dense._prim_order_jit
+
+    def spy(x):
+        calls.append(x.shape[0])
+        return prim(x)
+
+    monkeypatch.setattr(dense, "_prim_order_jit", spy)
+    return calls
+
+
+@pytest.mark.parametrize("force_prim", [False, True])
+def test_forest_and_prim_paths_match_floyd_warshall(monkeypatch, force_prim):
+    calls = _prim_calls(monkeypatch)
+    monkeypatch.setattr(dense, "FOREST_MIN_N", 10**9 if force_prim else 0)
+    monkeypatch.setattr(dense, "PRIM_WORD_SHARE", 1.0)
+    rng = np.random.default_rng(13)
+    cases = [random_graph(rng, n, p) for n in (9, 70) for p in (0.05, 0.3, 0.9)]
+    cases += [geometric_graph(rng, 70), np.zeros((9, 9))]
+    for w in cases:
+        np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
+        w32 = w.astype(np.float32)
+        got = R.route_lifetimes(w32)
+        assert got.dtype == jnp.float32
+        np.testing.assert_array_equal(np.asarray(got), fw_maxmin(w32).astype(np.float32))
+    assert len(calls) == (2 * len(cases) if force_prim else 0)
+    for w, msg in BAD_MATRICES[3:9]:
+        with pytest.raises(ValueError, match=msg):
+            R.route_lifetimes(w)
+    nudged = _with(_sym(4, 10.0), 0, 1, 10.0 * (1 + 1e-7), sym=False)   # within tolerance
+    np.testing.assert_allclose(np.asarray(R.route_lifetimes(nudged)), fw_maxmin(nudged),
+                               rtol=1e-6)
+    tiny = _with(np.zeros((3, 3)), 0, 1, 5e-7, sym=False)                # within atol of 0
+    assert np.asarray(R.route_lifetimes(tiny))[2, 0] == 0.0
+    signed = _with(_sym(3, 2.0), 0, 1, -0.0)                             # -0.0: no link
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(signed)), fw_maxmin(signed))
+
+
+def test_dense_graph_takes_prim(monkeypatch):
+    calls = _prim_calls(monkeypatch)
+    rng = np.random.default_rng(14)
+    n = 400                                          # a smaller threshold keeps FW quick
+    monkeypatch.setattr(dense, "FOREST_MIN_N", n)
+    w = rng.choice([1.0, 2.0, 5.0, INF], (n, n))     # half of all pairs linked
+    w[rng.random((n, n)) < 0.5] = 0.0
+    w = np.triu(w, 1) + np.triu(w, 1).T
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(w)), fw_maxmin(w))
+    assert calls == [n]
+    calls.clear()
+    sparse = geometric_graph(rng, n)
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
+    assert calls == []
+    monkeypatch.setattr(dense, "FOREST_MIN_N", n + 1)                  # now below it
+    np.testing.assert_array_equal(np.asarray(R.route_lifetimes(sparse)), fw_maxmin(sparse))
+    assert calls == [n]
 
 
 # --------------------------------------------------------------------------- dtypes
