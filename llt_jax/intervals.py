@@ -41,15 +41,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import bucket, padded
-from .engine.candidates import candidates, count_candidates
+from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, arc_pieces, straight_pieces
+from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
 from .lifetimes import DEFAULT_TOL, uav_ranges
 from .motion import advance_swarm, kinematics
 from .plans import Plan, positions_at, take_segments
 from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
+
+CHUNK_UAV_WINDOWS = 4096   # (UAV, window) spheres swept per chunk: its arrays stay in cache
+CALL = 4096                # rows per kernel call (padded): one compile for every size
 
 
 class LinkIntervals(NamedTuple):
@@ -141,129 +144,56 @@ def _segment_states(plan: Plan, uav, seg, t):
     return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
 
 
+def _calls(m: int, fill_from, *arrays):
+    """Chunks of :data:`CALL` rows of host arrays, the last padded with the row
+    ``fill_from``: (rows in the chunk, padded arrays) per call; one compile serves all."""
+    for lo, hi in chunks(m, CALL):
+        yield hi - lo, [padded(x[lo:hi], CALL, x[fill_from]) for x in arrays]
+
+
 def _states_at(plan: Plan, uav, seg, t):
-    """:func:`_segment_states` on host arrays, bucket-padded (one compile per size class)."""
-    m = uav.shape[0]
-    size = bucket(max(m, 1))
-    out = _segment_states(plan, padded(uav, size, 0), padded(seg, size, 0),
-                          padded(t, size, float(plan.start[0, 0])))
-    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:m], out)
+    """:func:`_segment_states` on host arrays, NumPy out."""
+    outs = [jax.tree_util.tree_map(lambda a, c=c: np.asarray(a)[:c],
+                                   _segment_states(plan, *args))
+            for c, args in _calls(uav.shape[0], 0, uav, seg, t)]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs) if outs else \
+        _segment_states(plan, uav, seg, t)
 
 
-@jax.jit
-def _count_window_pairs(centers, width):
-    valid = jnp.ones(centers.shape[1], bool)
-    return jax.vmap(lambda c, w: count_candidates(c, w, valid))(centers, width)
+def _straight(D0, W, r, t0, t1):
+    """In-range pieces (up, down, has) of straight/straight epochs with relative state
+    (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`).
 
-
-def _window_pairs_kernel(centers, radii, ranges, width, slack, size):
-    valid = jnp.ones(centers.shape[1], bool)
-    ci, cj, count = jax.vmap(lambda c, w: candidates(c, w, valid, size))(centers, width)
-    k = jnp.arange(centers.shape[0])[:, None]
-    d = centers[k, ci] - centers[k, cj]
-    reach = jnp.minimum(ranges[ci], ranges[cj]) + radii[k, ci] + radii[k, cj] + slack
-    near = (jnp.sum(d * d, -1) < reach * reach) & (jnp.arange(size) < count[:, None])
-    return ci, cj, near & (ci != cj)
-
-
-_window_pairs = jax.jit(_window_pairs_kernel, static_argnames=("size",))
-
-
-@jax.jit
-def _straight_kernel(pos, vel, seg_start, gi, gj, t0, t1, r):
-    """Closed-form in-range pieces of straight/straight epochs (absolute times)."""
-    def at(g):
-        return pos[g] + vel[g] * (t0 - seg_start[g])[:, None]
-    length = t1 - t0
-    a, b, has = straight_pieces(at(gi) - at(gj), vel[gi] - vel[gj], r, length)
-    return a, b, has, a == 0, b == length
-
-
-def _straight_epochs(table, gi, gj, t0, t1, r):
-    m = gi.shape[0]
-    size = bucket(max(m, 1))
-    a, b, has, at_start, at_end = (np.asarray(x)[:m] for x in _straight_kernel(
-        *table, padded(gi, size, 0), padded(gj, size, 0), padded(t0, size, 0.0),
-        padded(t1, size, 1.0), padded(r, size, 1.0)))
-    # the epoch's own (float64) ends where the piece touches them: pieces that meet at a
-    # change or a window edge then share that number exactly
+    A piece touching an epoch end gets that end's own float64 value, so that pieces
+    meeting at a change or a window edge share one number exactly."""
+    m = r.shape[0]
+    a, b, has = (np.empty(m, np.float64), np.empty(m, np.float64), np.empty(m, bool))
+    lo = 0
+    for c, args in _calls(m, 0, D0, W, r, t1 - t0):
+        out = straight_pieces(*args)
+        for dst, src in zip((a, b, has), out):
+            dst[lo:lo + c] = np.asarray(src)[:c]
+        lo += c
+    at_start, at_end = a == 0, b == (t1 - t0)
     return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has
 
 
 # --------------------------------------------------------------------------- steps
 
-class _Pieces(NamedTuple):
-    """Per UAV, the window cut at its segment changes: flat, sorted by (uav, time)."""
+class _Epochs(NamedTuple):
+    """Epochs of candidate (window, pair)s, grouped by candidate, in time order within one."""
 
-    uav: np.ndarray
-    seg: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    window: np.ndarray
-    first: np.ndarray      # (N, K) index of the first piece of each (UAV, window)
-    count: np.ndarray      # (N, K) number of pieces of each (UAV, window)
-
-
-def _uav_pieces(start: np.ndarray, edges: np.ndarray) -> _Pieces:
-    n, s = start.shape
-    k = edges.shape[0] - 1
-    t_s, t_e = edges[0], edges[-1]
-    change = (np.arange(s)[None, :] >= 1) & (start > t_s) & (start < t_e)
-    cu, cs = np.nonzero(change)
-    eu = np.repeat(np.arange(n), k + 1)
-    uav = np.concatenate([eu, cu])
-    t = np.concatenate([np.tile(edges, n), start[cu, cs]])
-    tag = np.concatenate([np.zeros(eu.shape[0], np.int8), np.ones(cu.shape[0], np.int8)])
-    order = np.lexsort((tag, t, uav))
-    uav, t, tag = uav[order], t[order], tag[order]
-    # segment at each point: the one holding at t_s, plus the changes passed so far
-    sizes = k + 1 + np.bincount(cu, minlength=n)
-    block = np.cumsum(sizes) - sizes
-    passed = np.cumsum(tag)
-    before = np.where(block > 0, passed[np.maximum(block - 1, 0)], 0)
-    seg = np.maximum(np.sum(start <= t_s, axis=1) - 1, 0)[uav] + passed - before[uav]
-    window = np.where(tag == 0, np.searchsorted(edges, t, side="left"),
-                      np.searchsorted(edges, t, side="right") - 1)
-    keep = np.r_[uav[1:] == uav[:-1], False]          # every point but each UAV's t_e edge
-    nxt = np.minimum(np.arange(t.shape[0]) + 1, t.shape[0] - 1)
-    pu, pseg, pa, pb, pw = uav[keep], seg[keep], t[keep], t[nxt][keep], window[keep]
-    count = np.bincount(pu * k + pw, minlength=n * k).reshape(n, k)
-    first = (np.cumsum(count.ravel()) - count.ravel()).reshape(n, k)
-    return _Pieces(pu, pseg, pa, pb, pw, first, count)
+    owner: np.ndarray     # index of the candidate (window, pair)
+    i: np.ndarray
+    j: np.ndarray
+    si: np.ndarray        # segment of UAV i
+    sj: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
 
 
-def _spheres(plan: Plan, pieces: _Pieces, edges: np.ndarray, fields: dict):
-    """(K, N, 3) centres and (K, N) radii of each UAV's bounding sphere per window."""
-    mids = 0.5 * (edges[:-1] + edges[1:])
-    centers = np.asarray(positions_at(plan, jnp.asarray(mids, plan.start.dtype)))  # (K, N, 3)
-    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a).position
-    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b).position
-    c = centers[pieces.window, pieces.uav]
-    da = np.linalg.norm(pa - c, axis=-1)
-    db = np.linalg.norm(pb - c, axis=-1)
-    curved = fields["curved"][pieces.uav, pieces.seg]
-    v = fields["vmag"][pieces.uav, pieces.seg]
-    bound = np.where(curved, 0.5 * (da + db + v * (pieces.b - pieces.a)), np.maximum(da, db))
-    radii = np.maximum.reduceat(bound, pieces.first.ravel()).reshape(pieces.count.shape)
-    return centers, np.ascontiguousarray(radii.T)
-
-
-def _window_candidates(centers, radii, ranges, slack):
-    """(window, i, j) of every pair whose spheres come within range, i < j."""
-    dtype = centers.dtype
-    width = np.max(ranges) + 2.0 * np.max(radii, axis=1) + slack
-    c, w = jnp.asarray(centers, dtype), jnp.asarray(width, dtype)
-    size = bucket(max(1, int(np.max(np.asarray(_count_window_pairs(c, w))))))
-    ci, cj, near = (np.asarray(x) for x in _window_pairs(
-        c, jnp.asarray(radii, dtype), jnp.asarray(ranges, dtype), w,
-        jnp.asarray(slack, dtype), size))
-    kk, q = np.nonzero(near)
-    a, b = ci[kk, q].astype(np.int64), cj[kk, q].astype(np.int64)
-    return kk.astype(np.int64), np.minimum(a, b), np.maximum(a, b)
-
-
-def _epochs(kk, pi, pj, pieces: _Pieces):
-    """Epochs of the candidate (window, pair)s: intersections of the two UAVs' pieces."""
+def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
+    """The non-empty intersections of the two UAVs' pieces in each candidate's window."""
     fa, na = pieces.first[pi, kk], pieces.count[pi, kk]
     fb, nb = pieces.first[pj, kk], pieces.count[pj, kk]
     combos = na * nb
@@ -276,18 +206,59 @@ def _epochs(kk, pi, pj, pieces: _Pieces):
     t1 = np.minimum(pieces.b[a], pieces.b[b])
     keep = t0 < t1
     owner, a, b, t0, t1 = owner[keep], a[keep], b[keep], t0[keep], t1[keep]
-    return pi[owner], pj[owner], pieces.seg[a], pieces.seg[b], t0, t1
+    # combos run over i's pieces, then j's: in time order unless both UAVs change
+    both = np.flatnonzero(((na >= 2) & (nb >= 2))[owner])
+    if both.size:
+        fix = both[np.lexsort((t0[both], owner[both]))]
+        a[both], b[both], t0[both], t1[both] = a[fix], b[fix], t0[fix], t1[fix]
+    return _Epochs(owner, pi[owner], pj[owner], pieces.seg[a], pieces.seg[b], t0, t1)
 
 
-def _merge(key, up, down):
-    """Pieces (sorted by key then up) that touch, as intervals: (key, up, down)."""
-    if key.size == 0:
-        return key, up, down
-    new = np.ones(key.shape[0], bool)
-    new[1:] = (key[1:] != key[:-1]) | (up[1:] != down[:-1])
-    starts = np.flatnonzero(new)
-    ends = np.r_[starts[1:] - 1, key.shape[0] - 1]
-    return key[starts], up[starts], down[ends]
+class _Merger:
+    """Touching pieces as intervals, chunk after chunk of windows in time order.
+
+    A chunk's pieces are grouped by pair and merged where one ends where the next
+    begins; an interval that ends exactly at the chunk's last edge stays *open* and
+    is continued by the same pair's interval that begins exactly at the next chunk's
+    first edge (the same float). Intervals of one pair are emitted in time order."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.open_key = np.zeros(0, np.int64)
+        self.open_up = np.zeros(0)
+        self.keys, self.ups, self.downs = [], [], []
+
+    def _emit(self, key, up, down):
+        self.keys.append(key)
+        self.ups.append(up)
+        self.downs.append(down)
+
+    def add(self, key, up, down, t_first: float, t_last: float) -> None:
+        """Pieces of one chunk, sorted by (key, up); the chunk covers [t_first, t_last]."""
+        if key.size:
+            new = np.ones(key.shape[0], bool)
+            new[1:] = (key[1:] != key[:-1]) | (up[1:] != down[:-1])
+            starts = np.flatnonzero(new)
+            ends = np.r_[starts[1:] - 1, key.shape[0] - 1]
+            key, up, down = key[starts], up[starts], down[ends]
+        cont = np.zeros(self.open_key.shape[0], bool)
+        if self.open_key.size and key.size:
+            at = np.minimum(np.searchsorted(self.open_key, key), self.open_key.size - 1)
+            hit = (up == t_first) & (self.open_key[at] == key)
+            up = np.where(hit, self.open_up[at], up)
+            cont[at[hit]] = True
+        self._emit(self.open_key[~cont], self.open_up[~cont], np.full(int((~cont).sum()),
+                                                                       t_first))
+        still = down == t_last
+        self._emit(key[~still], up[~still], down[~still])
+        self.open_key, self.open_up = key[still], up[still]
+
+    def finish(self, t_end: float):
+        """(key, up, down) of every interval, sorted by (key, up)."""
+        self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end))
+        key = np.concatenate(self.keys)
+        order = np.argsort(key, kind="stable")
+        return key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order]
 
 
 def _default_window(ranges, fields, length) -> float:
@@ -307,6 +278,85 @@ def _segment_fields(plan: Plan) -> dict:
     return dict(real=np.isfinite(start), curved=(curvature != 0) & (speed > 0),
                 vmag=np.hypot(speed, climb), vel=vel, position=np.asarray(seg.position),
                 start=start)
+
+
+class _Context(NamedTuple):
+    plan: Plan
+    fields: dict
+    pieces: WindowPieces
+    ranges: np.ndarray
+    edges: np.ndarray
+    single: np.ndarray     # (K, N): one straight piece in the window
+    p0: np.ndarray         # (K * N, 3) position at the window start (where single)
+    v0: np.ndarray         # (K * N, 3) velocity (where single)
+    tol: float
+    max_steps: int
+
+
+def _general_pieces(ctx: _Context, kk, pi, pj):
+    """Pieces of candidates whose UAVs change segment or turn in the window: (candidate,
+    rank within it, up, down) and the failed pair keys."""
+    n = ctx.fields["start"].shape[0]
+    ep = _epochs(kk, pi, pj, ctx.pieces)
+    r = np.minimum(ctx.ranges[ep.i], ctx.ranges[ep.j])
+    f = ctx.fields
+    curved = f["curved"][ep.i, ep.si] | f["curved"][ep.j, ep.sj]
+    line = np.flatnonzero(~curved)
+
+    def at(u, g):
+        return f["position"][u, g] + f["vel"][u, g] * (ep.t0[line] - f["start"][u, g])[:, None]
+    ui, gi, uj, gj = ep.i[line], ep.si[line], ep.j[line], ep.sj[line]
+    up, down, has = _straight(at(ui, gi) - at(uj, gj), f["vel"][ui, gi] - f["vel"][uj, gj],
+                              r[line], ep.t0[line], ep.t1[line])
+    epoch, ups, downs = [line[has]], [up[has]], [down[has]]
+    failed = np.zeros(0, np.int64)
+    arc = np.flatnonzero(curved)
+    if arc.size:
+        t0, t1 = ep.t0[arc], ep.t1[arc]
+        ki = kinematics(_states_at(ctx.plan, ep.i[arc], ep.si[arc], t0))
+        kj = kinematics(_states_at(ctx.plan, ep.j[arc], ep.sj[arc], t0))
+        res = arc_pieces(ki, kj, r[arc], t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
+        e = res.epoch
+        epoch.append(arc[e])
+        ups.append(np.where(res.a == 0, t0[e], t0[e] + res.a))
+        downs.append(np.where(res.b == (t1 - t0)[e], t1[e], t0[e] + res.b))
+        bad = arc[res.status != Status.OK]
+        failed = ep.i[bad] * n + ep.j[bad]
+    epoch = np.concatenate(epoch)
+    order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
+    epoch = epoch[order]
+    owner = ep.owner[epoch]
+    rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
+    return owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order], failed
+
+
+def _chunk_pieces(ctx: _Context, kk, pi, pj):
+    """In-range pieces of one chunk's candidates: (key, up, down) sorted by (key, up),
+    and the keys of pairs whose arc solve failed.
+
+    Candidates whose two UAVs each fly one straight piece through the window (most of
+    them) are solved at once from the window-start states; the others are cut into
+    epochs (:func:`_epochs`)."""
+    n = ctx.fields["start"].shape[0]
+    one = ctx.single[kk, pi] & ctx.single[kk, pj]
+    s1 = np.flatnonzero(one)
+    ga, gb = kk[s1] * n + pi[s1], kk[s1] * n + pj[s1]
+    up1, down1, has1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
+                                 np.minimum(ctx.ranges[pi[s1]], ctx.ranges[pj[s1]]),
+                                 ctx.edges[kk[s1]], ctx.edges[kk[s1] + 1])
+    g = np.flatnonzero(~one)
+    owner, rank, up2, down2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    cand = np.concatenate([s1[has1], g[owner]])
+    rank = np.concatenate([np.zeros(int(has1.sum()), np.int64), rank])
+    up = np.concatenate([up1[has1], up2])
+    down = np.concatenate([down1[has1], down2])
+    key = pi[cand] * n + pj[cand]
+    # a candidate's pieces are in time order: sort by (pair, window, rank)
+    window = kk[cand] - (int(kk.min()) if kk.size else 0)
+    width = int(rank.max(initial=0)) + 1
+    span = int(window.max(initial=0)) + 1
+    order = np.argsort((key * span + window) * width + rank)
+    return key[order], up[order], down[order], failed
 
 
 # --------------------------------------------------------------------------- public API
@@ -345,77 +395,65 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
         raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     tol = _positive("tol", tol)
     start = np.asarray(plan.start)
-    n = start.shape[0]
+    n, s = start.shape
     dtype = start.dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     t_s = _time("t_start", t_start, np.min(start[:, 0]))
     t_e = _time("t_end", t_end, float(plan.end))
     if not t_s < t_e:
         raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
-    fields = _segment_fields(plan)
+    fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)
+              for f, a in _segment_fields(plan).items()}
     w = _default_window(ranges, fields, t_e - t_s) if window is None else \
         _positive("window", window)
     k = max(1, int(math.ceil((t_e - t_s) / w)))
-    edges = t_s + w * np.arange(k + 1, dtype=np.float64)
-    edges[-1] = t_e
-    edges = np.unique(edges)
+    edges = np.unique(np.r_[t_s + w * np.arange(k, dtype=np.float64), t_e])
+    k = edges.shape[0] - 1
     empty = np.zeros(0, np.int64)
     if n < 2:
         return LinkIntervals(empty, empty, np.zeros(0), np.zeros(0), np.zeros(0, bool),
                              np.zeros(0, bool), t_s, t_e, np.zeros((0, 2), np.int64),
                              np.zeros(0, np.int8))
 
-    pieces = _uav_pieces(start.astype(np.float64), edges)
-    centers, radii = _spheres(plan, pieces, edges, fields)
+    pieces = window_pieces(start.astype(np.float64), edges)
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    centers = np.asarray(positions_at(plan, jnp.asarray(mids, dtype))).astype(np.float64)
+    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a).position
+    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b).position
+    radii = sphere_radii(pieces, centers, pa, pb, fields["curved"][pieces.uav, pieces.seg],
+                         fields["vmag"][pieces.uav, pieces.seg])
     scale = float(np.max(np.abs(centers)) + np.max(radii))
     slack = tol + 64 * float(np.finfo(dtype).eps) * scale
-    kk, pi, pj = _window_candidates(centers, radii, ranges, slack)
-    ei, ej, si, sj, t0, t1 = _epochs(kk, pi, pj, pieces)
-    r = np.minimum(ranges[ei], ranges[ej])
-    s = start.shape[1]
-    curved = fields["curved"][ei, si] | fields["curved"][ej, sj]
-
-    line = np.flatnonzero(~curved)
-    table = tuple(jnp.asarray(fields[f].reshape((n * s,) + fields[f].shape[2:]), dtype)
-                  for f in ("position", "vel", "start"))
-    up, down, has = _straight_epochs(table, ei[line] * s + si[line], ej[line] * s + sj[line],
-                                     t0[line], t1[line], r[line])
-    keys = [(ei[line] * n + ej[line])[has]]
-    ups, downs = [up[has]], [down[has]]
-
-    arc = np.flatnonzero(curved)
-    failed_keys = np.zeros(0, np.int64)
-    if arc.size:
-        si_ = _states_at(plan, ei[arc], si[arc], t0[arc])
-        sj_ = _states_at(plan, ej[arc], sj[arc], t0[arc])
-        ki, kj = kinematics(si_), kinematics(sj_)
-        length = t1[arc] - t0[arc]
-        res = arc_pieces(ki, kj, r[arc], length, tol=tol, max_steps=max_steps)
-        e = res.epoch
-        ups.append(np.where(res.a == 0, t0[arc][e], t0[arc][e] + res.a))
-        downs.append(np.where(res.b == length[e], t1[arc][e], t0[arc][e] + res.b))
-        keys.append(ei[arc][e] * n + ej[arc][e])
-        bad = res.status != Status.OK
-        failed_keys = np.unique(ei[arc][bad] * n + ej[arc][bad])
-
-    key = np.concatenate(keys)
-    up = np.concatenate(ups).astype(np.float64)
-    down = np.concatenate(downs).astype(np.float64)
+    first = pieces.first.T.ravel()                      # (K * N) window-major
+    single = (pieces.count.T.ravel() == 1) & ~fields["curved"][pieces.uav[first],
+                                                                pieces.seg[first]]
+    ctx = _Context(plan, fields, pieces, ranges.astype(np.float64), edges,
+                   single.reshape(k, n), pa[first].astype(np.float64),
+                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps))
+    merger = _Merger(n)
+    failed = []
+    per_chunk = max(1, CHUNK_UAV_WINDOWS // n)
+    for k0 in range(0, k, per_chunk):
+        k1 = min(k, k0 + per_chunk)
+        kk, pi, pj = sphere_pairs(centers[k0:k1], radii[k0:k1], ctx.ranges, slack)
+        key, up, down, bad = _chunk_pieces(ctx, kk + k0, pi, pj)
+        merger.add(key, up, down, edges[k0], edges[k1])
+        failed.append(bad)
+    key, up, down = merger.finish(t_e)
+    failed_keys = np.unique(np.concatenate(failed))
     if failed_keys.size:
         ok = ~np.isin(key, failed_keys)
         key, up, down = key[ok], up[ok], down[ok]
-    order = np.lexsort((up, key))
-    key, up, down = _merge(key[order], up[order], down[order])
+        if on_failure != "ignore":
+            msg = (f"link_intervals: {failed_keys.size} pair(s) hit the step limit "
+                   f"max_steps={max_steps} on some epoch; raise max_steps. Their intervals "
+                   "are left out (LinkIntervals.failed lists them)")
+            if on_failure == "raise":
+                counts = np.zeros(len(Status), np.int64)
+                counts[Status.MAX_STEPS] = failed_keys.size
+                raise SolveError(msg + ". Pass on_failure='warn' to get the others anyway.",
+                                 counts)
+            warnings.warn(msg + ".", RuntimeWarning, stacklevel=2)
     failed = np.stack([failed_keys // n, failed_keys % n], -1).astype(np.int64)
-    if failed_keys.size and on_failure != "ignore":
-        msg = (f"link_intervals: {failed_keys.size} pair(s) hit the step limit "
-               f"max_steps={max_steps} on some epoch; raise max_steps. Their intervals are "
-               "left out (LinkIntervals.failed lists them)")
-        if on_failure == "raise":
-            counts = np.zeros(len(Status), np.int64)
-            counts[Status.MAX_STEPS] = failed_keys.size
-            raise SolveError(msg + ". Pass on_failure='warn' to get the others anyway.",
-                             counts)
-        warnings.warn(msg + ".", RuntimeWarning, stacklevel=2)
     return LinkIntervals(key // n, key % n, up, down, up == t_s, down == t_e, t_s, t_e,
                          failed, np.full(failed.shape[0], Status.MAX_STEPS, np.int8))

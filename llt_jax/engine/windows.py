@@ -1,0 +1,162 @@
+"""The link-interval prefilter: time windows, each UAV's pieces and bounding sphere per
+window, and the pairs whose spheres come within range (a NumPy strip sweep).
+
+A plan's window [t_s, t_e] is cut into time windows at ``edges``. Within a window a UAV
+flies *pieces*: the window cut at the UAV's segment changes, one constant-curvature
+motion each. Its bounding sphere has centre c = p(window middle) and a radius that
+bounds |p(t) - c| over the window, piece by piece: max(|p(a) - c|, |p(b) - c|) on a
+straight piece [a, b] (the distance from a point to a point moving on a line is convex
+in t), and (|p(a) - c| + |p(b) - c| + |v| (b - a)) / 2 on an arc (|p(t) - c| grows at
+most at |v| from either end).
+
+Two UAVs can be within r of each other during a window only if their spheres are within
+r: |c_i - c_j| < r_ij + R_i + R_j. :func:`sphere_pairs` lists those pairs with a strip
+sweep per window: UAVs sorted by (strip, x) with strips of height h = w / q, where
+w = max r + 2 max R bounds every pair's reach; UAV a scans its own strip forward up to
+its own reach rho_a = max r + R_a + max R, and the q strips above it over the x range
++-sqrt(rho_a^2 - ((m - 1) h)^2) (strip m is at least (m - 1) h away). Each pair is
+listed once. This is the strip sweep of :mod:`llt_jax.engine.candidates`, for many
+windows at once, with per-UAV reach and finer strips (about half the candidates), in
+NumPy over a few windows at a time so that its arrays stay in cache; measured faster
+than the JAX sweep for this use (its per-slot binary search dominates there).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["WindowPieces", "window_pieces", "sphere_radii", "sphere_pairs", "STRIPS"]
+
+STRIPS = 2   # strips per sweep width
+
+
+class WindowPieces(NamedTuple):
+    """Every UAV's pieces: the windows cut at its segment changes, flat, sorted by
+    (uav, time). ``first[i, k]`` / ``count[i, k]``: UAV i's pieces in window k."""
+
+    uav: np.ndarray
+    seg: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    window: np.ndarray
+    first: np.ndarray
+    count: np.ndarray
+
+
+def window_pieces(start: np.ndarray, edges: np.ndarray) -> WindowPieces:
+    """The pieces of every UAV in every window.
+
+    Args:
+      start: (N, S) segment start times of a plan (padding +inf), s.
+      edges: (K + 1,) increasing window edges, s; [edges[0], edges[-1]] is the window.
+
+    Returns:
+      :class:`WindowPieces`: piece [a, b] of UAV ``uav`` flies segment ``seg`` (the one
+      holding at a, as :func:`llt_jax.plan_positions`: segment 0 before the first start).
+      Every (UAV, window) has at least one piece; zero-length pieces appear where a
+      change falls on an edge or two changes coincide.
+    """
+    n, s = start.shape
+    k = edges.shape[0] - 1
+    t_s, t_e = edges[0], edges[-1]
+    change = (np.arange(s)[None, :] >= 1) & (start > t_s) & (start < t_e)
+    cu, cs = np.nonzero(change)
+    per_uav = np.bincount(cu, minlength=n)
+    uav = np.concatenate([np.repeat(np.arange(n), k + 1), cu])
+    t = np.concatenate([np.tile(edges, n), start[cu, cs]])
+    tag = np.concatenate([np.zeros(n * (k + 1), np.int64), np.ones(cu.shape[0], np.int64)])
+    order = np.lexsort((tag, t, uav))
+    uav, t, tag = uav[order], t[order], tag[order]
+    # segment at each point: the one holding at t_s, plus the changes passed so far
+    sizes = k + 1 + per_uav
+    block = np.cumsum(sizes) - sizes
+    passed = np.cumsum(tag)
+    before = np.where(block > 0, passed[np.maximum(block - 1, 0)], 0)
+    seg = np.maximum(np.sum(start <= t_s, axis=1) - 1, 0)[uav] + passed - before[uav]
+    window = np.where(tag == 0, np.searchsorted(edges, t, side="left"),
+                      np.searchsorted(edges, t, side="right") - 1)
+    keep = np.r_[uav[1:] == uav[:-1], False]          # every point but each UAV's t_e edge
+    nxt = np.minimum(np.arange(t.shape[0]) + 1, t.shape[0] - 1)
+    pu, pw = uav[keep], window[keep]
+    count = np.bincount(pu * k + pw, minlength=n * k).reshape(n, k)
+    first = (np.cumsum(count.ravel()) - count.ravel()).reshape(n, k)
+    return WindowPieces(pu, seg[keep], t[keep], t[nxt][keep], pw, first, count)
+
+
+def sphere_radii(pieces: WindowPieces, centers, pa, pb, curved, speed) -> np.ndarray:
+    """(K, N) bounding-sphere radii (module doc).
+
+    Args:
+      pieces: the pieces. centers: (K, N, 3) sphere centres, m.
+      pa, pb: (P, 3) positions at each piece's ends along its own segment, m.
+      curved: (P,) bool, the piece is an arc. speed: (P,) |v| = sqrt(V^2 + vz^2), m/s.
+    """
+    c = centers[pieces.window, pieces.uav]
+    da = np.linalg.norm(pa - c, axis=-1)
+    db = np.linalg.norm(pb - c, axis=-1)
+    bound = np.where(curved, 0.5 * (da + db + speed * (pieces.b - pieces.a)),
+                     np.maximum(da, db))
+    radii = np.maximum.reduceat(bound, pieces.first.ravel()).reshape(pieces.count.shape)
+    return np.ascontiguousarray(radii.T)
+
+
+def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
+    """Pairs of UAVs whose spheres are within range, per window (module doc).
+
+    Args:
+      centers: (C, N, 3) sphere centres of C windows, m. radii: (C, N) m.
+      ranges: (N,) m. slack: m, added to every reach (rounding, certification depth).
+      strips: strips per sweep width (q).
+
+    Returns:
+      (window (P,), i (P,), j (P,)) int64, i < j: every pair with
+      |c_i - c_j| < min(r_i, r_j) + R_i + R_j + slack, window index in [0, C).
+    """
+    c_n, n = radii.shape
+    r_max = float(np.max(ranges))
+    r_big = radii.max(1)
+    h = (r_max + 2.0 * r_big + slack) / strips
+    x, y = centers[..., 0], centers[..., 1]
+    strip = np.floor((y - y.min(1, keepdims=True)) / h[:, None])
+    height = float(strip.max()) + strips + 2
+    x0 = float(x.min())
+    span = float(x.max()) - x0 + 4.0 * float(np.max(r_max + 2.0 * r_big + slack)) + 1.0
+    # one sort key: (window, strip) then x; strip m above is the same key + m * span
+    key = ((np.arange(c_n)[:, None] * height + strip) * span + (x - x0)).ravel()
+    order = np.argsort(key)
+    key = key[order]
+    reach = (r_max + radii + r_big[:, None] + slack).ravel()[order]
+    hs = np.repeat(h, n)[order]
+    me = np.arange(c_n * n)
+    starts = [me + 1]
+    counts = [np.searchsorted(key, key + reach, side="right") - me - 1]
+    for m in range(1, strips + 1):
+        dy = (m - 1) * hs
+        half = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))
+        lo = np.searchsorted(key, key + m * span - half, side="left")
+        hi = np.searchsorted(key, key + m * span + half, side="right")
+        starts.append(lo)
+        counts.append(np.where(dy < reach, hi - lo, 0))
+    first = np.stack(starts, 1).ravel()
+    cnt = np.stack(counts, 1).ravel()
+    run = np.repeat(np.arange(cnt.shape[0]), cnt)
+    b = first[run] + np.arange(run.shape[0]) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    a = run // (strips + 1)
+    # 1-D takes (much faster than fancy-indexing rows); one range needs no gather
+    flat_r = radii.ravel()[order]
+    lim = np.take(flat_r, a) + np.take(flat_r, b) + slack
+    if np.all(ranges == ranges[0]):
+        lim += ranges[0]
+    else:
+        rr = np.tile(ranges, c_n)[order]
+        lim += np.minimum(np.take(rr, a), np.take(rr, b))
+    d2 = np.zeros(a.shape[0])
+    for axis in range(3):
+        c = centers[..., axis].ravel()[order]
+        d2 += (np.take(c, a) - np.take(c, b)) ** 2
+    near = d2 < lim * lim
+    a, b = order[a[near]], order[b[near]]
+    i, j = a % n, b % n
+    return a // n, np.minimum(i, j), np.maximum(i, j)
