@@ -22,6 +22,8 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
 * Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`;
   mobility traces (BonnMotion, ns-2, CSV) as plans: :func:`read_trace`,
   :func:`read_trace_file`, :func:`write_trace`.
+* Link timelines of a plan or trace: :func:`link_intervals` (every up/down interval of
+  every pair), :func:`link_statistics` (BonnMotion's link metrics, exact connectivity).
 """
 
 from __future__ import annotations
@@ -57,6 +59,8 @@ _EXPORTS = {
     "io.swarm_csv": ["read_swarm", "write_swarm"],
     "io.arrays": ["save_array", "load_array"],
     "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
+    "intervals": ["LinkIntervals", "link_intervals"],
+    "link_stats": ["LinkStatistics", "link_statistics", "format_link_statistics"],
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
@@ -89,7 +93,9 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .intervals import LinkIntervals, link_intervals  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
+    from .link_stats import LinkStatistics, format_link_statistics, link_statistics  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401

@@ -163,8 +163,9 @@ def link_statistics(intervals, n_uavs: int) -> LinkStatistics:
     components = np.r_[n, components[last]]
     sq = np.r_[n, sq[last]].astype(np.float64)
     edges = np.r_[0, edges[last]]
-    if times.size > 1 and times[1] == t_s:        # events at t_s: no state before them
-        times, components, sq, edges = times[1:], components[1:], sq[1:], edges[1:]
+    # events at t_s leave no state before them; events at t_e none after them
+    keep = np.r_[not (times.size > 1 and times[1] == t_s), times[1:] < t_e]
+    times, components, sq, edges = times[keep], components[keep], sq[keep], edges[keep]
     hold = np.diff(np.r_[times, t_e])
     connected = int(res.ever.sum()) // 2
     pair_time = float(np.sum(hold * (sq - n) / 2.0))

@@ -23,11 +23,12 @@ pieces of an epoch [0, T] (times relative to its start) come from:
 two reported crossings, no excursion across the range deeper than tol/2 is missed. In
 float32 the positions' own rounding adds about |v| t 2^-24 m.
 
-**Batching.** :func:`next_crossings` is one vmapped ``while_loop`` per call: each lane
-runs from its resume time to its next crossing, or to the epoch's end, or for at most
-``steps`` evaluations; the host driver :func:`arc_pieces` re-queues unfinished lanes
-(compacted, in fixed-size padded chunks so that one compile serves every call) until
-every epoch is done or has used ``max_steps`` evaluations, which is reported as
+**Batching.** :func:`pool_crossings` is one ``while_loop`` over a pool of lanes (vmapped
+steps): a lane marches one epoch, writes each crossing it finds to an output buffer and
+goes on; at the epoch's end it takes the next epoch of the queue (refill), so short and
+long epochs do not wait for each other. :func:`arc_pieces` runs it on fixed-size padded
+chunks (one compile serves every call) and turns crossings into in-range pieces. An epoch
+that uses ``max_steps`` evaluations is reported as
 :data:`~llt_jax.status.Status.MAX_STEPS`, never truncated silently.
 """
 
