@@ -10,12 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import demo, estimate, lifetimes, routes
+from . import convert, demo, estimate, intervals, lifetimes, routes, stats
 from .common import setup_jax
 
 __all__ = ["main"]
 
-_COMMANDS = (lifetimes, demo, routes, estimate)
+_COMMANDS = (lifetimes, demo, routes, estimate, intervals, stats, convert)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -1,0 +1,101 @@
+"""``llt-jax intervals TRACE --range R --out links.csv``: every link interval of a trace.
+
+::
+
+    llt-jax intervals scenario.movements.gz --range 800 --out links.csv
+    llt-jax intervals run.ns_movements --range 250 --start 100 --end 400 --out links.csv
+
+The CSV has the header ``i,j,up,down,up_censored,down_censored``: node ids as in the
+trace file (BonnMotion: line order from 0; ns-2: the ``$node_(id)`` numbers; CSV: the
+``id`` column), i before j in the trace's node order, times in s (shortest text that
+reads back the same float64), censoring flags 1 / 0 (a link already up at the window
+start / still up at its end). The output is written atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .common import add_precision, positive
+
+__all__ = ["add_parser", "run", "add_trace_options", "trace_intervals", "HEADER"]
+
+HEADER = "i,j,up,down,up_censored,down_censored"
+
+
+def add_trace_options(q) -> None:
+    """The trace and window options the ``intervals`` and ``stats`` subcommands share."""
+    q.add_argument("trace", help="mobility trace: BonnMotion NAME.movements[.gz] (with "
+                                 "NAME.params), ns-2 movements, or timestamped CSV")
+    q.add_argument("--range", type=positive, required=True, help="transmission range, m")
+    q.add_argument("--start", type=float, default=None,
+                   help="window start, s (default: the trace's first time)")
+    q.add_argument("--end", type=float, default=None,
+                   help="window end, s (default: the trace's end)")
+    q.add_argument("--format", choices=("bonnmotion", "ns2", "csv"), default=None,
+                   help="trace format (default: from the file name)")
+    q.add_argument("--tol", type=positive, default=0.01,
+                   help="m, certification depth on arcs (default 0.01)")
+    q.add_argument("--max-steps", type=int, default=1 << 16,
+                   help="distance evaluations per arc epoch before a pair fails")
+    add_precision(q)
+
+
+def trace_intervals(args):
+    """(TraceFile, LinkIntervals, seconds) for the trace and window named by ``args``."""
+    from ..intervals import link_intervals
+    from ..io.traces import read_trace_file
+    from ..status import SolveError
+
+    trace = read_trace_file(args.trace, format=args.format)
+    begin = time.perf_counter()
+    try:
+        li = link_intervals(trace.plan, args.range, args.start, args.end, tol=args.tol,
+                            max_steps=args.max_steps)
+    except SolveError as e:
+        raise ValueError(f"--max-steps: {e}") from None
+    except ValueError as e:
+        message = str(e)
+        for name, option in (("t_start", "--start"), ("t_end", "--end"), ("tol", "--tol"),
+                             ("max_steps", "--max-steps"), ("comm_range", "--range")):
+            message = message.replace(name, option)
+        raise ValueError(message) from None
+    return trace, li, time.perf_counter() - begin
+
+
+def add_parser(subparsers):
+    """Add the ``intervals`` subcommand; returns its parser."""
+    q = subparsers.add_parser("intervals", help="every link interval of a mobility trace",
+                              description="Every [up, down] on which a pair of nodes is "
+                                          "within range, across all trajectory changes.")
+    add_trace_options(q)
+    q.add_argument("--out", required=True, help="output CSV (" + HEADER + ")")
+    q.set_defaults(func=run)
+    return q
+
+
+def _csv(trace, li) -> bytes:
+    ids = [str(x) for x in trace.ids]
+    rows = [HEADER]
+    for a, b, u, d, cu, cd in zip(li.i.tolist(), li.j.tolist(), li.up.tolist(),
+                                  li.down.tolist(), li.up_censored.tolist(),
+                                  li.down_censored.tolist()):
+        rows.append(f"{ids[a]},{ids[b]},{u!r},{d!r},{int(cu)},{int(cd)}")
+    return ("\n".join(rows) + "\n").encode()
+
+
+def run(args) -> int:
+    """Run ``llt-jax intervals``; returns the exit status (0)."""
+    from ..io.atomic import atomic_write
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".csv":
+        raise ValueError(f"--out: expected a .csv path, got {args.out!r}")
+    trace, li, seconds = trace_intervals(args)
+    atomic_write(out, _csv(trace, li))
+    pairs = len(set(zip(li.i.tolist(), li.j.tolist())))
+    print(f"nodes: {len(trace.ids)}  intervals: {li.i.size}  pairs: {pairs}  window: "
+          f"[{li.t_start:g}, {li.t_end:g}] s  time: {seconds:.3f} s")
+    print(f"wrote {out}")
+    return 0
