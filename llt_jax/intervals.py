@@ -167,14 +167,14 @@ def _straight(D0, W, r, t0, t1):
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
     m = r.shape[0]
-    a, b, has = (np.empty(m, np.float64), np.empty(m, np.float64), np.empty(m, bool))
+    out = [np.empty(m, np.float64), np.empty(m, np.float64)] + [np.empty(m, bool)
+                                                                for _ in range(3)]
     lo = 0
     for c, args in _calls(m, 0, D0, W, r, t1 - t0):
-        out = straight_pieces(*args)
-        for dst, src in zip((a, b, has), out):
+        for dst, src in zip(out, straight_pieces(*args)):
             dst[lo:lo + c] = np.asarray(src)[:c]
         lo += c
-    at_start, at_end = a == 0, b == (t1 - t0)
+    a, b, has, at_start, at_end = out
     return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has
 
 
@@ -318,8 +318,8 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         res = arc_pieces(ki, kj, r[arc], t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
         epoch.append(arc[e])
-        ups.append(np.where(res.a == 0, t0[e], t0[e] + res.a))
-        downs.append(np.where(res.b == (t1 - t0)[e], t1[e], t0[e] + res.b))
+        ups.append(np.where(res.at_start, t0[e], t0[e] + res.a))
+        downs.append(np.where(res.at_end, t1[e], t0[e] + res.b))
         bad = arc[res.status != Status.OK]
         failed = ep.i[bad] * n + ep.j[bad]
     epoch = np.concatenate(epoch)

@@ -376,3 +376,23 @@ def test_bad_input_names_the_argument(waypoint_case):
         speed=plan.segments.speed.at[2, 0].set(np.nan)))
     with pytest.raises(ValueError, match="speed: UAV 2 segment 0"):
         link_intervals(broken, 500.0)
+
+
+def test_float32_plans_give_merged_intervals(float32):
+    # x64 off: a float32 plan; pieces still meet exactly at window edges and changes
+    r, h = 400.0, 40.0
+    plan = waypoint_plan([([0, 100], [[-1500, 0, h], [1500, 0, h]]),
+                          ([0, 100], [[500, -1000, 0], [500, 1000, 0]])], 100.0)
+    assert plan.start.dtype == np.float32
+    li = link_intervals(plan, r, window=3.0)
+    qa, qb, qc = 30.0 ** 2 + 20.0 ** 2, 2 * (-2000 * 30 - 1000 * 20), 2000 ** 2 + 1000 ** 2 + h * h
+    disc = math.sqrt(qb * qb - 4 * qa * (qc - r * r))
+    want = np.array([[(-qb - disc) / (2 * qa), (-qb + disc) / (2 * qa)]])
+    assert_same_intervals(pair_intervals(li, 0, 1), want, 1e-3)
+    model = llt_jax.SmoothTurn(area=(0, 0, 2500, 2500), min_wait=10, max_wait=30)
+    turning = link_intervals(llt_jax.smooth_turn_plan(jax.random.key(11), 6, 150.0, model),
+                             600.0, window=7.0)
+    key = turning.i * 6 + turning.j
+    same = key[1:] == key[:-1]
+    assert np.all(turning.up[1:][same] > turning.down[:-1][same] + 1e-3)   # merged, disjoint
+    assert llt_jax.link_statistics(turning, 6).links == turning.i.size

@@ -96,16 +96,18 @@ def straight_pieces(D0, W, r, length):
         velocities, m/s. r: (E,) ranges, m. length: (E,) s, > 0.
 
     Returns:
-      (a, b, has): (E,) piece [a, b] relative to the epoch start, a = 0 exactly when
-      the pair is in range at the start and b = length exactly when it still is at the
-      end; ``has`` is False where the pair is never in range on the epoch (and at a
-      tangency, where the piece is one instant).
+      (a, b, has, at_start, at_end): (E,) piece [a, b] relative to the epoch start;
+      ``has`` is False where the pair is never in range on the epoch (and at a
+      tangency, where the piece is one instant); ``at_start`` / ``at_end``: the piece
+      begins at the epoch's start (in range there) / ends at its end (then a = 0 /
+      b = length exactly).
     """
     h_in, h_out = quadratic_interval(jnp.sum(W * W, -1), jnp.sum(D0 * W, -1),
                                      jnp.sum(D0 * D0, -1) - r * r)
-    a = jnp.where(h_in <= 0, 0.0, h_in)
-    b = jnp.where(h_out >= length, length, h_out)
-    return a, b, a < b
+    at_start, at_end = h_in <= 0, h_out >= length
+    a = jnp.where(at_start, 0.0, h_in)
+    b = jnp.where(at_end, length, h_out)
+    return a, b, a < b, at_start, at_end
 
 
 class _Lane(NamedTuple):
@@ -274,8 +276,9 @@ class ArcPieces(NamedTuple):
 
     Attributes:
       epoch: (P,) epoch index of each piece; sorted by (epoch, time).
-      a, b: (P,) s, relative to the epoch start; a = 0 exactly when in range at the
-        start, b = the epoch's length exactly when still in range at its end.
+      a, b: (P,) s, relative to the epoch start.
+      at_start, at_end: (P,) bool, the piece begins at the epoch's start (in range
+        there) / ends at its end (still in range).
       status: (E,) int8 :class:`~llt_jax.status.Status` per epoch (MAX_STEPS: its pieces
         are incomplete; the caller must not use them).
       evaluations: (E,) distance evaluations per epoch.
@@ -284,6 +287,8 @@ class ArcPieces(NamedTuple):
     epoch: np.ndarray
     a: np.ndarray
     b: np.ndarray
+    at_start: np.ndarray
+    at_end: np.ndarray
     status: np.ndarray
     evaluations: np.ndarray
 
@@ -340,8 +345,12 @@ def arc_pieces(ki: Kinematics, kj: Kinematics, r, length, *, tol,
     idx = np.arange(e)
     starts_e = np.concatenate([idx[inside], ce[entering]])
     starts_t = np.concatenate([np.zeros(int(inside.sum()), dtype), ct[entering]])
+    first = np.r_[np.ones(int(inside.sum()), bool), np.zeros(int(entering.sum()), bool)]
     ends_e = np.concatenate([ce[~entering], idx[final_inside]])
     ends_t = np.concatenate([ct[~entering], length[final_inside]])
-    so = np.lexsort((starts_t, starts_e))
-    eo = np.lexsort((ends_t, ends_e))
-    return ArcPieces(starts_e[so], starts_t[so], ends_t[eo], status, evals)
+    last = np.r_[np.zeros(int((~entering).sum()), bool), np.ones(int(final_inside.sum()), bool)]
+    # at one time an epoch's start comes before an entry there, an exit before its end
+    so = np.lexsort((~first, starts_t, starts_e))
+    eo = np.lexsort((last, ends_t, ends_e))
+    return ArcPieces(starts_e[so], starts_t[so], ends_t[eo], first[so], last[eo], status,
+                     evals)
