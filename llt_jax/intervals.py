@@ -6,25 +6,32 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
 
 **Method.**
 
-1. *Prefilter.* The window is cut into time windows of fixed length w (default
-   r / v_max, which minimises (r + v w)^2 / w, the candidate work per unit time). Per
-   window and UAV, a bounding sphere: centre c = p(window middle), radius the largest
-   distance from c over the window, bounded piece by piece between segment changes:
-   max(|p(a) - c|, |p(b) - c|) on a straight piece [a, b] (distance to a point moving on
-   a line is convex), (|p(a) - c| + |p(b) - c| + |v| (b - a)) / 2 on an arc. A strip
-   sweep (:func:`llt_jax.engine.candidates.candidates`) lists the pairs whose spheres
-   are within r_ij of each other; only those (pair, window) combinations are solved, so
-   the work grows with the pairs that come near each other, not with N^2.
-2. *Epochs.* A (pair, window) is cut at the segment changes of both UAVs into epochs
-   of one motion each: the non-empty intersections of the two UAVs' pieces.
+1. *Prefilter* (:mod:`llt_jax.engine.windows`). The window is cut into time windows of
+   fixed length w (default r / v_max, which minimises (r + v w)^2 / w, the candidate
+   work per unit time). Per window and UAV, a bounding sphere: centre c = p(window
+   middle), radius the largest distance from c over the window, bounded piece by piece
+   between segment changes: max(|p(a) - c|, |p(b) - c|) on a straight piece [a, b]
+   (distance to a point moving on a line is convex), (|p(a) - c| + |p(b) - c| +
+   |v| (b - a)) / 2 on an arc. A strip sweep lists the pairs whose spheres are within
+   r_ij of each other; only those (pair, window) combinations are solved, so the work
+   grows with the pairs that come near each other, not with N^2.
+2. *Epochs.* A candidate whose two UAVs each fly one straight piece through the window
+   (most of them) is one epoch, solved from the window-start states at once; the others
+   are cut at both UAVs' segment changes into epochs of one motion each (the non-empty
+   intersections of the two UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
    quadratic |D0 + W t|^2 < r^2, closed form, vectorised. Epochs with an arc: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
-4. *Merge.* Pieces of one pair that touch (one ends where the next begins: a window
-   edge or a segment change) are one interval. An interval that begins at the window
-   start was up there (``up_censored``); one that ends at the window end was still up
-   (``down_censored``).
+4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
+   in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
+   window edge or a segment change, the same float) are one interval; one that reaches
+   the last edge of a chunk stays open for the next. An interval that begins at the
+   window start was up there (``up_censored``); one that ends at the window end was
+   still up (``down_censored``).
+
+Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
+candidate (pair, window)s, under a second on one core (``benchmarks/bench_traces.py``).
 
 **Exactness.** On straight segments the endpoints are the roots of the quadratic in
 float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
