@@ -91,25 +91,15 @@ class LinkIntervals(NamedTuple):
 
 # --------------------------------------------------------------------------- checks
 
-def _time(name, value, default) -> float:
-    if value is None:
-        return float(default)
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a time in s, got {value!r}") from None
-    if not math.isfinite(t):
-        raise ValueError(f"{name}: expected a finite time in s, got {value!r}")
-    return t
-
-
-def _positive(name, value) -> float:
+def _number(name, value, *, positive: bool = False) -> float:
+    """A finite float (> 0 when ``positive``); ValueError naming the argument."""
+    want = "a finite number > 0" if positive else "a finite time in s"
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        raise ValueError(f"{name}: expected {want}, got {value!r}") from None
+    if not (math.isfinite(x) and (x > 0 or not positive)):
+        raise ValueError(f"{name}: expected {want}, got {value!r}")
     return x
 
 
@@ -400,19 +390,19 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
             or max_steps < 1:
         raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    tol = _positive("tol", tol)
+    tol = _number("tol", tol, positive=True)
     start = np.asarray(plan.start)
     n, s = start.shape
     dtype = start.dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
-    t_s = _time("t_start", t_start, np.min(start[:, 0]))
-    t_e = _time("t_end", t_end, float(plan.end))
+    t_s = float(np.min(start[:, 0])) if t_start is None else _number("t_start", t_start)
+    t_e = float(plan.end) if t_end is None else _number("t_end", t_end)
     if not t_s < t_e:
         raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
     fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)
               for f, a in _segment_fields(plan).items()}
     w = _default_window(ranges, fields, t_e - t_s) if window is None else \
-        _positive("window", window)
+        _number("window", window, positive=True)
     k = max(1, int(math.ceil((t_e - t_s) / w)))
     edges = np.unique(np.r_[t_s + w * np.arange(k, dtype=np.float64), t_e])
     k = edges.shape[0] - 1
