@@ -76,13 +76,19 @@ def add_parser(subparsers):
 
 
 def _csv(trace, li) -> bytes:
+    """The CSV text (ids quoted where a CSV id needs it)."""
+    import csv
+    import io
+
     ids = [str(x) for x in trace.ids]
-    rows = [HEADER]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(HEADER.split(","))
     for a, b, u, d, cu, cd in zip(li.i.tolist(), li.j.tolist(), li.up.tolist(),
                                   li.down.tolist(), li.up_censored.tolist(),
                                   li.down_censored.tolist()):
-        rows.append(f"{ids[a]},{ids[b]},{u!r},{d!r},{int(cu)},{int(cd)}")
-    return ("\n".join(rows) + "\n").encode()
+        writer.writerow([ids[a], ids[b], repr(u), repr(d), int(cu), int(cd)])
+    return buf.getvalue().encode()
 
 
 def run(args) -> int:
