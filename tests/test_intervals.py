@@ -146,6 +146,9 @@ def test_straight_crossing_closed_form():
     want = np.array([[(-qb - disc) / (2 * qa), (-qb + disc) / (2 * qa)]])
     assert_same_intervals(pair_intervals(li, 0, 1), want)
     assert not li.up_censored.any() and not li.down_censored.any()
+    # one range per UAV: the pair uses the smaller
+    per_uav = link_intervals(plan, [1000.0, r])
+    assert_same_intervals(pair_intervals(per_uav, 0, 1), want)
 
 
 def test_tangency_and_near_tangency():
