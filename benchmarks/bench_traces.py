@@ -61,13 +61,15 @@ def random_waypoints(n: int, duration: float, seed: int = 0, side: float = SIDE,
 
 
 def best_of(fn, repeats: int):
-    """(best seconds, last result) over ``repeats`` calls."""
-    best, out = float("inf"), None
+    """(best wall seconds, best CPU seconds of this process, last result) over
+    ``repeats`` calls (CPU time is less disturbed by other jobs on the machine)."""
+    best, cpu, out = float("inf"), float("inf"), None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - start)
-    return best, out
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return best, cpu, out
 
 
 # --------------------------------------------------------------------------- baseline
@@ -157,17 +159,18 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     li = llt_jax.link_intervals(plan, RANGE)
     first = time.perf_counter() - start
-    t_int, li = best_of(lambda: llt_jax.link_intervals(plan, RANGE), args.repeats)
-    t_stat, st = best_of(lambda: llt_jax.link_statistics(li, args.uavs), args.repeats)
+    t_int, c_int, li = best_of(lambda: llt_jax.link_intervals(plan, RANGE), args.repeats)
+    t_stat, c_stat, st = best_of(lambda: llt_jax.link_statistics(li, args.uavs), args.repeats)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    ours = dict(intervals_s=t_int, first_call_s=first, statistics_s=t_stat,
+    ours = dict(intervals_s=t_int, intervals_cpu_s=c_int, first_call_s=first,
+                statistics_s=t_stat, statistics_cpu_s=c_stat,
                 intervals=int(li.i.size), peak_rss_mb=peak_mb,
                 statistics={k: getattr(st, k) for k in SCALARS})
     print(f"trace: {args.uavs} UAVs, {args.duration:g} s, "
           f"{int(llt_jax.segment_counts(plan).sum())} segments, range {RANGE:g} m")
-    print(f"llt_jax: intervals {t_int:.3f} s warm (first call {first:.1f} s), "
-          f"{li.i.size} intervals; statistics {t_stat:.3f} s; peak RSS {peak_mb:.0f} MB "
-          f"(best of {args.repeats})")
+    print(f"llt_jax: intervals {t_int:.3f} s warm (CPU {c_int:.3f} s; first call "
+          f"{first:.1f} s), {li.i.size} intervals; statistics {t_stat:.3f} s (CPU "
+          f"{c_stat:.3f} s); peak RSS {peak_mb:.0f} MB (best of {args.repeats})")
     baselines = []
     for dt in args.steps:
         start = time.perf_counter()

@@ -42,14 +42,13 @@ class ComponentEvents(NamedTuple):
     Attributes:
       change: (E,) int8: NOTHING, MERGE (two components joined) or SPLIT (one fell in two).
       a, b: (E,) int64 sizes of the two components joined, or of the two parts.
-      ever: (N, N) bool, symmetric: the pair was in one component at some time (the
-        diagonal is False).
+      connected_pairs: number of pairs {a, b} that were in one component at some time.
     """
 
     change: np.ndarray
     a: np.ndarray
     b: np.ndarray
-    ever: np.ndarray
+    connected_pairs: int
 
 
 def _search(adj, u, v):
@@ -146,10 +145,25 @@ def component_events(n: int, insert, u, v) -> ComponentEvents:
         bits[new_label] = moved_bits
         bits[label] ^= moved_bits
         change[k], sa[k], sb[k] = SPLIT, len(part), len(old) - len(part)
-    width = (n + 7) // 8
-    rows = np.frombuffer(b"".join(r.to_bytes(width, "little") for r in ever), np.uint8)
-    grid = np.unpackbits(rows.reshape(n, width), axis=1, bitorder="little")[:, :n]
-    grid = grid.astype(bool)
-    grid |= grid.T
-    np.fill_diagonal(grid, False)
-    return ComponentEvents(change, sa, sb, grid)
+    return ComponentEvents(change, sa, sb, _pairs_ever(ever, n))
+
+
+def _unpacked(rows, width: int, n: int) -> np.ndarray:
+    data = np.frombuffer(b"".join(r.to_bytes(width, "little") for r in rows), np.uint8)
+    return np.unpackbits(data.reshape(len(rows), width), axis=1,
+                         bitorder="little")[:, :n].astype(bool)
+
+
+def _pairs_ever(ever, n: int, block: int = 1024) -> int:
+    """Pairs {a, b} with bit b in row a or bit a in row b, a block of rows at a time
+    (O(block N) memory; a row's bits for the block's columns come by shifting)."""
+    total = 0
+    for x0 in range(0, n, block):
+        x1 = min(n, x0 + block)
+        mine = _unpacked(ever[x0:x1], (n + 7) // 8, n)                     # (B, N)
+        mask = (1 << (x1 - x0)) - 1
+        theirs = _unpacked([(r >> x0) & mask for r in ever], (x1 - x0 + 7) // 8, x1 - x0)
+        both = mine | theirs.T                                              # (B, N)
+        above = np.arange(n)[None, :] > np.arange(x0, x1)[:, None]
+        total += int(np.count_nonzero(both & above))
+    return total

@@ -167,7 +167,7 @@ def link_statistics(intervals, n_uavs: int) -> LinkStatistics:
     keep = np.r_[not (times.size > 1 and times[1] == t_s), times[1:] < t_e]
     times, components, sq, edges = times[keep], components[keep], sq[keep], edges[keep]
     hold = np.diff(np.r_[times, t_e])
-    connected = int(res.ever.sum()) // 2
+    connected = res.connected_pairs
     pair_time = float(np.sum(hold * (sq - n) / 2.0))
     return LinkStatistics(
         n_uavs=n, duration=big_t, links=m, total_link_time=total,
