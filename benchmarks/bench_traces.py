@@ -14,7 +14,9 @@ range 800 m. In the same run:
   ``connected_components``) for the time-averaged partitions.
 
 Reported: seconds, interval counts, how many exact intervals (and breaks) a grid of dt
-cannot see (no grid time inside them), peak memory. The machine may be shared with
+cannot see (no grid time inside them), peak memory, and the largest error of our
+intervals against an independent per-piece ``np.roots`` reference on ``--check`` random
+linked pairs. The machine may be shared with
 other jobs: times are best of N and noisy; compare only within one run.
 
     python benchmarks/bench_traces.py [--uavs 1000] [--duration 3600] [--steps 1 0.1]
@@ -74,12 +76,45 @@ def best_of(fn, repeats: int):
 
 # --------------------------------------------------------------------------- baseline
 
+def lerp(times, points, t):
+    return np.stack([np.interp(t, times, points[:, c]) for c in range(3)], -1)
+
+
+def linear_intervals(ta, pa, tb, pb, r, t_s, t_e):
+    """Reference in-range intervals of two piecewise-linear tracks, independent of llt_jax:
+    on each piece between the merged waypoint times D(t) is linear, |D|^2 = r^2 is solved
+    by np.roots, and the pieces between consecutive roots are classified at their
+    middles. (Also the tests' reference.)"""
+    ta, pa, tb, pb = (np.asarray(x, float) for x in (ta, pa, tb, pb))
+    cuts = np.unique(np.r_[t_s, t_e, ta[(ta > t_s) & (ta < t_e)], tb[(tb > t_s) & (tb < t_e)]])
+    points = [cuts]
+    for x, y in zip(cuts[:-1], cuts[1:]):
+        d0 = lerp(ta, pa, x) - lerp(tb, pb, x)
+        w = (lerp(ta, pa, y) - lerp(tb, pb, y) - d0) / (y - x)
+        roots = np.roots([w @ w, 2 * d0 @ w, d0 @ d0 - r * r]) if w @ w > 0 else []
+        real = [x + float(z.real) for z in roots if abs(z.imag) < 1e-9 and 0 < z.real < y - x]
+        points.append(np.array(real))
+    times = np.unique(np.concatenate(points))
+    mid = 0.5 * (times[:-1] + times[1:])
+    inside = np.linalg.norm(lerp(ta, pa, mid) - lerp(tb, pb, mid), axis=-1) < r
+    out, start = [], None
+    for k, flag in enumerate(inside):
+        if flag and start is None:
+            start = times[k]
+        if not flag and start is not None:
+            out.append((start, times[k]))
+            start = None
+    if start is not None:
+        out.append((start, times[-1]))
+    return np.array(out).reshape(-1, 2)
+
+
+
 def positions_at(tracks, t):
     """(len(t), N, 3) positions by per-node linear interpolation (holds at the ends)."""
     out = np.empty((t.shape[0], len(tracks), 3))
     for k, (times, points) in enumerate(tracks):
-        for c in range(3):
-            out[:, k, c] = np.interp(t, times, points[:, c])
+        out[:, k] = lerp(times, points, t)
     return out
 
 
@@ -126,6 +161,25 @@ def time_stepping(tracks, r: float, duration: float, dt: float, block: int = 200
             np.concatenate(downs)[order], parts / (steps - 1), degree / (steps - 1))
 
 
+def exactness(li, tracks, r: float, t_s: float, t_e: float, pairs: int, seed: int = 0):
+    """(pairs checked, pairs whose interval count differs, max |up/down error| s) against
+    :func:`linear_intervals` on randomly chosen linked pairs."""
+    rng = np.random.default_rng(seed)
+    keys = np.unique(li.i * len(tracks) + li.j)
+    chosen = rng.choice(keys, min(pairs, keys.size), replace=False)
+    differ, worst = 0, 0.0
+    for key in chosen.tolist():
+        a, b = divmod(key, len(tracks))
+        want = linear_intervals(*tracks[a], *tracks[b], r, t_s, t_e)
+        sel = (li.i == a) & (li.j == b)
+        got = np.stack([li.up[sel], li.down[sel]], -1)
+        if got.shape != want.shape:
+            differ += 1
+        else:
+            worst = max(worst, float(np.abs(got - want).max()))
+    return chosen.size, differ, worst
+
+
 def unseen(li, dt: float, t_start: float):
     """Exact intervals with no grid time t_start + k dt inside, and breaks (gaps between
     consecutive intervals of a pair) with none inside: what a grid of dt cannot see."""
@@ -145,6 +199,7 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=float, nargs="*", default=[1.0, 0.1])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--check", type=int, default=500, help="pairs checked against np.roots")
     p.add_argument("--save", action="store_true", help="write benchmarks/results/traces.json")
     args = p.parse_args(argv)
 
@@ -166,11 +221,15 @@ def main(argv=None) -> int:
                 statistics_s=t_stat, statistics_cpu_s=c_stat,
                 intervals=int(li.i.size), peak_rss_mb=peak_mb,
                 statistics={k: getattr(st, k) for k in SCALARS})
+    checked, differ, worst = exactness(li, tracks, RANGE, 0.0, args.duration, args.check)
+    ours.update(checked_pairs=checked, pairs_with_other_count=differ, max_error_s=worst)
     print(f"trace: {args.uavs} UAVs, {args.duration:g} s, "
           f"{int(llt_jax.segment_counts(plan).sum())} segments, range {RANGE:g} m")
     print(f"llt_jax: intervals {t_int:.3f} s warm (CPU {c_int:.3f} s; first call "
           f"{first:.1f} s), {li.i.size} intervals; statistics {t_stat:.3f} s (CPU "
           f"{c_stat:.3f} s); peak RSS {peak_mb:.0f} MB (best of {args.repeats})")
+    print(f"exactness on {checked} random linked pairs against per-piece np.roots: "
+          f"{differ} with another interval count, max |up/down error| {worst:.1e} s")
     baselines = []
     for dt in args.steps:
         start = time.perf_counter()

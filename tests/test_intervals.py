@@ -17,6 +17,7 @@ import pytest
 from scipy.optimize import brentq
 
 import reference as ref
+from bench_traces import linear_intervals as linear_reference
 import llt_jax
 from llt_jax import (SolveError, Swarm, link_intervals, plan_from_segments,
                      plan_from_waypoints, plan_lifetimes)
@@ -35,38 +36,6 @@ def waypoint_plan(tracks, end, start=None):
 def pair_intervals(li, a, b):
     sel = (li.i == a) & (li.j == b)
     return np.stack([li.up[sel], li.down[sel]], -1)
-
-
-def lerp(times, points, t):
-    return np.stack([np.interp(t, times, points[:, c]) for c in range(3)], -1)
-
-
-def linear_reference(ta, pa, tb, pb, r, t_s, t_e):
-    """In-range intervals of two piecewise-linear tracks: on each piece between the merged
-    waypoint times D(t) is linear, |D|^2 = r^2 is solved by np.roots, and the pieces between
-    consecutive roots are classified at their middles."""
-    ta, pa, tb, pb = (np.asarray(x, float) for x in (ta, pa, tb, pb))
-    cuts = np.unique(np.r_[t_s, t_e, ta[(ta > t_s) & (ta < t_e)], tb[(tb > t_s) & (tb < t_e)]])
-    points = [cuts]
-    for x, y in zip(cuts[:-1], cuts[1:]):
-        d0 = lerp(ta, pa, x) - lerp(tb, pb, x)
-        w = (lerp(ta, pa, y) - lerp(tb, pb, y) - d0) / (y - x)
-        roots = np.roots([w @ w, 2 * d0 @ w, d0 @ d0 - r * r]) if w @ w > 0 else []
-        real = [x + float(z.real) for z in roots if abs(z.imag) < 1e-9 and 0 < z.real < y - x]
-        points.append(np.array(real))
-    times = np.unique(np.concatenate(points))
-    mid = 0.5 * (times[:-1] + times[1:])
-    inside = np.linalg.norm(lerp(ta, pa, mid) - lerp(tb, pb, mid), axis=-1) < r
-    out, start = [], None
-    for k, flag in enumerate(inside):
-        if flag and start is None:
-            start = times[k]
-        if not flag and start is not None:
-            out.append((start, times[k]))
-            start = None
-    if start is not None:
-        out.append((start, times[-1]))
-    return np.array(out).reshape(-1, 2)
 
 
 def random_tracks(rng, n, duration, side, height=200.0, pause=4.0):
