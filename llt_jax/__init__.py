@@ -27,6 +27,8 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`read_trace_file`, :func:`write_trace`.
 * Compile cache: JAX's persistent compilation cache is on by default (``LLT_JAX_CACHE``
   moves it, empty turns it off; :func:`enable_compile_cache`).
+* Link timelines of a plan or trace: :func:`link_intervals` (every up/down interval of
+  every pair), :func:`link_statistics` (BonnMotion's link metrics, exact connectivity).
 """
 
 from __future__ import annotations
@@ -70,6 +72,8 @@ _EXPORTS = {
     "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
     "io.links": ["write_matrix", "write_pairs", "read_lifetimes", "LifetimeFile"],
     "cache": ["enable_compile_cache"],
+    "intervals": ["LinkIntervals", "link_intervals"],
+    "link_stats": ["LinkStatistics", "link_statistics", "format_link_statistics"],
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
@@ -104,7 +108,9 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.links import LifetimeFile, read_lifetimes, write_matrix, write_pairs  # noqa: F401
     from .io.swarm_csv import SwarmFile, read_swarm, read_swarm_file, write_swarm  # noqa: F401
+    from .intervals import LinkIntervals, link_intervals  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
+    from .link_stats import LinkStatistics, format_link_statistics, link_statistics  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
