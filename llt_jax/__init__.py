@@ -17,12 +17,19 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
 * Beyond circles: :class:`Ellipse` orbits at constant ground speed
   (:func:`ellipse_coefficients`, :func:`ellipse_position_velocity`, ...) and loiter
   patterns as plans (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
-* Estimation from GPS fixes: :func:`estimate_swarm`.
+* Estimation from GPS fixes: :func:`fit_swarm` (least squares over a window, straight
+  vs arc tested against the GPS noise), :func:`estimate_swarm` (three fixes).
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
   :func:`best_route_lifetime`.
-* Files: :func:`read_swarm`, :func:`write_swarm`, :func:`save_array`, :func:`load_array`;
+* Files: :func:`read_swarm`, :func:`read_swarm_file` (with ids and per-UAV ranges),
+  :func:`write_swarm`, :func:`save_array`, :func:`load_array`; lifetime files with ids:
+  :func:`write_matrix`, :func:`write_pairs` (pair lists), :func:`read_lifetimes`;
   mobility traces (BonnMotion, ns-2, CSV) as plans: :func:`read_trace`,
   :func:`read_trace_file`, :func:`write_trace`.
+* Compile cache: JAX's persistent compilation cache is on by default (``LLT_JAX_CACHE``
+  moves it, empty turns it off; :func:`enable_compile_cache`).
+* Link timelines of a plan or trace: :func:`link_intervals` (every up/down interval of
+  every pair), :func:`link_statistics` (BonnMotion's link metrics, exact connectivity).
 """
 
 from __future__ import annotations
@@ -30,7 +37,11 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
+from .cache import enable_compile_cache
+
 __version__ = "0.2.0"
+
+enable_compile_cache()   # JAX's persistent compile cache, unless configured (see llt_jax.cache)
 
 # public name -> the module that defines it
 _EXPORTS = {
@@ -45,6 +56,8 @@ _EXPORTS = {
     "routing.dense": ["route_lifetimes"],
     "routing.paths": ["widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
                       "route_from_predecessors", "route_lifetime"],
+    "routing.forest": ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
+                       "route_lifetimes_from", "forest_route"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
     "plans": ["Plan", "plan_positions", "plan_state", "segment_counts", "plan_from_waypoints",
@@ -53,12 +66,16 @@ _EXPORTS = {
     "ground_truth": ["plan_lifetimes"],
     "recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
                   "recomputation_table", "format_recomputation_table"],
-    "estimation": ["estimate_swarm"],
+    "estimation": ["estimate_swarm", "fit_swarm", "TrackFit"],
     "sensitivity": ["PairGradients", "pair_gradients", "LifetimeUncertainty",
                     "lifetime_uncertainty", "best_route_lifetime"],
-    "io.swarm_csv": ["read_swarm", "write_swarm"],
+    "io.swarm_csv": ["read_swarm", "read_swarm_file", "SwarmFile", "write_swarm"],
     "io.arrays": ["save_array", "load_array"],
     "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
+    "io.links": ["write_matrix", "write_pairs", "read_lifetimes", "LifetimeFile"],
+    "cache": ["enable_compile_cache"],
+    "intervals": ["LinkIntervals", "link_intervals"],
+    "link_stats": ["LinkStatistics", "link_statistics", "format_link_statistics"],
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
@@ -83,15 +100,19 @@ def __dir__():
 
 
 if TYPE_CHECKING:   # the same names, for type checkers and IDEs
+    from .cache import enable_compile_cache  # noqa: F401
     from .ellipse import (Ellipse, EllipseSeries, ellipse_coefficients,  # noqa: F401
                           ellipse_error_bound, ellipse_max_curvature, ellipse_perimeter,
                           ellipse_phase, ellipse_position_velocity, ellipse_positions,
                           ellipse_state, ellipse_terms)
-    from .estimation import estimate_swarm  # noqa: F401
+    from .estimation import TrackFit, estimate_swarm, fit_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
-    from .io.swarm_csv import read_swarm, write_swarm  # noqa: F401
+    from .io.links import LifetimeFile, read_lifetimes, write_matrix, write_pairs  # noqa: F401
+    from .io.swarm_csv import SwarmFile, read_swarm, read_swarm_file, write_swarm  # noqa: F401
+    from .intervals import LinkIntervals, link_intervals  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
+    from .link_stats import LinkStatistics, format_link_statistics, link_statistics  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
@@ -104,6 +125,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
                             plan_links, recomputation_table, recompute_lifetimes)
     from .routing.checks import validate_llt  # noqa: F401
     from .routing.dense import route_lifetimes  # noqa: F401
+    from .routing.forest import (LinkAdjacency, RouteForest, forest_route,  # noqa: F401
+                                 route_forest, route_lifetime_between, route_lifetimes_from)
     from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
                                     differentiable_route_lifetimes)
     from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401

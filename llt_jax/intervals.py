@@ -1,0 +1,456 @@
+"""Link intervals along a plan: every [up, down] on which a pair is within range.
+
+``link_intervals(plan, r)`` lists, for every pair, each maximal time interval in the
+window [t_start, t_end] on which |p_i(t) - p_j(t)| < r_ij, across all segment changes of
+both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
+
+**Method.**
+
+1. *Prefilter* (:mod:`llt_jax.engine.windows`). The window is cut into time windows of
+   fixed length w (default r / v_max, which minimises (r + v w)^2 / w, the candidate
+   work per unit time). Per window and UAV, a bounding sphere: centre c = p(window
+   middle), radius the largest distance from c over the window, bounded piece by piece
+   between segment changes: max(|p(a) - c|, |p(b) - c|) on a straight piece [a, b]
+   (distance to a point moving on a line is convex), (|p(a) - c| + |p(b) - c| +
+   |v| (b - a)) / 2 on an arc. A strip sweep lists the pairs whose spheres are within
+   r_ij of each other; only those (pair, window) combinations are solved, so the work
+   grows with the pairs that come near each other, not with N^2.
+2. *Epochs.* A candidate whose two UAVs each fly one straight piece through the window
+   (most of them) is one epoch, solved from the window-start states at once; the others
+   are cut at both UAVs' segment changes into epochs of one motion each (the non-empty
+   intersections of the two UAVs' pieces).
+3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
+   quadratic |D0 + W t|^2 < r^2, closed form, vectorised. Epochs with an arc: the
+   certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
+   out of range deeper than ``tol`` is missed).
+4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
+   in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
+   window edge or a segment change, the same float) are one interval; one that reaches
+   the last edge of a chunk stays open for the next. An interval that begins at the
+   window start was up there (``up_censored``); one that ends at the window end was
+   still up (``down_censored``).
+
+Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
+candidate (pair, window)s, under a second on one core (``benchmarks/bench_traces.py``).
+
+**Exactness.** On straight segments the endpoints are the roots of the quadratic in
+float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
+crossings to 1e-10 s relative, certified to ``tol``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .batching import chunks, padded
+from .engine.crossings import DEFAULT_MAX_STEPS, arc_pieces, straight_pieces
+from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
+from .lifetimes import DEFAULT_TOL, uav_ranges
+from .motion import advance_swarm, kinematics
+from .plans import Plan, positions_at, take_segments
+from .status import ON_FAILURE, SolveError, Status
+
+__all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
+
+CHUNK_UAV_WINDOWS = 4096   # (UAV, window) spheres swept per chunk: its arrays stay in cache
+CALL = 4096                # rows per kernel call (padded): one compile for every size
+
+
+class LinkIntervals(NamedTuple):
+    """Every link interval of a plan within a window (NumPy, host-sized).
+
+    Attributes:
+      i, j: (L,) int64 UAV rows, i < j.
+      up, down: (L,) s, the interval [up, down] on which d_ij < r_ij; sorted by
+        (i, j, up).
+      up_censored: (L,) bool, up == t_start: the link was already up at the window start.
+      down_censored: (L,) bool, down == t_end: still up at the window end.
+      t_start, t_end: the window, s.
+      failed: (F, 2) int64 pairs whose solve failed on some epoch (step limit); their
+        intervals are left out. Empty when every pair succeeded.
+      failed_status: (F,) int8 :class:`~llt_jax.status.Status` of each failed pair.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    up: np.ndarray
+    down: np.ndarray
+    up_censored: np.ndarray
+    down_censored: np.ndarray
+    t_start: float
+    t_end: float
+    failed: np.ndarray
+    failed_status: np.ndarray
+
+
+# --------------------------------------------------------------------------- checks
+
+def _number(name, value, *, positive: bool = False) -> float:
+    """A finite float (> 0 when ``positive``); ValueError naming the argument."""
+    want = "a finite number > 0" if positive else "a finite time in s"
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {want}, got {value!r}") from None
+    if not (math.isfinite(x) and (x > 0 or not positive)):
+        raise ValueError(f"{name}: expected {want}, got {value!r}")
+    return x
+
+
+def _check_plan(plan) -> None:
+    if not isinstance(plan, Plan):
+        raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
+    start = np.asarray(plan.start)
+    if start.ndim != 2 or start.shape[0] == 0 or start.shape[1] == 0:
+        raise ValueError(f"plan.start: expected shape (N, S) with N, S >= 1, got {start.shape}")
+    real = np.isfinite(start)
+    if not real[:, 0].all():
+        bad = int(np.flatnonzero(~real[:, 0])[0])
+        raise ValueError(f"plan.start: UAV {bad}: first segment start {start[bad, 0]} is not "
+                         "finite")
+    for name in ("position", "heading", "speed", "curvature", "climb_rate"):
+        a = np.asarray(getattr(plan.segments, name))
+        ok = np.isfinite(a) if a.ndim == 2 else np.all(np.isfinite(a), -1)
+        bad = np.argwhere(real & ~ok)
+        if bad.size:
+            u, k = (int(x) for x in bad[0])
+            raise ValueError(f"plan.segments.{name}: UAV {u} segment {k}: expected finite "
+                             f"numbers, got {a[u, k].tolist()}")
+    speed = np.asarray(plan.segments.speed)
+    bad = np.argwhere(real & (speed < 0))
+    if bad.size:
+        u, k = (int(x) for x in bad[0])
+        raise ValueError(f"plan.segments.speed: UAV {u} segment {k}: expected >= 0, got "
+                         f"{speed[u, k]}")
+    if not np.isfinite(float(plan.end)):
+        raise ValueError(f"plan.end: expected a finite time, got {float(plan.end)}")
+
+
+# --------------------------------------------------------------------------- kernels
+
+@jax.jit
+def _segment_states(plan: Plan, uav, seg, t):
+    """State of UAV ``uav`` at time t along its segment ``seg`` (also outside the
+    segment's own span: the left limit at the next change, for example)."""
+    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
+
+
+def _calls(m: int, fill_from, *arrays):
+    """Chunks of :data:`CALL` rows of host arrays, the last padded with the row
+    ``fill_from``: (rows in the chunk, padded arrays) per call; one compile serves all."""
+    for lo, hi in chunks(m, CALL):
+        yield hi - lo, [padded(x[lo:hi], CALL, x[fill_from]) for x in arrays]
+
+
+def _states_at(plan: Plan, uav, seg, t):
+    """:func:`_segment_states` on host arrays, NumPy out."""
+    outs = [jax.tree_util.tree_map(lambda a, c=c: np.asarray(a)[:c],
+                                   _segment_states(plan, *args))
+            for c, args in _calls(uav.shape[0], 0, uav, seg, t)]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs) if outs else \
+        _segment_states(plan, uav, seg, t)
+
+
+def _straight(D0, W, r, t0, t1):
+    """In-range pieces (up, down, has) of straight/straight epochs with relative state
+    (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`).
+
+    A piece touching an epoch end gets that end's own float64 value, so that pieces
+    meeting at a change or a window edge share one number exactly."""
+    m = r.shape[0]
+    out = [np.empty(m, np.float64), np.empty(m, np.float64)] + [np.empty(m, bool)
+                                                                for _ in range(3)]
+    lo = 0
+    for c, args in _calls(m, 0, D0, W, r, t1 - t0):
+        for dst, src in zip(out, straight_pieces(*args)):
+            dst[lo:lo + c] = np.asarray(src)[:c]
+        lo += c
+    a, b, has, at_start, at_end = out
+    return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has
+
+
+# --------------------------------------------------------------------------- steps
+
+class _Epochs(NamedTuple):
+    """Epochs of candidate (window, pair)s, grouped by candidate, in time order within one."""
+
+    owner: np.ndarray     # index of the candidate (window, pair)
+    i: np.ndarray
+    j: np.ndarray
+    si: np.ndarray        # segment of UAV i
+    sj: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
+
+
+def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
+    """The non-empty intersections of the two UAVs' pieces in each candidate's window."""
+    fa, na = pieces.first[pi, kk], pieces.count[pi, kk]
+    fb, nb = pieces.first[pj, kk], pieces.count[pj, kk]
+    combos = na * nb
+    owner = np.repeat(np.arange(kk.shape[0]), combos)
+    local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
+    nbo = nb[owner]
+    a = fa[owner] + local // nbo
+    b = fb[owner] + local % nbo
+    t0 = np.maximum(pieces.a[a], pieces.a[b])
+    t1 = np.minimum(pieces.b[a], pieces.b[b])
+    keep = t0 < t1
+    owner, a, b, t0, t1 = owner[keep], a[keep], b[keep], t0[keep], t1[keep]
+    # combos run over i's pieces, then j's: in time order unless both UAVs change
+    both = np.flatnonzero(((na >= 2) & (nb >= 2))[owner])
+    if both.size:
+        fix = both[np.lexsort((t0[both], owner[both]))]
+        a[both], b[both], t0[both], t1[both] = a[fix], b[fix], t0[fix], t1[fix]
+    return _Epochs(owner, pi[owner], pj[owner], pieces.seg[a], pieces.seg[b], t0, t1)
+
+
+class _Merger:
+    """Touching pieces as intervals, chunk after chunk of windows in time order.
+
+    A chunk's pieces are grouped by pair and merged where one ends where the next
+    begins; an interval that ends exactly at the chunk's last edge stays *open* and
+    is continued by the same pair's interval that begins exactly at the next chunk's
+    first edge (the same float). Intervals of one pair are emitted in time order."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.open_key = np.zeros(0, np.int64)
+        self.open_up = np.zeros(0)
+        self.keys, self.ups, self.downs = [], [], []
+
+    def _emit(self, key, up, down):
+        self.keys.append(key)
+        self.ups.append(up)
+        self.downs.append(down)
+
+    def add(self, key, up, down, t_first: float, t_last: float) -> None:
+        """Pieces of one chunk, sorted by (key, up); the chunk covers [t_first, t_last]."""
+        if key.size:
+            new = np.ones(key.shape[0], bool)
+            new[1:] = (key[1:] != key[:-1]) | (up[1:] != down[:-1])
+            starts = np.flatnonzero(new)
+            ends = np.r_[starts[1:] - 1, key.shape[0] - 1]
+            key, up, down = key[starts], up[starts], down[ends]
+        cont = np.zeros(self.open_key.shape[0], bool)
+        if self.open_key.size and key.size:
+            at = np.minimum(np.searchsorted(self.open_key, key), self.open_key.size - 1)
+            hit = (up == t_first) & (self.open_key[at] == key)
+            up = np.where(hit, self.open_up[at], up)
+            cont[at[hit]] = True
+        self._emit(self.open_key[~cont], self.open_up[~cont], np.full(int((~cont).sum()),
+                                                                       t_first))
+        still = down == t_last
+        self._emit(key[~still], up[~still], down[~still])
+        self.open_key, self.open_up = key[still], up[still]
+
+    def finish(self, t_end: float):
+        """(key, up, down) of every interval, sorted by (key, up)."""
+        self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end))
+        key = np.concatenate(self.keys)
+        order = np.argsort(key, kind="stable")
+        return key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order]
+
+
+def _default_window(ranges, fields, length) -> float:
+    v = float(np.max(fields["vmag"][fields["real"]], initial=0.0))
+    w = float(np.max(ranges)) / v if v > 0 else length
+    return float(min(max(w, 1.0), 600.0, length))
+
+
+def _segment_fields(plan: Plan) -> dict:
+    seg = plan.segments
+    start = np.asarray(plan.start)
+    speed = np.asarray(seg.speed)
+    heading = np.asarray(seg.heading)
+    climb = np.asarray(seg.climb_rate)
+    curvature = np.asarray(seg.curvature)
+    vel = np.stack([speed * np.cos(heading), speed * np.sin(heading), climb], -1)
+    return dict(real=np.isfinite(start), curved=(curvature != 0) & (speed > 0),
+                vmag=np.hypot(speed, climb), vel=vel, position=np.asarray(seg.position),
+                start=start)
+
+
+class _Context(NamedTuple):
+    plan: Plan
+    fields: dict
+    pieces: WindowPieces
+    ranges: np.ndarray
+    edges: np.ndarray
+    single: np.ndarray     # (K, N): one straight piece in the window
+    p0: np.ndarray         # (K * N, 3) position at the window start (where single)
+    v0: np.ndarray         # (K * N, 3) velocity (where single)
+    tol: float
+    max_steps: int
+
+
+def _general_pieces(ctx: _Context, kk, pi, pj):
+    """Pieces of candidates whose UAVs change segment or turn in the window: (candidate,
+    rank within it, up, down) and the failed pair keys."""
+    n = ctx.fields["start"].shape[0]
+    ep = _epochs(kk, pi, pj, ctx.pieces)
+    r = np.minimum(ctx.ranges[ep.i], ctx.ranges[ep.j])
+    f = ctx.fields
+    curved = f["curved"][ep.i, ep.si] | f["curved"][ep.j, ep.sj]
+    line = np.flatnonzero(~curved)
+
+    def at(u, g):
+        return f["position"][u, g] + f["vel"][u, g] * (ep.t0[line] - f["start"][u, g])[:, None]
+    ui, gi, uj, gj = ep.i[line], ep.si[line], ep.j[line], ep.sj[line]
+    up, down, has = _straight(at(ui, gi) - at(uj, gj), f["vel"][ui, gi] - f["vel"][uj, gj],
+                              r[line], ep.t0[line], ep.t1[line])
+    epoch, ups, downs = [line[has]], [up[has]], [down[has]]
+    failed = np.zeros(0, np.int64)
+    arc = np.flatnonzero(curved)
+    if arc.size:
+        t0, t1 = ep.t0[arc], ep.t1[arc]
+        ki = kinematics(_states_at(ctx.plan, ep.i[arc], ep.si[arc], t0))
+        kj = kinematics(_states_at(ctx.plan, ep.j[arc], ep.sj[arc], t0))
+        res = arc_pieces(ki, kj, r[arc], t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
+        e = res.epoch
+        epoch.append(arc[e])
+        ups.append(np.where(res.at_start, t0[e], t0[e] + res.a))
+        downs.append(np.where(res.at_end, t1[e], t0[e] + res.b))
+        bad = arc[res.status != Status.OK]
+        failed = ep.i[bad] * n + ep.j[bad]
+    epoch = np.concatenate(epoch)
+    order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
+    epoch = epoch[order]
+    owner = ep.owner[epoch]
+    rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
+    return owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order], failed
+
+
+def _chunk_pieces(ctx: _Context, kk, pi, pj):
+    """In-range pieces of one chunk's candidates: (key, up, down) sorted by (key, up),
+    and the keys of pairs whose arc solve failed.
+
+    Candidates whose two UAVs each fly one straight piece through the window (most of
+    them) are solved at once from the window-start states; the others are cut into
+    epochs (:func:`_epochs`)."""
+    n = ctx.fields["start"].shape[0]
+    one = ctx.single[kk, pi] & ctx.single[kk, pj]
+    s1 = np.flatnonzero(one)
+    ga, gb = kk[s1] * n + pi[s1], kk[s1] * n + pj[s1]
+    up1, down1, has1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
+                                 np.minimum(ctx.ranges[pi[s1]], ctx.ranges[pj[s1]]),
+                                 ctx.edges[kk[s1]], ctx.edges[kk[s1] + 1])
+    g = np.flatnonzero(~one)
+    owner, rank, up2, down2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    cand = np.concatenate([s1[has1], g[owner]])
+    rank = np.concatenate([np.zeros(int(has1.sum()), np.int64), rank])
+    up = np.concatenate([up1[has1], up2])
+    down = np.concatenate([down1[has1], down2])
+    key = pi[cand] * n + pj[cand]
+    # a candidate's pieces are in time order: sort by (pair, window, rank)
+    window = kk[cand] - (int(kk.min()) if kk.size else 0)
+    width = int(rank.max(initial=0)) + 1
+    span = int(window.max(initial=0)) + 1
+    order = np.argsort((key * span + window) * width + rank)
+    return key[order], up[order], down[order], failed
+
+
+# --------------------------------------------------------------------------- public API
+
+def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFAULT_TOL,
+                   window=None, max_steps: int = DEFAULT_MAX_STEPS,
+                   on_failure: str = "raise") -> LinkIntervals:
+    """Every interval on which a pair of UAVs of a plan is within range (module doc).
+
+    Args:
+      plan: the :class:`~llt_jax.Plan` (positions as :func:`llt_jax.plan_positions`).
+      comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
+      t_start, t_end: s, the window (default: the plan's, from its first segment
+        start to ``plan.end``); t_start < t_end.
+      tol: m; on arcs no excursion into or out of range deeper than ``tol`` is missed
+        (straight segments are exact).
+      window: s, the prefilter's time-window length (tuning, not semantics; default
+        r / v_max, within [1, 600] s).
+      max_steps: distance evaluations per arc epoch before its pair is declared failed.
+      on_failure: "raise" (default), "warn" or "ignore" when a pair fails.
+
+    Returns:
+      :class:`LinkIntervals`, sorted by (i, j, up); a link up at ``t_start`` starts
+      there and one still up at ``t_end`` ends there, both flagged.
+
+    Raises:
+      ValueError: a bad plan, range, window or option, naming it.
+      SolveError: some pairs failed (``on_failure="raise"``); their intervals would be
+        incomplete.
+    """
+    _check_plan(plan)
+    if on_failure not in ON_FAILURE:
+        raise ValueError(f"on_failure: expected one of {ON_FAILURE}, got {on_failure!r}")
+    if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
+            or max_steps < 1:
+        raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    tol = _number("tol", tol, positive=True)
+    start = np.asarray(plan.start)
+    n, s = start.shape
+    dtype = start.dtype
+    ranges = np.asarray(uav_ranges(comm_range, n, dtype))
+    t_s = float(np.min(start[:, 0])) if t_start is None else _number("t_start", t_start)
+    t_e = float(plan.end) if t_end is None else _number("t_end", t_end)
+    if not t_s < t_e:
+        raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
+    fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)
+              for f, a in _segment_fields(plan).items()}
+    w = _default_window(ranges, fields, t_e - t_s) if window is None else \
+        _number("window", window, positive=True)
+    k = max(1, int(math.ceil((t_e - t_s) / w)))
+    edges = np.unique(np.r_[t_s + w * np.arange(k, dtype=np.float64), t_e])
+    k = edges.shape[0] - 1
+    empty = np.zeros(0, np.int64)
+    if n < 2:
+        return LinkIntervals(empty, empty, np.zeros(0), np.zeros(0), np.zeros(0, bool),
+                             np.zeros(0, bool), t_s, t_e, np.zeros((0, 2), np.int64),
+                             np.zeros(0, np.int8))
+
+    pieces = window_pieces(start.astype(np.float64), edges)
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    centers = np.asarray(positions_at(plan, jnp.asarray(mids, dtype))).astype(np.float64)
+    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a).position
+    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b).position
+    radii = sphere_radii(pieces, centers, pa, pb, fields["curved"][pieces.uav, pieces.seg],
+                         fields["vmag"][pieces.uav, pieces.seg])
+    scale = float(np.max(np.abs(centers)) + np.max(radii))
+    slack = tol + 64 * float(np.finfo(dtype).eps) * scale
+    first = pieces.first.T.ravel()                      # (K * N) window-major
+    single = (pieces.count.T.ravel() == 1) & ~fields["curved"][pieces.uav[first],
+                                                                pieces.seg[first]]
+    ctx = _Context(plan, fields, pieces, ranges.astype(np.float64), edges,
+                   single.reshape(k, n), pa[first].astype(np.float64),
+                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps))
+    merger = _Merger(n)
+    failed = []
+    per_chunk = max(1, CHUNK_UAV_WINDOWS // n)
+    for k0 in range(0, k, per_chunk):
+        k1 = min(k, k0 + per_chunk)
+        kk, pi, pj = sphere_pairs(centers[k0:k1], radii[k0:k1], ctx.ranges, slack)
+        key, up, down, bad = _chunk_pieces(ctx, kk + k0, pi, pj)
+        merger.add(key, up, down, edges[k0], edges[k1])
+        failed.append(bad)
+    key, up, down = merger.finish(t_e)
+    failed_keys = np.unique(np.concatenate(failed))
+    if failed_keys.size:
+        ok = ~np.isin(key, failed_keys)
+        key, up, down = key[ok], up[ok], down[ok]
+        if on_failure != "ignore":
+            msg = (f"link_intervals: {failed_keys.size} pair(s) hit the step limit "
+                   f"max_steps={max_steps} on some epoch; raise max_steps. Their intervals "
+                   "are left out (LinkIntervals.failed lists them)")
+            if on_failure == "raise":
+                counts = np.zeros(len(Status), np.int64)
+                counts[Status.MAX_STEPS] = failed_keys.size
+                raise SolveError(msg + ". Pass on_failure='warn' to get the others anyway.",
+                                 counts)
+            warnings.warn(msg + ".", RuntimeWarning, stacklevel=2)
+    failed = np.stack([failed_keys // n, failed_keys % n], -1).astype(np.int64)
+    return LinkIntervals(key // n, key % n, up, down, up == t_s, down == t_e, t_s, t_e,
+                         failed, np.full(failed.shape[0], Status.MAX_STEPS, np.int8))
