@@ -5,10 +5,19 @@ the engine's distance evaluation needs both for every UAV, so they dominate it. 
 x is reduced to r = x - n pi/2 in [-pi/4, pi/4] (Cody-Waite: pi/2 in three 33-bit
 parts, so n * part is exact for |n| < 2^20) and sin r, cos r come from the fdlibm
 kernel polynomials (degree 13 and 14, truncation error < 2^-58); the quadrant n mod 4
-swaps and signs them. Measured against NumPy's libm over |x| <= 2^20 pi/2 (tested):
-max error 2.3e-16 absolute (about 1 ulp of 1). Beyond that the reduction error grows
-like ulp(x), the size of the rounding already carried by x itself. float32 (and other
-dtypes) use ``jnp.sin`` / ``jnp.cos``, which XLA already vectorises.
+swaps and signs them.
+
+Error bound (float64, tested against NumPy's libm): |sincos(x) - (sin x, cos x)| <=
+2.3e-16 + 2^-53 |x| for |x| <= 2^50 (beyond, n itself is not exact). Below |x| = 2^20
+pi/2 (1.6e6 rad) the products n * part are exact and the bound is 2.3e-16 (about 1 ulp
+of 1); beyond, n * pi/2's first part rounds by up to half an ulp of x, the size of the
+rounding x itself carries (XLA on CPU contracts x - n * part into a fused multiply-add,
+which keeps even that exact: 2.3e-16 measured up to |x| = 1e12). In the engine x = omega
+t / 2 and the chord is (2 V / omega) sin x, so the reduction adds at most 2^-52 V t
+metres to a displacement V t: below 1e-7 m for 40 m/s over 10^7 s, far below the 1 cm
+tolerance.
+
+float32 (and other dtypes) use ``jnp.sin`` / ``jnp.cos``, which XLA already vectorises.
 """
 
 from __future__ import annotations

@@ -59,6 +59,14 @@ def test_sincos_matches_libm():
         s, c = (np.asarray(a) for a in jax.jit(sincos)(x))
         assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16
         assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+    # beyond 2^20 pi/2 the stated bound 2.3e-16 + 2^-53 |x| (the reduction's product
+    # rounding; tight when the compiler does not fuse it into an FMA)
+    for top in (1e7, 1e10, 1e13):
+        x = rng.uniform(-top, top, 50_000)
+        s, c = (np.asarray(a) for a in jax.jit(sincos)(x))
+        bound = 2.3e-16 + 2.0 ** -53 * np.abs(x)
+        assert np.all(np.abs(s - np.sin(x)) <= bound)
+        assert np.all(np.abs(c - np.cos(x)) <= bound)
     # quadrant boundaries and special values
     x = np.array([0.0, np.pi / 4, np.pi / 2, np.pi, 3 * np.pi / 2, -np.pi / 2, 1e-300])
     s, c = (np.asarray(a) for a in sincos(x))
