@@ -20,6 +20,7 @@ On a cluster, run the same command on every host with the coordinator's address.
 from __future__ import annotations
 
 import argparse
+import inspect
 import io
 import sys
 import time
@@ -53,11 +54,13 @@ def main(argv=None):
 
     jax.config.update("jax_enable_x64", True)
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    # every timeout this jax knows (shutdown_timeout_seconds is newer than jax 0.8)
+    known = inspect.signature(jax.distributed.initialize).parameters
+    timeouts = {k: args.timeout for k in ("initialization_timeout",
+                                          "heartbeat_timeout_seconds",
+                                          "shutdown_timeout_seconds") if k in known}
     jax.distributed.initialize(args.coordinator, num_processes=args.processes,
-                               process_id=args.process_id,
-                               initialization_timeout=args.timeout,
-                               heartbeat_timeout_seconds=args.timeout,
-                               shutdown_timeout_seconds=args.timeout)
+                               process_id=args.process_id, **timeouts)
     from llt_jax import standard_swarm
     from llt_jax.distributed import lifetime_links_distributed
     from llt_jax.io.atomic import atomic_write
@@ -68,7 +71,8 @@ def main(argv=None):
         pairs, llt, status = lifetime_links_distributed(swarm, RANGE, HORIZON,
                                                         return_status=True)
         seconds = time.perf_counter() - start
-        print(f"process {args.process_id}/{args.processes}: {len(llt)} links in "
+        print(f"process {args.process_id}/{args.processes} (jax: process "
+              f"{jax.process_index()} of {jax.process_count()}): {len(llt)} links in "
               f"{seconds:.2f} s", flush=True)
         if args.process_id == 0:
             buf = io.BytesIO()
