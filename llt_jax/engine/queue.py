@@ -137,8 +137,9 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
 
     Queues up to :data:`ONE_LOOP` entries run both passes in one ``while_loop`` (one
     compiled step; the slow pass's arc bound under a ``lax.cond`` on the phase), which
-    halves the compile time; longer ones give the slow pass its own loop with an eighth
-    of the lanes, so that its last few long pairs do not drag the whole pool.
+    halves the compile time, with an eighth of the lanes; longer ones give the slow pass
+    its own loop with an eighth of the lanes, so that its last few long pairs do not drag
+    the whole pool.
     """
     p = qi.shape[0]
     dtype = table.dtype
@@ -154,7 +155,10 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
         state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
         state = _phases(*args, state, 1, 1, max(MIN_LANES, pool // _SLOW), fast, max_steps, slow)
     else:
-        state = _phases(*args, state, 0, 1 if slow else 0, pool, fast, max_steps, slow)
+        # the one pool also runs the slow pass, whose few long pairs would drag a pool
+        # sized for the fast pass (measured at N = 10^4: 2.4x slower with 2048 lanes)
+        one = max(MIN_LANES, pool // _SLOW) if slow else pool
+        state = _phases(*args, state, 0, 1 if slow else 0, one, fast, max_steps, slow)
     out, evals, _, _, failed = state
     out = jnp.where(failed, jnp.nan, out)
     evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
