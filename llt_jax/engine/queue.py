@@ -10,7 +10,8 @@ kernel over the lanes, so the bookkeeping (outcomes written by scatter, free lan
 ranked by population counts of 32-lane bit words, one gather of the UAV table per side)
 is paid once a round, and a lane that finishes inside a round keeps its state until the
 round ends. W is sized to the work: about 1/64 of the queue, a power of two between
-:data:`MIN_LANES` and ``lanes`` (2048 by default: larger pools leave the caches).
+:data:`MIN_LANES` and ``lanes`` (2048 by default: larger pools leave the caches); an
+eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
 the pool size or on which pairs share a device, so results are bit-identical however
