@@ -3,7 +3,7 @@
 LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij}, r_ij = min(r_i, r_j): 0 when the pair
 is not linked now, +inf when it does not break within the horizon (and on the
 diagonal). The engine behind these front ends is :mod:`llt_jax.engine`: candidate
-pairs from a strip sweep, certified steps and a safeguarded refine per pair, a lane
+pairs from a cell grid, certified steps and a safeguarded refine per pair, a lane
 queue that batches them, and an implicit-function JVP.
 
 **Guarantee.** A returned finite t* is a range crossing (Newton converged to 1e-10
@@ -39,15 +39,18 @@ import numpy as np
 
 from .batching import bucket
 from .engine.adjoint import queue_lifetimes
-from .engine.candidates import candidates, count_candidates
-from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS, compact
+from .engine.candidates import expand, grid, grid_budget
+from .engine.pair import uav_table
+from .engine.prefix import compact
+from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .motion import kinematics
 from .numerics import in_range
 from .status import ON_FAILURE, Status, check_status, concrete, status_counts
 from .swarm import Swarm, check_swarm
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
-           "linked_pairs", "uav_ranges", "check_pairs", "check_options", "pairs_solve",
+           "linked_pairs", "owned_links", "uav_ranges", "check_pairs", "check_options",
+           "pairs_solve",
            "DEFAULT_TOL", "DEFAULT_HORIZON", "DEFAULT_LANES", "DEFAULT_MAX_STEPS"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
@@ -59,14 +62,20 @@ DEFAULT_HORIZON = 3600.0  # s
 def uav_ranges(comm_range, n, dtype):
     """One range per UAV, m, from a scalar or an (N,) array; ValueError if not finite > 0
     (checked when concrete)."""
+    r = _range_arg(comm_range, n, dtype)
+    return jnp.full((n,), r) if r.ndim == 0 else r
+
+
+def _range_arg(comm_range, n, dtype):
+    """:func:`uav_ranges`' checks, the scalar left a scalar (broadcast inside the jitted
+    kernels, so that an eager call runs no extra compiled program)."""
     r = jnp.asarray(comm_range, dtype)
-    if r.ndim == 0:
-        r = jnp.full((n,), r)
-    if r.shape != (n,):
+    if r.shape not in ((), (n,)):
         raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
                          f"got shape {r.shape}")
     c = concrete(r)
     if c is not None:
+        c = np.broadcast_to(c, (n,))
         bad = np.flatnonzero(~(np.isfinite(c) & (c > 0)))
         if bad.size:
             raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, "
@@ -169,12 +178,12 @@ def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps):
     ok = ok[pi] & ok[pj] & _options_ok(horizon, tol)
     linked = _linked(kin.position, ranges, pi, pj) & ok
     order, count, ranks = compact(linked, size)
-    llt, status, evals = queue_lifetimes(kin, ranges, pi[order], pj[order], count,
+    llt, status, evals = queue_lifetimes(uav_table(kin, ranges), pi[order], pj[order], count,
                                          horizon[order], tol, lanes, max_steps)
-    slot = jnp.where(jnp.arange(size) < count, order, pi.shape[0])
+    slot = jnp.where(jnp.arange(size, dtype=jnp.int32) < count, order, pi.shape[0])
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
     st = jnp.zeros(pi.shape, jnp.int8).at[slot].set(status, mode="drop")
-    overflow = linked & (ranks > size)
+    overflow = linked & (ranks >= size)
     out = jnp.where(pi == pj, jnp.inf, out)
     out = jnp.where(overflow | ~ok, jnp.nan, out)
     st = jnp.where(overflow, jnp.int8(Status.OVERFLOW), st)
@@ -191,72 +200,108 @@ def _count_pairs(position, ranges, pi, pj):
 
 
 def _sweep_width(ranges, valid):
-    # slack for float32 rounding of large coordinates in the strip tests (8 cm at 800 m)
+    # slack for float32 rounding of large coordinates in the cell tests (8 cm at 800 m)
     return jnp.max(jnp.where(valid, ranges, 0.0)) * (1.0 + 1e-4)
 
 
-@jax.jit
-def _count_candidates(position, ranges, valid):
-    return count_candidates(position, _sweep_width(ranges, valid), valid)
+def _padded(swarm, ranges, n_pad):
+    """Swarm and (N,) ranges padded to n_pad rows (copies of row 0, finite) and the valid
+    mask (traceable)."""
+    n = swarm.position.shape[0]
+    pad = n_pad - n
+    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
+                     if n else jnp.zeros((pad,) + f.shape[1:], f.dtype) for f in swarm])
+    return padded, jnp.pad(ranges, (0, pad), constant_values=1.0), jnp.arange(n_pad) < n
 
 
-@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
-def _links_kernel(swarm, ranges, valid, horizon, tol, size, lanes, max_steps, dense):
-    """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
-    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations).
-    Also the status counts (including candidates that did not fit ``size``)."""
+@functools.partial(jax.jit, static_argnames=("n_pad",))
+def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None):
+    """The swarm padded to ``n_pad`` rows, the cell grid of its valid UAVs and their
+    table in sorted order (the first of two calls: its candidate count sizes the second's
+    buffers). Returns (grid, table, ok_uav, valid, horizon, tol, own in sorted order or
+    None)."""
+    dtype = swarm.position.dtype
+    n = swarm.position.shape[0]
+    swarm, ranges, valid = _padded(swarm, jnp.broadcast_to(comm_range, (n,)), n_pad)
+    horizon, tol = jnp.asarray(horizon, dtype), jnp.asarray(tol, dtype)
     kin = kinematics(swarm)
     ok_uav = _uav_ok(swarm, ranges) & valid
     ok = ok_uav & _options_ok(horizon, tol)
-    ci, cj, n_cand = candidates(kin.position, _sweep_width(ranges, ok), ok, size)
-    linked = _linked(kin.position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
+    g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
+    own = None if own is None else jnp.pad(own, (0, n_pad - n))[g.order]
+    return g, uav_table(kin, ranges)[:, g.order], ok_uav, valid, horizon, tol, own
+
+
+def _candidate_links(g, table, size, own=None):
+    """Candidates (sorted positions a, b), the mask of the linked ones (with at least one
+    UAV in ``own`` when given), and the count."""
+    a, b, n_cand = expand(g, size)
+    # one gather per row, fused into the test (a gathered (4, size) block would be stored)
+    x, y, z, r = (table[k] for k in range(4))
+    dx, dy, dz = x[a] - x[b], y[a] - y[b], z[a] - z[b]
+    linked = in_range(dx * dx + dy * dy + dz * dz, jnp.minimum(r[a], r[b]))
+    if own is not None:
+        linked = linked & (own[a] | own[b])
+    return a, b, linked & (jnp.arange(size, dtype=jnp.int32) < n_cand), n_cand
+
+
+@functools.partial(jax.jit, static_argnames=("size",))
+def _linked_kernel(g, table, size):
+    return _candidate_links(g, table, size)[:3]
+
+
+@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
+def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_steps, dense):
+    """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
+    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations)
+    in original indices. Also the status counts (including candidates that did not fit
+    ``size``)."""
+    a, b, linked, n_cand = _candidate_links(g, table, size, own)
     order, count, _ = compact(linked, size)
-    qi, qj = ci[order], cj[order]
-    llt, status, evals = queue_lifetimes(kin, ranges, qi, qj, count, horizon, tol, lanes,
-                                         max_steps)
-    solved = jnp.arange(size) < count
+    qa, qb = a[order], b[order]
+    # solve each pair as (lower, higher) original index, however the UAVs are sorted, so
+    # that any split of the swarm (llt_jax.distributed) does the same arithmetic
+    swap = g.order[qa] > g.order[qb]
+    qa, qb = jnp.where(swap, qb, qa), jnp.where(swap, qa, qb)
+    llt, status, evals = queue_lifetimes(table, qa, qb, count, horizon, tol, lanes, max_steps)
+    qi, qj = g.order[qa], g.order[qb]
+    solved = jnp.arange(size, dtype=jnp.int32) < count
     counts = status_counts(jnp.where(solved, status, Status.OK))
     overflow = n_cand > size
     counts = counts.at[Status.OVERFLOW].add(jnp.where(overflow, n_cand - size, 0))
-    bad_uav = valid & ~ok
+    bad_uav = valid & ~ok_uav
     counts = counts.at[Status.BAD_INPUT].add(jnp.sum(bad_uav))
     if dense is None:
         return (qi, qj, count, llt, status, evals), counts
     n = dense
-    ri, rj = jnp.where(solved, qi, n), jnp.where(solved, qj, n)
-    # unsolved pairs are 0 (not linked), or unknown (NaN) when candidates overflowed
-    m = jnp.full((n, n), jnp.where(overflow, jnp.nan, 0.0), llt.dtype)
-    s = jnp.full((n, n), jnp.where(overflow, Status.OVERFLOW, Status.OK), jnp.int8)
-    e = jnp.zeros((n, n), jnp.int32)
-    for a, b in ((ri, qj), (rj, qi)):
-        m, s, e = (m.at[a, b].set(llt, mode="drop"), s.at[a, b].set(status, mode="drop"),
-                   e.at[a, b].set(evals, mode="drop"))
-    diag = jnp.arange(n)
-    m, s = m.at[diag, diag].set(jnp.inf), s.at[diag, diag].set(Status.OK)
+    # both triangles in one scatter per array; unsolved pairs are 0 (not linked), or
+    # unknown (NaN) when candidates overflowed
+    rows = jnp.concatenate([jnp.where(solved, qi, n), jnp.where(solved, qj, n)])
+    cols = jnp.concatenate([qj, qi])
+    fill = jnp.where(overflow, jnp.nan, 0.0).astype(llt.dtype)
+    m = jnp.full((n, n), fill).at[rows, cols].set(jnp.tile(llt, 2), mode="drop")
+    s = jnp.where(overflow, jnp.int8(Status.OVERFLOW), jnp.int8(Status.OK))
+    s = jnp.full((n, n), s).at[rows, cols].set(jnp.tile(status, 2), mode="drop")
+    e = jnp.zeros((n, n), jnp.int32).at[rows, cols].set(jnp.tile(evals, 2), mode="drop")
+    diag = jnp.eye(n, dtype=bool)
+    m, s = jnp.where(diag, jnp.inf, m), jnp.where(diag, jnp.int8(Status.OK), s)
     bad = bad_uav[:n, None] | bad_uav[None, :n] | ~_options_ok(horizon, tol)
     m = jnp.where(bad, jnp.nan, m)
     s = jnp.where(bad, jnp.int8(Status.BAD_INPUT), s)
     return (m, s, e), counts
 
 
-def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense):
+def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
-    dtype = swarm.position.dtype
-    ranges = uav_ranges(comm_range, n, dtype)
+    r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
-    pad = n_pad - n
-    # padding rows are copies of row 0 (finite), excluded from every pair by ``valid``
-    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
-                     if n else jnp.zeros((pad,) + f.shape[1:], dtype) for f in swarm])
-    ranges_p = jnp.pad(ranges, (0, pad), constant_values=1.0)
-    valid = jnp.arange(n_pad) < n
-    size = _queue_size(lambda: _count_candidates(padded.position, ranges_p, valid),
-                       max(1, n_pad * (n_pad - 1) // 2), capacity)
-    out, counts = _links_kernel(padded, ranges_p, valid, jnp.asarray(horizon, dtype),
-                                jnp.asarray(tol, dtype), size, lanes, max_steps,
-                                n if dense else None)
+    g, table, ok_uav, valid, horizon, tol, own = _grid_kernel(swarm, r, horizon, tol, n_pad,
+                                                              own)
+    size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
+    out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes,
+                                max_steps, n if dense else None)
     return out, counts, size
 
 
@@ -281,7 +326,7 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
         (r_ij = min(r_i, r_j)).
       horizon: s, a scalar; lifetimes beyond it are +inf.
       tol: m; no excursion beyond the range deeper than ``tol`` is skipped.
-      capacity: static bound on the candidate pairs of the strip sweep (a superset
+      capacity: static bound on the candidate pairs of the cell grid (a superset
         of the linked pairs, about 2x). By default they are counted first (one cheap
         call) and bucketed; under ``jax.jit`` or ``vmap`` they cannot be counted and
         the bound is N(N-1)/2 (correct, slower). Pairs that do not fit are NaN with
@@ -321,7 +366,7 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
                    return_evaluations: bool = False):
     """Linked pairs and their lifetimes as a pair list (COO): no N x N array anywhere.
 
-    For swarms too big for a dense matrix. Candidates come from a strip sweep
+    For swarms too big for a dense matrix. Candidates come from a cell grid
     (:mod:`llt_jax.engine.candidates`), O(N log N + pairs). Not jittable (the output
     length is the number of links); under ``jit`` use :func:`lifetime_pairs`.
     Arguments as in :func:`lifetime_matrix`.
@@ -330,34 +375,46 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
       (pairs (K, 2) int, i < j in each row, rows in no particular order; lifetimes
       (K,) s) for the K pairs linked at t0, then status / evaluations (K,) if asked.
     """
+    return owned_links(swarm, comm_range, horizon, None, tol=tol, lanes=lanes,
+                       max_steps=max_steps, on_failure=on_failure, return_status=return_status,
+                       return_evaluations=return_evaluations, what="lifetime_links")
+
+
+def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
+                lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS,
+                on_failure: str = "raise", return_status: bool = False,
+                return_evaluations: bool = False, what: str = "owned_links"):
+    """:func:`lifetime_links` restricted to the linked pairs with at least one UAV in
+    ``own`` ((N,) bool, or None for all): the pairs a process of a spatial split solves
+    (:mod:`llt_jax.distributed`); pairs of two other UAVs are never solved."""
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, on_failure=on_failure)
+    if own is not None:
+        own = jnp.asarray(own)
+        n = np.shape(swarm.position)[0]
+        if own.shape != (n,) or own.dtype != jnp.bool_:
+            raise ValueError(f"own: expected ({n},) bool, got shape {own.shape} dtype "
+                             f"{own.dtype}")
     (qi, qj, count, llt, status, evals), counts, size = _links(
-        swarm, comm_range, horizon, tol, None, lanes, max_steps, False)
-    check_status(counts, on_failure, "lifetime_links", max_steps=max_steps, capacity=size)
+        swarm, comm_range, horizon, tol, None, lanes, max_steps, False, own)
+    check_status(counts, on_failure, what, max_steps=max_steps, capacity=size)
     k = int(count)
     pairs = jnp.stack([jnp.minimum(qi[:k], qj[:k]), jnp.maximum(qi[:k], qj[:k])], -1)
     return (pairs, llt[:k]) + ((status[:k],) if return_status else ()) + \
         ((evals[:k],) if return_evaluations else ())
 
 
-@functools.partial(jax.jit, static_argnames=("size",))
-def _candidate_links(position, ranges, valid, size):
-    ci, cj, n_cand = candidates(position, _sweep_width(ranges, valid), valid, size)
-    return ci, cj, _linked(position, ranges, ci, cj) & (jnp.arange(size) < n_cand)
-
-
 def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
-    """(K, 2) int64 NumPy pairs i < j within range at t0, found by the strip sweep (no
+    """(K, 2) int64 NumPy pairs i < j within range at t0, found by the cell grid (no
     N^2 pass). Host function (the output length is data dependent); not jittable."""
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
     if n == 0:
         return np.zeros((0, 2), np.int64)
-    ranges = uav_ranges(comm_range, n, swarm.position.dtype)
-    valid = jnp.ones(n, bool)
-    size = bucket(max(1, int(_count_candidates(swarm.position, ranges, valid))))
-    ci, cj, ok = (np.asarray(a) for a in _candidate_links(swarm.position, ranges, valid, size))
-    i, j = ci[ok], cj[ok]
+    r = _range_arg(comm_range, n, swarm.position.dtype)
+    g, table = _grid_kernel(swarm, r, 1.0, 1.0, bucket(n))[:2]
+    a, b, ok = (np.asarray(x) for x in _linked_kernel(g, table, bucket(max(1, int(g.count)))))
+    order = np.asarray(g.order)
+    i, j = order[a[ok]], order[b[ok]]
     return np.stack([np.minimum(i, j), np.maximum(i, j)], -1).astype(np.int64)
 
 

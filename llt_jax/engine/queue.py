@@ -2,17 +2,24 @@
 each other.
 
 Under ``vmap`` a ``while_loop`` runs every lane until the slowest is done. So the linked
-pairs sit in a queue and a fixed pool of lanes works through it: a lane that finishes
-takes the next pair. When the queue is empty the pool shrinks by 8x at a time (the
-still-active lanes are compacted) so the last slow pairs do not drag the whole pool.
+pairs sit in a queue and a pool of W lanes works through it in rounds of :data:`ROUND`
+steps: between rounds, the lanes whose pair finished write its outcome and take the
+next entries of the queue, so the pool stays full until the queue runs dry and only the
+last few slow pairs run alone. On CPU every array a step writes is a pass of an XLA
+kernel over the lanes, so the bookkeeping (outcomes written by scatter, free lanes
+ranked by population counts of 32-lane bit words, one gather of the UAV table per side)
+is paid once a round, and a lane that finishes inside a round keeps its state until the
+round ends. W is sized to the work: about 1/64 of the queue, a power of two between
+:data:`MIN_LANES` and ``lanes`` (2048 by default: larger pools leave the caches); an
+eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
 the pool size or on which pairs share a device, so results are bit-identical however
 the work is split. The fast pass gives each pair up to :data:`FAST_STEPS` evaluations
 with the cheap bounds; a pair that is not done by then (a slow circling pair, about 1 %)
 is deferred and solved again from t = 0 in the slow pass, which adds the arc/disc bound
-(two atan2 and two acos more per step) in a small pool. A pair that still has not
-finished after ``max_steps`` evaluations of the slow pass is reported as
+(two atan2 and two acos more per step) in a pool an eighth the size. A pair that still
+has not finished after ``max_steps`` evaluations of the slow pass is reported as
 :data:`~llt_jax.status.Status.MAX_STEPS` with a NaN lifetime.
 """
 
@@ -21,145 +28,140 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..motion import Kinematics
 from ..status import Status
+from .pair import pair_from_columns, pair_of
+from .prefix import ranks
 from .step import advance, initial_lane
 
-__all__ = ["solve_queue", "compact", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS"]
+__all__ = ["solve_queue", "pool_size", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS",
+           "MIN_LANES", "ROUND", "ONE_LOOP"]
 
-DEFAULT_LANES = 1024
+DEFAULT_LANES = 2048
 DEFAULT_MAX_STEPS = 1 << 16   # evaluations per pair in the slow pass before giving up
 FAST_STEPS = 32               # evaluations per pair in the fast pass before deferral
-_SHRINK = 8
-_MIN_LANES = 16
+MIN_LANES = 32               # a multiple of 32 (the ranks' bit words)
+_SHARE = 64                   # queue entries per lane the pool is sized for
+_SLOW = 8                     # the slow pass's pool is this many times smaller
+_RUNNING, _STOPPED, _IDLE = -1.0, -2.0, -3.0   # lane outcome codes (lifetimes are >= 0)
+ROUND = 4                     # steps between refills
+ONE_LOOP = 1 << 17            # queues up to this length: both passes in one loop
 
 
-def compact(mask, size: int):
-    """Flat indices of the first ``size`` True entries of ``mask`` (cumsum + binary search).
-
-    Returns (indices (size,), count, ranks): entries past ``count`` are padding; ``ranks``
-    is the inclusive running count (a True entry with rank > size did not fit).
-    """
-    ranks = jnp.cumsum(mask, dtype=jnp.int32)
-    targets = jnp.arange(1, size + 1, dtype=jnp.int32)
-    idx = jnp.searchsorted(ranks, targets, side="left")
-    return jnp.minimum(idx, mask.shape[0] - 1), ranks[-1], ranks
-
-
-def _take(tree, idx):
-    return jax.tree_util.tree_map(lambda a: a[idx], tree)
+def pool_size(entries: int, lanes: int) -> int:
+    """Lanes for a queue of ``entries``: about entries / 64, a power of two in
+    [MIN_LANES, max(lanes, MIN_LANES)] (static)."""
+    top = max(MIN_LANES, 1 << (max(lanes, 1).bit_length() - 1))
+    want = max(MIN_LANES, min(top, -(-entries // _SHARE)))
+    return min(top, 1 << (want - 1).bit_length())
 
 
 def _select(mask, new, old):
-    return jax.tree_util.tree_map(
-        lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (b.ndim - 1)), a, b), new, old)
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
-def _pool_sizes(first: int):
-    sizes = [first]
-    while sizes[-1] // _SHRINK >= _MIN_LANES:
-        sizes.append(sizes[-1] // _SHRINK)
-    return sizes + [0]
+def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, pool: int,
+            fast: int, max_steps: int, slow: bool):
+    """Run phases ``first``..``last`` (0: the fast pass over the queue, 1: the slow pass
+    over the deferred list) in one ``while_loop`` with ``pool`` lanes.
 
-
-def _run_pass(pair_kin, order, count, p, pool, cap, arcs, tol, out, evals, offset):
-    """Solve the queue entries ``order[:count]`` with at most ``cap`` evaluations each.
-
-    Finished pairs write their lifetime and evaluation count (plus ``offset``) to
-    ``out``/``evals`` at their queue index. Returns (out, evals, capped, n_capped): the
-    queue indices of the pairs stopped at ``cap``, in a buffer of ``order``'s length.
+    ``state`` = (out, evals, deferred, n_deferred, failed) over the P queue entries, in
+    and out. ``slow``: whether a slow pass exists (else a pair stopped at ``fast`` fails).
     """
-    dtype = out.dtype
-    n_order = order.shape[0]
-    init = jax.vmap(lambda pk: initial_lane(pk[0], pk[1], dtype))
-    step = jax.vmap(lambda lane, pk: advance(lane, *pk, tol, arcs))
+    p = qi.shape[0]
+    dtype = table.dtype
 
-    def lanes_step(c, refill):
-        q, pk, lane, out, evals, ptr, capped, n_capped = c
-        active = q < p
-        lane, done, value = step(lane, pk)
-        finished = active & done
-        stopped = active & ~done & (lane.steps >= cap)
-        slot = jnp.where(finished, q, p)
-        out = out.at[slot].set(value, mode="drop")
-        evals = evals.at[slot].set(lane.steps + offset, mode="drop")
-        cslot = jnp.where(stopped, n_capped + jnp.cumsum(stopped) - 1, n_order)
-        capped = capped.at[cslot].set(q, mode="drop")
-        n_capped = n_capped + jnp.sum(stopped, dtype=jnp.int32)
-        release = finished | stopped
-        q = jnp.where(release, p, q)
-        if refill:   # released lanes take the next pairs of the queue
-            cand = ptr + jnp.cumsum(release) - 1
-            take = release & (cand < count)
-            q = jnp.where(take, order[jnp.minimum(cand, n_order - 1)], q)
-            new_pk = pair_kin(q)
-            pk = _select(take, new_pk, pk)
-            lane = _select(take, init(new_pk), lane)
-            ptr = jnp.minimum(ptr + jnp.sum(release, dtype=ptr.dtype), count)
-        return q, pk, lane, out, evals, ptr, capped, n_capped
+    def body(c):
+        phase, ptr, e, live, outcome, used, lane, (out, evals, deferred, n_def, failed) = c
+        fin, stop = outcome >= 0, outcome == _STOPPED
+        slot = jnp.where(fin, e, p)                    # retire last round's outcomes
+        out = out.at[slot].set(outcome, mode="drop")
+        evals = evals.at[slot].set(used + phase * FAST_STEPS, mode="drop")
+        # stopped at the cap: deferred to the slow pass (phase 0), else failed
+        defer = stop & (phase == 0) if slow else jnp.zeros_like(stop)
+        rank, n_new = ranks(defer)
+        deferred = deferred.at[jnp.where(defer, n_def + rank, p)].set(e, mode="drop")
+        n_def = n_def + n_new
+        failed = failed.at[jnp.where(stop & ~defer, e, p)].set(True, mode="drop")
+        live = live & ~(fin | stop)
+        switch = (ptr >= jnp.where(phase == 0, count, n_def)) & ~jnp.any(live)
+        phase = jnp.where(switch, phase + 1, phase)    # past ``last``: done
+        ptr = jnp.where(switch, 0, ptr)
+        n_src = jnp.where(phase > last, 0, jnp.where(phase == 0, count, n_def))
+        free = ~live
+        rank, n_free = ranks(free)                     # refill free lanes from the queue
+        take = free & (ptr + rank < n_src)
+        k = jnp.minimum(ptr + rank, p - 1)
+        e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
+        ptr = jnp.minimum(ptr + n_free, n_src)
+        cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
+        lane = _select(take, initial_lane(pair_from_columns(*cols)), lane)
+        live = live | take
+        outcome = jnp.where(live, _RUNNING, _IDLE)
+        cap = jnp.where(phase == 0, fast, max_steps)
+        arcs = (phase == 1) if first < 1 <= last else (first == 1)
 
-    sizes = _pool_sizes(min(pool, n_order))
-    first = jnp.arange(sizes[0])
-    q = jnp.where(first < count, order[jnp.minimum(first, n_order - 1)], p)
-    pk = pair_kin(q)
-    carry = (q, pk, init(pk), out, evals, jnp.minimum(jnp.int32(sizes[0]), count),
-             jnp.full((n_order,), p, jnp.int32), jnp.zeros((), jnp.int32))
-    for phase, (size, nxt) in enumerate(zip(sizes[:-1], sizes[1:])):
-        refill = phase == 0
-        if phase > 0:   # compact the still-active lanes into a smaller pool
-            q, pk, lane = carry[:3]
-            active = q < p
-            idx = jnp.nonzero(active, size=size, fill_value=0)[0]
-            keep = jnp.arange(size) < jnp.sum(active)
-            carry = (jnp.where(keep, q[idx], p), _take(pk, idx), _take(lane, idx)) + carry[3:]
+        def inner(_, c):   # ROUND steps; a lane that is done runs on, its outcome kept
+            lane, outcome, used = c
+            lane, done, value = advance(lane, pair_from_columns(*cols), tol, arcs)
+            running = outcome == _RUNNING
+            outcome = jnp.where(running & done, value,
+                                jnp.where(running & (lane.steps >= cap), _STOPPED, outcome))
+            return lane, outcome, jnp.where(running, lane.steps, used)
 
-        def cond(c, nxt=nxt, refill=refill):
-            busy = jnp.sum(c[0] < p) > nxt
-            return (busy | (c[5] < count)) if refill else busy
+        lane, outcome, used = jax.lax.fori_loop(0, ROUND, inner, (lane, outcome, used))
+        return (phase, ptr, e, live, outcome, used, lane,
+                (out, evals, deferred, n_def, failed))
 
-        carry = jax.lax.while_loop(cond, lambda c, refill=refill: lanes_step(c, refill), carry)
-    return carry[3], carry[4], carry[6], carry[7]
+    e0 = jnp.zeros(pool, jnp.int32)
+    lane0 = initial_lane(pair_of(table, qi[e0], qj[e0], horizon[e0]))
+    zero = jnp.zeros((), jnp.int32)
+    carry = (zero + first, zero, e0, jnp.zeros(pool, bool), jnp.full(pool, _IDLE, dtype),
+             lane0.steps, lane0, state)
+    return jax.lax.while_loop(lambda c: c[0] <= last, body, carry)[-1]
 
 
-def solve_queue(kin: Kinematics, ranges, qi, qj, count, horizon, tol, *,
-                lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS):
+def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANES,
+                max_steps: int = DEFAULT_MAX_STEPS):
     """Lifetimes of the first ``count`` pairs of the queue (qi, qj), all linked at t = 0.
 
     Args:
-      kin: per-UAV motion constants (N rows). ranges: (N,) m.
+      table: the (F, N) UAV table (:func:`~llt_jax.engine.pair.uav_table`).
       qi, qj: (P,) int UAV indices; entries past ``count`` are ignored.
       count: traced int, the number of real queue entries.
       horizon: s, a scalar or one per queue entry. tol: m.
-      lanes: pool size of the fast pass (the slow pass uses lanes / 8).
+      lanes: the largest pool (the pool is sized to P, :func:`pool_size`).
       max_steps: evaluations per pair in the slow pass.
 
     Returns:
       (lifetime (P,), status (P,) int8, evaluations (P,) int32); entries past ``count``
       are 0 / OK / 0; pairs stopped at ``max_steps`` are NaN / MAX_STEPS.
+
+    Queues up to :data:`ONE_LOOP` entries run both passes in one ``while_loop`` (one
+    compiled step; the slow pass's arc bound under a ``lax.cond`` on the phase), which
+    halves the compile time, with an eighth of the lanes; longer ones give the slow pass
+    its own loop with an eighth of the lanes, so that its last few long pairs do not drag
+    the whole pool.
     """
     p = qi.shape[0]
-    dtype = kin.position.dtype
-    horizon = jnp.broadcast_to(horizon, (p,))
+    dtype = table.dtype
+    horizon = jnp.broadcast_to(jnp.asarray(horizon, dtype), (p,))
     count = jnp.minimum(jnp.asarray(count, jnp.int32), p)
-
-    def pair_kin(q):   # gathered once per refill and kept in the loop state
-        qc = jnp.minimum(q, p - 1)
-        i, j = qi[qc], qj[qc]
-        return _take(kin, i), _take(kin, j), jnp.minimum(ranges[i], ranges[j]), horizon[qc]
-
-    out = jnp.zeros(p, dtype)
-    evals = jnp.zeros(p, jnp.int32)
-    status = jnp.zeros(p, jnp.int8)
+    pool = pool_size(p, lanes)
     fast = min(FAST_STEPS, max_steps)
-    out, evals, slow, n_slow = _run_pass(pair_kin, jnp.arange(p, dtype=jnp.int32), count, p,
-                                         lanes, fast, False, tol, out, evals, 0)
-    if max_steps > FAST_STEPS:
-        out, evals, slow, n_slow = _run_pass(pair_kin, slow, n_slow, p,
-                                             max(_MIN_LANES, lanes // _SHRINK), max_steps, True,
-                                             tol, out, evals, FAST_STEPS)
-    failed = jnp.where(jnp.arange(p) < n_slow, slow, p)
-    out = out.at[failed].set(jnp.nan, mode="drop")
-    evals = evals.at[failed].set(fast + (max_steps if max_steps > FAST_STEPS else 0),
-                                 mode="drop")
-    status = status.at[failed].set(jnp.int8(Status.MAX_STEPS), mode="drop")
+    slow = max_steps > FAST_STEPS
+    state = (jnp.zeros(p, dtype), jnp.zeros(p, jnp.int32), jnp.zeros(p, jnp.int32),
+             jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
+    args = (table, qi, qj, horizon, count, tol)
+    if slow and p > ONE_LOOP:
+        state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
+        state = _phases(*args, state, 1, 1, max(MIN_LANES, pool // _SLOW), fast, max_steps, slow)
+    else:
+        # the one pool also runs the slow pass, whose few long pairs would drag a pool
+        # sized for the fast pass (measured at N = 10^4: 2.4x slower with 2048 lanes)
+        one = max(MIN_LANES, pool // _SLOW) if slow else pool
+        state = _phases(*args, state, 0, 1 if slow else 0, one, fast, max_steps, slow)
+    out, evals, _, _, failed = state
+    out = jnp.where(failed, jnp.nan, out)
+    evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
+    status = jnp.where(failed, jnp.int8(Status.MAX_STEPS), jnp.int8(Status.OK))
     return out, status, evals
