@@ -23,8 +23,12 @@ def padded(a, size: int, fill):
 
 
 def bucket(n: int) -> int:
-    """Padded size: sizes of similar magnitude share one compiled kernel (steps of 1/8)."""
-    if n <= 16:
-        return 16
-    step = 1 << max(0, (n - 1).bit_length() - 4)
+    """Padded size: sizes of similar magnitude share one compiled kernel.
+
+    Powers of two from 64 to 1024 (a small swarm costs nothing to pad, and a compile
+    costs seconds), then steps of 1/8 (at most 12.5 % padding on big inputs).
+    """
+    if n <= 1024:
+        return max(64, 1 << max(0, n - 1).bit_length())
+    step = 1 << ((n - 1).bit_length() - 4)
     return -(-n // step) * step

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import chunks, padded
+from .batching import bucket, chunks, padded
 from .lifetimes import DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
 from .motion import advance_swarm
 from .plans import Plan, plan_state, segment_index, take_segments
@@ -76,9 +76,9 @@ def first_segments(start, pi, pj, t):
 
 
 def _call_size(count: int, capacity: int) -> int:
-    """Pairs per compiled call: ``capacity``, or the next power of two (>= 64) for fewer
-    pairs, so small problems are not padded to the full capacity and sizes stay few."""
-    return min(capacity, max(64, 1 << max(0, count - 1).bit_length()))
+    """Pairs per compiled call: ``capacity``, or the bucketed count for fewer pairs, so
+    small problems are not padded to the full capacity and sizes stay few."""
+    return min(capacity, bucket(count))
 
 
 def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,

@@ -256,7 +256,9 @@ def test_under_jit_and_bucketing():
     # 50 and 52 UAVs share one padded size, hence one compiled kernel
     from llt_jax.batching import bucket
     assert bucket(50) == bucket(52)
-    assert all(bucket(n) >= n and bucket(n) <= 1.13 * n + 16 for n in range(1, 5000, 37))
+    assert all(n <= bucket(n) <= max(64, 2 * n) for n in range(1, 1025))
+    assert all(n <= bucket(n) <= 1.13 * n for n in range(1025, 50000, 37))
+    assert len({bucket(n) for n in range(1, 1025)}) == 5   # few kernels for small swarms
 
 
 def test_evaluation_counts_are_few():
