@@ -27,6 +27,8 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`read_trace_file`, :func:`write_trace`.
 * Compile cache: JAX's persistent compilation cache is on by default (``LLT_JAX_CACHE``
   moves it, empty turns it off; :func:`enable_compile_cache`).
+* Link timelines of a plan or trace: :func:`link_intervals` (every up/down interval of
+  every pair), :func:`link_statistics` (BonnMotion's link metrics, exact connectivity).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ _EXPORTS = {
     "routing.dense": ["route_lifetimes"],
     "routing.paths": ["widest_route", "fewest_hop_route", "widest_routes_from", "SourceRoutes",
                       "route_from_predecessors", "route_lifetime"],
+    "routing.forest": ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
+                       "route_lifetimes_from", "forest_route"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
     "plans": ["Plan", "plan_positions", "plan_state", "segment_counts", "plan_from_waypoints",
@@ -68,6 +72,8 @@ _EXPORTS = {
     "io.traces": ["read_trace", "read_trace_file", "write_trace", "TraceFile"],
     "io.links": ["write_matrix", "write_pairs", "read_lifetimes", "LifetimeFile"],
     "cache": ["enable_compile_cache"],
+    "intervals": ["LinkIntervals", "link_intervals"],
+    "link_stats": ["LinkStatistics", "link_statistics", "format_link_statistics"],
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
@@ -102,7 +108,9 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .io.arrays import load_array, save_array  # noqa: F401
     from .io.links import LifetimeFile, read_lifetimes, write_matrix, write_pairs  # noqa: F401
     from .io.swarm_csv import SwarmFile, read_swarm, read_swarm_file, write_swarm  # noqa: F401
+    from .intervals import LinkIntervals, link_intervals  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
+    from .link_stats import LinkStatistics, format_link_statistics, link_statistics  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
@@ -115,6 +123,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
                             plan_links, recomputation_table, recompute_lifetimes)
     from .routing.checks import validate_llt  # noqa: F401
     from .routing.dense import route_lifetimes  # noqa: F401
+    from .routing.forest import (LinkAdjacency, RouteForest, forest_route,  # noqa: F401
+                                 route_forest, route_lifetime_between, route_lifetimes_from)
     from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
                                     differentiable_route_lifetimes)
     from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401

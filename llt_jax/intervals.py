@@ -6,25 +6,32 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
 
 **Method.**
 
-1. *Prefilter.* The window is cut into time windows of fixed length w (default
-   r / v_max, which minimises (r + v w)^2 / w, the candidate work per unit time). Per
-   window and UAV, a bounding sphere: centre c = p(window middle), radius the largest
-   distance from c over the window, bounded piece by piece between segment changes:
-   max(|p(a) - c|, |p(b) - c|) on a straight piece [a, b] (distance to a point moving on
-   a line is convex), (|p(a) - c| + |p(b) - c| + |v| (b - a)) / 2 on an arc. A strip
-   sweep (:func:`llt_jax.engine.candidates.candidates`) lists the pairs whose spheres
-   are within r_ij of each other; only those (pair, window) combinations are solved, so
-   the work grows with the pairs that come near each other, not with N^2.
-2. *Epochs.* A (pair, window) is cut at the segment changes of both UAVs into epochs
-   of one motion each: the non-empty intersections of the two UAVs' pieces.
+1. *Prefilter* (:mod:`llt_jax.engine.windows`). The window is cut into time windows of
+   fixed length w (default r / v_max, which minimises (r + v w)^2 / w, the candidate
+   work per unit time). Per window and UAV, a bounding sphere: centre c = p(window
+   middle), radius the largest distance from c over the window, bounded piece by piece
+   between segment changes: max(|p(a) - c|, |p(b) - c|) on a straight piece [a, b]
+   (distance to a point moving on a line is convex), (|p(a) - c| + |p(b) - c| +
+   |v| (b - a)) / 2 on an arc. A strip sweep lists the pairs whose spheres are within
+   r_ij of each other; only those (pair, window) combinations are solved, so the work
+   grows with the pairs that come near each other, not with N^2.
+2. *Epochs.* A candidate whose two UAVs each fly one straight piece through the window
+   (most of them) is one epoch, solved from the window-start states at once; the others
+   are cut at both UAVs' segment changes into epochs of one motion each (the non-empty
+   intersections of the two UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
    quadratic |D0 + W t|^2 < r^2, closed form, vectorised. Epochs with an arc: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
-4. *Merge.* Pieces of one pair that touch (one ends where the next begins: a window
-   edge or a segment change) are one interval. An interval that begins at the window
-   start was up there (``up_censored``); one that ends at the window end was still up
-   (``down_censored``).
+4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
+   in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
+   window edge or a segment change, the same float) are one interval; one that reaches
+   the last edge of a chunk stays open for the next. An interval that begins at the
+   window start was up there (``up_censored``); one that ends at the window end was
+   still up (``down_censored``).
+
+Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
+candidate (pair, window)s, under a second on one core (``benchmarks/bench_traces.py``).
 
 **Exactness.** On straight segments the endpoints are the roots of the quadratic in
 float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
@@ -84,25 +91,15 @@ class LinkIntervals(NamedTuple):
 
 # --------------------------------------------------------------------------- checks
 
-def _time(name, value, default) -> float:
-    if value is None:
-        return float(default)
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a time in s, got {value!r}") from None
-    if not math.isfinite(t):
-        raise ValueError(f"{name}: expected a finite time in s, got {value!r}")
-    return t
-
-
-def _positive(name, value) -> float:
+def _number(name, value, *, positive: bool = False) -> float:
+    """A finite float (> 0 when ``positive``); ValueError naming the argument."""
+    want = "a finite number > 0" if positive else "a finite time in s"
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        raise ValueError(f"{name}: expected {want}, got {value!r}") from None
+    if not (math.isfinite(x) and (x > 0 or not positive)):
+        raise ValueError(f"{name}: expected {want}, got {value!r}")
     return x
 
 
@@ -167,14 +164,14 @@ def _straight(D0, W, r, t0, t1):
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
     m = r.shape[0]
-    a, b, has = (np.empty(m, np.float64), np.empty(m, np.float64), np.empty(m, bool))
+    out = [np.empty(m, np.float64), np.empty(m, np.float64)] + [np.empty(m, bool)
+                                                                for _ in range(3)]
     lo = 0
     for c, args in _calls(m, 0, D0, W, r, t1 - t0):
-        out = straight_pieces(*args)
-        for dst, src in zip((a, b, has), out):
+        for dst, src in zip(out, straight_pieces(*args)):
             dst[lo:lo + c] = np.asarray(src)[:c]
         lo += c
-    at_start, at_end = a == 0, b == (t1 - t0)
+    a, b, has, at_start, at_end = out
     return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has
 
 
@@ -318,8 +315,8 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         res = arc_pieces(ki, kj, r[arc], t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
         epoch.append(arc[e])
-        ups.append(np.where(res.a == 0, t0[e], t0[e] + res.a))
-        downs.append(np.where(res.b == (t1 - t0)[e], t1[e], t0[e] + res.b))
+        ups.append(np.where(res.at_start, t0[e], t0[e] + res.a))
+        downs.append(np.where(res.at_end, t1[e], t0[e] + res.b))
         bad = arc[res.status != Status.OK]
         failed = ep.i[bad] * n + ep.j[bad]
     epoch = np.concatenate(epoch)
@@ -393,19 +390,19 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
             or max_steps < 1:
         raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    tol = _positive("tol", tol)
+    tol = _number("tol", tol, positive=True)
     start = np.asarray(plan.start)
     n, s = start.shape
     dtype = start.dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
-    t_s = _time("t_start", t_start, np.min(start[:, 0]))
-    t_e = _time("t_end", t_end, float(plan.end))
+    t_s = float(np.min(start[:, 0])) if t_start is None else _number("t_start", t_start)
+    t_e = float(plan.end) if t_end is None else _number("t_end", t_end)
     if not t_s < t_e:
         raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
     fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)
               for f, a in _segment_fields(plan).items()}
     w = _default_window(ranges, fields, t_e - t_s) if window is None else \
-        _positive("window", window)
+        _number("window", window, positive=True)
     k = max(1, int(math.ceil((t_e - t_s) / w)))
     edges = np.unique(np.r_[t_s + w * np.arange(k, dtype=np.float64), t_e])
     k = edges.shape[0] - 1

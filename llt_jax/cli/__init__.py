@@ -14,11 +14,11 @@ import sys
 import warnings
 
 from .. import __version__
-from . import demo, estimate, lifetimes, routes
+from . import convert, demo, estimate, intervals, lifetimes, routes, stats
 
 __all__ = ["main"]
 
-_COMMANDS = (lifetimes, routes, estimate, demo)
+_COMMANDS = (lifetimes, routes, estimate, demo, intervals, stats, convert)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -23,11 +23,12 @@ pieces of an epoch [0, T] (times relative to its start) come from:
 two reported crossings, no excursion across the range deeper than tol/2 is missed. In
 float32 the positions' own rounding adds about |v| t 2^-24 m.
 
-**Batching.** :func:`next_crossings` is one vmapped ``while_loop`` per call: each lane
-runs from its resume time to its next crossing, or to the epoch's end, or for at most
-``steps`` evaluations; the host driver :func:`arc_pieces` re-queues unfinished lanes
-(compacted, in fixed-size padded chunks so that one compile serves every call) until
-every epoch is done or has used ``max_steps`` evaluations, which is reported as
+**Batching.** :func:`pool_crossings` is one ``while_loop`` over a pool of lanes (vmapped
+steps): a lane marches one epoch, writes each crossing it finds to an output buffer and
+goes on; at the epoch's end it takes the next epoch of the queue (refill), so short and
+long epochs do not wait for each other. :func:`arc_pieces` runs it on fixed-size padded
+chunks (one compile serves every call) and turns crossings into in-range pieces. An epoch
+that uses ``max_steps`` evaluations is reported as
 :data:`~llt_jax.status.Status.MAX_STEPS`, never truncated silently.
 """
 
@@ -95,16 +96,18 @@ def straight_pieces(D0, W, r, length):
         velocities, m/s. r: (E,) ranges, m. length: (E,) s, > 0.
 
     Returns:
-      (a, b, has): (E,) piece [a, b] relative to the epoch start, a = 0 exactly when
-      the pair is in range at the start and b = length exactly when it still is at the
-      end; ``has`` is False where the pair is never in range on the epoch (and at a
-      tangency, where the piece is one instant).
+      (a, b, has, at_start, at_end): (E,) piece [a, b] relative to the epoch start;
+      ``has`` is False where the pair is never in range on the epoch (and at a
+      tangency, where the piece is one instant); ``at_start`` / ``at_end``: the piece
+      begins at the epoch's start (in range there) / ends at its end (then a = 0 /
+      b = length exactly).
     """
     h_in, h_out = quadratic_interval(jnp.sum(W * W, -1), jnp.sum(D0 * W, -1),
                                      jnp.sum(D0 * D0, -1) - r * r)
-    a = jnp.where(h_in <= 0, 0.0, h_in)
-    b = jnp.where(h_out >= length, length, h_out)
-    return a, b, a < b
+    at_start, at_end = h_in <= 0, h_out >= length
+    a = jnp.where(at_start, 0.0, h_in)
+    b = jnp.where(at_end, length, h_out)
+    return a, b, a < b, at_start, at_end
 
 
 class _Lane(NamedTuple):
@@ -273,8 +276,9 @@ class ArcPieces(NamedTuple):
 
     Attributes:
       epoch: (P,) epoch index of each piece; sorted by (epoch, time).
-      a, b: (P,) s, relative to the epoch start; a = 0 exactly when in range at the
-        start, b = the epoch's length exactly when still in range at its end.
+      a, b: (P,) s, relative to the epoch start.
+      at_start, at_end: (P,) bool, the piece begins at the epoch's start (in range
+        there) / ends at its end (still in range).
       status: (E,) int8 :class:`~llt_jax.status.Status` per epoch (MAX_STEPS: its pieces
         are incomplete; the caller must not use them).
       evaluations: (E,) distance evaluations per epoch.
@@ -283,6 +287,8 @@ class ArcPieces(NamedTuple):
     epoch: np.ndarray
     a: np.ndarray
     b: np.ndarray
+    at_start: np.ndarray
+    at_end: np.ndarray
     status: np.ndarray
     evaluations: np.ndarray
 
@@ -339,8 +345,12 @@ def arc_pieces(ki: Kinematics, kj: Kinematics, r, length, *, tol,
     idx = np.arange(e)
     starts_e = np.concatenate([idx[inside], ce[entering]])
     starts_t = np.concatenate([np.zeros(int(inside.sum()), dtype), ct[entering]])
+    first = np.r_[np.ones(int(inside.sum()), bool), np.zeros(int(entering.sum()), bool)]
     ends_e = np.concatenate([ce[~entering], idx[final_inside]])
     ends_t = np.concatenate([ct[~entering], length[final_inside]])
-    so = np.lexsort((starts_t, starts_e))
-    eo = np.lexsort((ends_t, ends_e))
-    return ArcPieces(starts_e[so], starts_t[so], ends_t[eo], status, evals)
+    last = np.r_[np.zeros(int((~entering).sum()), bool), np.ones(int(final_inside.sum()), bool)]
+    # at one time an epoch's start comes before an entry there, an exit before its end
+    so = np.lexsort((~first, starts_t, starts_e))
+    eo = np.lexsort((last, ends_t, ends_e))
+    return ArcPieces(starts_e[so], starts_t[so], ends_t[eo], first[so], last[eo], status,
+                     evals)
