@@ -1,0 +1,295 @@
+"""What the UAVs know at each Hello tick, the truth routes are judged by, and the
+per-chunk graph tables the route kernels read (host-side NumPy; JAX only to evaluate
+plan states and solve LLTs).
+
+**Ticks.** Hello ticks are t_k = t_start + k * hello_interval (t_k < t_end). At t_k
+every UAV broadcasts its state (:func:`llt_jax.plan_state`: position, heading, speed,
+curvature, climb rate; a change at t_k counts as made). A pair *knows* a link at tick k
+when it is within range then (the two exchange Hellos: the report's link
+establishment), i.e. when an interval of :func:`llt_jax.intervals.link_intervals` has
+up <= t_k < down.
+
+**Predictions made at tick k** for a known link, as absolute expiry times E (the
+predicted residual lifetime at t >= t_k is E - t; +inf when E - t_k exceeds the
+horizon):
+
+* ``"llt"``: t_k + LLT of the two Hello states (constant-curvature extrapolation, the
+  engine's certified first crossing). Computed without a solve per tick: the
+  extrapolation *is* the plan until c, the next trajectory change of either UAV after
+  t_k, so E is the true interval end when that comes first, and otherwise
+  c + LLT(extrapolated states at c), one engine solve per (interval, c), shared by every
+  tick that sees the same c. (A link still up at t_end is solved from t_end.)
+* ``"let"``: t_k + the straight-line expiration time from the Hello positions and
+  velocity vectors (:func:`llt_jax.routing.let.expiration_time`).
+
+All times here are float64; the kernels get integer *ranks* (order-preserving), so
+they compare exactly whatever JAX's precision.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..batching import bucket, chunks, padded
+from ..ground_truth import solve_states
+from ..motion import advance_swarm
+from ..plans import Plan, states_at, take_segments
+from ..swarm import Swarm
+from .let import expiration_time, straight_velocities
+
+__all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
+           "Slots", "directed_slots", "table", "neighbours", "rank_values", "time_ranks",
+           "route_truth", "STATE_CALL"]
+
+STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
+
+
+class Truth(NamedTuple):
+    """Link intervals prepared for look-ups (NumPy), sorted by (i, j, up).
+
+    Attributes:
+      i, j: (L,) UAV rows, i < j; up, down: (L,) s; censored: (L,) bool, still up at
+      t_end (down == t_end); key: (L,) int64 i * n + j; next_up: (L,) s, the start of the
+      pair's next interval (+inf if none); k_lo, k_hi: (L,) the Hello ticks the interval
+      covers, k_lo <= k < k_hi (up <= t_k < down); n: UAVs; t_start, t_end: s.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    up: np.ndarray
+    down: np.ndarray
+    censored: np.ndarray
+    key: np.ndarray
+    next_up: np.ndarray
+    k_lo: np.ndarray
+    k_hi: np.ndarray
+    n: int
+    t_start: float
+    t_end: float
+
+
+def hello_ticks(t_start: float, t_end: float, hello_interval: float) -> np.ndarray:
+    """(K,) Hello tick times t_start + k * hello_interval < t_end, s (float64)."""
+    k = int(math.ceil((t_end - t_start) / hello_interval))
+    ticks = t_start + hello_interval * np.arange(k + 1, dtype=np.float64)
+    return ticks[ticks < t_end]
+
+
+def tick_of(ticks: np.ndarray, t) -> np.ndarray:
+    """Index k of the latest tick t_k <= t (vectorised; t >= ticks[0])."""
+    return np.searchsorted(ticks, t, side="right") - 1
+
+
+def prepare_truth(intervals, n: int, ticks: np.ndarray) -> Truth:
+    """:class:`Truth` from :class:`llt_jax.intervals.LinkIntervals`."""
+    i = np.asarray(intervals.i, np.int64)
+    j = np.asarray(intervals.j, np.int64)
+    up = np.asarray(intervals.up, np.float64)
+    down = np.asarray(intervals.down, np.float64)
+    key = i * n + j
+    same = np.r_[key[1:] == key[:-1], False]
+    next_up = np.where(same, np.r_[up[1:], np.inf], np.inf)
+    return Truth(i, j, up, down, np.asarray(intervals.down_censored, bool), key, next_up,
+                 np.searchsorted(ticks, up, side="left"),
+                 np.searchsorted(ticks, down, side="left"), n,
+                 float(intervals.t_start), float(intervals.t_end))
+
+
+# --------------------------------------------------------------------------- plan states
+
+@jax.jit
+def _along(plan: Plan, uav, seg, t):
+    """State of ``uav`` at t along its segment ``seg`` (extrapolated past the segment)."""
+    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
+
+
+def _rows(fn, m: int, *arrays) -> Swarm:
+    """``fn`` over host arrays in padded calls of :data:`STATE_CALL` rows; float64 NumPy."""
+    parts = []
+    for a, b in chunks(m, STATE_CALL):
+        out = fn(*[jnp.asarray(padded(x[a:b], STATE_CALL, x[a])) for x in arrays])
+        parts.append([np.asarray(f, np.float64)[:b - a] for f in out])
+    if not parts:
+        return Swarm(np.zeros((0, 3)), *[np.zeros(0)] * 4)
+    return Swarm(*[np.concatenate(f) for f in zip(*parts)])
+
+
+def _segments_at(start: np.ndarray, ticks: np.ndarray):
+    """(T, N) segment active at each tick and the next trajectory change after it."""
+    s = start.shape[1]
+    seg = np.sum(start[None, :, :] <= ticks[:, None, None], axis=2) - 1        # (T, N)
+    seg = np.maximum(seg, 0)
+    nxt = np.take_along_axis(np.broadcast_to(np.c_[start, np.full(start.shape[0], np.inf)],
+                                             (ticks.shape[0], start.shape[0], s + 1)),
+                             (seg + 1)[..., None], axis=2)[..., 0]
+    return seg, nxt
+
+
+# --------------------------------------------------------------------------- known links
+
+class ChunkLinks(NamedTuple):
+    """The links known at the ticks of a chunk, one row per (tick, interval).
+
+    Attributes:
+      k: (M,) absolute tick index; iv: (M,) interval (row of :class:`Truth`);
+      e_llt, e_let: (M,) s, predicted absolute expiries (None when not asked for).
+    """
+
+    k: np.ndarray
+    iv: np.ndarray
+    e_llt: np.ndarray | None
+    e_let: np.ndarray | None
+
+
+def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
+                  tol):
+    """Absolute LLT expiries of known links (module doc: one solve per (interval, c))."""
+    i, j = truth.i[iv], truth.j[iv]
+    si, sj = seg[k - k0, i], seg[k - k0, j]
+    c = np.minimum(nxt[k - k0, i], nxt[k - k0, j])
+    down = truth.down[iv]
+    e = down.copy()
+    solve = (down >= c) | truth.censored[iv]
+    idx = np.flatnonzero(solve)
+    if idx.size:
+        key = np.lexsort((c[idx], iv[idx]))
+        idx_sorted = idx[key]
+        first = np.r_[True, (iv[idx_sorted][1:] != iv[idx_sorted][:-1])
+                      | (c[idx_sorted][1:] != c[idx_sorted][:-1])]
+        group = np.cumsum(first) - 1
+        rep = idx_sorted[first]
+        tau = np.minimum(c[rep], down[rep])
+        a = _rows(_along_fn(plan), rep.size, i[rep], si[rep], tau)
+        b = _rows(_along_fn(plan), rep.size, j[rep], sj[rep], tau)
+        life = solve_states(a, b, ranges[i[rep]], ranges[j[rep]],
+                            np.full(rep.size, horizon), tol=tol)
+        e[idx_sorted] = (tau + life)[group]
+    t_k = ticks[k]
+    return np.where(e - t_k > horizon, np.inf, e)
+
+
+def _along_fn(plan: Plan):
+    return lambda uav, seg, t: _along(plan, uav, seg, t)
+
+
+def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizon):
+    n = truth.n
+    kt = np.repeat(np.arange(k0, k1), n)
+    uav = np.tile(np.arange(n), k1 - k0)
+    states = _rows(lambda u, t: states_at(plan, u, t), kt.size, uav, ticks[kt])
+    pos = states.position.reshape(k1 - k0, n, 3)
+    vel = straight_velocities(states).reshape(k1 - k0, n, 3)
+    i, j, kl = truth.i[iv], truth.j[iv], k - k0
+    let = expiration_time(pos[kl, i] - pos[kl, j], vel[kl, i] - vel[kl, j],
+                          np.minimum(ranges[i], ranges[j]), horizon)
+    return ticks[k] + let
+
+
+def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray, k0: int,
+                k1: int, *, llt: bool, let: bool, horizon: float, tol: float) -> ChunkLinks:
+    """The links known at ticks k0 <= k < k1 and their predicted expiries (module doc)."""
+    sel = np.flatnonzero((truth.k_lo < k1) & (truth.k_hi > k0) & (truth.k_lo < truth.k_hi))
+    lo = np.maximum(truth.k_lo[sel], k0)
+    hi = np.minimum(truth.k_hi[sel], k1)
+    count = hi - lo
+    iv = np.repeat(sel, count)
+    k = np.repeat(lo, count) + (np.arange(iv.size) - np.repeat(np.cumsum(count) - count, count))
+    order = np.argsort(k, kind="stable")
+    k, iv = k[order], iv[order]
+    e_llt = e_let = None
+    if llt:
+        seg, nxt = _segments_at(np.asarray(plan.start, np.float64), ticks[k0:k1])
+        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon, tol)
+    if let:
+        e_let = _let_expiries(plan, truth, ranges, k, iv, ticks, k0, k1, horizon)
+    return ChunkLinks(k, iv, e_llt, e_let)
+
+
+# --------------------------------------------------------------------------- tables
+
+class Slots(NamedTuple):
+    """Directed slots of undirected links grouped by (graph, node): entry e of the input
+    becomes slots (g[e], i[e], s1[e]) and (g[e], j[e], s2[e]); ``width`` is the padded
+    row length (a power of two >= 4, few compiled shapes)."""
+
+    g: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    slot: np.ndarray
+    src: np.ndarray     # the input entry of each directed slot
+    width: int
+
+
+def directed_slots(g, i, j, n: int) -> Slots:
+    """Both directions of every link, each given its position in its (graph, node) row."""
+    gg = np.r_[g, g]
+    u = np.r_[i, j]
+    v = np.r_[j, i]
+    src = np.r_[np.arange(g.size), np.arange(g.size)]
+    key = gg.astype(np.int64) * n + u
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    start = np.searchsorted(key, key, side="left")
+    slot = np.empty(order.size, np.int64)
+    slot[order] = np.arange(order.size) - start
+    width = int(slot.max()) + 1 if slot.size else 1
+    return Slots(gg, u, v, slot, src, max(4, 1 << (width - 1).bit_length()))
+
+
+def table(slots: Slots, graphs: int, n: int, values, fill) -> np.ndarray:
+    """(graphs, n, width) array with the value of each slot's input entry
+    (``values[slots.src]``), ``fill`` elsewhere."""
+    values = np.asarray(values)
+    out = np.full((graphs, n, slots.width), fill, values.dtype)
+    out[slots.g, slots.u, slots.slot] = values[slots.src]
+    return out
+
+
+def neighbours(slots: Slots, graphs: int, n: int) -> np.ndarray:
+    """(graphs, n, width) int32 neighbour tables, the sentinel n where a row is padded."""
+    out = np.full((graphs, n, slots.width), n, np.int32)
+    out[slots.g, slots.u, slots.slot] = slots.v
+    return out
+
+
+def rank_values(values: np.ndarray):
+    """Order-preserving ranks >= 1 of float values and the sorted distinct values
+    (``uniq[rank - 1]`` is the value back)."""
+    uniq, inv = np.unique(values, return_inverse=True)
+    return (inv + 1).astype(np.int32), uniq
+
+
+def time_ranks(uniq: np.ndarray, t) -> np.ndarray:
+    """Rank of arbitrary times against sorted distinct values: the count of values <= t,
+    so that x > t iff rank(x) > rank(t) for every x in ``uniq``."""
+    return np.searchsorted(uniq, t, side="right").astype(np.int32)
+
+
+# --------------------------------------------------------------------------- truth
+
+def route_truth(truth: Truth, route: np.ndarray, t: float) -> tuple[float, int]:
+    """True residual lifetime of a route at t: (min over its links of the end of the
+    interval containing t, minus t; the interval that ends first), or (0.0, -1) when a
+    link is not up at t. Host look-up by binary search on the (pair, up) order."""
+    a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+    key = a * truth.n + b
+    lo = np.searchsorted(truth.key, key, side="left")
+    hi = np.searchsorted(truth.key, key, side="right")
+    best, first = math.inf, -1
+    for x, y in zip(lo, hi):
+        m = x + int(np.searchsorted(truth.up[x:y], t, side="right")) - 1
+        if m < x or not truth.down[m] > t:
+            return 0.0, -1
+        if truth.down[m] < best:
+            best, first = float(truth.down[m]), int(m)
+    return best - t, first
+
+
+def bucket_rows(count: int) -> int:
+    """Padded row count of a kernel call (sizes of similar magnitude share a compile)."""
+    return bucket(max(1, count))
