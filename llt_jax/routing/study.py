@@ -9,58 +9,52 @@ by hop count?
 
 **What the UAVs know.** Hello ticks t_k = t_start + k * hello_interval; at each tick
 every UAV broadcasts its state (position, heading, speed, curvature, climb rate) and a
-pair within range then knows the link (the report's link establishment). A policy
-deciding at time t in [t_k, t_{k+1}) knows the links of tick k and its own prediction
-for each, made from the Hello states (:mod:`llt_jax.routing.study_views`):
+pair within range then knows the link. A policy deciding at t in [t_k, t_{k+1}) uses the
+links of tick k and, for each, a predicted absolute expiry E made from the Hello states
+(:mod:`llt_jax.routing.study_views`); a link with E <= t is believed gone.
 
-* ``"llt"``: the exact LLT of the constant-curvature extrapolation (the report's
-  method, done exactly); route = max-min on the predicted residual lifetimes
-  (E - t), fewest hops among equals, ties to the lowest node ids.
-* ``"let"``: the straight-line link expiration time (Su, Lee and Gerla, 3-D vectors:
-  :mod:`llt_jax.routing.let`); max-min as above.
-* ``"hops"``: fewest hops over the known links (ties to the lowest node ids, AODV/OLSR
-  style); it predicts nothing (predicted lifetime NaN).
-* ``"oracle"``: knows the true link state at t (every interval up <= t < down, at once,
-  no Hello lag) and the true residual lifetimes down - t; max-min on those. An upper
-  bound no protocol reaches; its prediction is its actual lifetime.
+* ``"llt"``: E = t_k + the exact LLT of the constant-curvature extrapolation (the
+  report's method); route = max-min on the predicted residual lifetimes E - t.
+* ``"let"``: E = t_k + the straight-line link expiration time (Su, Lee and Gerla, 3-D
+  vectors: :mod:`llt_jax.routing.let`); max-min as above.
+* ``"hops"``: fewest hops over the known links; it predicts nothing (predicted NaN).
+* ``"oracle"``: the links truly up at t (no Hello lag) weighed by their true residual
+  lifetimes; its prediction is its actual lifetime. A bound no protocol reaches.
 
-A max-min route is unchanged by subtracting t from every lifetime, so a Hello policy's
-route at any t in a Hello interval is the route of that tick (one table per tick, every
-flow at once, :func:`llt_jax.routing.study_kernels.tick_routes`); its predicted
-lifetime is B - t, and when B <= t the policy believes no route is alive.
+Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
+fewest hops among those routes, ties to the lowest node ids). Subtracting the same t
+from every weight changes no max-min route, so one forest per tick and policy serves
+every decision in that Hello interval.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 
 * it picks a route at t_start and whenever the route in use breaks (the first true
   link-down on it, exact from the intervals);
-* a route whose link is already truly down when it is picked (a link that broke after
-  the last Hello) is used and breaks at once: actual lifetime 0, counted as a break; the
-  flow then waits for the next Hello tick (new knowledge) instead of picking again at
-  the same instant;
-* a Hello policy whose knowledge gives, at a break, the very route that just broke (its
-  view has not changed since) waits for the next tick without a new record;
+* a picked route with a link already truly down (it broke after the last Hello) is
+  used and breaks at once: actual lifetime 0, counted as a break; the flow then waits
+  for the next Hello tick;
+* a Hello policy whose knowledge gives, right after a break, the very route that just
+  broke (nothing it knows has changed) waits for the next tick without a new record;
 * while a Hello policy knows no route (or believes every route expired) the flow is
-  down until the next tick; the oracle, while no route exists, waits for the first link
-  coming up that connects source and destination (found exactly: a tick window whose
-  links, all taken together, do not connect them is skipped whole; otherwise every
-  link-up time in it is tried in order);
-* a route alive at t_end is censored there.
+  down until the next tick; while no route truly exists the oracle waits for the first
+  link coming up that connects source and destination (found exactly: link-up instants
+  tried in order, a Hello window whose links taken together do not connect skipped);
+* a route still up at t_end is censored there.
 
-**reroute="on_change"** also re-evaluates at every trajectory change of a UAV on the
-route in use (before it breaks): the changing UAV announces its new state at once (as
-the report assumes), so every link known at the last tick with an endpoint that changed
-since then is re-predicted from both UAVs' states at that change; the policy then
-recomputes the route in use's predicted lifetime and the best available one and
-switches when the route in use is predicted to live shorter. Decisions after a break use
-the same updated knowledge. ``"hops"`` has no lifetimes and is not affected; the oracle
-compares true lifetimes.
+**reroute="on_change"**: every UAV also announces its state at each trajectory change
+(a triggered Hello, its neighbours answering), so a link's prediction is the one made
+from both UAVs' states at the latest announcement by either end (the tick or a change
+since). At each trajectory change of a UAV on the route in use the policy recomputes
+the route's predicted lifetime and the best available one, and switches when the route
+in use is predicted to live shorter. ``"hops"`` has no lifetimes and never switches;
+the oracle compares true residual lifetimes.
 
 **Records** (:class:`RouteStudy`): one per route used, with the selection time, the
-route, the predicted and the actual lifetime (first true break; censored at t_end), how
-long it was used (shorter than its lifetime only after an ``"on_change"`` switch) and
-its hops. :func:`study_summary` gives per policy: route breaks per flow-hour, mean and
-median actual route lifetime, mean |predicted - actual|, the fraction of time
-connected, mean hops.
+route, the predicted and the actual lifetime (first true break, censored at t_end), how
+long it was used (shorter only after an ``"on_change"`` switch) and its hops.
+:func:`study_summary` gives per policy: route breaks per flow-hour, mean and median
+actual route lifetime, mean |predicted - actual|, the fraction of time connected, mean
+hops.
 """
 
 from __future__ import annotations
@@ -68,14 +62,13 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import jax.numpy as jnp
 import numpy as np
 
 from ..keys import as_key
-from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL, uav_ranges
+from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from . import study_views as views
-from .study_kernels import graph_tables, oracle_values, threshold_routes, tick_routes
+from .forest import forest_route, route_forest, route_lifetime_between
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
            "CHUNK_TICKS"]
@@ -84,7 +77,7 @@ __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
 POLICIES = ("llt", "let", "hops", "oracle")
 #: Re-routing rules.
 REROUTE = ("on_break", "on_change")
-#: Hello ticks per block of the timeline (tables are built a block at a time).
+#: Hello ticks whose known links are predicted together (one batch of LLT solves).
 CHUNK_TICKS = 64
 
 _WIDEST = ("llt", "let")
@@ -194,292 +187,216 @@ def _flows(flows, n: int, key) -> np.ndarray:
     return a.astype(np.int64)
 
 
-# --------------------------------------------------------------------------- records
+# --------------------------------------------------------------------------- simulation
 
-class _Records:
-    """Rows of one policy, appended in flow-time order per flow (sorted at the end)."""
+class _Sim(NamedTuple):
+    """What every decision reads: the plan, the truth, the options, the changes."""
 
-    def __init__(self):
-        self.rows = []
-
-    def add(self, flow, time, route, predicted, actual, censored, used, switched=False):
-        self.rows.append((flow, time, route, predicted, actual, censored, used, switched))
-
-    def arrays(self):
-        rows = sorted(self.rows, key=lambda r: (r[0], r[1]))
-        if not rows:
-            return (np.zeros(0, np.int64), np.zeros(0), [], np.zeros(0), np.zeros(0),
-                    np.zeros(0, bool), np.zeros(0), np.zeros(0, bool))
-        cols = list(zip(*rows))
-        return (np.asarray(cols[0], np.int64), np.asarray(cols[1], np.float64), list(cols[2]),
-                np.asarray(cols[3], np.float64), np.asarray(cols[4], np.float64),
-                np.asarray(cols[5], bool), np.asarray(cols[6], np.float64),
-                np.asarray(cols[7], bool))
+    plan: Plan
+    truth: views.Truth
+    ranges: np.ndarray
+    ticks: np.ndarray
+    flows: np.ndarray
+    on_change: bool
+    horizon: float
+    tol: float
+    change_t: np.ndarray      # every trajectory change in the window, sorted, s
+    change_u: np.ndarray      # ... and its UAV
+    changes: list             # per UAV, its sorted change times
 
 
-def _assemble(records: dict, policies, flows, t_start, t_end, hello, reroute, n):
-    parts = [(p, records[p].arrays()) for p in policies]
-    width = max([len(r) for _, a in parts for r in a[2]], default=1)
-    routes = np.full((sum(len(a[0]) for _, a in parts), width), -1, np.int32)
-    row = 0
-    for _, a in parts:
-        for r in a[2]:
-            routes[row, :len(r)] = r
-            row += 1
-    cat = [np.concatenate([a[c] for _, a in parts]) for c in (0, 1, 3, 4, 5, 6, 7)]
-    policy = np.concatenate([np.full(len(a[0]), p, dtype="<U6") for p, a in parts])
-    hops = (np.sum(routes >= 0, axis=1) - 1).astype(np.int32)
-    return RouteStudy(policy, cat[0], cat[1], routes, hops, cat[2], cat[3], cat[4], cat[5],
-                      cat[6], flows, tuple(policies), t_start, t_end, hello, reroute, n)
+class _Tick:
+    """The knowledge of one Hello tick: the links known then and their predicted absolute
+    expiries, and the forests built from it (cached per policy and announcement count)."""
+
+    def __init__(self, sim: _Sim, links: views.ChunkLinks, k: int):
+        lo, hi = np.searchsorted(links.k, [k, k + 1])
+        self.iv = links.iv[lo:hi]
+        self.t = float(sim.ticks[k])
+        self.next = float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
+        self.e = {"llt": None if links.e_llt is None else links.e_llt[lo:hi],
+                  "let": None if links.e_let is None else links.e_let[lo:hi]}
+        key = sim.truth.key[self.iv]
+        self.order = np.argsort(key)
+        self.key = key[self.order]
+        self.forests = {}
+
+    def expiries(self, sim: _Sim, policy: str, t: float):
+        """(cache key, absolute expiries) of the known links as the policy knows them at
+        t: the tick's predictions, re-made at each later announcement (on_change)."""
+        e = self.e[policy]
+        if not sim.on_change:
+            return 0, e
+        lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
+        if hi == lo:
+            return 0, e
+        last = np.full(sim.truth.n, -np.inf)
+        np.maximum.at(last, sim.change_u[lo:hi], sim.change_t[lo:hi])
+        i, j = sim.truth.i[self.iv], sim.truth.j[self.iv]
+        at = np.maximum(last[i], last[j])
+        rows = np.flatnonzero(at > -np.inf)
+        e = e.copy()
+        e[rows] = views.predict_at(sim.plan, sim.ranges, i[rows], j[rows], at[rows], policy,
+                                   horizon=sim.horizon, tol=sim.tol)
+        return hi, e
+
+    def forest(self, sim: _Sim, policy: str, t: float):
+        """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
+        alive at t iff its forest value exceeds t - t_k."""
+        key, e = (0, None) if policy == "hops" else self.expiries(sim, policy, t)
+        if (policy, key) not in self.forests:
+            w = np.ones(self.iv.size) if e is None else np.maximum(e - self.t, 0.0)
+            pairs = np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]]
+            self.forests[policy, key] = (route_forest(pairs, w, sim.truth.n), e)
+        return self.forests[policy, key]
+
+    def rows(self, sim: _Sim, route) -> np.ndarray:
+        """Rows of the known links on a route (-1 for one not known)."""
+        a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+        key = a * sim.truth.n + b
+        if not self.key.size:
+            return np.full(key.size, -1)
+        pos = np.minimum(np.searchsorted(self.key, key), self.key.size - 1)
+        return np.where(self.key[pos] == key, self.order[pos], -1)
 
 
-# --------------------------------------------------------------------------- Hello policies
+def _up_forest(sim: _Sim, t: float, weights: bool):
+    """Forest of the links truly up at t, weighed by their true residual lifetimes (or 1)."""
+    tr = sim.truth
+    m = (tr.up <= t) & (tr.down > t)
+    w = tr.down[m] - t if weights else np.ones(int(m.sum()))
+    return route_forest(np.c_[tr.i[m], tr.j[m]], w, tr.n)
+
+
+def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
+    tr = sim.truth
+    f = route_forest(np.c_[tr.i[mask], tr.j[mask]], np.ones(int(mask.sum())), tr.n)
+    return route_lifetime_between(f, s, d) > 0
+
+
+def _next_connect(sim: _Sim, s: int, d: int, t: float) -> float:
+    """First time after t at which the links truly up connect s and d (t_end if none).
+
+    Connectivity only begins at a link-up instant; a Hello window [a, b) is tried
+    instant by instant only when all its links taken together connect s and d."""
+    tr, ticks = sim.truth, sim.ticks
+    k = int(views.tick_of(ticks, t))
+    a = t
+    while a < tr.t_end:
+        b = float(ticks[k + 1]) if k + 1 < ticks.size else tr.t_end
+        if _connected(sim, (tr.up < b) & (tr.down > a), s, d):
+            ups = tr.up[(tr.up >= a) & (tr.up > t) & (tr.up < b)]
+            for tau in np.unique(ups):
+                if _connected(sim, (tr.up <= tau) & (tr.down > tau), s, d):
+                    return float(tau)
+        a, k = b, k + 1
+    return tr.t_end
+
+
+def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
+    """The policy's route for flow f at t: (route, predicted lifetime) or (None, retry
+    time): max-min on what it knows (module doc)."""
+    s, d = (int(x) for x in sim.flows[f])
+    if policy == "oracle":
+        forest = _up_forest(sim, t, True)
+        route, b = forest_route(forest, s, d)
+        return (route, b) if b > 0 else (None, _next_connect(sim, s, d, t))
+    forest, _ = tick.forest(sim, policy, t)
+    route, b = forest_route(forest, s, d)
+    if policy == "hops":
+        return (route, math.nan) if b > 0 else (None, tick.next)
+    b -= t - tick.t
+    return (route, b) if b > 0 else (None, tick.next)
+
+
+def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
+    """Predicted residual lifetime at t of the route in use (oracle: the true one)."""
+    if policy == "oracle":
+        return flow.death - t
+    _, e = tick.forest(sim, policy, t)
+    rows = tick.rows(sim, flow.route)
+    return float(np.min(np.where(rows >= 0, e[rows], t))) - t
+
 
 class _Flow:
-    """Simulation state of one flow under one policy."""
+    """Simulation state of one flow under one policy: with ``route`` None it decides at
+    ``t``; otherwise the route in use was last evaluated at ``t`` and breaks at
+    ``death``."""
 
-    __slots__ = ("t", "prev", "mode", "window", "cands")
+    __slots__ = ("t", "route", "death", "prev", "row")
 
     def __init__(self, t):
-        self.t = t            # next decision time
-        self.prev = None      # the route that just broke at t (bytes), for the same-route rule
-        self.mode = "decide"  # oracle: decide / scan / candidates
-        self.window = -1
-        self.cands = None
+        self.t, self.route, self.death, self.prev, self.row = t, None, math.inf, None, -1
 
 
-def _shared_tables(links: views.ChunkLinks, slots: views.Slots, truth: views.Truth, ticks,
-                   k0: int, k1: int) -> dict:
-    """The parts of a chunk's Hello tables every Hello policy shares: neighbours, each
-    slot's interval, its end and the pair's next start as time ranks, the next tick."""
-    n, size, c = truth.n, CHUNK_TICKS, k1 - k0
-    iv = links.iv
-    m = iv.size
-    t_next = np.r_[ticks, truth.t_end][k0 + 1:k1 + 1]
-    tr, _ = views.rank_values(np.r_[truth.down[iv], truth.next_up[iv], t_next])
-    tn = np.zeros(size, np.int32)
-    tn[:c] = tr[2 * m:]
-    return dict(nbr=views.neighbours(slots, size, n),
-                down=views.table(slots, size, n, tr[:m], 0),
-                ivs=views.table(slots, size, n, iv.astype(np.int32), -1),
-                reup=views.table(slots, size, n, tr[m:2 * m], 0), t_next=tn)
+def _next_change(sim: _Sim, route, t: float) -> float:
+    times = [c[np.searchsorted(c, t, side="right")] for c in (sim.changes[u] for u in route)
+             if c.size and c[-1] > t]
+    return min(times, default=math.inf)
 
 
-def _tables(shared: dict, links: views.ChunkLinks, slots: views.Slots, k0: int, k1: int,
-            flows, policy: str, hmax: int):
-    """Route tables of one Hello policy for the ticks k0 <= k < k1 (every flow): weights
-    are the ranks of the policy's predicted expiries (all equal for "hops")."""
-    c = k1 - k0
-    n = shared["nbr"].shape[1]
-    if policy == "hops":
-        wv, values = np.ones(links.k.size, np.int32), None
-    else:
-        wv, values = views.rank_values(links.e_llt if policy == "llt" else links.e_let)
-    w = views.table(slots, CHUNK_TICKS, n, wv, 0)
-    src = jnp.asarray(flows[:, 0], jnp.int32)
-    dst = jnp.asarray(flows[:, 1], jnp.int32)
+def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list):
+    """Run flow f under a policy through the Hello window of ``tick`` (module doc)."""
+    t_end = sim.truth.t_end
+    switching = sim.on_change and policy != "hops"
     while True:
-        out = tick_routes(shared["nbr"], w, shared["down"], shared["ivs"], shared["reup"],
-                          shared["t_next"], src, dst, hmax=hmax)
-        route, hops, first, slow, value, cut = (np.asarray(x) for x in out)
-        if not cut[:c].any():
-            return (route[:c], hops[:c], first[:c], slow[:c], value[:c], values), hmax
-        hmax *= 2
-
-
-def _hello_chunk(tab, truth: views.Truth, ticks, k0, k1, flows, states, rec: _Records,
-                 widest: bool):
-    """Advance every flow of one Hello policy through the ticks k0 <= k < k1 (module doc)."""
-    route, hops, first, slow, value, values = tab
-    t_stop = ticks[k1] if k1 < ticks.size else truth.t_end
-    t_end = truth.t_end
-    down = truth.down
-    nan = math.nan
-    for f, st in enumerate(states):
-        t, prev = st.t, st.prev
-        while t < t_stop:
-            k = int(np.searchsorted(ticks, t, side="right")) - 1
-            g = k - k0
-            later = ticks[k + 1] if k + 1 < ticks.size else t_end
-            h = int(hops[g, f])
-            if h < 0:
-                t, prev = later, None
+        if fl.route is None:
+            if fl.t >= tick.next:
+                return
+            route, predicted = _best(sim, tick, policy, f, fl.t)
+            if route is None or (fl.prev is not None and np.array_equal(route, fl.prev)):
+                fl.t, fl.prev = (predicted if route is None else tick.next), None
                 continue
-            if widest:
-                b = float(values[value[g, f] - 1])
-                if not b > t:
-                    t, prev = later, None
-                    continue
-            r = route[g, f, :h + 1]
-            key = r.tobytes()
-            if key == prev:
-                t, prev = later, None
-                continue
-            if slow[g, f]:
-                life, _ = views.route_truth(truth, r, t)
-                d = t + life
-            else:
-                d = float(down[first[g, f]])
-                life = d - t if d > t else 0.0
-            censored = life > 0 and d >= t_end
-            if censored:
-                life = t_end - t
-            rec.add(f, t, r.astype(np.int64), (b - t) if widest else nan, life, censored,
-                    life)
-            if censored:
-                t = t_end
-            elif life > 0:
-                t, prev = d, key
-            else:
-                t, prev = later, None
-        st.t, st.prev = t, prev
-
-
-# --------------------------------------------------------------------------- the oracle
-
-def _oracle_bank(truth: views.Truth, links: views.ChunkLinks, ticks, k0: int, k1: int):
-    """The oracle's graphs for the ticks of a chunk.
-
-    The oracle weighs a link by the absolute time it goes down. A link already down has
-    a weight <= t, so it can be on no route whose value exceeds t: the graph at t in a
-    Hello window may keep every link up at the tick plus those that came up since, and
-    a route exists iff its max-min value exceeds t. Per tick: the links up then (the
-    *base*, whose Prim tables give every max-min rank at once) and the links coming up
-    before the next tick (*extra*, sorted by time), as slots with time ranks.
-    """
-    n = truth.n
-    size = CHUNK_TICKS
-    k_up = np.searchsorted(ticks, truth.up, side="right") - 1
-    late = np.flatnonzero((k_up >= k0) & (k_up < k1) & (truth.up > ticks[np.maximum(k_up, 0)]))
-    late = late[np.lexsort((truth.up[late], k_up[late]))]
-    g = np.r_[links.k - k0, k_up[late] - k0]
-    iv = np.r_[links.iv, late]
-    base = np.r_[np.ones(links.k.size, bool), np.zeros(late.size, bool)]
-    slots = views.directed_slots(g, truth.i[iv], truth.j[iv], n)
-    edges = np.r_[ticks, truth.t_end][k0:k1 + 1]
-    _, uniq = views.rank_values(np.r_[truth.up[iv], truth.down[iv], edges])
-    up_r = views.time_ranks(uniq, truth.up[iv])
-    down_r = views.time_ranks(uniq, truth.down[iv])
-    nbr = views.neighbours(slots, size, n)
-    w = views.table(slots, size, n, down_r, 0)
-    pos, table = graph_tables(nbr, views.table(slots, size, n, np.where(base, down_r, 0), 0))
-    # the extra links of each tick, padded to one width
-    ge = k_up[late] - k0
-    count = np.bincount(ge, minlength=size)
-    width = max(8, 1 << max(0, int(count.max(initial=0)) - 1).bit_length())
-    col = np.arange(ge.size) - np.searchsorted(ge, ge, side="left")
-    extra = [np.zeros((size, width), np.int32) for _ in range(4)]
-    for arr, vals in zip(extra, (truth.i[late], truth.j[late], down_r[base.size - late.size:],
-                                 up_r[base.size - late.size:])):
-        arr[ge, col] = vals
-    return dict(nbr=nbr, w=w, vf=views.table(slots, size, n, up_r, 0), down=w,
-                ivs=views.table(slots, size, n, iv.astype(np.int32), -1), pos=pos,
-                table=table, extra=extra, uniq=uniq, edges=edges, ups_g=ge,
-                ups_t=truth.up[late])
-
-
-def _padded_call(fn, q: int, *arrays):
-    """``fn`` on int32 host arrays padded to a bucketed length; NumPy results cut to q."""
-    size = views.bucket_rows(q)
-    out = fn(*[jnp.asarray(views.padded(np.asarray(x, np.int32), size, 0)) for x in arrays])
-    return [np.asarray(x)[:q] for x in (out if isinstance(out, tuple) else (out,))]
-
-
-def _oracle_routes(bank, graph, src, dst, a, b, hmax):
-    """Routes at given max-min ranks (threshold_routes), re-asked with a larger hmax when
-    one is cut; returns ((route, hops, first), hmax)."""
-    while True:
-        route, hops, first = _padded_call(
-            lambda *x: threshold_routes(bank["nbr"], bank["w"], bank["vf"], bank["down"],
-                                        bank["ivs"], *x, hmax=hmax),
-            len(graph), graph, src, dst, a, b)
-        if int(hops.max(initial=0)) <= hmax:
-            return (route, hops, first), hmax
-        hmax *= 2
-
-
-def _oracle_chunk(bank, truth: views.Truth, ticks, k0, k1, flows, states, rec: _Records,
-                  hmax):
-    """Advance every flow of the oracle through the ticks k0 <= k < k1, in waves (one
-    batch of max-min values for every flow's current step, then one batch of routes):
-
-    * *decide* at t: the max-min value on the graph at t; a route iff it exceeds t;
-    * *scan* (no route at t): per later window of the chunk, the value with every link
-      of the window taken together; the first window where it exceeds the window's
-      start (or t) may connect;
-    * *candidates*: the window's start and each link-up time in it, in order; the first
-      at which the value exceeds the time is where the flow reconnects.
-    """
-    uniq, edges = bank["uniq"], bank["edges"]
-    ups_g, ups_t = bank["ups_g"], bank["ups_t"]
-    t_stop = edges[-1]
-    t_end = truth.t_end
-    every = np.iinfo(np.int32).max
-
-    def values(ask):
-        return _padded_call(
-            lambda *x: oracle_values(bank["pos"], bank["table"], *bank["extra"], *x),
-            len(ask), [q[2] for q in ask], flows[[q[0] for q in ask], 0],
-            flows[[q[0] for q in ask], 1], [q[3] for q in ask])[0]
-
-    while True:
-        ask = []          # (flow, kind, graph, a, time, window)
-        for f, st in enumerate(states):
-            if st.t >= t_stop:
-                continue
-            k = int(np.searchsorted(ticks, st.t, side="right")) - 1
-            if st.mode == "decide":
-                ask.append((f, "decide", k - k0, views.time_ranks(uniq, st.t), st.t, k))
-            elif st.mode == "scan":
-                for m in range(k, k1):
-                    ask.append((f, "scan", m - k0, every, max(st.t, ticks[m]), m))
-            else:
-                for tau in st.cands:
-                    ask.append((f, "cand", st.window - k0, views.time_ranks(uniq, tau), tau,
-                                st.window))
-        if not ask:
-            return hmax
-        value = values(ask)
-        chosen = []       # (flow, time, graph, a, b)
-        done = set()
-        for q, (f, kind, g, a, tau, m) in enumerate(ask):
-            if f in done:
-                continue
-            st = states[f]
-            alive = value[q] > views.time_ranks(uniq, tau)
-            if kind == "scan":
-                if alive:
-                    lo, hi = np.searchsorted(ups_g, [g, g + 1])
-                    c = ups_t[lo:hi]
-                    start = ticks[m:m + 1]
-                    st.cands = np.unique(np.r_[start[start > st.t], c[c > st.t]])
-                    st.window, st.mode = m, "candidates"
-                    done.add(f)
-                elif m == k1 - 1:                # nothing in the chunk: go on after it
-                    st.t, st.mode = t_stop, "decide"
-                continue
-            if alive:
-                chosen.append((f, tau, g, a, value[q]))
-                done.add(f)
-            elif kind == "decide":
-                st.mode = "scan"
-                done.add(f)
-            elif tau == st.cands[-1]:            # no candidate connected: scan on
-                st.t = edges[m + 1 - k0]
-                st.mode = "scan" if st.t < t_stop else "decide"
-                done.add(f)
-        if not chosen:
+            life, _ = views.route_truth(sim.truth, route, fl.t)
+            censored = life > 0 and fl.t + life >= t_end
+            actual = t_end - fl.t if censored else life
+            rows.append([f, fl.t, route, predicted, actual, censored, actual, False])
+            if life > 0:
+                fl.route, fl.death, fl.row = route, fl.t + life, len(rows) - 1
+            else:                                   # dead on arrival: wait for news
+                fl.t, fl.prev = tick.next, None
             continue
-        (route, hops, _), hmax = _oracle_routes(
-            bank, [c[2] for c in chosen], flows[[c[0] for c in chosen], 0],
-            flows[[c[0] for c in chosen], 1], [c[3] for c in chosen],
-            [c[4] for c in chosen], hmax)
-        for q, (f, t, _, _, b) in enumerate(chosen):
-            death = float(uniq[b - 1])
-            censored = death >= t_end
-            life = (t_end if censored else death) - t
-            rec.add(f, t, route[q, :hops[q] + 1].astype(np.int64), life, life, censored, life)
-            states[f].t, states[f].mode = (t_end if censored else death), "decide"
+        change = _next_change(sim, fl.route, fl.t) if switching else math.inf
+        if min(fl.death, change) >= tick.next:
+            return
+        if fl.death <= change:                      # the route breaks
+            fl.t, fl.prev, fl.route = fl.death, fl.route, None
+            continue
+        fl.t = change
+        other, best = _best(sim, tick, policy, f, change)
+        if other is not None and _predicted_now(sim, tick, policy, fl, change) < best:         # switch: decide again at once
+            rec = rows[fl.row]
+            rec[6], rec[7] = change - rec[1], True
+            fl.route, fl.prev = None, None
+
+
+def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n) -> RouteStudy:
+    """RouteStudy from the record rows of each policy (sorted by flow, then time)."""
+    allrows = [(p, r) for p in policies for r in sorted(rows[p], key=lambda r: (r[0], r[1]))]
+    width = max([len(r[2]) for _, r in allrows], default=1)
+    routes = np.full((len(allrows), width), -1, np.int32)
+    for q, (_, r) in enumerate(allrows):
+        routes[q, :len(r[2])] = r[2]
+
+    def col(c, dtype):
+        return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
+
+    return RouteStudy(np.asarray([p for p, _ in allrows], "<U6"), col(0, np.int64),
+                      col(1, np.float64), routes,
+                      (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
+                      col(4, np.float64), col(5, bool), col(6, np.float64), col(7, bool),
+                      flows, tuple(policies), t_start, t_end, hello, reroute, n)
+
+
+def _change_times(plan: Plan, t_start: float, t_end: float):
+    """Trajectory changes strictly inside the window: (times, UAVs) sorted by time, and
+    each UAV's sorted times."""
+    start = np.asarray(plan.start, np.float64)[:, 1:]
+    inside = (start > t_start) & (start < t_end)
+    u, s = np.nonzero(inside)
+    t = start[u, s + 0]
+    order = np.argsort(t, kind="stable")
+    return t[order], u[order], [row[m] for row, m in zip(start, inside)]
 
 
 # --------------------------------------------------------------------------- entry point
@@ -497,7 +414,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
         distinct pairs (source != destination) drawn from ``key``.
       policies: some of ``("llt", "let", "hops", "oracle")``.
       t_start, t_end: s, the window (default: the plan's).
-      hello_interval: s, between Hello ticks.
+      hello_interval: s, between Hello ticks (finite > 0).
       reroute: ``"on_break"`` (re-route when the route breaks) or ``"on_change"`` (also
         re-evaluate at trajectory changes of UAVs on the route).
       key: a ``jax.random`` key or int seed, for ``flows`` given as a count.
@@ -513,7 +430,10 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
       ValueError: a bad argument, naming it.
       SolveError: a link interval or LLT solve failed (no silent answers).
     """
+    import jax.numpy as jnp
+
     from ..intervals import link_intervals
+    from ..lifetimes import uav_ranges
 
     policies = _policies(policies)
     if reroute not in REROUTE:
@@ -533,33 +453,21 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                          f"not for t_start={t_start}, t_end={t_end}")
     t_s, t_e = float(intervals.t_start), float(intervals.t_end)
     ticks = views.hello_ticks(t_s, t_e, hello)
-    truth = views.prepare_truth(intervals, n, ticks)
-    if reroute == "on_change":
-        from .study_change import run_on_change
-        records = run_on_change(plan, truth, ranges, ticks, flows, policies, horizon, tol)
-        return _assemble(records, policies, flows, t_s, t_e, hello, reroute, n)
-
-    records = {p: _Records() for p in policies}
-    states = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
-    hmax = {p: 32 for p in policies}
+    sim = _Sim(plan, views.prepare_truth(intervals, n, ticks), ranges, ticks, flows,
+               reroute == "on_change", horizon, float(tol), *_change_times(plan, t_s, t_e))
+    rows = {p: [] for p in policies}
+    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
         k1 = min(k0 + CHUNK_TICKS, ticks.size)
-        links = views.chunk_links(plan, truth, ranges, ticks, k0, k1,
+        links = views.chunk_links(plan, sim.truth, ranges, ticks, k0, k1,
                                   llt="llt" in policies, let="let" in policies,
-                                  horizon=horizon, tol=tol)
-        hello_policies = [p for p in policies if p != "oracle"]
-        if hello_policies:
-            slots = views.directed_slots(links.k - k0, truth.i[links.iv], truth.j[links.iv], n)
-            shared = _shared_tables(links, slots, truth, ticks, k0, k1)
-            for p in hello_policies:
-                tab, hmax[p] = _tables(shared, links, slots, k0, k1, flows, p, hmax[p])
-                _hello_chunk(tab, truth, ticks, k0, k1, flows, states[p], records[p],
-                             p in _WIDEST)
-        if "oracle" in policies:
-            hmax["oracle"] = _oracle_chunk(_oracle_bank(truth, links, ticks, k0, k1), truth,
-                                           ticks, k0, k1, flows, states["oracle"],
-                                           records["oracle"], hmax["oracle"])
-    return _assemble(records, policies, flows, t_s, t_e, hello, reroute, n)
+                                  horizon=horizon, tol=float(tol))
+        for k in range(k0, k1):
+            tick = _Tick(sim, links, k)
+            for p in policies:
+                for f, fl in enumerate(state[p]):
+                    _advance(sim, tick, p, f, fl, rows[p])
+    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n)
 
 
 # --------------------------------------------------------------------------- summary

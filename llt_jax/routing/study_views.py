@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..batching import bucket, chunks, padded
+from ..batching import chunks, padded
 from ..ground_truth import solve_states
 from ..motion import advance_swarm
 from ..plans import Plan, states_at, take_segments
@@ -43,8 +43,7 @@ from ..swarm import Swarm
 from .let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
-           "Slots", "directed_slots", "table", "neighbours", "rank_values", "time_ranks",
-           "route_truth", "STATE_CALL"]
+           "predict_at", "route_truth", "STATE_CALL"]
 
 STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
 
@@ -210,64 +209,23 @@ def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray,
     return ChunkLinks(k, iv, e_llt, e_let)
 
 
-# --------------------------------------------------------------------------- tables
-
-class Slots(NamedTuple):
-    """Directed slots of undirected links grouped by (graph, node): entry e of the input
-    becomes slots (g[e], i[e], s1[e]) and (g[e], j[e], s2[e]); ``width`` is the padded
-    row length (a power of two >= 4, few compiled shapes)."""
-
-    g: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-    slot: np.ndarray
-    src: np.ndarray     # the input entry of each directed slot
-    width: int
-
-
-def directed_slots(g, i, j, n: int) -> Slots:
-    """Both directions of every link, each given its position in its (graph, node) row."""
-    gg = np.r_[g, g]
-    u = np.r_[i, j]
-    v = np.r_[j, i]
-    src = np.r_[np.arange(g.size), np.arange(g.size)]
-    key = gg.astype(np.int64) * n + u
-    order = np.argsort(key, kind="stable")
-    key = key[order]
-    start = np.searchsorted(key, key, side="left")
-    slot = np.empty(order.size, np.int64)
-    slot[order] = np.arange(order.size) - start
-    width = int(slot.max()) + 1 if slot.size else 1
-    return Slots(gg, u, v, slot, src, max(4, 1 << (width - 1).bit_length()))
-
-
-def table(slots: Slots, graphs: int, n: int, values, fill) -> np.ndarray:
-    """(graphs, n, width) array with the value of each slot's input entry
-    (``values[slots.src]``), ``fill`` elsewhere."""
-    values = np.asarray(values)
-    out = np.full((graphs, n, slots.width), fill, values.dtype)
-    out[slots.g, slots.u, slots.slot] = values[slots.src]
-    return out
-
-
-def neighbours(slots: Slots, graphs: int, n: int) -> np.ndarray:
-    """(graphs, n, width) int32 neighbour tables, the sentinel n where a row is padded."""
-    out = np.full((graphs, n, slots.width), n, np.int32)
-    out[slots.g, slots.u, slots.slot] = slots.v
-    return out
-
-
-def rank_values(values: np.ndarray):
-    """Order-preserving ranks >= 1 of float values and the sorted distinct values
-    (``uniq[rank - 1]`` is the value back)."""
-    uniq, inv = np.unique(values, return_inverse=True)
-    return (inv + 1).astype(np.int32), uniq
-
-
-def time_ranks(uniq: np.ndarray, t) -> np.ndarray:
-    """Rank of arbitrary times against sorted distinct values: the count of values <= t,
-    so that x > t iff rank(x) > rank(t) for every x in ``uniq``."""
-    return np.searchsorted(uniq, t, side="right").astype(np.int32)
+def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon: float,
+               tol: float) -> np.ndarray:
+    """Absolute predicted expiries of links (i, j) made from both UAVs' plan states at
+    times t (an announcement): t + LLT (``"llt"``, the engine) or t + LET (``"let"``);
+    +inf when the lifetime exceeds ``horizon``; t where the pair is out of range then."""
+    i, j = np.asarray(i), np.asarray(j)
+    t = np.asarray(t, np.float64)
+    m = i.size
+    both = _rows(lambda u, tt: states_at(plan, u, tt), 2 * m, np.r_[i, j], np.r_[t, t])
+    a, b = Swarm(*[f[:m] for f in both]), Swarm(*[f[m:] for f in both])
+    if policy == "llt":
+        life = solve_states(a, b, ranges[i], ranges[j], np.full(m, horizon), tol=tol)
+    else:
+        life = expiration_time(a.position - b.position,
+                               straight_velocities(a) - straight_velocities(b),
+                               np.minimum(ranges[i], ranges[j]))
+    return np.where(life > horizon, np.inf, t + life)
 
 
 # --------------------------------------------------------------------------- truth
@@ -288,8 +246,3 @@ def route_truth(truth: Truth, route: np.ndarray, t: float) -> tuple[float, int]:
         if truth.down[m] < best:
             best, first = float(truth.down[m]), int(m)
     return best - t, first
-
-
-def bucket_rows(count: int) -> int:
-    """Padded row count of a kernel call (sizes of similar magnitude share a compile)."""
-    return bucket(max(1, count))
