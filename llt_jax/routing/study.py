@@ -69,6 +69,7 @@ from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from . import study_views as views
 from .forest import forest_route, route_forest, route_lifetime_between
+from .study_routes import forest_routes
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
            "CHUNK_TICKS"]
@@ -220,14 +221,13 @@ class _Tick:
         self.order = np.argsort(key)
         self.key = key[self.order]
         self.forests = {}
+        self.cache = {}
 
     def expiries(self, sim: _Sim, policy: str, t: float):
         """(cache key, absolute expiries) of the known links as the policy knows them at
         t: the tick's predictions, re-made at each later announcement (on_change)."""
         e = self.e[policy]
-        if not sim.on_change:
-            return 0, e
-        lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
+        lo, hi = self.announcements(sim, policy, t)
         if hi == lo:
             return 0, e
         last = np.full(sim.truth.n, -np.inf)
@@ -239,6 +239,33 @@ class _Tick:
         e[rows] = views.predict_at(sim.plan, sim.ranges, i[rows], j[rows], at[rows], policy,
                                    horizon=sim.horizon, tol=sim.tol)
         return hi, e
+
+    def announcements(self, sim: _Sim, policy: str, t: float):
+        """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
+        uses (none unless on_change; "hops" uses no predictions)."""
+        if not sim.on_change or policy == "hops":
+            return 0, 0
+        lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
+        return int(lo), int(hi)
+
+    def routes(self, sim: _Sim, policy: str, fs, t) -> None:
+        """Compute the routes of flows ``fs`` deciding at times ``t`` in one batch per
+        forest (:func:`~llt_jax.routing.study_routes.forest_routes`), into the cache."""
+        hi = np.array([self.announcements(sim, policy, x)[1] for x in t], np.int64)
+        for h in np.unique(hi):
+            group = [f for f, x in zip(fs, hi) if x == h]
+            forest, _ = self.forest(sim, policy, t[int(np.argmax(hi == h))])
+            routes, b = forest_routes(forest, sim.flows[group, 0], sim.flows[group, 1])
+            for f, r, v in zip(group, routes, b):
+                self.cache[policy, int(h), f] = (r, float(v))
+
+    def route(self, sim: _Sim, policy: str, f: int, t: float):
+        """(route, forest value) of flow f deciding at t (from the cache when there)."""
+        key = (policy, self.announcements(sim, policy, t)[1], f)
+        if key not in self.cache:
+            forest, _ = self.forest(sim, policy, t)
+            self.cache[key] = forest_route(forest, *(int(x) for x in sim.flows[f]))
+        return self.cache[key]
 
     def forest(self, sim: _Sim, policy: str, t: float):
         """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
@@ -269,8 +296,10 @@ def _up_forest(sim: _Sim, t: float, weights: bool):
 
 
 def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
-    tr = sim.truth
-    f = route_forest(np.c_[tr.i[mask], tr.j[mask]], np.ones(int(mask.sum())), tr.n)
+    """Whether the links of the intervals in ``mask`` connect s and d."""
+    n = sim.truth.n
+    key = np.unique(sim.truth.key[mask])        # a pair may have several intervals
+    f = route_forest(np.c_[key // n, key % n], np.ones(key.size), n)
     return route_lifetime_between(f, s, d) > 0
 
 
@@ -301,8 +330,7 @@ def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
         forest = _up_forest(sim, t, True)
         route, b = forest_route(forest, s, d)
         return (route, b) if b > 0 else (None, _next_connect(sim, s, d, t))
-    forest, _ = tick.forest(sim, policy, t)
-    route, b = forest_route(forest, s, d)
+    route, b = tick.route(sim, policy, f, t)
     if policy == "hops":
         return (route, math.nan) if b > 0 else (None, tick.next)
     b -= t - tick.t
@@ -364,7 +392,8 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             continue
         fl.t = change
         other, best = _best(sim, tick, policy, f, change)
-        if other is not None and _predicted_now(sim, tick, policy, fl, change) < best:         # switch: decide again at once
+        if other is not None and _predicted_now(sim, tick, policy, fl, change) < best:
+            # switch: decide again at once
             rec = rows[fl.row]
             rec[6], rec[7] = change - rec[1], True
             fl.route, fl.prev = None, None
@@ -465,6 +494,12 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
         for k in range(k0, k1):
             tick = _Tick(sim, links, k)
             for p in policies:
+                # flows deciding in this window: now, or when their route breaks
+                waiting = [(f, fl.t if fl.route is None else fl.death)
+                           for f, fl in enumerate(state[p])
+                           if (fl.t if fl.route is None else fl.death) < tick.next]
+                if p != "oracle" and waiting:
+                    tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])
     return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n)
