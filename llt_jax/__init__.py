@@ -29,6 +29,9 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   moves it, empty turns it off; :func:`enable_compile_cache`).
 * Link timelines of a plan or trace: :func:`link_intervals` (every up/down interval of
   every pair), :func:`link_statistics` (BonnMotion's link metrics, exact connectivity).
+* Route maintenance: :func:`route_study` (how long the routes of LLT, straight-line LET,
+  fewest-hop and oracle routing really last), :func:`study_summary`; straight-line link
+  expiration times :func:`let_matrix`, :func:`let_pairs`.
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ _EXPORTS = {
                       "route_from_predecessors", "route_lifetime"],
     "routing.forest": ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
                        "route_lifetimes_from", "forest_route"],
+    "routing.study": ["RouteStudy", "route_study", "study_summary"],
+    "routing.let": ["let_matrix", "let_pairs"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
     "plans": ["Plan", "plan_positions", "plan_state", "segment_counts", "plan_from_waypoints",
@@ -125,6 +130,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .routing.dense import route_lifetimes  # noqa: F401
     from .routing.forest import (LinkAdjacency, RouteForest, forest_route,  # noqa: F401
                                  route_forest, route_lifetime_between, route_lifetimes_from)
+    from .routing.let import let_matrix, let_pairs  # noqa: F401
+    from .routing.study import RouteStudy, route_study, study_summary  # noqa: F401
     from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
                                     differentiable_route_lifetimes)
     from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401

@@ -1,0 +1,275 @@
+"""Route study (llt_jax.route_study): hand-made answers, every actual lifetime against
+dense sampling of the plan positions refined with brentq, the oracle against networkx
+max-min routes on the true link state, llt == let on straight flight, inputs."""
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import llt_jax
+from llt_jax import Swarm
+from llt_jax.intervals import link_intervals
+from llt_jax.plans import plan_from_segments, plan_from_waypoints, plan_positions
+from llt_jax.routing.let import expiration_time, let_matrix, let_pairs
+from llt_jax.scenarios import area_side
+
+R = 800.0
+
+
+def _smooth_plan(n, duration, seed):
+    side = area_side(n, R, 8.0)
+    model = llt_jax.SmoothTurn(area=(0.0, 0.0, side, side), min_wait=10.0, max_wait=30.0)
+    return llt_jax.smooth_turn_plan(seed, n, duration, model)
+
+
+@pytest.fixture(scope="module")
+def smooth():
+    plan = _smooth_plan(24, 150.0, 3)
+    li = link_intervals(plan, R)
+    studies = {rr: llt_jax.route_study(plan, R, 8, key=5, reroute=rr, intervals=li)
+               for rr in ("on_break", "on_change")}
+    return plan, li, studies
+
+
+def _positions(plan, t):
+    """(T, N, 3) plan positions by our own NumPy closed forms (arc or straight, climb)."""
+    start = np.asarray(plan.start)
+    seg = {f: np.asarray(getattr(plan.segments, f)) for f in plan.segments._fields}
+    t = np.atleast_1d(np.asarray(t, np.float64))
+    k = np.maximum(np.stack([np.searchsorted(row, t, side="right") - 1 for row in start], 1), 0)
+    u = np.arange(start.shape[0])[None, :]
+    dt = t[:, None] - start[u, k]
+    p0, psi, v = seg["position"][u, k], seg["heading"][u, k], seg["speed"][u, k]
+    kap, climb = seg["curvature"][u, k], seg["climb_rate"][u, k]
+    turn = np.abs(kap) > 0
+    kk = np.where(turn, kap, 1.0)
+    x = np.where(turn, (np.sin(psi + kap * v * dt) - np.sin(psi)) / kk, v * dt * np.cos(psi))
+    y = np.where(turn, (np.cos(psi) - np.cos(psi + kap * v * dt)) / kk, v * dt * np.sin(psi))
+    return p0 + np.stack([x, y, climb * dt], -1)
+
+
+_GRIDS = {}
+
+
+def _dense_break(plan, route, t0, t_end, step=0.01, r=R):
+    """First time >= t0 at which a link of the route reaches the range: dense samples of
+    our own position evaluation, the crossing refined with brentq (inf: none before t_end;
+    t0 when a link is out of range just after t0: at t0 itself a link going down or
+    coming up then is at the range exactly)."""
+    a, b = route[:-1], route[1:]
+
+    def dist(t):
+        p = _positions(plan, t)
+        return np.linalg.norm(p[:, a] - p[:, b], axis=-1)
+
+    key = (id(plan), t_end, step)
+    if key not in _GRIDS:                     # one dense grid per plan, sliced per route
+        g = np.arange(0.0, t_end, step)
+        _GRIDS[key] = g, _positions(plan, g)
+    g, p = _GRIDS[key]
+    k = np.searchsorted(g, t0 + 1e-7, side="right")
+    grid = np.r_[t0 + 1e-7, g[k:], t_end]
+    d = np.r_[dist([t0 + 1e-7]), np.linalg.norm(p[k:, a] - p[k:, b], axis=-1), dist([t_end])]
+    out = np.any(d >= r, axis=1)
+    if out[0]:                  # out of range right after t0: dead on arrival
+        return t0
+    if not out.any():
+        return math.inf
+    i = int(np.argmax(out))
+    link = int(np.argmax(d[i] >= r))
+    return brentq(lambda t: dist(t)[0, link] - r, grid[i - 1], grid[i], xtol=1e-12)
+
+
+def test_own_positions_match_the_plan(smooth):
+    plan = smooth[0]
+    t = np.linspace(0.0, 150.0, 301)
+    np.testing.assert_allclose(_positions(plan, t), np.asarray(plan_positions(plan, t)),
+                               atol=1e-6)
+
+
+@pytest.mark.parametrize("reroute", ["on_break", "on_change"])
+def test_actual_lifetimes_against_dense_sampling(smooth, reroute):
+    plan, _, studies = smooth
+    st = studies[reroute]
+    assert st.policy.size > 20 and not np.all(st.censored)
+    for q in range(st.policy.size):
+        route = st.routes[q, :st.hops[q] + 1]
+        assert np.all(st.routes[q, st.hops[q] + 1:] == -1)
+        assert route[0] == st.flows[st.flow[q], 0] and route[-1] == st.flows[st.flow[q], 1]
+        ref = _dense_break(plan, route, st.time[q], st.t_end)
+        if st.censored[q]:
+            assert ref == math.inf
+            assert st.actual[q] == pytest.approx(st.t_end - st.time[q], abs=1e-12)
+        else:
+            assert st.time[q] + st.actual[q] == pytest.approx(ref, abs=1e-6)
+        if st.switched[q]:
+            assert 0 < st.used[q] < st.actual[q]
+        else:
+            assert st.used[q] == st.actual[q]
+    if reroute == "on_break":
+        assert not st.switched.any()
+    else:
+        assert st.switched[st.policy == "llt"].any()
+        assert not st.switched[st.policy == "hops"].any()
+
+
+def _true_best(li, s, d, t):
+    """Max-min true residual lifetime from s to d over the links up at t (networkx)."""
+    up = (li.up <= t) & (li.down > t)
+    g = nx.Graph()
+    g.add_weighted_edges_from(zip(li.i[up], li.j[up], li.down[up] - t))
+    if s not in g or d not in g or not nx.has_path(g, s, d):
+        return 0.0
+    tree = nx.maximum_spanning_tree(g)
+    path = nx.shortest_path(tree, s, d)
+    return min(tree[u][v]["weight"] for u, v in zip(path[:-1], path[1:]))
+
+
+@pytest.mark.parametrize("reroute", ["on_break", "on_change"])
+def test_oracle_is_the_max_min_on_the_truth_and_beats_every_policy(smooth, reroute):
+    _, li, studies = smooth
+    st = studies[reroute]
+    for q in range(st.policy.size):
+        s, d = st.flows[st.flow[q]]
+        best = _true_best(li, s, d, st.time[q])
+        if st.policy[q] == "oracle":
+            assert best > 0
+            assert st.actual[q] == pytest.approx(best, abs=1e-9)
+            assert st.predicted[q] == pytest.approx(best, abs=1e-9)
+        else:
+            assert st.actual[q] <= best + 1e-9
+    # at the start every policy picks at once: same instant, oracle at least as long
+    first = {p: st.actual[(st.policy == p) & (st.time == st.t_start)] for p in st.policies}
+    for p in ("llt", "let", "hops"):
+        assert first[p].size == first["oracle"].size == len(st.flows)
+        assert np.all(first["oracle"] >= first[p] - 1e-9)
+
+
+def test_hand_made_turn_away():
+    # S=0 and D=3 1600 m apart (range 1000 m), all flying east at 20 m/s; relay 1 drifts
+    # north slowly (LET = LLT = 740 s), relay 2 flies momentarily parallel but on an arc
+    # of radius 400 m turning away: LET sees a parallel velocity (+inf), LLT the turn
+    pos = np.array([[0, 0, 100], [800, 300, 100], [800, -300, 100], [1600, 0, 100.]])
+    sw = Swarm(pos, np.array([0, 0.02, 0, 0]), np.full(4, 20.0), np.array([0, 0, -1 / 400, 0]),
+               np.zeros(4))
+    plan = plan_from_segments(np.arange(4), np.zeros(4), sw, 120.0)
+    st = llt_jax.route_study(plan, 1000.0, np.array([[0, 3]]), t_end=120.0)
+    rec = {p: np.flatnonzero(st.policy == p) for p in st.policies}
+    # llt: through relay 1, never breaks in the window
+    (q,) = rec["llt"]
+    assert st.routes[q, :3].tolist() == [0, 1, 3] and st.censored[q]
+    # relay 1 drifts at 20 (cos .02 - 1, sin .02) m/s from (800, 300) relative to S / D
+    w = 20 * np.array([math.cos(0.02) - 1, math.sin(0.02)])
+    e = [max(np.roots([w @ w, 2 * np.array(d) @ w, 800 ** 2 + 300 ** 2 - 1e6]).real)
+         for d in ([800, 300], [-800, 300])]
+    assert st.predicted[q] == pytest.approx(min(e), rel=1e-6)
+    # let: through relay 2 (predicted +inf), which breaks; then relay 1
+    q0, q1 = rec["let"]
+    assert st.routes[q0, :3].tolist() == [0, 2, 3] and st.predicted[q0] == math.inf
+    assert not st.censored[q0]
+    assert st.actual[q0] == pytest.approx(_dense_break(plan, np.array([0, 2, 3]), 0.0, 120.0,
+                                                        r=1000.0),
+                                          abs=1e-6)
+    assert st.actual[q0] < 60.0
+    assert st.time[q1] == st.actual[q0] and st.routes[q1, :3].tolist() == [0, 1, 3]
+    assert st.censored[q1]
+    # hops: a tie of two 2-hop routes, to the lowest ids
+    (q,) = rec["hops"]
+    assert st.routes[q, :3].tolist() == [0, 1, 3] and math.isnan(st.predicted[q])
+    summary = llt_jax.study_summary(st)["policies"]
+    assert summary["let"]["breaks"] == 1 and summary["llt"]["breaks"] == 0
+    assert summary["llt"]["connected_fraction"] == pytest.approx(1.0)
+    assert summary["let"]["mean_lifetime"] == pytest.approx(60.0)     # (q0 + q1) / 2
+    assert summary["let"]["breaks_per_flow_hour"] == pytest.approx(30.0)  # 1 per 2 min
+
+
+def _waypoint_plan(n, duration, seed):
+    rng = np.random.default_rng(seed)
+    side = area_side(n, R, 8.0)
+    times, positions = [], []
+    for _ in range(n):
+        t = np.r_[0.0, np.sort(rng.uniform(0, duration, 4)), duration]
+        times.append(t)
+        positions.append(np.c_[rng.uniform(0, side, (t.size, 2)), rng.uniform(100, 200, t.size)])
+    return plan_from_waypoints(times, positions, duration)
+
+
+def test_llt_equals_let_on_straight_flight():
+    plan = _waypoint_plan(16, 120.0, 1)
+    st = llt_jax.route_study(plan, R, 6, key=2, policies=("llt", "let"))
+    a, b = st.policy == "llt", st.policy == "let"
+    assert a.sum() == b.sum() > 6 and not np.all(st.censored)
+    np.testing.assert_array_equal(st.routes[a], st.routes[b])
+    np.testing.assert_array_equal(st.time[a], st.time[b])
+    np.testing.assert_array_equal(st.actual[a], st.actual[b])
+    np.testing.assert_allclose(st.predicted[a], st.predicted[b], rtol=1e-6, atol=1e-6)
+
+
+def test_reproducible_with_one_key(smooth):
+    plan, li, studies = smooth
+    again = llt_jax.route_study(plan, R, 8, key=5, intervals=li)
+    st = studies["on_break"]
+    for name in ("policy", "flow", "time", "routes", "predicted", "actual", "flows"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(st, name))
+    f = st.flows
+    assert len({tuple(x) for x in f}) == 8 and np.all(f[:, 0] != f[:, 1])
+    other = llt_jax.route_study(plan, R, 8, key=6, intervals=li, policies=("hops",))
+    assert not np.array_equal(other.flows, f)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(flows=np.array([[0, 24]])), "flows"),
+    (dict(flows=np.array([[-1, 2]])), "flows"),
+    (dict(flows=np.array([[3, 3]])), "flows.*itself"),
+    (dict(flows=np.array([[0.0, 1.0]])), "flows"),
+    (dict(flows=0, key=1), "flows"),
+    (dict(flows=3), "key"),
+    (dict(policies=("llt", "aodv")), "policies"),
+    (dict(policies=()), "policies"),
+    (dict(reroute="sometimes"), "reroute"),
+    (dict(hello_interval=math.nan), "hello_interval"),
+    (dict(hello_interval=-1.0), "hello_interval"),
+    (dict(hello_interval=0.0), "hello_interval"),
+    (dict(t_start=50.0, t_end=50.0), "t_end"),
+    (dict(t_start=60.0, t_end=20.0), "t_end"),
+])
+def test_bad_inputs(smooth, kwargs, match):
+    plan = smooth[0]
+    args = dict(flows=np.array([[0, 1]]))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        llt_jax.route_study(plan, R, args.pop("flows"), **args)
+
+
+def test_let_closed_form_against_np_roots():
+    rng = np.random.default_rng(0)
+    n = 30
+    sw = Swarm(np.c_[rng.uniform(0, 1500, (n, 2)), rng.uniform(0, 300, n)],
+               rng.uniform(-math.pi, math.pi, n), rng.uniform(5, 40, n),
+               rng.uniform(-0.01, 0.01, n), rng.uniform(-2, 2, n))
+    m = let_matrix(sw, 700.0)
+    v = np.c_[sw.speed * np.cos(sw.heading), sw.speed * np.sin(sw.heading), sw.climb_rate]
+    checked = 0
+    for i in range(n):
+        for j in range(n):
+            d, w = sw.position[i] - sw.position[j], v[i] - v[j]
+            if i == j:
+                assert m[i, j] == math.inf
+            elif d @ d >= 700.0 ** 2:
+                assert m[i, j] == 0.0
+            else:
+                t = max(np.roots([w @ w, 2 * d @ w, d @ d - 700.0 ** 2]).real)
+                assert m[i, j] == pytest.approx(t, rel=1e-9)
+                checked += 1
+    assert checked > 20
+    pairs = np.array([[0, 1], [2, 5], [7, 7]])
+    np.testing.assert_array_equal(let_pairs(sw, pairs, 700.0), m[pairs[:, 0], pairs[:, 1]])
+    assert expiration_time(np.array([10.0, 0, 0]), np.zeros(3), 50.0) == math.inf
+    assert expiration_time(np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), 50.0, 10.0) == math.inf
+    with pytest.raises(ValueError, match="comm_range"):
+        let_matrix(sw, math.nan)
+    with pytest.raises(ValueError, match="pairs"):
+        let_pairs(sw, np.array([[0, n]]), 700.0)
