@@ -273,3 +273,66 @@ def test_let_closed_form_against_np_roots():
         let_matrix(sw, math.nan)
     with pytest.raises(ValueError, match="pairs"):
         let_pairs(sw, np.array([[0, n]]), 700.0)
+
+
+def test_tick_predictions_against_direct_solves(smooth):
+    # chunk_links shares one LLT solve per (interval, next trajectory change); the direct
+    # path solves every (tick, link) from the two Hello states. LET: np.roots on the
+    # Hello positions and velocity vectors of our own NumPy evaluation
+    from llt_jax.routing import study_views as views
+
+    plan, li, _ = smooth
+    ticks = views.hello_ticks(0.0, 150.0, 1.0)
+    truth = views.prepare_truth(li, 24, ticks)
+    r = np.full(24, R)
+    links = views.chunk_links(plan, truth, r, ticks, 10, 40, llt=True, let=True,
+                              horizon=3600.0, tol=0.01)
+    i, j, t = truth.i[links.iv], truth.j[links.iv], ticks[links.k]
+    assert np.all((truth.up[links.iv] <= t) & (truth.down[links.iv] > t)) and i.size > 200
+    llt = views.predict_at(plan, r, i, j, t, "llt", horizon=3600.0, tol=0.01)
+    np.testing.assert_allclose(links.e_llt, llt, rtol=0, atol=1e-6)
+    start = np.asarray(plan.start)
+    seg = plan.segments
+    for q in range(0, i.size, max(1, i.size // 150)):
+        pv = []
+        for u in (i[q], j[q]):
+            k = np.searchsorted(start[u], t[q], side="right") - 1
+            dt = t[q] - start[u, k]
+            v = float(seg.speed[u, k])
+            psi = float(seg.heading[u, k]) + float(seg.curvature[u, k]) * v * dt
+            pv.append((_positions(plan, t[q])[0, u],
+                       np.array([v * np.cos(psi), v * np.sin(psi), float(seg.climb_rate[u, k])])))
+        d, w = pv[0][0] - pv[1][0], pv[0][1] - pv[1][1]
+        e = max(np.roots([w @ w, 2 * d @ w, d @ d - R * R]).real)
+        assert links.e_let[q] - t[q] == pytest.approx(e, rel=1e-9, abs=1e-9)
+
+
+def test_cli_study(tmp_path, capsys):
+    import json
+
+    from llt_jax.cli import main
+    from llt_jax.routing.study_report import format_study_table, study_plan
+
+    out = tmp_path / "study.json"
+    assert main(["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
+                 "--duration", "60", "--seed", "4", "--json", "--out", str(out)]) == 0
+    got = json.loads(out.read_text())
+    st = llt_jax.route_study(study_plan(4, 20, 60.0, 800.0), 800.0, 3, key=4)
+    want = llt_jax.study_summary(st)
+    assert got["flows"] == 3 and got["t_end"] == 60.0
+    for p in st.policies:
+        for k in ("routes", "breaks", "mean_lifetime", "connected_fraction"):
+            assert got["policies"][p][k] == pytest.approx(want["policies"][p][k])
+    assert got["policies"]["hops"]["mean_abs_error"] is None
+    table = format_study_table(want)
+    assert table.splitlines()[1].split()[0] == "policy" and len(table.splitlines()) == 6
+    capsys.readouterr()
+    for argv, message in [(["--range", "800", "--flows", "3"], "TRACE or --smooth-turn"),
+                          (["--smooth-turn", "20", "--range", "800", "--flows", "3",
+                            "--policies", "llt,ospf"], "--policies"),
+                          (["--smooth-turn", "5", "--range", "800", "--flows", "30",
+                            "--duration", "10"], "--flows"),
+                          (["--smooth-turn", "20", "--range", "800", "--flows", "3",
+                            "--png", str(tmp_path / "x.jpg")], "--png")]:
+        assert main(["study"] + argv) == 2
+        assert message in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""Command line: ``llt-jax lifetimes | routes | estimate | demo`` (also ``python -m llt_jax``).
+"""Command line: ``llt-jax lifetimes | routes | estimate | demo | intervals | stats | convert |
+study`` (also ``python -m llt_jax``).
 
 One module per subcommand, each with ``add_parser`` and ``run``. Each ``run`` checks its
 arguments and reads its files with NumPy before it imports JAX, so a usage error costs
@@ -14,11 +15,11 @@ import sys
 import warnings
 
 from .. import __version__
-from . import convert, demo, estimate, intervals, lifetimes, routes, stats
+from . import convert, demo, estimate, intervals, lifetimes, routes, stats, study
 
 __all__ = ["main"]
 
-_COMMANDS = (lifetimes, routes, estimate, demo, intervals, stats, convert)
+_COMMANDS = (lifetimes, routes, estimate, demo, intervals, stats, convert, study)
 
 
 def _parser() -> argparse.ArgumentParser:

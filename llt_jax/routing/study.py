@@ -518,9 +518,10 @@ def study_summary(study: RouteStudy) -> dict:
     dead-on-arrival ones included) and ``breaks_per_flow_hour``; ``dead_on_arrival``
     (a link already down when picked); ``switches`` (``"on_change"``); ``mean_lifetime``
     and ``median_lifetime``, s, of the actual lifetimes of all routes used (a route alive
-    at t_end counts with its censored lifetime, a lower bound); ``mean_abs_error``, s,
-    mean |predicted - actual| over routes with a finite prediction that were not
-    censored (NaN for "hops"); ``unbounded_predictions`` (predicted +inf);
+    at t_end counts with its censored lifetime, a lower bound); ``mean_abs_error`` and
+    ``median_abs_error``, s, of |predicted - actual| over routes with a finite
+    prediction that were not censored (NaN for "hops"; the mean is dominated by the few
+    routes predicted to outlive a trajectory change by far); ``unbounded_predictions`` (predicted +inf);
     ``connected_fraction``, the share of flow time with a route in use; ``mean_hops``.
     Also ``flows``, ``flow_hours``, the window and the options.
     """
@@ -544,6 +545,7 @@ def study_summary(study: RouteStudy) -> dict:
             "mean_lifetime": _stat(np.mean, actual),
             "median_lifetime": _stat(np.median, actual),
             "mean_abs_error": _stat(np.mean, np.abs(pred[finite] - actual[finite])),
+            "median_abs_error": _stat(np.median, np.abs(pred[finite] - actual[finite])),
             "unbounded_predictions": int(np.count_nonzero(np.isinf(pred))),
             "connected_fraction": float(study.used[m].sum() / (f * duration)),
             "mean_hops": _stat(np.mean, study.hops[m].astype(float)),

@@ -1,0 +1,106 @@
+"""The route study's scenario, table and figure (:func:`llt_jax.route_study`).
+
+:func:`study_plan` is the study's standard swarm (our smooth-turn model over a square
+sized for 10 mean neighbours, or the same flown along chords: a straight-line-only
+control); :func:`format_study_table` prints :func:`llt_jax.study_summary` as one row
+per policy; :func:`plot_study` draws the CDF of actual route lifetimes per policy and
+predicted against actual lifetime (matplotlib, imported on use: the ``plot`` extra).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["study_plan", "format_study_table", "plot_study", "STUDY_COLUMNS"]
+
+#: (summary key, column title, format) of the table.
+STUDY_COLUMNS = (("breaks_per_flow_hour", "breaks/flow-h", "{:.1f}"),
+                 ("mean_lifetime", "mean life s", "{:.1f}"),
+                 ("median_lifetime", "median s", "{:.1f}"),
+                 ("mean_abs_error", "mean err s", "{:.2f}"),
+                 ("median_abs_error", "median err s", "{:.2f}"),
+                 ("connected_fraction", "connected", "{:.3f}"),
+                 ("mean_hops", "hops", "{:.2f}"),
+                 ("routes", "routes", "{:d}"),
+                 ("switches", "switches", "{:d}"))
+
+
+def study_plan(key, n: int, duration: float, comm_range: float, *, neighbours: float = 10.0,
+               chord_error: float | None = None):
+    """The study's swarm: ``n`` UAVs of the smooth-turn model (waits 30-90 s, radii
+    50-600 m, 10-40 m/s) over [0, duration] s in a square of side
+    :func:`llt_jax.scenarios.area_side` (``neighbours`` mean neighbours within
+    ``comm_range``). With ``chord_error`` (m) the same trajectories flown along chords
+    within that distance (:func:`llt_jax.plans.plan_waypoints`): straight segments only,
+    where LLT and LET predictions coincide."""
+    from ..mobility import SmoothTurn, smooth_turn_plan
+    from ..plans import plan_from_waypoints, plan_waypoints
+    from ..scenarios import area_side
+
+    side = area_side(n, comm_range, neighbours)
+    plan = smooth_turn_plan(key, n, duration, SmoothTurn(area=(0.0, 0.0, side, side)))
+    if chord_error is None:
+        return plan
+    times, points = plan_waypoints(plan, max_chord_error=chord_error)
+    return plan_from_waypoints(times, points, duration)
+
+
+def _cell(fmt: str, value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return fmt.format(value)
+
+
+def format_study_table(summary: dict) -> str:
+    """The per-policy summary as a fixed-width text table (``-`` for NaN), with a header
+    line giving the flows, the window and the options."""
+    head = (f"{summary['flows']} flows, {summary['n_uavs']} UAVs, "
+            f"[{summary['t_start']:g}, {summary['t_end']:g}] s, Hello every "
+            f"{summary['hello_interval']:g} s, reroute {summary['reroute']}")
+    rows = [["policy"] + [title for _, title, _ in STUDY_COLUMNS]]
+    for policy, s in summary["policies"].items():
+        rows.append([policy] + [_cell(fmt, s[key]) for key, _, fmt in STUDY_COLUMNS])
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    lines = ["  ".join(x.rjust(w) if c else x.ljust(w) for c, (x, w) in
+                       enumerate(zip(r, widths))) for r in rows]
+    return "\n".join([head] + lines)
+
+
+def plot_study(study, png: Path, *, title: str = "") -> None:
+    """PNG (written atomically) of a :class:`llt_jax.RouteStudy`: left, the empirical CDF
+    of the actual route lifetimes per policy (censored routes count at their censored
+    lifetime); right, predicted against actual lifetime of the routes that broke in the
+    window, per predicting policy, with the diagonal. Predictions beyond the plot (+inf)
+    are left out of the scatter."""
+    from ..plotting import require_matplotlib, save_figure
+
+    plt = require_matplotlib()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    top = 0.0
+    for policy in study.policies:
+        m = study.policy == policy
+        life = np.sort(study.actual[m])
+        left.step(life, np.arange(1, life.size + 1) / max(life.size, 1), where="post",
+                  label=f"{policy} ({life.size} routes)")
+        broke = m & ~study.censored & np.isfinite(study.predicted)
+        if broke.any():
+            right.scatter(study.actual[broke], study.predicted[broke], s=6, alpha=0.5,
+                          label=policy)
+            top = max(top, float(study.actual[broke].max()))
+    left.set_xlabel("actual route lifetime, s")
+    left.set_ylabel("fraction of routes")
+    left.legend(loc="lower right")
+    left.grid(alpha=0.3)
+    right.plot([0, top], [0, top], color="0.4", lw=1, ls="--", label="predicted = actual")
+    right.set_xlim(0, top * 1.05 if top else 1)
+    right.set_ylim(0, top * 1.5 if top else 1)
+    right.set_xlabel("actual lifetime, s")
+    right.set_ylabel("predicted lifetime, s")
+    right.legend(loc="upper left")
+    right.grid(alpha=0.3)
+    fig.suptitle(title or f"Route lifetimes: {len(study.flows)} flows, "
+                          f"{study.t_end - study.t_start:g} s")
+    save_figure(fig, Path(png))
