@@ -141,6 +141,22 @@ def test_oracle_is_the_max_min_on_the_truth_and_beats_every_policy(smooth, rerou
             assert st.predicted[q] == pytest.approx(best, abs=1e-9)
         else:
             assert st.actual[q] <= best + 1e-9
+    # the oracle is down only while no route truly exists, and reconnects at once
+    gaps = 0
+    for f in range(len(st.flows)):
+        rec = np.flatnonzero((st.policy == "oracle") & (st.flow == f))
+        ends = np.r_[st.t_start, st.time[rec] + st.used[rec]]
+        starts = np.r_[st.time[rec], st.t_end]
+        for a, b in zip(ends, starts):
+            assert b >= a - 1e-9
+            if b > a + 1e-9:
+                gaps += 1
+                for tau in np.linspace(a, b, 12)[1:-1]:
+                    assert _true_best(li, *st.flows[f], tau) == 0.0
+                if b < st.t_end:
+                    assert _true_best(li, *st.flows[f], b) > 0
+                    assert _true_best(li, *st.flows[f], b - 1e-6) == 0.0
+    assert gaps > 0
     # at the start every policy picks at once: same instant, oracle at least as long
     first = {p: st.actual[(st.policy == p) & (st.time == st.t_start)] for p in st.policies}
     for p in ("llt", "let", "hops"):

@@ -303,18 +303,45 @@ def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
     return route_lifetime_between(f, s, d) > 0
 
 
+def _earliest_route(sim: _Sim, s: int, d: int, a: float, b: float):
+    """The earliest instant in [a, b) at which s and d may be connected, and whether it
+    is certain: the links up at some instant of the window, weighed by the rank of how
+    early they are up (max(up, a), exact integer ranks); the max-min route's latest
+    link-up tau is the earliest instant any route can exist; certain when every link of
+    that route is still up at tau. None when the window's links never connect s and d."""
+    tr = sim.truth
+    n = tr.n
+    idx = np.flatnonzero((tr.up < b) & (tr.down > a))
+    _, first = np.unique(tr.key[idx], return_index=True)  # the earliest interval per pair
+    idx = idx[first]
+    early = np.maximum(tr.up[idx], a)
+    rank = np.unique(early, return_inverse=True)[1]
+    forest = route_forest(np.c_[tr.i[idx], tr.j[idx]], rank.max(initial=0) + 1.0 - rank, n)
+    route, value = forest_route(forest, s, d)
+    if not value > 0:
+        return None
+    lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+    on = idx[np.searchsorted(tr.key[idx], lo * n + hi)]
+    tau = float(np.maximum(tr.up[on], a).max())
+    return tau, bool(np.all(tr.down[on] > tau))
+
+
 def _next_connect(sim: _Sim, s: int, d: int, t: float) -> float:
     """First time after t at which the links truly up connect s and d (t_end if none).
 
-    Connectivity only begins at a link-up instant; a Hello window [a, b) is tried
-    instant by instant only when all its links taken together connect s and d."""
+    Connectivity only begins at a link-up instant. Per Hello window: the earliest
+    possible instant (:func:`_earliest_route`); when not certain (a link of that route
+    went down first), the window's link-up instants are tried in order."""
     tr, ticks = sim.truth, sim.ticks
     k = int(views.tick_of(ticks, t))
     a = t
     while a < tr.t_end:
         b = float(ticks[k + 1]) if k + 1 < ticks.size else tr.t_end
-        if _connected(sim, (tr.up < b) & (tr.down > a), s, d):
-            ups = tr.up[(tr.up >= a) & (tr.up > t) & (tr.up < b)]
+        found = _earliest_route(sim, s, d, a, b)
+        if found is not None and found[1]:
+            return found[0]
+        if found is not None:
+            ups = tr.up[(tr.up >= found[0]) & (tr.up > t) & (tr.up < b)]
             for tau in np.unique(ups):
                 if _connected(sim, (tr.up <= tau) & (tr.down > tau), s, d):
                     return float(tau)
@@ -375,7 +402,7 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             if route is None or (fl.prev is not None and np.array_equal(route, fl.prev)):
                 fl.t, fl.prev = (predicted if route is None else tick.next), None
                 continue
-            life, _ = views.route_truth(sim.truth, route, fl.t)
+            life = views.route_truth(sim.truth, route, fl.t)
             censored = life > 0 and fl.t + life >= t_end
             actual = t_end - fl.t if censored else life
             rows.append([f, fl.t, route, predicted, actual, censored, actual, False])
@@ -521,7 +548,8 @@ def study_summary(study: RouteStudy) -> dict:
     at t_end counts with its censored lifetime, a lower bound); ``mean_abs_error`` and
     ``median_abs_error``, s, of |predicted - actual| over routes with a finite
     prediction that were not censored (NaN for "hops"; the mean is dominated by the few
-    routes predicted to outlive a trajectory change by far); ``unbounded_predictions`` (predicted +inf);
+    routes predicted to outlive a trajectory change by far); ``unbounded_predictions``
+    (predicted +inf);
     ``connected_fraction``, the share of flow time with a route in use; ``mean_hops``.
     Also ``flows``, ``flow_hours``, the window and the options.
     """

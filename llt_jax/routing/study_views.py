@@ -230,19 +230,20 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
 
 # --------------------------------------------------------------------------- truth
 
-def route_truth(truth: Truth, route: np.ndarray, t: float) -> tuple[float, int]:
-    """True residual lifetime of a route at t: (min over its links of the end of the
-    interval containing t, minus t; the interval that ends first), or (0.0, -1) when a
-    link is not up at t. Host look-up by binary search on the (pair, up) order."""
+def route_truth(truth: Truth, route: np.ndarray, t: float) -> float:
+    """True residual lifetime of a route at t, s: the earliest end of the intervals that
+    contain t (up <= t < down) of its links, minus t; 0.0 when a link is not up at t.
+    Binary search on the (pair, up) order, then back from each pair's last interval."""
     a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
     key = a * truth.n + b
     lo = np.searchsorted(truth.key, key, side="left")
-    hi = np.searchsorted(truth.key, key, side="right")
-    best, first = math.inf, -1
-    for x, y in zip(lo, hi):
-        m = x + int(np.searchsorted(truth.up[x:y], t, side="right")) - 1
-        if m < x or not truth.down[m] > t:
-            return 0.0, -1
-        if truth.down[m] < best:
-            best, first = float(truth.down[m]), int(m)
-    return best - t, first
+    pos = np.searchsorted(truth.key, key, side="right") - 1
+    while True:                  # a pair has few intervals: step back to up <= t
+        back = (pos >= lo) & (truth.up[np.maximum(pos, 0)] > t)
+        if not back.any():
+            break
+        pos = pos - back
+    down = truth.down[np.maximum(pos, 0)]
+    if not np.all((pos >= lo) & (down > t)):
+        return 0.0
+    return float(down.min()) - t

@@ -1,0 +1,98 @@
+"""Benchmark: the route maintenance study of issue 10 at its target size.
+
+300 UAVs of the smooth-turn model (:func:`llt_jax.routing.study_report.study_plan`:
+waits 30-90 s, 10-40 m/s, a square for 10 mean neighbours at 800 m) over 1 h, 100
+random flows, the four policies (llt, let, hops, oracle), Hello every 1 s, re-route on
+break. Reported: the warm wall and CPU time of ``llt_jax.route_study`` end to end (link
+intervals, Hello predictions, routes; after a first call on a 60 s window that
+compiles the kernels), the link-interval part alone, and the summary table. Target:
+<= 60 s on 2 cores. The machine may be shared with other jobs: times are noisy.
+
+    python benchmarks/bench_study.py [--uavs 300] [--duration 3600] [--flows 100]
+                                     [--reroute on_break] [--profile] [--save]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import os
+import platform
+import pstats
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+RANGE = 800.0
+TARGET_S = 60.0
+
+
+def timed(fn):
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--uavs", type=int, default=300)
+    p.add_argument("--duration", type=float, default=3600.0)
+    p.add_argument("--flows", type=int, default=100)
+    p.add_argument("--reroute", choices=("on_break", "on_change"), default="on_break")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--profile", action="store_true", help="print where the time goes")
+    p.add_argument("--save", action="store_true", help="write benchmarks/results/study.json")
+    args = p.parse_args(argv)
+
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import llt_jax
+    from llt_jax.cli.study import summary_json
+    from llt_jax.routing.study_report import format_study_table, study_plan
+
+    plan = study_plan(args.seed, args.uavs, args.duration, RANGE)
+
+    def study():
+        return llt_jax.route_study(plan, RANGE, args.flows, key=args.seed,
+                                   reroute=args.reroute)
+
+    first, _, _ = timed(lambda: llt_jax.route_study(plan, RANGE, args.flows, key=args.seed,
+                                                    t_end=60.0, reroute=args.reroute))
+    t_iv, c_iv, li = timed(lambda: llt_jax.link_intervals(plan, RANGE))
+    if args.profile:
+        prof = cProfile.Profile()
+        t_all, c_all, st = timed(lambda: prof.runcall(study))
+    else:
+        t_all, c_all, st = timed(study)
+    summary = llt_jax.study_summary(st)
+    print(f"scenario: {args.uavs} UAVs, {args.duration:g} s, "
+          f"{int(llt_jax.segment_counts(plan).sum())} segments, range {RANGE:g} m, "
+          f"{li.i.size} link intervals")
+    print(format_study_table(summary))
+    print(f"route_study warm: {t_all:.1f} s wall, {t_all and c_all:.1f} s CPU (target <= "
+          f"{TARGET_S:g} s; {'met' if t_all <= TARGET_S else 'NOT met'}); of which link "
+          f"intervals {t_iv:.1f} s wall; first call (60 s window, compiles) {first:.1f} s; "
+          f"shared machine, {os.cpu_count()} CPUs")
+    if args.profile:
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(20)
+    if args.save:
+        out = HERE / "results" / "study.json"
+        out.parent.mkdir(exist_ok=True)
+        info = dict(python=platform.python_version(), jax=jax.__version__,
+                    machine=platform.machine(), cpus=os.cpu_count(),
+                    note="shared machine: one warm run, noisy wall times")
+        body = dict(uavs=args.uavs, duration=args.duration, flows=args.flows, range=RANGE,
+                    seed=args.seed, reroute=args.reroute, study_s=t_all, study_cpu_s=c_all,
+                    intervals_s=t_iv, first_call_s=first, target_s=TARGET_S,
+                    summary=summary_json(summary), environment=info)
+        out.write_text(json.dumps(body, indent=2, default=float) + "\n")
+        print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
