@@ -222,6 +222,7 @@ class _Tick:
         self.key = key[self.order]
         self.forests = {}
         self.cache = {}
+        self.lives = {}
 
     def expiries(self, sim: _Sim, policy: str, t: float):
         """(cache key, absolute expiries) of the known links as the policy knows them at
@@ -243,21 +244,35 @@ class _Tick:
     def announcements(self, sim: _Sim, policy: str, t: float):
         """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
         uses (none unless on_change; "hops" uses no predictions)."""
-        if not sim.on_change or policy == "hops":
+        if not sim.on_change or policy in ("hops", "oracle"):
             return 0, 0
         lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
         return int(lo), int(hi)
 
     def routes(self, sim: _Sim, policy: str, fs, t) -> None:
-        """Compute the routes of flows ``fs`` deciding at times ``t`` in one batch per
-        forest (:func:`~llt_jax.routing.study_routes.forest_routes`), into the cache."""
+        """Routes of flows ``fs`` deciding at times ``t`` and their true lifetimes then,
+        one batch per forest (:func:`~llt_jax.routing.study_routes.forest_routes`,
+        :func:`~llt_jax.routing.study_views.route_truths`), into the caches."""
+        t = np.asarray(t, np.float64)
         hi = np.array([self.announcements(sim, policy, x)[1] for x in t], np.int64)
         for h in np.unique(hi):
-            group = [f for f, x in zip(fs, hi) if x == h]
-            forest, _ = self.forest(sim, policy, t[int(np.argmax(hi == h))])
-            routes, b = forest_routes(forest, sim.flows[group, 0], sim.flows[group, 1])
-            for f, r, v in zip(group, routes, b):
-                self.cache[policy, int(h), f] = (r, float(v))
+            group = np.flatnonzero(hi == h)
+            forest, _ = self.forest(sim, policy, t[group[0]])
+            flows = sim.flows[np.asarray(fs)[group]]
+            routes, b = forest_routes(forest, flows[:, 0], flows[:, 1])
+            some = [q for q, r in enumerate(routes) if r.size]
+            lives = views.route_truths(sim.truth, [routes[q] for q in some], t[group[some]])
+            for q, life in zip(some, lives):
+                self.lives[policy, fs[group[q]]] = (t[group[q]], routes[q], float(life))
+            for q, g in enumerate(group):
+                self.cache[policy, int(h), fs[g]] = (routes[q], float(b[q]))
+
+    def life(self, sim: _Sim, policy: str, f: int, route, t: float) -> float:
+        """True residual lifetime of flow f's route at t (from the batch when there)."""
+        got = self.lives.get((policy, f))
+        if got is not None and got[0] == t and got[1] is route:
+            return got[2]
+        return views.route_truth(sim.truth, route, t)
 
     def route(self, sim: _Sim, policy: str, f: int, t: float):
         """(route, forest value) of flow f deciding at t (from the cache when there)."""
@@ -269,7 +284,17 @@ class _Tick:
 
     def forest(self, sim: _Sim, policy: str, t: float):
         """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
-        alive at t iff its forest value exceeds t - t_k."""
+        alive at t iff its forest value exceeds t - t_k. The oracle's: every link truly
+        up at some instant of the Hello window, weighed by its absolute down time (a
+        pair's latest interval), a superset of the truth at any t in the window."""
+        if policy == "oracle":
+            if "oracle" not in self.forests:
+                tr = sim.truth
+                idx = np.flatnonzero((tr.up < self.next) & (tr.down > self.t))[::-1]
+                idx = idx[np.unique(tr.key[idx], return_index=True)[1]]
+                self.forests["oracle"] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
+                                                       tr.down[idx], tr.n), None)
+            return self.forests["oracle"]
         key, e = (0, None) if policy == "hops" else self.expiries(sim, policy, t)
         if (policy, key) not in self.forests:
             w = np.ones(self.iv.size) if e is None else np.maximum(e - self.t, 0.0)
@@ -287,12 +312,11 @@ class _Tick:
         return np.where(self.key[pos] == key, self.order[pos], -1)
 
 
-def _up_forest(sim: _Sim, t: float, weights: bool):
-    """Forest of the links truly up at t, weighed by their true residual lifetimes (or 1)."""
+def _up_forest(sim: _Sim, t: float):
+    """Forest of the links truly up at t, weighed by their true residual lifetimes."""
     tr = sim.truth
     m = (tr.up <= t) & (tr.down > t)
-    w = tr.down[m] - t if weights else np.ones(int(m.sum()))
-    return route_forest(np.c_[tr.i[m], tr.j[m]], w, tr.n)
+    return route_forest(np.c_[tr.i[m], tr.j[m]], tr.down[m] - t, tr.n)
 
 
 def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
@@ -354,9 +378,13 @@ def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
     time): max-min on what it knows (module doc)."""
     s, d = (int(x) for x in sim.flows[f])
     if policy == "oracle":
-        forest = _up_forest(sim, t, True)
-        route, b = forest_route(forest, s, d)
-        return (route, b) if b > 0 else (None, _next_connect(sim, s, d, t))
+        # the max-min route on the window's superset is the truth's when it is up at t
+        # with that value (fewest hops and ids too: the truth's candidates are a subset)
+        route, b = tick.route(sim, policy, f, t)
+        life = tick.life(sim, policy, f, route, t) if b > t else 0.0
+        if b > t and life != b - t:
+            route, life = forest_route(_up_forest(sim, t), s, d)
+        return (route, life) if life > 0 else (None, _next_connect(sim, s, d, t))
     route, b = tick.route(sim, policy, f, t)
     if policy == "hops":
         return (route, math.nan) if b > 0 else (None, tick.next)
@@ -402,7 +430,7 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             if route is None or (fl.prev is not None and np.array_equal(route, fl.prev)):
                 fl.t, fl.prev = (predicted if route is None else tick.next), None
                 continue
-            life = views.route_truth(sim.truth, route, fl.t)
+            life = tick.life(sim, policy, f, route, fl.t)
             censored = life > 0 and fl.t + life >= t_end
             actual = t_end - fl.t if censored else life
             rows.append([f, fl.t, route, predicted, actual, censored, actual, False])
@@ -525,7 +553,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                 waiting = [(f, fl.t if fl.route is None else fl.death)
                            for f, fl in enumerate(state[p])
                            if (fl.t if fl.route is None else fl.death) < tick.next]
-                if p != "oracle" and waiting:
+                if waiting:
                     tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])

@@ -43,7 +43,7 @@ from ..swarm import Swarm
 from .let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
-           "predict_at", "route_truth", "STATE_CALL"]
+           "predict_at", "route_truths", "route_truth", "STATE_CALL"]
 
 STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
 
@@ -230,20 +230,36 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
 
 # --------------------------------------------------------------------------- truth
 
-def route_truth(truth: Truth, route: np.ndarray, t: float) -> float:
-    """True residual lifetime of a route at t, s: the earliest end of the intervals that
-    contain t (up <= t < down) of its links, minus t; 0.0 when a link is not up at t.
-    Binary search on the (pair, up) order, then back from each pair's last interval."""
-    a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
-    key = a * truth.n + b
+def route_truths(truth: Truth, routes, t) -> np.ndarray:
+    """True residual lifetimes of routes at times t, s: per route, the earliest end of
+    the intervals that contain its t (up <= t < down) of its links, minus t; 0.0 when a
+    link is not up then. Binary search on the (pair, up) order, then back from each
+    pair's last interval (a pair has few). ``routes``: a list of node-id arrays (each
+    with >= 2 nodes); t: one time per route."""
+    t = np.asarray(t, np.float64)
+    count = np.array([len(r) - 1 for r in routes], np.int64)
+    owner = np.repeat(np.arange(count.size), count)
+    nodes = np.concatenate([np.asarray(r) for r in routes]) if routes else np.zeros(0, int)
+    ends = np.cumsum(count + 1)
+    tail = np.ones(nodes.size, bool)
+    tail[ends - 1] = False                  # a link starts at every node but the last
+    u, v = nodes[tail], nodes[np.flatnonzero(tail) + 1]
+    key = np.minimum(u, v) * truth.n + np.maximum(u, v)
+    tt = t[owner]
     lo = np.searchsorted(truth.key, key, side="left")
     pos = np.searchsorted(truth.key, key, side="right") - 1
-    while True:                  # a pair has few intervals: step back to up <= t
-        back = (pos >= lo) & (truth.up[np.maximum(pos, 0)] > t)
+    while True:
+        back = (pos >= lo) & (truth.up[np.maximum(pos, 0)] > tt)
         if not back.any():
             break
         pos = pos - back
-    down = truth.down[np.maximum(pos, 0)]
-    if not np.all((pos >= lo) & (down > t)):
-        return 0.0
-    return float(down.min()) - t
+    down = np.where((pos >= lo) & (truth.down[np.maximum(pos, 0)] > tt),
+                    truth.down[np.maximum(pos, 0)], -np.inf)
+    first = np.full(count.size, np.inf)
+    np.minimum.at(first, owner, down)
+    return np.maximum(first - t, 0.0)
+
+
+def route_truth(truth: Truth, route: np.ndarray, t: float) -> float:
+    """:func:`route_truths` of one route at one time, s."""
+    return float(route_truths(truth, [route], [t])[0])
