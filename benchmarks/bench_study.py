@@ -73,7 +73,7 @@ def main(argv=None) -> int:
           f"{int(llt_jax.segment_counts(plan).sum())} segments, range {RANGE:g} m, "
           f"{li.i.size} link intervals")
     print(format_study_table(summary))
-    print(f"route_study warm: {t_all:.1f} s wall, {t_all and c_all:.1f} s CPU (target <= "
+    print(f"route_study warm: {t_all:.1f} s wall, {c_all:.1f} s CPU (target <= "
           f"{TARGET_S:g} s; {'met' if t_all <= TARGET_S else 'NOT met'}); of which link "
           f"intervals {t_iv:.1f} s wall; first call (60 s window, compiles) {first:.1f} s; "
           f"shared machine, {os.cpu_count()} CPUs")

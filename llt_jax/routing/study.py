@@ -19,7 +19,11 @@ links of tick k and, for each, a predicted absolute expiry E made from the Hello
   vectors: :mod:`llt_jax.routing.let`); max-min as above.
 * ``"hops"``: fewest hops over the known links; it predicts nothing (predicted NaN).
 * ``"oracle"``: the links truly up at t (no Hello lag) weighed by their true residual
-  lifetimes; its prediction is its actual lifetime. A bound no protocol reaches.
+  lifetimes; its prediction is its actual lifetime. A bound no protocol reaches. (One
+  forest per Hello window serves it too: every link up at some instant of the window,
+  weighed by its down time, is a superset of the truth at t; when the route it gives
+  is truly up at t with the same value it is the truth's route, else the forest of the
+  links up at t is built.)
 
 Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
 fewest hops among those routes, ties to the lowest node ids). Subtracting the same t

@@ -1,6 +1,6 @@
-"""What the UAVs know at each Hello tick, the truth routes are judged by, and the
-per-chunk graph tables the route kernels read (host-side NumPy; JAX only to evaluate
-plan states and solve LLTs).
+"""What the UAVs know at each Hello tick and the truth routes are judged by, for
+:mod:`llt_jax.routing.study` (host-side NumPy; JAX only to evaluate plan states and
+solve LLTs).
 
 **Ticks.** Hello ticks are t_k = t_start + k * hello_interval (t_k < t_end). At t_k
 every UAV broadcasts its state (:func:`llt_jax.plan_state`: position, heading, speed,
@@ -22,8 +22,9 @@ horizon):
 * ``"let"``: t_k + the straight-line expiration time from the Hello positions and
   velocity vectors (:func:`llt_jax.routing.let.expiration_time`).
 
-All times here are float64; the kernels get integer *ranks* (order-preserving), so
-they compare exactly whatever JAX's precision.
+:func:`predict_at` makes either prediction from both UAVs' states at given times (the
+announcements of ``reroute="on_change"``). :func:`route_truths` gives the true residual
+lifetime of routes from the intervals. All times here are float64 NumPy.
 """
 
 from __future__ import annotations
