@@ -72,34 +72,41 @@ def format_study_table(summary: dict) -> str:
 def plot_study(study, png: Path, *, title: str = "") -> None:
     """PNG (written atomically) of a :class:`llt_jax.RouteStudy`: left, the empirical CDF
     of the actual route lifetimes per policy (censored routes count at their censored
-    lifetime); right, predicted against actual lifetime of the routes that broke in the
-    window, per predicting policy, with the diagonal. Predictions beyond the plot (+inf)
-    are left out of the scatter."""
+    lifetime; symmetric-log time axis, so routes dead on arrival show at 0); right,
+    predicted against actual lifetime of the routes that broke in the window, for "llt"
+    and "let" (the oracle's lie on the diagonal by construction; +inf predictions are
+    left out), on log axes up to the 99.5th percentile."""
     from ..plotting import require_matplotlib, save_figure
 
     plt = require_matplotlib()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
-    top = 0.0
+    shown = []
     for policy in study.policies:
         m = study.policy == policy
         life = np.sort(study.actual[m])
         left.step(life, np.arange(1, life.size + 1) / max(life.size, 1), where="post",
                   label=f"{policy} ({life.size} routes)")
-        broke = m & ~study.censored & np.isfinite(study.predicted)
-        if broke.any():
-            right.scatter(study.actual[broke], study.predicted[broke], s=6, alpha=0.5,
+        broke = m & ~study.censored & np.isfinite(study.predicted) & (study.actual > 0)
+        if policy != "oracle" and broke.any():
+            right.scatter(study.actual[broke], study.predicted[broke], s=4, alpha=0.3,
                           label=policy)
-            top = max(top, float(study.actual[broke].max()))
+            shown.append(np.r_[study.actual[broke], study.predicted[broke]])
+    left.set_xscale("symlog", linthresh=1.0)
     left.set_xlabel("actual route lifetime, s")
     left.set_ylabel("fraction of routes")
-    left.legend(loc="lower right")
+    left.legend(loc="upper left")
     left.grid(alpha=0.3)
-    right.plot([0, top], [0, top], color="0.4", lw=1, ls="--", label="predicted = actual")
-    right.set_xlim(0, top * 1.05 if top else 1)
-    right.set_ylim(0, top * 1.5 if top else 1)
+    if shown:
+        values = np.concatenate(shown)
+        lo, hi = max(float(values.min()), 1e-2), float(np.percentile(values, 99.5))
+        right.plot([lo, hi], [lo, hi], color="0.3", lw=1, ls="--", label="predicted = actual")
+        right.set_xscale("log")
+        right.set_yscale("log")
+        right.set_xlim(lo, hi)
+        right.set_ylim(lo, hi)
+        right.legend(loc="upper left", markerscale=3)
     right.set_xlabel("actual lifetime, s")
     right.set_ylabel("predicted lifetime, s")
-    right.legend(loc="upper left")
     right.grid(alpha=0.3)
     fig.suptitle(title or f"Route lifetimes: {len(study.flows)} flows, "
                           f"{study.t_end - study.t_start:g} s")
