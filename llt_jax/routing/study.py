@@ -11,7 +11,8 @@ by hop count?
 every UAV broadcasts its state (position, heading, speed, curvature, climb rate) and a
 pair within range then knows the link. A policy deciding at t in [t_k, t_{k+1}) uses the
 links of tick k and, for each, a predicted absolute expiry E made from the Hello states
-(:mod:`llt_jax.routing.study_views`); a link with E <= t is believed gone.
+(:mod:`llt_jax.routing.study_views`); a link with E <= t (+ :data:`EXPIRY_TOL`) is
+believed gone.
 
 * ``"llt"``: E = t_k + the exact LLT of the constant-curvature extrapolation (the
   report's method); route = max-min on the predicted residual lifetimes E - t.
@@ -76,7 +77,7 @@ from .forest import forest_route, route_forest, route_lifetime_between
 from .study_routes import forest_routes
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
-           "CHUNK_TICKS"]
+           "CHUNK_TICKS", "EXPIRY_TOL"]
 
 #: The routing policies :func:`route_study` knows.
 POLICIES = ("llt", "let", "hops", "oracle")
@@ -85,7 +86,11 @@ REROUTE = ("on_break", "on_change")
 #: Hello ticks whose known links are predicted together (one batch of LLT solves).
 CHUNK_TICKS = 64
 
-_WIDEST = ("llt", "let")
+#: s: a route predicted to live no longer than this at a decision is believed expired.
+#: At the instant a predicted break happens, the LLT (the exact interval end) and the
+#: straight-line closed form give the same expiry up to rounding (~1e-14 s); without a
+#: tolerance one would see the link expired and the other not.
+EXPIRY_TOL = 1e-9
 
 
 class RouteStudy(NamedTuple):
@@ -393,7 +398,7 @@ def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
     if policy == "hops":
         return (route, math.nan) if b > 0 else (None, tick.next)
     b -= t - tick.t
-    return (route, b) if b > 0 else (None, tick.next)
+    return (route, b) if b > EXPIRY_TOL else (None, tick.next)
 
 
 def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
