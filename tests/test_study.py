@@ -373,3 +373,32 @@ def test_forest_routes_equal_forest_route(smooth, weights):
         assert v == value
         none += not want.size
     assert 0 < none < keep.sum()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--range", "800", "--flows", "3"], "TRACE or --smooth-turn"),
+    (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--policies", "x"], "policies"),
+    (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--png", "a.jpg"], "--png"),
+])
+def test_cli_study_usage_errors_come_before_jax(tmp_path, argv, words):
+    from test_cli import subprocess_cli
+
+    r = subprocess_cli(["study"] + argv, tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and words in lines[0] and lines[-1] == "NO-JAX", r.stderr
+
+
+def test_cli_study_on_a_trace(tmp_path, capsys):
+    # a straight-only waypoint plan written as a CSV trace reads back equal (to rounding):
+    # the command's table is the library's on the plan read back
+    from llt_jax.cli import main
+    from llt_jax.routing.study_report import format_study_table
+
+    trace = tmp_path / "run.csv"
+    llt_jax.write_trace(_waypoint_plan(12, 80.0, 3), trace)
+    assert main(["study", str(trace), "--range", "800", "--flows", "4", "--seed", "2",
+                 "--duration", "60", "--policies", "llt,hops"]) == 0
+    out = capsys.readouterr().out
+    plan = llt_jax.read_trace_file(trace).plan
+    st = llt_jax.route_study(plan, 800.0, 4, key=2, t_end=60.0, policies=("llt", "hops"))
+    assert out.startswith(format_study_table(llt_jax.study_summary(st)) + "\n")

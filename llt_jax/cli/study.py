@@ -38,7 +38,7 @@ def _count(text: str) -> int:
 
 def add_parser(subparsers):
     """Add the ``study`` subcommand; returns its parser."""
-    from ..routing.study import POLICIES, REROUTE
+    from ..routing.study_options import POLICIES, REROUTE
 
     q = subparsers.add_parser("study", help="route maintenance: how long routes last under "
                                             "llt / let / hops / oracle routing",
@@ -85,15 +85,14 @@ def summary_json(summary: dict) -> dict:
 
 def _checked(args):
     """Argument checks before JAX is imported; returns the policies."""
-    from ..routing.study import POLICIES
+    from ..routing.study_options import check_policies
 
     if (args.trace is None) == (args.smooth_turn is None):
         raise ValueError("give a TRACE or --smooth-turn N (one of them)")
-    policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
-    bad = [p for p in policies if p not in POLICIES]
-    if bad or not policies:
-        raise ValueError(f"--policies: expected some of {','.join(POLICIES)}, got "
-                         f"{args.policies!r}")
+    try:
+        policies = check_policies([p.strip() for p in args.policies.split(",") if p.strip()])
+    except ValueError as e:
+        raise ValueError(f"--{e}") from None
     if args.png is not None:
         args.png = output_path(args.png, "--png", (".png",))
     if args.out is not None:
@@ -104,11 +103,7 @@ def _checked(args):
 def run(args) -> int:
     """Run ``llt-jax study``; returns the exit status (0)."""
     policies = _checked(args)
-    if args.trace is not None:
-        from ..io.traces import read_trace_file
-
-        trace = read_trace_file(args.trace, format=args.format)   # NumPy: before JAX
-    setup_jax(args.precision)
+    setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
     from ..io.atomic import atomic_write
     from ..routing.study import route_study, study_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan
@@ -118,7 +113,9 @@ def run(args) -> int:
         plan = study_plan(args.seed, args.smooth_turn, args.duration or 3600.0, args.range)
         t_end = None
     else:
-        plan = trace.plan
+        from ..io.traces import read_trace_file
+
+        plan = read_trace_file(args.trace, format=args.format).plan
         t_end = None if args.duration is None else float(plan.start[:, 0].min()) + args.duration
     try:
         study = route_study(plan, args.range, args.flows, policies=policies, t_end=t_end,

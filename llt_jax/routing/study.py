@@ -69,20 +69,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..keys import as_key
 from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from . import study_views as views
 from .forest import forest_route, route_forest, route_lifetime_between
+from .study_options import (POLICIES, REROUTE, check_flows, check_policies, check_reroute,
+                            positive_number)
 from .study_routes import forest_routes
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
 
-#: The routing policies :func:`route_study` knows.
-POLICIES = ("llt", "let", "hops", "oracle")
-#: Re-routing rules.
-REROUTE = ("on_break", "on_change")
 #: Hello ticks whose known links are predicted together (one batch of LLT solves).
 CHUNK_TICKS = 64
 
@@ -131,70 +128,6 @@ class RouteStudy(NamedTuple):
     hello_interval: float
     reroute: str
     n_uavs: int
-
-
-# --------------------------------------------------------------------------- checks
-
-def _positive(name, value, allow_inf=False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not (x > 0 and (allow_inf or math.isfinite(x))):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
-    return x
-
-
-def _policies(policies) -> tuple:
-    if isinstance(policies, str):
-        policies = (policies,)
-    try:
-        out = tuple(policies)
-    except TypeError:
-        raise ValueError(f"policies: expected a sequence of {POLICIES}, got {policies!r}") \
-            from None
-    if not out:
-        raise ValueError(f"policies: expected at least one of {POLICIES}")
-    for p in out:
-        if p not in POLICIES:
-            raise ValueError(f"policies: unknown policy {p!r}; expected some of {POLICIES}")
-    if len(set(out)) != len(out):
-        raise ValueError(f"policies: each policy at most once, got {out}")
-    return out
-
-
-def _flows(flows, n: int, key) -> np.ndarray:
-    """(F, 2) int64 flows; an int F draws F distinct (source, destination) pairs."""
-    if isinstance(flows, (int, np.integer)) and not isinstance(flows, (bool, np.bool_)):
-        f = int(flows)
-        if f < 1:
-            raise ValueError(f"flows: expected a count >= 1, got {f}")
-        if n < 2 or f > n * (n - 1):
-            raise ValueError(f"flows: {f} distinct (source, destination) pairs need "
-                             f"{f} <= N (N - 1) = {n * (n - 1)}")
-        if key is None:
-            raise ValueError("key: needed to draw random flows (flows is a count); pass a "
-                             "jax.random key or an int seed")
-        import jax
-
-        idx = np.asarray(jax.random.choice(as_key(key), n * (n - 1), (f,), replace=False))
-        src = idx // (n - 1)
-        dst = idx % (n - 1)
-        return np.stack([src, dst + (dst >= src)], -1).astype(np.int64)
-    a = np.asarray(flows)
-    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0 or not (
-            np.issubdtype(a.dtype, np.integer) and not np.issubdtype(a.dtype, np.bool_)):
-        raise ValueError(f"flows: expected a count or a non-empty (F, 2) integer array of "
-                         f"(source, destination) UAV rows, got shape {a.shape} dtype "
-                         f"{a.dtype}")
-    bad = np.flatnonzero((a < 0).any(1) | (a >= n).any(1))
-    if bad.size:
-        raise ValueError(f"flows: flow {bad[0]} = {a[bad[0]].tolist()}: UAV rows must lie "
-                         f"in [0, {n})")
-    same = np.flatnonzero(a[:, 0] == a[:, 1])
-    if same.size:
-        raise ValueError(f"flows: flow {same[0]} goes from UAV {a[same[0], 0]} to itself")
-    return a.astype(np.int64)
 
 
 # --------------------------------------------------------------------------- simulation
@@ -528,15 +461,14 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     from ..intervals import link_intervals
     from ..lifetimes import uav_ranges
 
-    policies = _policies(policies)
-    if reroute not in REROUTE:
-        raise ValueError(f"reroute: expected one of {REROUTE}, got {reroute!r}")
-    hello = _positive("hello_interval", hello_interval)
-    horizon = _positive("horizon", horizon)
+    policies = check_policies(policies)
+    reroute = check_reroute(reroute)
+    hello = positive_number("hello_interval", hello_interval)
+    horizon = positive_number("horizon", horizon)
     if not isinstance(plan, Plan):
         raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
     n = int(np.shape(plan.start)[0])
-    flows = _flows(flows, n, key)
+    flows = check_flows(flows, n, key)
     ranges = np.asarray(uav_ranges(comm_range, n, jnp.result_type(float)), np.float64)
     if intervals is None:
         intervals = link_intervals(plan, comm_range, t_start, t_end, tol=tol)

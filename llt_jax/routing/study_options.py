@@ -1,0 +1,90 @@
+"""The route study's options and their checks, without JAX (the command line checks its
+arguments with these before it imports JAX)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..keys import as_key
+
+__all__ = ["POLICIES", "REROUTE", "positive_number", "check_policies", "check_reroute",
+           "check_flows"]
+
+#: The routing policies :func:`llt_jax.route_study` knows.
+POLICIES = ("llt", "let", "hops", "oracle")
+#: Re-routing rules.
+REROUTE = ("on_break", "on_change")
+
+
+def positive_number(name, value, allow_inf=False) -> float:
+    """A finite number > 0 (+inf too with ``allow_inf``); ValueError naming ``name``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not (x > 0 and (allow_inf or math.isfinite(x))):
+        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+    return x
+
+
+def check_policies(policies) -> tuple:
+    """The policies as a tuple of distinct known names; ValueError naming ``policies``."""
+    if isinstance(policies, str):
+        policies = (policies,)
+    try:
+        out = tuple(policies)
+    except TypeError:
+        raise ValueError(f"policies: expected a sequence of {POLICIES}, got {policies!r}") \
+            from None
+    if not out:
+        raise ValueError(f"policies: expected at least one of {POLICIES}")
+    for p in out:
+        if p not in POLICIES:
+            raise ValueError(f"policies: unknown policy {p!r}; expected some of {POLICIES}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"policies: each policy at most once, got {out}")
+    return out
+
+
+def check_flows(flows, n: int, key) -> np.ndarray:
+    """(F, 2) int64 flows; an int F draws F distinct (source, destination) pairs from
+    ``key`` (JAX imported then only). ValueError naming ``flows`` or ``key``."""
+    if isinstance(flows, (int, np.integer)) and not isinstance(flows, (bool, np.bool_)):
+        f = int(flows)
+        if f < 1:
+            raise ValueError(f"flows: expected a count >= 1, got {f}")
+        if n < 2 or f > n * (n - 1):
+            raise ValueError(f"flows: {f} distinct (source, destination) pairs need "
+                             f"{f} <= N (N - 1) = {n * (n - 1)}")
+        if key is None:
+            raise ValueError("key: needed to draw random flows (flows is a count); pass a "
+                             "jax.random key or an int seed")
+        import jax
+
+        idx = np.asarray(jax.random.choice(as_key(key), n * (n - 1), (f,), replace=False))
+        src = idx // (n - 1)
+        dst = idx % (n - 1)
+        return np.stack([src, dst + (dst >= src)], -1).astype(np.int64)
+    a = np.asarray(flows)
+    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0 or not (
+            np.issubdtype(a.dtype, np.integer) and not np.issubdtype(a.dtype, np.bool_)):
+        raise ValueError(f"flows: expected a count or a non-empty (F, 2) integer array of "
+                         f"(source, destination) UAV rows, got shape {a.shape} dtype "
+                         f"{a.dtype}")
+    bad = np.flatnonzero((a < 0).any(1) | (a >= n).any(1))
+    if bad.size:
+        raise ValueError(f"flows: flow {bad[0]} = {a[bad[0]].tolist()}: UAV rows must lie "
+                         f"in [0, {n})")
+    same = np.flatnonzero(a[:, 0] == a[:, 1])
+    if same.size:
+        raise ValueError(f"flows: flow {same[0]} goes from UAV {a[same[0], 0]} to itself")
+    return a.astype(np.int64)
+
+
+def check_reroute(reroute) -> str:
+    """A known re-routing rule; ValueError naming ``reroute``."""
+    if reroute not in REROUTE:
+        raise ValueError(f"reroute: expected one of {REROUTE}, got {reroute!r}")
+    return reroute
