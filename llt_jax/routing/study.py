@@ -1,0 +1,550 @@
+"""Route maintenance over time: how long the routes of a routing policy really last.
+
+:func:`route_study` replays a plan (our smooth-turn model or any trace) for a set of
+flows (source, destination) and, for each routing policy, follows the route each flow
+uses from ``t_start`` to ``t_end`` against the exact link timeline
+(:func:`llt_jax.intervals.link_intervals`). It answers the report's claim: do max-min
+routes on accurate LLTs last longer than routes chosen on straight-line predictions or
+by hop count?
+
+**What the UAVs know.** Hello ticks t_k = t_start + k * hello_interval; at each tick
+every UAV broadcasts its state (position, heading, speed, curvature, climb rate) and a
+pair within range then knows the link. A policy deciding at t in [t_k, t_{k+1}) uses the
+links of tick k and, for each, a predicted absolute expiry E made from the Hello states
+(:mod:`llt_jax.routing.study_views`); a link with E <= t (+ :data:`EXPIRY_TOL`) is
+believed gone.
+
+* ``"llt"``: E = t_k + the exact LLT of the constant-curvature extrapolation (the
+  report's method); route = max-min on the predicted residual lifetimes E - t.
+* ``"let"``: E = t_k + the straight-line link expiration time (Su, Lee and Gerla, 3-D
+  vectors: :mod:`llt_jax.routing.let`); max-min as above.
+* ``"hops"``: fewest hops over the known links; it predicts nothing (predicted NaN).
+* ``"oracle"``: the links truly up at t (no Hello lag) weighed by their true residual
+  lifetimes; its prediction is its actual lifetime. A bound no protocol reaches. (One
+  forest per Hello window serves it too: every link up at some instant of the window,
+  weighed by its down time, is a superset of the truth at t; when the route it gives
+  is truly up at t with the same value it is the truth's route, else the forest of the
+  links up at t is built.)
+
+Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
+fewest hops among those routes, ties to the lowest node ids). Subtracting the same t
+from every weight changes no max-min route, so one forest per tick and policy serves
+every decision in that Hello interval.
+
+**A flow over time** (a discrete-event simulation per flow and policy):
+
+* it picks a route at t_start and whenever the route in use breaks (the first true
+  link-down on it, exact from the intervals);
+* a picked route with a link already truly down (it broke after the last Hello) is
+  used and breaks at once: actual lifetime 0, counted as a break; the flow then waits
+  for the next Hello tick;
+* a Hello policy whose knowledge gives, right after a break, the very route that just
+  broke (nothing it knows has changed) waits for the next tick without a new record;
+* while a Hello policy knows no route (or believes every route expired) the flow is
+  down until the next tick; while no route truly exists the oracle waits for the first
+  link coming up that connects source and destination (found exactly: link-up instants
+  tried in order, a Hello window whose links taken together do not connect skipped);
+* a route still up at t_end is censored there.
+
+**reroute="on_change"**: every UAV also announces its state at each trajectory change
+(a triggered Hello, its neighbours answering), so a link's prediction is the one made
+from both UAVs' states at the latest announcement by either end (the tick or a change
+since). At each trajectory change of a UAV on the route in use the policy recomputes
+the route's predicted lifetime and the best available one, and switches when the route
+in use is predicted to live shorter. ``"hops"`` has no lifetimes and never switches;
+the oracle compares true residual lifetimes.
+
+**Records** (:class:`RouteStudy`): one per route used, with the selection time, the
+route, the predicted and the actual lifetime (first true break, censored at t_end), how
+long it was used (shorter only after an ``"on_change"`` switch) and its hops.
+:func:`study_summary` gives per policy: route breaks per flow-hour, mean and median
+actual route lifetime, mean |predicted - actual|, the fraction of time connected, mean
+hops.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
+from ..plans import Plan
+from . import study_views as views
+from .forest import forest_route, route_forest, route_lifetime_between
+from .study_options import (POLICIES, REROUTE, check_flows, check_policies, check_reroute,
+                            positive_number)
+from .study_routes import forest_routes
+
+__all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
+           "CHUNK_TICKS", "EXPIRY_TOL"]
+
+#: Hello ticks whose known links are predicted together (one batch of LLT solves).
+CHUNK_TICKS = 64
+
+#: s: a route predicted to live no longer than this at a decision is believed expired.
+#: At the instant a predicted break happens, the LLT (the exact interval end) and the
+#: straight-line closed form give the same expiry up to rounding (~1e-14 s); without a
+#: tolerance one would see the link expired and the other not.
+EXPIRY_TOL = 1e-9
+
+
+class RouteStudy(NamedTuple):
+    """Every route used in a route study (NumPy arrays, one row per route; see the module
+    doc). Rows are grouped by policy (in ``policies`` order), then flow, then time.
+
+    Attributes:
+      policy: (R,) str; flow: (R,) int64 row of ``flows``; time: (R,) s, when picked.
+      routes: (R, W) int32 UAV rows from source to destination, -1 after it (its length
+        is hops + 1).
+      hops: (R,) int32 links on the route.
+      predicted: (R,) s, the predicted lifetime at selection (NaN for "hops", +inf when
+        beyond the horizon).
+      actual: (R,) s, from selection to the first true break on the route (0 when a link
+        was already down), or to t_end when ``censored``.
+      censored: (R,) bool, the route was still up at t_end.
+      used: (R,) s, how long the flow used it (= actual unless ``switched``).
+      switched: (R,) bool, replaced before it broke (``reroute="on_change"``).
+      flows: (F, 2) int64 (source, destination) rows.
+      policies: the policies, in order.
+      t_start, t_end, hello_interval: s. reroute: the rule. n_uavs: N.
+    """
+
+    policy: np.ndarray
+    flow: np.ndarray
+    time: np.ndarray
+    routes: np.ndarray
+    hops: np.ndarray
+    predicted: np.ndarray
+    actual: np.ndarray
+    censored: np.ndarray
+    used: np.ndarray
+    switched: np.ndarray
+    flows: np.ndarray
+    policies: tuple
+    t_start: float
+    t_end: float
+    hello_interval: float
+    reroute: str
+    n_uavs: int
+
+
+# --------------------------------------------------------------------------- simulation
+
+class _Sim(NamedTuple):
+    """What every decision reads: the plan, the truth, the options, the changes."""
+
+    plan: Plan
+    truth: views.Truth
+    ranges: np.ndarray
+    ticks: np.ndarray
+    flows: np.ndarray
+    on_change: bool
+    horizon: float
+    tol: float
+    change_t: np.ndarray      # every trajectory change in the window, sorted, s
+    change_u: np.ndarray      # ... and its UAV
+    changes: list             # per UAV, its sorted change times
+
+
+class _Tick:
+    """The knowledge of one Hello tick: the links known then and their predicted absolute
+    expiries, and the forests built from it (cached per policy and announcement count)."""
+
+    def __init__(self, sim: _Sim, links: views.ChunkLinks, k: int):
+        lo, hi = np.searchsorted(links.k, [k, k + 1])
+        self.iv = links.iv[lo:hi]
+        self.t = float(sim.ticks[k])
+        self.next = float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
+        self.e = {"llt": None if links.e_llt is None else links.e_llt[lo:hi],
+                  "let": None if links.e_let is None else links.e_let[lo:hi]}
+        key = sim.truth.key[self.iv]
+        self.order = np.argsort(key)
+        self.key = key[self.order]
+        self.forests = {}
+        self.cache = {}
+        self.lives = {}
+
+    def expiries(self, sim: _Sim, policy: str, t: float):
+        """(cache key, absolute expiries) of the known links as the policy knows them at
+        t: the tick's predictions, re-made at each later announcement (on_change)."""
+        e = self.e[policy]
+        lo, hi = self.announcements(sim, policy, t)
+        if hi == lo:
+            return 0, e
+        last = np.full(sim.truth.n, -np.inf)
+        np.maximum.at(last, sim.change_u[lo:hi], sim.change_t[lo:hi])
+        i, j = sim.truth.i[self.iv], sim.truth.j[self.iv]
+        at = np.maximum(last[i], last[j])
+        rows = np.flatnonzero(at > -np.inf)
+        e = e.copy()
+        e[rows] = views.predict_at(sim.plan, sim.ranges, i[rows], j[rows], at[rows], policy,
+                                   horizon=sim.horizon, tol=sim.tol)
+        return hi, e
+
+    def announcements(self, sim: _Sim, policy: str, t: float):
+        """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
+        uses (none unless on_change; "hops" uses no predictions)."""
+        if not sim.on_change or policy in ("hops", "oracle"):
+            return 0, 0
+        lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
+        return int(lo), int(hi)
+
+    def routes(self, sim: _Sim, policy: str, fs, t) -> None:
+        """Routes of flows ``fs`` deciding at times ``t`` and their true lifetimes then,
+        one batch per forest (:func:`~llt_jax.routing.study_routes.forest_routes`,
+        :func:`~llt_jax.routing.study_views.route_truths`), into the caches."""
+        t = np.asarray(t, np.float64)
+        hi = np.array([self.announcements(sim, policy, x)[1] for x in t], np.int64)
+        for h in np.unique(hi):
+            group = np.flatnonzero(hi == h)
+            forest, _ = self.forest(sim, policy, t[group[0]])
+            flows = sim.flows[np.asarray(fs)[group]]
+            routes, b = forest_routes(forest, flows[:, 0], flows[:, 1])
+            some = [q for q, r in enumerate(routes) if r.size]
+            lives = views.route_truths(sim.truth, [routes[q] for q in some], t[group[some]])
+            for q, life in zip(some, lives):
+                self.lives[policy, fs[group[q]]] = (t[group[q]], routes[q], float(life))
+            for q, g in enumerate(group):
+                self.cache[policy, int(h), fs[g]] = (routes[q], float(b[q]))
+
+    def life(self, sim: _Sim, policy: str, f: int, route, t: float) -> float:
+        """True residual lifetime of flow f's route at t (from the batch when there)."""
+        got = self.lives.get((policy, f))
+        if got is not None and got[0] == t and got[1] is route:
+            return got[2]
+        return views.route_truth(sim.truth, route, t)
+
+    def route(self, sim: _Sim, policy: str, f: int, t: float):
+        """(route, forest value) of flow f deciding at t (from the cache when there)."""
+        key = (policy, self.announcements(sim, policy, t)[1], f)
+        if key not in self.cache:
+            forest, _ = self.forest(sim, policy, t)
+            self.cache[key] = forest_route(forest, *(int(x) for x in sim.flows[f]))
+        return self.cache[key]
+
+    def forest(self, sim: _Sim, policy: str, t: float):
+        """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
+        alive at t iff its forest value exceeds t - t_k. The oracle's: every link truly
+        up at some instant of the Hello window, weighed by its absolute down time (a
+        pair's latest interval), a superset of the truth at any t in the window."""
+        if policy == "oracle":
+            if "oracle" not in self.forests:
+                tr = sim.truth
+                idx = np.flatnonzero((tr.up < self.next) & (tr.down > self.t))[::-1]
+                idx = idx[np.unique(tr.key[idx], return_index=True)[1]]
+                self.forests["oracle"] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
+                                                       tr.down[idx], tr.n), None)
+            return self.forests["oracle"]
+        key, e = (0, None) if policy == "hops" else self.expiries(sim, policy, t)
+        if (policy, key) not in self.forests:
+            w = np.ones(self.iv.size) if e is None else np.maximum(e - self.t, 0.0)
+            pairs = np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]]
+            self.forests[policy, key] = (route_forest(pairs, w, sim.truth.n), e)
+        return self.forests[policy, key]
+
+    def rows(self, sim: _Sim, route) -> np.ndarray:
+        """Rows of the known links on a route (-1 for one not known)."""
+        a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+        key = a * sim.truth.n + b
+        if not self.key.size:
+            return np.full(key.size, -1)
+        pos = np.minimum(np.searchsorted(self.key, key), self.key.size - 1)
+        return np.where(self.key[pos] == key, self.order[pos], -1)
+
+
+def _up_forest(sim: _Sim, t: float):
+    """Forest of the links truly up at t, weighed by their true residual lifetimes."""
+    tr = sim.truth
+    m = (tr.up <= t) & (tr.down > t)
+    return route_forest(np.c_[tr.i[m], tr.j[m]], tr.down[m] - t, tr.n)
+
+
+def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
+    """Whether the links of the intervals in ``mask`` connect s and d."""
+    n = sim.truth.n
+    key = np.unique(sim.truth.key[mask])        # a pair may have several intervals
+    f = route_forest(np.c_[key // n, key % n], np.ones(key.size), n)
+    return route_lifetime_between(f, s, d) > 0
+
+
+def _earliest_route(sim: _Sim, s: int, d: int, a: float, b: float):
+    """The earliest instant in [a, b) at which s and d may be connected, and whether it
+    is certain: the links up at some instant of the window, weighed by the rank of how
+    early they are up (max(up, a), exact integer ranks); the max-min route's latest
+    link-up tau is the earliest instant any route can exist; certain when every link of
+    that route is still up at tau. None when the window's links never connect s and d."""
+    tr = sim.truth
+    n = tr.n
+    idx = np.flatnonzero((tr.up < b) & (tr.down > a))
+    _, first = np.unique(tr.key[idx], return_index=True)  # the earliest interval per pair
+    idx = idx[first]
+    early = np.maximum(tr.up[idx], a)
+    rank = np.unique(early, return_inverse=True)[1]
+    forest = route_forest(np.c_[tr.i[idx], tr.j[idx]], rank.max(initial=0) + 1.0 - rank, n)
+    route, value = forest_route(forest, s, d)
+    if not value > 0:
+        return None
+    lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+    on = idx[np.searchsorted(tr.key[idx], lo * n + hi)]
+    tau = float(np.maximum(tr.up[on], a).max())
+    return tau, bool(np.all(tr.down[on] > tau))
+
+
+def _next_connect(sim: _Sim, s: int, d: int, t: float) -> float:
+    """First time after t at which the links truly up connect s and d (t_end if none).
+
+    Connectivity only begins at a link-up instant. Per Hello window: the earliest
+    possible instant (:func:`_earliest_route`); when not certain (a link of that route
+    went down first), the window's link-up instants are tried in order."""
+    tr, ticks = sim.truth, sim.ticks
+    k = int(views.tick_of(ticks, t))
+    a = t
+    while a < tr.t_end:
+        b = float(ticks[k + 1]) if k + 1 < ticks.size else tr.t_end
+        found = _earliest_route(sim, s, d, a, b)
+        if found is not None and found[1]:
+            return found[0]
+        if found is not None:
+            ups = tr.up[(tr.up >= found[0]) & (tr.up > t) & (tr.up < b)]
+            for tau in np.unique(ups):
+                if _connected(sim, (tr.up <= tau) & (tr.down > tau), s, d):
+                    return float(tau)
+        a, k = b, k + 1
+    return tr.t_end
+
+
+def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
+    """The policy's route for flow f at t: (route, predicted lifetime) or (None, retry
+    time): max-min on what it knows (module doc)."""
+    s, d = (int(x) for x in sim.flows[f])
+    if policy == "oracle":
+        # the max-min route on the window's superset is the truth's when it is up at t
+        # with that value (fewest hops and ids too: the truth's candidates are a subset)
+        route, b = tick.route(sim, policy, f, t)
+        life = tick.life(sim, policy, f, route, t) if b > t else 0.0
+        if b > t and life != b - t:
+            route, life = forest_route(_up_forest(sim, t), s, d)
+        return (route, life) if life > 0 else (None, _next_connect(sim, s, d, t))
+    route, b = tick.route(sim, policy, f, t)
+    if policy == "hops":
+        return (route, math.nan) if b > 0 else (None, tick.next)
+    b -= t - tick.t
+    return (route, b) if b > EXPIRY_TOL else (None, tick.next)
+
+
+def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
+    """Predicted residual lifetime at t of the route in use (oracle: the true one)."""
+    if policy == "oracle":
+        return flow.death - t
+    _, e = tick.forest(sim, policy, t)
+    rows = tick.rows(sim, flow.route)
+    return float(np.min(np.where(rows >= 0, e[rows], t))) - t
+
+
+class _Flow:
+    """Simulation state of one flow under one policy: with ``route`` None it decides at
+    ``t``; otherwise the route in use was last evaluated at ``t`` and breaks at
+    ``death``."""
+
+    __slots__ = ("t", "route", "death", "prev", "row")
+
+    def __init__(self, t):
+        self.t, self.route, self.death, self.prev, self.row = t, None, math.inf, None, -1
+
+
+def _next_change(sim: _Sim, route, t: float) -> float:
+    times = [c[np.searchsorted(c, t, side="right")] for c in (sim.changes[u] for u in route)
+             if c.size and c[-1] > t]
+    return min(times, default=math.inf)
+
+
+def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list):
+    """Run flow f under a policy through the Hello window of ``tick`` (module doc)."""
+    t_end = sim.truth.t_end
+    switching = sim.on_change and policy != "hops"
+    while True:
+        if fl.route is None:
+            if fl.t >= tick.next:
+                return
+            route, predicted = _best(sim, tick, policy, f, fl.t)
+            if route is None or (fl.prev is not None and np.array_equal(route, fl.prev)):
+                fl.t, fl.prev = (predicted if route is None else tick.next), None
+                continue
+            life = tick.life(sim, policy, f, route, fl.t)
+            censored = life > 0 and fl.t + life >= t_end
+            actual = t_end - fl.t if censored else life
+            rows.append([f, fl.t, route, predicted, actual, censored, actual, False])
+            if life > 0:
+                fl.route, fl.death, fl.row = route, fl.t + life, len(rows) - 1
+            else:                                   # dead on arrival: wait for news
+                fl.t, fl.prev = tick.next, None
+            continue
+        change = _next_change(sim, fl.route, fl.t) if switching else math.inf
+        if min(fl.death, change) >= tick.next:
+            return
+        if fl.death <= change:                      # the route breaks
+            fl.t, fl.prev, fl.route = fl.death, fl.route, None
+            continue
+        fl.t = change
+        other, best = _best(sim, tick, policy, f, change)
+        if other is not None and _predicted_now(sim, tick, policy, fl, change) < best:
+            # switch: decide again at once
+            rec = rows[fl.row]
+            rec[6], rec[7] = change - rec[1], True
+            fl.route, fl.prev = None, None
+
+
+def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n) -> RouteStudy:
+    """RouteStudy from the record rows of each policy (sorted by flow, then time)."""
+    allrows = [(p, r) for p in policies for r in sorted(rows[p], key=lambda r: (r[0], r[1]))]
+    width = max([len(r[2]) for _, r in allrows], default=1)
+    routes = np.full((len(allrows), width), -1, np.int32)
+    for q, (_, r) in enumerate(allrows):
+        routes[q, :len(r[2])] = r[2]
+
+    def col(c, dtype):
+        return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
+
+    return RouteStudy(np.asarray([p for p, _ in allrows], "<U6"), col(0, np.int64),
+                      col(1, np.float64), routes,
+                      (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
+                      col(4, np.float64), col(5, bool), col(6, np.float64), col(7, bool),
+                      flows, tuple(policies), t_start, t_end, hello, reroute, n)
+
+
+def _change_times(plan: Plan, t_start: float, t_end: float):
+    """Trajectory changes strictly inside the window: (times, UAVs) sorted by time, and
+    each UAV's sorted times."""
+    start = np.asarray(plan.start, np.float64)[:, 1:]
+    inside = (start > t_start) & (start < t_end)
+    u, s = np.nonzero(inside)
+    t = start[u, s + 0]
+    order = np.argsort(t, kind="stable")
+    return t[order], u[order], [row[m] for row, m in zip(start, inside)]
+
+
+# --------------------------------------------------------------------------- entry point
+
+def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=None, t_end=None,
+                hello_interval: float = 1.0, reroute: str = "on_break", key=None,
+                horizon: float = DEFAULT_HORIZON, tol: float = DEFAULT_TOL,
+                intervals=None) -> RouteStudy:
+    """How long routes last under each routing policy, flow by flow (module doc).
+
+    Args:
+      plan: the :class:`~llt_jax.Plan` (smooth-turn model or a trace).
+      comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
+      flows: (F, 2) integer (source, destination) UAV rows, or a count F of random
+        distinct pairs (source != destination) drawn from ``key``.
+      policies: some of ``("llt", "let", "hops", "oracle")``.
+      t_start, t_end: s, the window (default: the plan's).
+      hello_interval: s, between Hello ticks (finite > 0).
+      reroute: ``"on_break"`` (re-route when the route breaks) or ``"on_change"`` (also
+        re-evaluate at trajectory changes of UAVs on the route).
+      key: a ``jax.random`` key or int seed, for ``flows`` given as a count.
+      horizon: s; predictions beyond it are +inf (finite > 0).
+      tol: m, the certification tolerance of the link intervals and LLT solves.
+      intervals: optional precomputed :func:`llt_jax.intervals.link_intervals` of this
+        plan, range and window (saves recomputing it).
+
+    Returns:
+      :class:`RouteStudy` (summary: :func:`study_summary`).
+
+    Raises:
+      ValueError: a bad argument, naming it.
+      SolveError: a link interval or LLT solve failed (no silent answers).
+    """
+    import jax.numpy as jnp
+
+    from ..intervals import link_intervals
+    from ..lifetimes import uav_ranges
+
+    policies = check_policies(policies)
+    reroute = check_reroute(reroute)
+    hello = positive_number("hello_interval", hello_interval)
+    horizon = positive_number("horizon", horizon)
+    if not isinstance(plan, Plan):
+        raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
+    n = int(np.shape(plan.start)[0])
+    flows = check_flows(flows, n, key)
+    ranges = np.asarray(uav_ranges(comm_range, n, jnp.result_type(float)), np.float64)
+    if intervals is None:
+        intervals = link_intervals(plan, comm_range, t_start, t_end, tol=tol)
+    elif (t_start is not None and float(t_start) != intervals.t_start) or (
+            t_end is not None and float(t_end) != intervals.t_end):
+        raise ValueError(f"intervals: computed for [{intervals.t_start}, {intervals.t_end}], "
+                         f"not for t_start={t_start}, t_end={t_end}")
+    t_s, t_e = float(intervals.t_start), float(intervals.t_end)
+    ticks = views.hello_ticks(t_s, t_e, hello)
+    sim = _Sim(plan, views.prepare_truth(intervals, n, ticks), ranges, ticks, flows,
+               reroute == "on_change", horizon, float(tol), *_change_times(plan, t_s, t_e))
+    rows = {p: [] for p in policies}
+    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
+    for k0 in range(0, ticks.size, CHUNK_TICKS):
+        k1 = min(k0 + CHUNK_TICKS, ticks.size)
+        links = views.chunk_links(plan, sim.truth, ranges, ticks, k0, k1,
+                                  llt="llt" in policies, let="let" in policies,
+                                  horizon=horizon, tol=float(tol))
+        for k in range(k0, k1):
+            tick = _Tick(sim, links, k)
+            for p in policies:
+                # flows deciding in this window: now, or when their route breaks
+                waiting = [(f, fl.t if fl.route is None else fl.death)
+                           for f, fl in enumerate(state[p])
+                           if (fl.t if fl.route is None else fl.death) < tick.next]
+                if waiting:
+                    tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
+                for f, fl in enumerate(state[p]):
+                    _advance(sim, tick, p, f, fl, rows[p])
+    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n)
+
+
+# --------------------------------------------------------------------------- summary
+
+def _stat(fn, x) -> float:
+    return float(fn(x)) if x.size else math.nan
+
+
+def study_summary(study: RouteStudy) -> dict:
+    """Per-policy summary of a :class:`RouteStudy`, JSON-ready (NaN for an empty mean).
+
+    For each policy: ``routes`` (records), ``breaks`` (routes that broke while in use,
+    dead-on-arrival ones included) and ``breaks_per_flow_hour``; ``dead_on_arrival``
+    (a link already down when picked); ``switches`` (``"on_change"``); ``mean_lifetime``
+    and ``median_lifetime``, s, of the actual lifetimes of all routes used (a route alive
+    at t_end counts with its censored lifetime, a lower bound); ``mean_abs_error`` and
+    ``median_abs_error``, s, of |predicted - actual| over routes with a finite
+    prediction that were not censored (NaN for "hops"; the mean is dominated by the few
+    routes predicted to outlive a trajectory change by far); ``unbounded_predictions``
+    (predicted +inf);
+    ``connected_fraction``, the share of flow time with a route in use; ``mean_hops``.
+    Also ``flows``, ``flow_hours``, the window and the options.
+    """
+    duration = study.t_end - study.t_start
+    f = len(study.flows)
+    flow_hours = f * duration / 3600.0
+    out = {"flows": f, "flow_hours": flow_hours, "t_start": study.t_start,
+           "t_end": study.t_end, "hello_interval": study.hello_interval,
+           "reroute": study.reroute, "n_uavs": study.n_uavs, "policies": {}}
+    for p in study.policies:
+        m = study.policy == p
+        actual, pred = study.actual[m], study.predicted[m]
+        cens, sw = study.censored[m], study.switched[m]
+        breaks = int(np.count_nonzero(~cens & ~sw))
+        finite = np.isfinite(pred) & ~cens
+        out["policies"][p] = {
+            "routes": int(m.sum()), "breaks": breaks,
+            "breaks_per_flow_hour": breaks / flow_hours,
+            "dead_on_arrival": int(np.count_nonzero(actual == 0)),
+            "switches": int(np.count_nonzero(sw)),
+            "mean_lifetime": _stat(np.mean, actual),
+            "median_lifetime": _stat(np.median, actual),
+            "mean_abs_error": _stat(np.mean, np.abs(pred[finite] - actual[finite])),
+            "median_abs_error": _stat(np.median, np.abs(pred[finite] - actual[finite])),
+            "unbounded_predictions": int(np.count_nonzero(np.isinf(pred))),
+            "connected_fraction": float(study.used[m].sum() / (f * duration)),
+            "mean_hops": _stat(np.mean, study.hops[m].astype(float)),
+        }
+    return out

@@ -1,0 +1,266 @@
+"""What the UAVs know at each Hello tick and the truth routes are judged by, for
+:mod:`llt_jax.routing.study` (host-side NumPy; JAX only to evaluate plan states and
+solve LLTs).
+
+**Ticks.** Hello ticks are t_k = t_start + k * hello_interval (t_k < t_end). At t_k
+every UAV broadcasts its state (:func:`llt_jax.plan_state`: position, heading, speed,
+curvature, climb rate; a change at t_k counts as made). A pair *knows* a link at tick k
+when it is within range then (the two exchange Hellos: the report's link
+establishment), i.e. when an interval of :func:`llt_jax.intervals.link_intervals` has
+up <= t_k < down.
+
+**Predictions made at tick k** for a known link, as absolute expiry times E (the
+predicted residual lifetime at t >= t_k is E - t; +inf when E - t_k exceeds the
+horizon):
+
+* ``"llt"``: t_k + LLT of the two Hello states (constant-curvature extrapolation, the
+  engine's certified first crossing). Computed without a solve per tick: the
+  extrapolation *is* the plan until c, the next trajectory change of either UAV after
+  t_k, so E is the true interval end when that comes first, and otherwise
+  c + LLT(extrapolated states at c), one engine solve per (interval, c), shared by every
+  tick that sees the same c. (A link still up at t_end is solved from t_end.)
+* ``"let"``: t_k + the straight-line expiration time from the Hello positions and
+  velocity vectors (:func:`llt_jax.routing.let.expiration_time`).
+
+:func:`predict_at` makes either prediction from both UAVs' states at given times (the
+announcements of ``reroute="on_change"``). :func:`route_truths` gives the true residual
+lifetime of routes from the intervals. All times here are float64 NumPy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..batching import chunks, padded
+from ..ground_truth import solve_states
+from ..motion import advance_swarm
+from ..plans import Plan, states_at, take_segments
+from ..swarm import Swarm
+from .let import expiration_time, straight_velocities
+
+__all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
+           "predict_at", "route_truths", "route_truth", "STATE_CALL"]
+
+STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
+
+
+class Truth(NamedTuple):
+    """Link intervals prepared for look-ups (NumPy), sorted by (i, j, up).
+
+    Attributes:
+      i, j: (L,) UAV rows, i < j; up, down: (L,) s; censored: (L,) bool, still up at
+      t_end (down == t_end); key: (L,) int64 i * n + j; next_up: (L,) s, the start of the
+      pair's next interval (+inf if none); k_lo, k_hi: (L,) the Hello ticks the interval
+      covers, k_lo <= k < k_hi (up <= t_k < down); n: UAVs; t_start, t_end: s.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    up: np.ndarray
+    down: np.ndarray
+    censored: np.ndarray
+    key: np.ndarray
+    next_up: np.ndarray
+    k_lo: np.ndarray
+    k_hi: np.ndarray
+    n: int
+    t_start: float
+    t_end: float
+
+
+def hello_ticks(t_start: float, t_end: float, hello_interval: float) -> np.ndarray:
+    """(K,) Hello tick times t_start + k * hello_interval < t_end, s (float64)."""
+    k = int(math.ceil((t_end - t_start) / hello_interval))
+    ticks = t_start + hello_interval * np.arange(k + 1, dtype=np.float64)
+    return ticks[ticks < t_end]
+
+
+def tick_of(ticks: np.ndarray, t) -> np.ndarray:
+    """Index k of the latest tick t_k <= t (vectorised; t >= ticks[0])."""
+    return np.searchsorted(ticks, t, side="right") - 1
+
+
+def prepare_truth(intervals, n: int, ticks: np.ndarray) -> Truth:
+    """:class:`Truth` from :class:`llt_jax.intervals.LinkIntervals`."""
+    i = np.asarray(intervals.i, np.int64)
+    j = np.asarray(intervals.j, np.int64)
+    up = np.asarray(intervals.up, np.float64)
+    down = np.asarray(intervals.down, np.float64)
+    key = i * n + j
+    same = np.r_[key[1:] == key[:-1], False]
+    next_up = np.where(same, np.r_[up[1:], np.inf], np.inf)
+    return Truth(i, j, up, down, np.asarray(intervals.down_censored, bool), key, next_up,
+                 np.searchsorted(ticks, up, side="left"),
+                 np.searchsorted(ticks, down, side="left"), n,
+                 float(intervals.t_start), float(intervals.t_end))
+
+
+# --------------------------------------------------------------------------- plan states
+
+@jax.jit
+def _along(plan: Plan, uav, seg, t):
+    """State of ``uav`` at t along its segment ``seg`` (extrapolated past the segment)."""
+    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
+
+
+def _rows(fn, m: int, *arrays) -> Swarm:
+    """``fn`` over host arrays in padded calls of :data:`STATE_CALL` rows; float64 NumPy."""
+    parts = []
+    for a, b in chunks(m, STATE_CALL):
+        out = fn(*[jnp.asarray(padded(x[a:b], STATE_CALL, x[a])) for x in arrays])
+        parts.append([np.asarray(f, np.float64)[:b - a] for f in out])
+    if not parts:
+        return Swarm(np.zeros((0, 3)), *[np.zeros(0)] * 4)
+    return Swarm(*[np.concatenate(f) for f in zip(*parts)])
+
+
+def _segments_at(start: np.ndarray, ticks: np.ndarray):
+    """(T, N) segment active at each tick and the next trajectory change after it."""
+    s = start.shape[1]
+    seg = np.sum(start[None, :, :] <= ticks[:, None, None], axis=2) - 1        # (T, N)
+    seg = np.maximum(seg, 0)
+    nxt = np.take_along_axis(np.broadcast_to(np.c_[start, np.full(start.shape[0], np.inf)],
+                                             (ticks.shape[0], start.shape[0], s + 1)),
+                             (seg + 1)[..., None], axis=2)[..., 0]
+    return seg, nxt
+
+
+# --------------------------------------------------------------------------- known links
+
+class ChunkLinks(NamedTuple):
+    """The links known at the ticks of a chunk, one row per (tick, interval).
+
+    Attributes:
+      k: (M,) absolute tick index; iv: (M,) interval (row of :class:`Truth`);
+      e_llt, e_let: (M,) s, predicted absolute expiries (None when not asked for).
+    """
+
+    k: np.ndarray
+    iv: np.ndarray
+    e_llt: np.ndarray | None
+    e_let: np.ndarray | None
+
+
+def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
+                  tol):
+    """Absolute LLT expiries of known links (module doc: one solve per (interval, c))."""
+    i, j = truth.i[iv], truth.j[iv]
+    si, sj = seg[k - k0, i], seg[k - k0, j]
+    c = np.minimum(nxt[k - k0, i], nxt[k - k0, j])
+    down = truth.down[iv]
+    e = down.copy()
+    solve = (down >= c) | truth.censored[iv]
+    idx = np.flatnonzero(solve)
+    if idx.size:
+        key = np.lexsort((c[idx], iv[idx]))
+        idx_sorted = idx[key]
+        first = np.r_[True, (iv[idx_sorted][1:] != iv[idx_sorted][:-1])
+                      | (c[idx_sorted][1:] != c[idx_sorted][:-1])]
+        group = np.cumsum(first) - 1
+        rep = idx_sorted[first]
+        tau = np.minimum(c[rep], down[rep])
+        a = _rows(_along_fn(plan), rep.size, i[rep], si[rep], tau)
+        b = _rows(_along_fn(plan), rep.size, j[rep], sj[rep], tau)
+        life = solve_states(a, b, ranges[i[rep]], ranges[j[rep]],
+                            np.full(rep.size, horizon), tol=tol)
+        e[idx_sorted] = (tau + life)[group]
+    t_k = ticks[k]
+    return np.where(e - t_k > horizon, np.inf, e)
+
+
+def _along_fn(plan: Plan):
+    return lambda uav, seg, t: _along(plan, uav, seg, t)
+
+
+def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizon):
+    n = truth.n
+    kt = np.repeat(np.arange(k0, k1), n)
+    uav = np.tile(np.arange(n), k1 - k0)
+    states = _rows(lambda u, t: states_at(plan, u, t), kt.size, uav, ticks[kt])
+    pos = states.position.reshape(k1 - k0, n, 3)
+    vel = straight_velocities(states).reshape(k1 - k0, n, 3)
+    i, j, kl = truth.i[iv], truth.j[iv], k - k0
+    let = expiration_time(pos[kl, i] - pos[kl, j], vel[kl, i] - vel[kl, j],
+                          np.minimum(ranges[i], ranges[j]), horizon)
+    return ticks[k] + let
+
+
+def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray, k0: int,
+                k1: int, *, llt: bool, let: bool, horizon: float, tol: float) -> ChunkLinks:
+    """The links known at ticks k0 <= k < k1 and their predicted expiries (module doc)."""
+    sel = np.flatnonzero((truth.k_lo < k1) & (truth.k_hi > k0) & (truth.k_lo < truth.k_hi))
+    lo = np.maximum(truth.k_lo[sel], k0)
+    hi = np.minimum(truth.k_hi[sel], k1)
+    count = hi - lo
+    iv = np.repeat(sel, count)
+    k = np.repeat(lo, count) + (np.arange(iv.size) - np.repeat(np.cumsum(count) - count, count))
+    order = np.argsort(k, kind="stable")
+    k, iv = k[order], iv[order]
+    e_llt = e_let = None
+    if llt:
+        seg, nxt = _segments_at(np.asarray(plan.start, np.float64), ticks[k0:k1])
+        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon, tol)
+    if let:
+        e_let = _let_expiries(plan, truth, ranges, k, iv, ticks, k0, k1, horizon)
+    return ChunkLinks(k, iv, e_llt, e_let)
+
+
+def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon: float,
+               tol: float) -> np.ndarray:
+    """Absolute predicted expiries of links (i, j) made from both UAVs' plan states at
+    times t (an announcement): t + LLT (``"llt"``, the engine) or t + LET (``"let"``);
+    +inf when the lifetime exceeds ``horizon``; t where the pair is out of range then."""
+    i, j = np.asarray(i), np.asarray(j)
+    t = np.asarray(t, np.float64)
+    m = i.size
+    both = _rows(lambda u, tt: states_at(plan, u, tt), 2 * m, np.r_[i, j], np.r_[t, t])
+    a, b = Swarm(*[f[:m] for f in both]), Swarm(*[f[m:] for f in both])
+    if policy == "llt":
+        life = solve_states(a, b, ranges[i], ranges[j], np.full(m, horizon), tol=tol)
+    else:
+        life = expiration_time(a.position - b.position,
+                               straight_velocities(a) - straight_velocities(b),
+                               np.minimum(ranges[i], ranges[j]))
+    return np.where(life > horizon, np.inf, t + life)
+
+
+# --------------------------------------------------------------------------- truth
+
+def route_truths(truth: Truth, routes, t) -> np.ndarray:
+    """True residual lifetimes of routes at times t, s: per route, the earliest end of
+    the intervals that contain its t (up <= t < down) of its links, minus t; 0.0 when a
+    link is not up then. Binary search on the (pair, up) order, then back from each
+    pair's last interval (a pair has few). ``routes``: a list of node-id arrays (each
+    with >= 2 nodes); t: one time per route."""
+    t = np.asarray(t, np.float64)
+    count = np.array([len(r) - 1 for r in routes], np.int64)
+    owner = np.repeat(np.arange(count.size), count)
+    nodes = np.concatenate([np.asarray(r) for r in routes]) if routes else np.zeros(0, int)
+    ends = np.cumsum(count + 1)
+    tail = np.ones(nodes.size, bool)
+    tail[ends - 1] = False                  # a link starts at every node but the last
+    u, v = nodes[tail], nodes[np.flatnonzero(tail) + 1]
+    key = np.minimum(u, v) * truth.n + np.maximum(u, v)
+    tt = t[owner]
+    lo = np.searchsorted(truth.key, key, side="left")
+    pos = np.searchsorted(truth.key, key, side="right") - 1
+    while True:
+        back = (pos >= lo) & (truth.up[np.maximum(pos, 0)] > tt)
+        if not back.any():
+            break
+        pos = pos - back
+    down = np.where((pos >= lo) & (truth.down[np.maximum(pos, 0)] > tt),
+                    truth.down[np.maximum(pos, 0)], -np.inf)
+    first = np.full(count.size, np.inf)
+    np.minimum.at(first, owner, down)
+    return np.maximum(first - t, 0.0)
+
+
+def route_truth(truth: Truth, route: np.ndarray, t: float) -> float:
+    """:func:`route_truths` of one route at one time, s."""
+    return float(route_truths(truth, [route], [t])[0])
