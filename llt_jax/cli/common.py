@@ -18,8 +18,8 @@ import numpy as np
 from ..cache import enable_compile_cache
 from ..io.atomic import check_folder
 
-__all__ = ["setup_jax", "summary_line", "positive", "add_precision", "output_path", "Clock",
-           "progress", "swarm_input", "solve_links", "PROGRESS_DELAY_S"]
+__all__ = ["setup_jax", "summary_line", "positive", "at_least", "add_precision", "output_path",
+           "Clock", "progress", "swarm_input", "solve_links", "emit", "PROGRESS_DELAY_S"]
 
 #: Progress appears on stderr (a terminal only, with tqdm installed) after this long.
 PROGRESS_DELAY_S = 2.0
@@ -43,6 +43,33 @@ def positive(text: str) -> float:
     if not (value > 0 and value != math.inf):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return value
+
+
+def at_least(minimum: int, what: str = ""):
+    """argparse type: a whole number >= ``minimum`` (``what`` names the unit in messages)."""
+    unit = f" {what}" if what else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected at least {minimum}{unit}, got {value}")
+        return value
+
+    return parse
+
+
+def emit(text: str, out) -> None:
+    """Print ``text``, or write it atomically to the path ``out`` (when not None)."""
+    from ..io.atomic import atomic_write
+
+    if out is None:
+        print(text, end="")
+    else:
+        atomic_write(Path(out), text.encode())
+        print(f"wrote {out}")
 
 
 def add_precision(q) -> None:

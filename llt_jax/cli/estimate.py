@@ -21,19 +21,10 @@ import argparse
 import math
 import sys
 
-from .common import output_path, positive
+from .common import at_least, output_path, positive
 
 __all__ = ["add_parser", "run"]
 
-
-def _window(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 3:
-        raise argparse.ArgumentTypeError(f"expected at least 3 fixes, got {value}")
-    return value
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -51,7 +42,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--out", required=True, help="output swarm CSV")
     q.add_argument("--at", type=float, default=None,
                    help="time of the output snapshot, s (default: the newest fix)")
-    q.add_argument("--window", type=_window, default=DEFAULT_WINDOW,
+    q.add_argument("--window", type=at_least(3, "fixes"), default=DEFAULT_WINDOW,
                    help=f"newest fixes fitted per UAV (default {DEFAULT_WINDOW})")
     q.set_defaults(func=run)
     return q

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
+from .common import emit
 from .intervals import add_trace_options, trace_intervals
 
 __all__ = ["add_parser", "run", "statistics_json"]
@@ -51,16 +51,11 @@ def statistics_json(stats) -> dict:
 
 def run(args) -> int:
     """Run ``llt-jax stats``; returns the exit status (0)."""
-    from ..io.atomic import atomic_write
     from ..link_stats import format_link_statistics, link_statistics
 
     trace, li, _ = trace_intervals(args)
     stats = link_statistics(li, len(trace.ids))
     text = (json.dumps(statistics_json(stats)) if args.json
             else format_link_statistics(stats)) + "\n"
-    if args.out is None:
-        print(text, end="")
-    else:
-        atomic_write(Path(args.out), text.encode())
-        print(f"wrote {args.out}")
+    emit(text, args.out)
     return 0

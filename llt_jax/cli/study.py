@@ -15,25 +15,14 @@ atomically.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
-from pathlib import Path
 
-from .common import add_precision, output_path, positive, setup_jax
+from .common import add_precision, at_least, emit, output_path, positive, setup_jax
 
 __all__ = ["add_parser", "run", "summary_json"]
 
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
 
 
 def add_parser(subparsers):
@@ -47,10 +36,10 @@ def add_parser(subparsers):
                                           "link timeline.")
     q.add_argument("trace", nargs="?", default=None,
                    help="mobility trace (BonnMotion, ns-2 or CSV); or use --smooth-turn")
-    q.add_argument("--smooth-turn", type=_count, default=None, metavar="N",
+    q.add_argument("--smooth-turn", type=at_least(1), default=None, metavar="N",
                    help="simulate N UAVs of the smooth-turn model instead of a trace")
     q.add_argument("--range", type=positive, required=True, help="transmission range, m")
-    q.add_argument("--flows", type=_count, required=True,
+    q.add_argument("--flows", type=at_least(1), required=True,
                    help="random (source, destination) pairs")
     q.add_argument("--duration", type=positive, default=None,
                    help="s, the smooth-turn run (default 3600); with a trace, the window "
@@ -104,7 +93,6 @@ def run(args) -> int:
     """Run ``llt-jax study``; returns the exit status (0)."""
     policies = _checked(args)
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
-    from ..io.atomic import atomic_write
     from ..routing.study import route_study, study_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan
 
@@ -129,11 +117,7 @@ def run(args) -> int:
     summary = study_summary(study)
     text = (json.dumps(summary_json(summary)) if args.json
             else format_study_table(summary)) + "\n"
-    if args.out is None:
-        print(text, end="")
-    else:
-        atomic_write(Path(args.out), text.encode())
-        print(f"wrote {args.out}")
+    emit(text, args.out)
     if args.png is not None:
         plot_study(study, args.png)
         print(f"wrote {args.png}")
