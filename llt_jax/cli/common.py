@@ -144,36 +144,42 @@ def solve_links(parsed, comm_range, horizon, *, dense: bool):
     return clock, pairs, life, matrix
 
 
+_OPEN_CLOCKS: list = []        # span lists of the clocks now running (nested clocks allowed)
+_LISTENING = False
+
+
+def _record_span(event, start, end, **kw) -> None:
+    for spans in _OPEN_CLOCKS:
+        spans.append((start, end))
+
+
 class Clock:
     """Wall time of a block, split into JAX compile work (tracing, lowering, XLA compile
     or persistent-cache load: the union of JAX's own event spans) and the rest."""
 
     def __init__(self):
         self.total = self.compile = 0.0
-        self._timed = True
 
     @property
     def compute(self) -> float:
         return max(0.0, self.total - self.compile)
 
     def __enter__(self):
-        import jax.monitoring as monitoring
+        global _LISTENING
+        if not _LISTENING:
+            # one listener for the process: JAX 0.8 can register but not unregister one
+            import jax.monitoring as monitoring
 
+            monitoring.register_event_time_span_listener(_record_span)
+            _LISTENING = True
         self._spans = []
-        self._listener = lambda event, start, end, **kw: self._spans.append((start, end))
-        # JAX too old for span events: total time only (compile reads 0, said as such)
-        self._timed = hasattr(monitoring, "unregister_event_time_span_listener")
-        if self._timed:
-            monitoring.register_event_time_span_listener(self._listener)
+        _OPEN_CLOCKS.append(self._spans)
         self._start = time.perf_counter()
         return self
 
     def __exit__(self, *exc):
-        import jax.monitoring as monitoring
-
         self.total = time.perf_counter() - self._start
-        if self._timed:
-            monitoring.unregister_event_time_span_listener(self._listener)
+        _OPEN_CLOCKS.remove(self._spans)
         covered, end = 0.0, -math.inf
         for a, b in sorted(self._spans):      # union: nested traces count once
             if b > end:
@@ -183,8 +189,6 @@ class Clock:
         return False
 
     def line(self) -> str:
-        if not self._timed:
-            return f"time: {self.total:.3f} s"
         return f"time: {self.compute:.3f} s compute + {self.compile:.2f} s compile"
 
 
