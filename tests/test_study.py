@@ -402,3 +402,25 @@ def test_cli_study_on_a_trace(tmp_path, capsys):
     plan = llt_jax.read_trace_file(trace).plan
     st = llt_jax.route_study(plan, 800.0, 4, key=2, t_end=60.0, policies=("llt", "hops"))
     assert out.startswith(format_study_table(llt_jax.study_summary(st)) + "\n")
+
+
+def test_figure_has_one_cloud_per_predicting_policy(smooth, monkeypatch):
+    pytest.importorskip("matplotlib")
+    import llt_jax.plotting as plotting
+    from llt_jax.routing.study_report import plot_study
+
+    drawn = {}
+    monkeypatch.setattr(plotting, "save_figure", lambda fig, path: drawn.update(fig=fig))
+    st = smooth[2]["on_break"]
+    plot_study(st, "study.png")
+    fig = drawn["fig"]
+    assert len(fig.axes) == 3            # the CDF, then "llt" and "let" on their own axes
+    cdf = fig.axes[0].get_lines()
+    assert len(cdf) == len(st.policies)
+    for ax, policy in zip(fig.axes[1:], ("llt", "let")):
+        m = ((st.policy == policy) & ~st.censored & np.isfinite(st.predicted)
+             & (st.actual > 0))
+        xy = ax.collections[0].get_offsets()
+        np.testing.assert_array_equal(np.asarray(xy), np.c_[st.actual[m], st.predicted[m]])
+    import matplotlib.pyplot as plt
+    plt.close(fig)

@@ -72,42 +72,50 @@ def format_study_table(summary: dict) -> str:
 def plot_study(study, png: Path, *, title: str = "") -> None:
     """PNG (written atomically) of a :class:`llt_jax.RouteStudy`: left, the empirical CDF
     of the actual route lifetimes per policy (censored routes count at their censored
-    lifetime; symmetric-log time axis, so routes dead on arrival show at 0); right,
-    predicted against actual lifetime of the routes that broke in the window, for "llt"
-    and "let" (the oracle's lie on the diagonal by construction; +inf predictions are
-    left out), on log axes up to the 99.5th percentile."""
+    lifetime; symmetric-log time axis, so routes dead on arrival show at 0); then one
+    panel per predicting policy ("llt", "let": the oracle's lie on the diagonal by
+    construction) of predicted against actual lifetime of the routes that broke in the
+    window (+inf predictions left out), on shared log axes up to the 99.5th percentile,
+    so that neither policy's cloud hides the other's."""
     from ..plotting import require_matplotlib, save_figure
 
     plt = require_matplotlib()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
-    shown = []
+    predicting = [p for p in study.policies if p in ("llt", "let")]
+    fig, axes = plt.subplots(1, 1 + len(predicting), figsize=(5.5 * (1 + len(predicting)), 4.5))
+    axes = np.atleast_1d(axes)
+    left, colours, clouds = axes[0], {}, {}
     for policy in study.policies:
         m = study.policy == policy
         life = np.sort(study.actual[m])
-        left.step(life, np.arange(1, life.size + 1) / max(life.size, 1), where="post",
-                  label=f"{policy} ({life.size} routes)")
+        (line,) = left.step(life, np.arange(1, life.size + 1) / max(life.size, 1),
+                            where="post", label=f"{policy} ({life.size} routes)")
+        colours[policy] = line.get_color()
         broke = m & ~study.censored & np.isfinite(study.predicted) & (study.actual > 0)
-        if policy != "oracle" and broke.any():
-            right.scatter(study.actual[broke], study.predicted[broke], s=4, alpha=0.3,
-                          label=policy)
-            shown.append(np.r_[study.actual[broke], study.predicted[broke]])
+        if policy in predicting and broke.any():
+            clouds[policy] = (study.actual[broke], study.predicted[broke])
     left.set_xscale("symlog", linthresh=1.0)
     left.set_xlabel("actual route lifetime, s")
     left.set_ylabel("fraction of routes")
     left.legend(loc="upper left")
     left.grid(alpha=0.3)
-    if shown:
-        values = np.concatenate(shown)
+    if clouds:
+        values = np.concatenate([np.r_[a, p] for a, p in clouds.values()])
         lo, hi = max(float(values.min()), 1e-2), float(np.percentile(values, 99.5))
-        right.plot([lo, hi], [lo, hi], color="0.3", lw=1, ls="--", label="predicted = actual")
-        right.set_xscale("log")
-        right.set_yscale("log")
-        right.set_xlim(lo, hi)
-        right.set_ylim(lo, hi)
-        right.legend(loc="upper left", markerscale=3)
-    right.set_xlabel("actual lifetime, s")
-    right.set_ylabel("predicted lifetime, s")
-    right.grid(alpha=0.3)
+    for ax, policy in zip(axes[1:], predicting):
+        if policy in clouds:
+            actual, predicted = clouds[policy]
+            ax.scatter(actual, predicted, s=3, alpha=0.25, color=colours[policy],
+                       label=f"{policy} ({actual.size} broken routes)")
+            ax.plot([lo, hi], [lo, hi], color="0.3", lw=1, ls="--", label="predicted = actual")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlim(lo, hi)
+            ax.set_ylim(lo, hi)
+            ax.legend(loc="upper left", markerscale=3)
+        ax.set_title(f'"{policy}": predicted vs actual')
+        ax.set_xlabel("actual lifetime, s")
+        ax.set_ylabel("predicted lifetime, s")
+        ax.grid(alpha=0.3)
     fig.suptitle(title or f"Route lifetimes: {len(study.flows)} flows, "
                           f"{study.t_end - study.t_start:g} s")
     save_figure(fig, Path(png))
