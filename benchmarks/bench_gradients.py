@@ -24,7 +24,6 @@ Target: gradient <= 3x forward. Prints a table; with ``--save`` also writes JSON
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -40,6 +39,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+from benchlib import save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 from llt_jax import Swarm, lifetime_matrix  # noqa: E402
@@ -125,9 +125,7 @@ def main(argv=None) -> None:
     if not args.save:
         print(f"not saved (--save writes {args.json})")
         return
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.json}")
+    print(f"wrote {save_json(args.json, result)}")
 
 
 if __name__ == "__main__":

@@ -16,8 +16,6 @@ reference (tests/reference.py) on a sample of pairs.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import platform
 import sys
@@ -31,13 +29,13 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+from benchlib import save_json  # noqa: E402
 sys.path[:0] = [str(HERE), str(HERE.parent / "tests")]
 
 import baselines  # noqa: E402
 import reference  # noqa: E402
 
 from llt_jax import lifetime_matrix  # noqa: E402
-from llt_jax.io.atomic import atomic_write  # noqa: E402
 from llt_jax.scenarios import standard_swarm  # noqa: E402
 
 RANGE, HORIZON = 800.0, 3600.0
@@ -150,10 +148,7 @@ def main(argv=None):
     if not args.save:
         print(f"\nnot saved (--save writes {out})")
         return
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(out, json.dumps(dict(meta=meta, results=results), indent=2,
-                                 default=lambda x: None if math.isnan(x) else x).encode())
-    print(f"\nwrote {out}")
+    print(f"\nwrote {save_json(out, dict(meta=meta, results=results))}")
 
 
 if __name__ == "__main__":

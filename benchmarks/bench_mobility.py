@@ -21,7 +21,6 @@ writes JSON (default benchmarks/results/mobility.json).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+from benchlib import save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 
@@ -159,11 +159,7 @@ def main(argv=None) -> int:
     if not args.save:
         print(f"not saved (--save writes {out})")
         return 0 if ok else 1
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(result, indent=2, default=str) + "\n")
-    os.replace(tmp, out)
-    print(f"wrote {out}")
+    print(f"wrote {save_json(out, result)}")
     return 0 if ok else 1
 
 

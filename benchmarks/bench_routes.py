@@ -33,7 +33,6 @@ Prints the tables with ratios; writes JSON (benchmarks/results/routes.json, or
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -44,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+from benchlib import save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 
@@ -377,8 +377,6 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)       # float64 runs; float32 input stays float32
-    from llt_jax.io.atomic import atomic_write
-
     load_before = _loadavg()
     forest_rows = [bench_forest(n, args) for n in args.forest_sizes]
     load_mid = _loadavg()
@@ -413,10 +411,7 @@ def main(argv=None) -> int:
             "forest": forest_rows,
             "dense": dense_rows,
         }
-        out = Path(args.json)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(out, (json.dumps(result, indent=2) + "\n").encode())
-        print(f"wrote {out}")
+        print(f"wrote {save_json(args.json, result)}")
     return 0 if ok else 1
 
 

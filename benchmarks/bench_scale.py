@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+from benchlib import RESULTS, save_json  # noqa: E402
 RANGE, HORIZON = 800.0, 3600.0
 
 
@@ -170,15 +171,9 @@ def main(argv=None):
                 baseline=args.baseline)
     print(f"\ndevice {meta['device']}, load average at the end {meta['loadavg_end']}")
     if args.save:
-        sys.path.insert(0, str(HERE.parent))
-        from llt_jax.io.atomic import atomic_write
-
-        out = HERE / "results"
-        out.mkdir(exist_ok=True)
-        atomic_write(out / "scale.json", json.dumps(dict(meta=meta, results=rows),
-                                                    indent=2).encode())
-        plot(rows, out / "scale.png")
-        print(f"wrote {out / 'scale.json'} and {out / 'scale.png'}")
+        out = save_json(RESULTS / "scale.json", dict(meta=meta, results=rows))
+        plot(rows, RESULTS / "scale.png")
+        print(f"wrote {out} and {RESULTS / 'scale.png'}")
 
 
 if __name__ == "__main__":

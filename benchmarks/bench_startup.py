@@ -18,7 +18,6 @@ Prints the table; with ``--save`` also writes JSON (default benchmarks/results/s
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -28,6 +27,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+from benchlib import save_json  # noqa: E402
 ROOT = HERE.parent
 CLI = [sys.executable, "-c",
        "import sys; from llt_jax.cli import main; sys.exit(main(sys.argv[1:]))"]
@@ -112,12 +112,7 @@ def main(argv=None) -> int:
     if not args.save:
         print(f"not saved (--save writes {out})")
         return 0
-    from llt_jax.io.atomic import atomic_write
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(out, (json.dumps(dict(cases=rows, cpus=os.cpu_count(),
-                                       load=os.getloadavg()[0]), indent=2) + "\n").encode())
-    print(f"wrote {out}")
+    print(f"wrote {save_json(out, dict(cases=rows, cpus=os.cpu_count(), load=os.getloadavg()[0]))}")
     return 0
 
 

@@ -16,15 +16,14 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import json
 import os
-import platform
 import pstats
 import sys
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+from benchlib import RESULTS, environment, save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 RANGE = 800.0
@@ -80,17 +79,12 @@ def main(argv=None) -> int:
     if args.profile:
         pstats.Stats(prof).sort_stats("cumulative").print_stats(20)
     if args.save:
-        out = HERE / "results" / "study.json"
-        out.parent.mkdir(exist_ok=True)
-        info = dict(python=platform.python_version(), jax=jax.__version__,
-                    machine=platform.machine(), cpus=os.cpu_count(),
-                    note="shared machine: one warm run, noisy wall times")
+        info = environment("shared machine: one warm run, noisy wall times")
         body = dict(uavs=args.uavs, duration=args.duration, flows=args.flows, range=RANGE,
                     seed=args.seed, reroute=args.reroute, study_s=t_all, study_cpu_s=c_all,
                     intervals_s=t_iv, first_call_s=first, target_s=TARGET_S,
                     summary=summary_json(summary), environment=info)
-        out.write_text(json.dumps(body, indent=2, default=float) + "\n")
-        print(f"wrote {out}")
+        print(f"wrote {save_json(RESULTS / 'study.json', body)}")
     return 0
 
 

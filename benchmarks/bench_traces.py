@@ -26,9 +26,6 @@ other jobs: times are best of N and noisy; compare only within one run.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import resource
 import sys
 import time
@@ -37,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+from benchlib import RESULTS, environment, save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 SIDE, HEIGHT, RANGE = 20_000.0, 300.0, 800.0
@@ -244,15 +242,10 @@ def main(argv=None) -> int:
               f"{breaks}; mean partitions {parts:.4f} (exact {st.mean_partitions:.4f}), "
               f"mean degree {degree:.4f} (exact {st.mean_degree:.4f})")
     if args.save:
-        out = HERE / "results" / "traces.json"
-        out.parent.mkdir(exist_ok=True)
-        info = dict(python=platform.python_version(), jax=jax.__version__,
-                    machine=platform.machine(), cpus=os.cpu_count(),
-                    note="shared machine: best-of-N wall times, noisy")
+        info = environment("shared machine: best-of-N wall times, noisy")
         body = dict(uavs=args.uavs, duration=args.duration, range=RANGE, seed=args.seed,
                     repeats=args.repeats, ours=ours, baselines=baselines, environment=info)
-        out.write_text(json.dumps(body, indent=2, default=float) + "\n")
-        print(f"wrote {out}")
+        print(f"wrote {save_json(RESULTS / 'traces.json', body)}")
     return 0
 
 
