@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .batching import padded
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                         owned_links, uav_ranges)
 from .swarm import Swarm, check_swarm
@@ -104,12 +105,6 @@ def _allgather(pairs, llt, status):
     counts = np.asarray(multihost_utils.process_allgather(np.array([pairs.shape[0]]),
                                                          tiled=True))
     top = max(1, int(counts.max()))
-
-    def padded(a):
-        out = np.zeros((top,) + a.shape[1:], a.dtype)
-        out[:a.shape[0]] = a
-        return out
-
-    got = [np.asarray(multihost_utils.process_allgather(padded(a), tiled=False))
+    got = [np.asarray(multihost_utils.process_allgather(padded(a, top, 0), tiled=False))
            for a in (pairs, llt, status)]
     return tuple(np.concatenate([g[k, :c] for k, c in enumerate(counts)]) for g in got)

@@ -29,9 +29,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import bucket, chunks, padded
-from .lifetimes import DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
+from .lifetimes import DEFAULT_MAX_STEPS, DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
 from .motion import advance_swarm
 from .plans import Plan, plan_state, segment_index, take_segments
+from .status import check_status, status_counts
 from .swarm import Swarm
 
 __all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CAPACITY"]
@@ -43,16 +44,22 @@ DEFAULT_CAPACITY = 1 << 14   # pairs per solver call: one compiled kernel for ev
 
 @functools.partial(jax.jit, static_argnames=("tol",))
 def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol):
-    """LLT of C pairs of single states (row q of si with row q of sj), horizon per pair.
-
-    Invalid rows are paired with themselves (+inf, never solved)."""
+    """LLT and :class:`~llt_jax.Status` of C pairs of single states (row q of si with row q
+    of sj), horizon per pair. Invalid rows are paired with themselves (+inf, never solved).
+    Nothing can be raised under ``jit``: callers check the status with :func:`_raise_failed`."""
     c = ri.shape[0]
     both = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), si, sj)
     q = jnp.arange(c)
     pairs = jnp.stack([q, jnp.where(valid, q + c, q)], -1)
     ranges = jnp.concatenate([ri, rj])
     h = jnp.where(valid & (horizon > 0), horizon, 1.0)
-    return lifetime_pairs(both, pairs, ranges, h, tol=tol, capacity=c)
+    return lifetime_pairs(both, pairs, ranges, h, tol=tol, capacity=c, return_status=True,
+                          on_failure="ignore")
+
+
+def _raise_failed(status, what: str) -> None:
+    """SolveError when a solved pair failed: its NaN must not read as "no break here"."""
+    check_status(status_counts(status), "raise", what, max_steps=DEFAULT_MAX_STEPS)
 
 
 @jax.jit
@@ -94,6 +101,9 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
 
     Returns:
       (P,) NumPy lifetimes, s: 0 if not linked, +inf if unbroken within the horizon.
+
+    Raises:
+      SolveError: a pair's solve failed (its NaN is never passed on as a lifetime).
     """
     p = int(np.shape(ri)[0])
     capacity = _call_size(p, capacity)
@@ -104,7 +114,9 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
         ci = Swarm(*[take(f) for f in si])
         cj = Swarm(*[take(f) for f in sj])
         valid = np.arange(capacity) < n
-        llt = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid, float(tol))
+        llt, status = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid,
+                                   float(tol))
+        _raise_failed(status[:n], "solve_states")
         out[a:b] = np.asarray(llt)[:n]
     return out
 
@@ -125,6 +137,10 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     Returns:
       (P,) NumPy times, s: t0 where the pair is not linked at t0, +inf where it
       does not break before t_end, else the first crossing.
+
+    Raises:
+      SolveError: an interval's solve failed (read as "no break here", it would move the
+        pair on to a later, wrong break).
     """
     dtype = np.asarray(plan.start).dtype
     ranges = np.asarray(ranges, dtype)
@@ -160,9 +176,10 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
             bound = np.minimum(np.minimum(ni, nj), t_end[sel])
             horizon = bound - t[sel]
             valid = np.arange(capacity) < n
-            res = _solve_chunk(si, sj, padded(ranges[pi[sel]], capacity, 1),
-                               padded(ranges[pj[sel]], capacity, 1),
-                               padded(horizon, capacity, 1), valid, float(tol))
+            res, status = _solve_chunk(si, sj, padded(ranges[pi[sel]], capacity, 1),
+                                       padded(ranges[pj[sel]], capacity, 1),
+                                       padded(horizon, capacity, 1), valid, float(tol))
+            _raise_failed(status[:n], "plan_lifetimes")
             res = np.asarray(res)[:n]
             # a zero-length interval (two changes at one instant) only checks d < r
             llt[a:b] = np.where(horizon > 0, res, np.where(res == 0, 0.0, np.inf))

@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .connectivity import MERGE, SPLIT, component_events
+from .status import SolveError, Status
 
 __all__ = ["LinkStatistics", "link_statistics", "format_link_statistics", "SCALARS"]
 
@@ -86,6 +87,12 @@ def _check(intervals, n_uavs):
     if missing:
         raise ValueError(f"intervals: expected a LinkIntervals (fields {', '.join(names)}), "
                          f"missing {missing[0]}")
+    failed = getattr(intervals, "failed", np.zeros((0, 2)))
+    if np.shape(failed)[0]:
+        # their intervals are missing: every statistic would count them as never linked
+        raise SolveError(f"intervals: {np.shape(failed)[0]} pair(s) failed to solve "
+                         "(LinkIntervals.failed); no statistics from incomplete links",
+                         np.bincount(intervals.failed_status, minlength=len(Status)))
     t_s, t_e = float(intervals.t_start), float(intervals.t_end)
     if not (math.isfinite(t_s) and math.isfinite(t_e) and t_s < t_e):
         raise ValueError(f"intervals.t_start, t_end: expected finite t_start < t_end, got "
@@ -135,6 +142,7 @@ def link_statistics(intervals, n_uavs: int) -> LinkStatistics:
     Raises:
       ValueError: indices outside [0, N) or i >= j, intervals outside the window, empty
         or overlapping intervals of one pair, naming the interval.
+      SolveError: the intervals list failed pairs (``LinkIntervals.failed``).
     """
     i, j, up, down, t_s, t_e = _check(intervals, n_uavs)
     n = int(n_uavs)

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
+from .batching import padded
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                         check_options, check_pairs, pairs_solve, uav_ranges)
 from .status import check_status, status_counts
@@ -72,9 +73,7 @@ def lifetime_pairs_sharded(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORI
     per = max(1, -(-p // k))
     # round-robin deal: slot s of device d holds pair d + k s; padding pairs (0, 0) give inf
     order = np.arange(per * k).reshape(per, k).T.reshape(-1)
-    padded = np.zeros((per * k, 2), np.int64)
-    padded[:p] = pairs
-    dealt = padded[order]
+    dealt = padded(np.asarray(pairs, np.int64), per * k, 0)[order]
     dtype = swarm.position.dtype
     ranges = uav_ranges(comm_range, n, dtype)
     solve = _sharded_solver(mesh, per, lanes, max_steps)

@@ -210,6 +210,18 @@ def test_library_warnings_become_one_line(tmp_path, capsys, monkeypatch):
     assert capsys.readouterr().err == "llt-jax lifetimes: warning: something odd\n"
 
 
+def test_a_failed_solve_is_one_line_and_status_2(capsys, monkeypatch):
+    from llt_jax import SolveError
+
+    def fails(args):
+        raise SolveError("lifetime_matrix: 3 pair(s) hit max_steps=65536", None)
+
+    monkeypatch.setattr(lifetimes_cli, "run", fails)
+    assert main(["lifetimes", "x.csv", "--out", "x.npy"]) == 2
+    assert capsys.readouterr().err == ("llt-jax lifetimes: error: lifetime_matrix: 3 pair(s) "
+                                       "hit max_steps=65536\n")
+
+
 # --------------------------------------------------------------------------- before JAX
 
 @pytest.mark.parametrize("argv, words", [

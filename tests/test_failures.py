@@ -143,6 +143,26 @@ def test_plan_change_just_after_a_crossing():
     assert abs(got - ref.straight_pair_break(a, b, R)) < 1e-9
 
 
+def test_failed_solve_along_a_plan_is_an_error_not_a_later_break():
+    # the ground-truth walk solves each interval under jit, where nothing can raise; a
+    # failed interval (here a NaN range) used to read as "no break here" and the pair
+    # walked on to +inf or a later break
+    from llt_jax.ground_truth import break_times, solve_states
+
+    a, b = straight_pair(100.0, 10.0)
+    f = ref.to_engine_fields([a, b])
+    segments = Swarm(*[jnp.asarray(np.asarray(f[k])[:, None]) for k in f])
+    plan = Plan(jnp.asarray([[0.0], [0.0]]), segments, jnp.asarray(100.0))
+    args = (np.array([0]), np.array([1]), np.array([0.0]), np.array([100.0]))
+    assert abs(float(break_times(plan, [R, R], *args)[0]) - 70.0) < 1e-9
+    with pytest.raises(SolveError, match="solve_states|plan_lifetimes"):
+        break_times(plan, [np.nan, R], *args)
+    one = lambda k: Swarm(*[jnp.asarray(np.asarray(f[n])[k:k + 1]) for n in f])
+    assert abs(float(solve_states(one(0), one(1), [R], [R], [100.0])[0]) - 70.0) < 1e-9
+    with pytest.raises(SolveError, match="solve_states"):
+        solve_states(one(0), one(1), [np.nan], [R], [100.0])
+
+
 def test_swarm_built_directly_is_checked():
     s = llt_jax.standard_swarm(3)
     bad_x = s._replace(position=s.position.at[1, 0].set(jnp.nan))

@@ -9,6 +9,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
+import llt_jax
+
 from llt_jax import (format_link_statistics, link_intervals, link_statistics,
                      plan_from_waypoints)
 from llt_jax.connectivity import MERGE, SPLIT, component_events
@@ -188,3 +190,13 @@ def test_bad_intervals_name_the_problem():
         link_statistics(intervals([], 5.0, 5.0), 3)
     with pytest.raises(ValueError, match="LinkIntervals"):
         link_statistics(object(), 3)
+
+
+def test_intervals_with_failed_pairs_give_no_statistics():
+    li = SimpleNamespace(i=np.array([0]), j=np.array([1]), up=np.array([0.0]),
+                         down=np.array([5.0]), t_start=0.0, t_end=10.0,
+                         failed=np.array([[0, 2]]), failed_status=np.array([1], np.int8))
+    with pytest.raises(llt_jax.SolveError, match="1 pair\\(s\\) failed"):
+        link_statistics(li, 3)
+    complete = link_statistics(SimpleNamespace(**{**vars(li), "failed": np.zeros((0, 2))}), 3)
+    assert complete.links == 1

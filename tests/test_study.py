@@ -424,3 +424,14 @@ def test_figure_has_one_cloud_per_predicting_policy(smooth, monkeypatch):
         np.testing.assert_array_equal(np.asarray(xy), np.c_[st.actual[m], st.predicted[m]])
     import matplotlib.pyplot as plt
     plt.close(fig)
+
+
+def test_intervals_with_failed_pairs_or_other_uavs_are_refused(smooth):
+    plan, li, _ = smooth
+    failed = li._replace(failed=np.array([[0, 1]]), failed_status=np.array([1], np.int8))
+    with pytest.raises(llt_jax.SolveError, match="failed to solve"):
+        llt_jax.route_study(plan, R, 8, key=5, intervals=failed)
+    j = li.j.copy()
+    j[-1] = 24                                   # the plan has UAVs 0..23
+    with pytest.raises(ValueError, match="intervals: UAV 24"):
+        llt_jax.route_study(plan, R, 8, key=5, intervals=li._replace(j=j))

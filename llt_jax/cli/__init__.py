@@ -15,6 +15,7 @@ import sys
 import warnings
 
 from .. import __version__
+from ..status import SolveError
 from . import convert, demo, estimate, intervals, lifetimes, routes, stats, study
 
 __all__ = ["main"]
@@ -39,7 +40,7 @@ def main(argv=None) -> int:
         warnings.simplefilter("default")
         try:
             status = args.func(args)
-        except (ValueError, OSError) as e:
+        except (ValueError, OSError, SolveError) as e:   # one line, exit 2: never a traceback
             print(f"{prefix}: error: {e}", file=sys.stderr)
             status = 2
     for w in caught:

@@ -71,6 +71,7 @@ import numpy as np
 
 from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
+from ..status import SolveError, Status
 from . import study_views as views
 from .forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (POLICIES, REROUTE, check_flows, check_policies, check_reroute,
@@ -456,8 +457,6 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
       ValueError: a bad argument, naming it.
       SolveError: a link interval or LLT solve failed (no silent answers).
     """
-    import jax.numpy as jnp
-
     from ..intervals import link_intervals
     from ..lifetimes import uav_ranges
 
@@ -469,13 +468,23 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
         raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
     n = int(np.shape(plan.start)[0])
     flows = check_flows(flows, n, key)
-    ranges = np.asarray(uav_ranges(comm_range, n, jnp.result_type(float)), np.float64)
+    # the precision of the plan, as link_intervals uses, so truth and predictions agree
+    ranges = np.asarray(uav_ranges(comm_range, n, np.asarray(plan.start).dtype), np.float64)
     if intervals is None:
         intervals = link_intervals(plan, comm_range, t_start, t_end, tol=tol)
     elif (t_start is not None and float(t_start) != intervals.t_start) or (
             t_end is not None and float(t_end) != intervals.t_end):
         raise ValueError(f"intervals: computed for [{intervals.t_start}, {intervals.t_end}], "
                          f"not for t_start={t_start}, t_end={t_end}")
+    elif intervals.j.size and int(intervals.j.max()) >= n:
+        raise ValueError(f"intervals: UAV {int(intervals.j.max())} does not exist in a plan "
+                         f"of {n} UAVs")
+    if intervals.failed.shape[0]:
+        # a failed pair's intervals are missing: it would read as a link never up
+        raise SolveError(f"intervals: {intervals.failed.shape[0]} pair(s) failed to solve "
+                         "(LinkIntervals.failed); their links are unknown, so no route study "
+                         "can be made from them", np.bincount(intervals.failed_status,
+                                                              minlength=len(Status)))
     t_s, t_e = float(intervals.t_start), float(intervals.t_end)
     ticks = views.hello_ticks(t_s, t_e, hello)
     sim = _Sim(plan, views.prepare_truth(intervals, n, ticks), ranges, ticks, flows,

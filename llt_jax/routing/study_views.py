@@ -54,9 +54,8 @@ class Truth(NamedTuple):
 
     Attributes:
       i, j: (L,) UAV rows, i < j; up, down: (L,) s; censored: (L,) bool, still up at
-      t_end (down == t_end); key: (L,) int64 i * n + j; next_up: (L,) s, the start of the
-      pair's next interval (+inf if none); k_lo, k_hi: (L,) the Hello ticks the interval
-      covers, k_lo <= k < k_hi (up <= t_k < down); n: UAVs; t_start, t_end: s.
+      t_end (down == t_end); key: (L,) int64 i * n + j; k_lo, k_hi: (L,) the Hello ticks
+      the interval covers, k_lo <= k < k_hi (up <= t_k < down); n: UAVs; t_start, t_end: s.
     """
 
     i: np.ndarray
@@ -65,7 +64,6 @@ class Truth(NamedTuple):
     down: np.ndarray
     censored: np.ndarray
     key: np.ndarray
-    next_up: np.ndarray
     k_lo: np.ndarray
     k_hi: np.ndarray
     n: int
@@ -92,9 +90,7 @@ def prepare_truth(intervals, n: int, ticks: np.ndarray) -> Truth:
     up = np.asarray(intervals.up, np.float64)
     down = np.asarray(intervals.down, np.float64)
     key = i * n + j
-    same = np.r_[key[1:] == key[:-1], False]
-    next_up = np.where(same, np.r_[up[1:], np.inf], np.inf)
-    return Truth(i, j, up, down, np.asarray(intervals.down_censored, bool), key, next_up,
+    return Truth(i, j, up, down, np.asarray(intervals.down_censored, bool), key,
                  np.searchsorted(ticks, up, side="left"),
                  np.searchsorted(ticks, down, side="left"), n,
                  float(intervals.t_start), float(intervals.t_end))
