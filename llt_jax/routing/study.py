@@ -168,12 +168,12 @@ class _Tick:
         self.lives = {}
 
     def expiries(self, sim: _Sim, policy: str, t: float):
-        """(cache key, absolute expiries) of the known links as the policy knows them at
-        t: the tick's predictions, re-made at each later announcement (on_change)."""
+        """Absolute expiries of the known links as the policy knows them at t: the tick's
+        predictions, re-made at each later announcement (on_change)."""
         e = self.e[policy]
         lo, hi = self.announcements(sim, policy, t)
         if hi == lo:
-            return 0, e
+            return e
         last = np.full(sim.truth.n, -np.inf)
         np.maximum.at(last, sim.change_u[lo:hi], sim.change_t[lo:hi])
         i, j = sim.truth.i[self.iv], sim.truth.j[self.iv]
@@ -182,7 +182,7 @@ class _Tick:
         e = e.copy()
         e[rows] = views.predict_at(sim.plan, sim.ranges, i[rows], j[rows], at[rows], policy,
                                    horizon=sim.horizon, tol=sim.tol)
-        return hi, e
+        return e
 
     def announcements(self, sim: _Sim, policy: str, t: float):
         """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
@@ -238,8 +238,10 @@ class _Tick:
                 self.forests["oracle"] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
                                                        tr.down[idx], tr.n), None)
             return self.forests["oracle"]
-        key, e = (0, None) if policy == "hops" else self.expiries(sim, policy, t)
-        if (policy, key) not in self.forests:
+        lo, hi = self.announcements(sim, policy, t)
+        key = 0 if hi == lo else hi      # the tick's own predictions until an announcement
+        if (policy, key) not in self.forests:   # re-predicting costs an engine solve
+            e = None if policy == "hops" else self.expiries(sim, policy, t)
             w = np.ones(self.iv.size) if e is None else np.maximum(e - self.t, 0.0)
             pairs = np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]]
             self.forests[policy, key] = (route_forest(pairs, w, sim.truth.n), e)
