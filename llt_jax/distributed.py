@@ -23,7 +23,7 @@ import numpy as np
 
 from .batching import padded
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
-                        owned_links, uav_ranges)
+                        ellipse_terms_of, owned_links, uav_ranges)
 from .swarm import Swarm, check_swarm
 
 __all__ = ["spatial_split", "lifetime_links_distributed"]
@@ -76,16 +76,18 @@ def lifetime_links_distributed(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON
     import jax
 
     swarm = check_swarm(swarm)
+    terms = ellipse_terms_of(swarm, None)   # one K for every process's part
     n = swarm.position.shape[0]
     ranges = np.asarray(uav_ranges(comm_range, n, swarm.position.dtype))
     procs, me = jax.process_count(), jax.process_index()
     local, own = spatial_split(np.asarray(swarm.position), ranges, procs, me)
-    part = Swarm(*[np.asarray(f)[local] for f in swarm])
+    part = jax.tree_util.tree_map(lambda f: np.asarray(f)[local], swarm)
     if local.size:
         pairs, llt, status = owned_links(part, ranges[local], horizon, own, tol=tol,
                                          lanes=lanes, max_steps=max_steps,
                                          on_failure=on_failure, return_status=True,
-                                         what="lifetime_links_distributed")
+                                         what="lifetime_links_distributed",
+                                         ellipse_terms=terms)
         pairs = local[np.asarray(pairs)]
         llt, status = np.asarray(llt), np.asarray(status)
     else:

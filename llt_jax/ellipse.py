@@ -82,20 +82,25 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .ellipse_points import ON_ELLIPSE_RTOL, anomaly_on_ellipse
 from .numerics import TWO_PI, wrap_angle
-from .ellipse_points import (ELLIPSE_FIELDS, ON_ELLIPSE_RTOL, ellipse_phase, per_uav,
-                             turn_directions, validate_ellipse)
-from .swarm import Swarm
+from .status import concrete
+from .swarm import EllipseAxes, Swarm, check_finite, parse_state
+from .trig import sincos
 
 __all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
            "ellipse_coefficients", "ellipse_terms", "ellipse_error_bound", "default_grid",
            "ellipse_position_velocity", "ellipse_positions", "ellipse_state",
            "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "turn_directions",
-           "sine_series", "ON_ELLIPSE_RTOL",
+           "sine_series", "orbit_point", "ellipse_swarm", "swarm_orbits", "swarm_terms",
+           "orbit_rows", "ORBIT_ROWS", "SWARM_POSITION_TOL", "ON_ELLIPSE_RTOL",
            "DEFAULT_MAX_TERMS", "ELLIPSE_FIELDS"]
 
 #: Largest number of Fourier terms :func:`ellipse_terms` accepts by default.
 DEFAULT_MAX_TERMS = 1024
+
+ELLIPSE_FIELDS = ("center", "altitude", "semi_major", "semi_minor", "orientation",
+                  "direction", "speed", "climb_rate", "phase")
 
 _AGM_STEPS = 10      # quadratic convergence: exact to rounding for b/a >= 1e-12
 _RIEMANN = 4096      # intervals of the lower Riemann sum for eta
@@ -192,6 +197,82 @@ class EllipseSeries(NamedTuple):
     coefficients: jnp.ndarray  # (..., K) c_k of E(sigma) = sigma + sum c_k sin(2 k sigma)
 
 
+# --------------------------------------------------------------------------- validation
+
+def per_uav(name: str, value, n: int | None, tail: tuple = ()) -> np.ndarray:
+    """``value`` as a float64 NumPy array of shape (n, *tail), finite (scalars broadcast).
+
+    With ``n`` None the leading size is taken from ``value`` (no broadcasting).
+
+    Raises:
+      ValueError: naming ``name`` (and the UAV) for booleans, non-numbers, a wrong shape
+        or a non-finite entry.
+    """
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, np.ndarray)
+                                               and value.dtype == bool):
+        raise ValueError(f"{name}: expected numbers, got booleans")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+    if n is None:
+        if arr.ndim != 1 + len(tail) or arr.shape[1:] != tuple(tail):
+            raise ValueError(f"{name}: expected shape (N, {', '.join(map(str, tail))}), "
+                             f"got {arr.shape}")
+    else:
+        want = (n, *tail)
+        if arr.ndim == 0 and not tail:
+            arr = np.full(want, float(arr))
+        elif arr.shape != want:
+            raise ValueError(f"{name}: expected a scalar or shape {want}, got {arr.shape}")
+    check_finite(name, arr)
+    return arr
+
+
+def turn_directions(direction, n: int) -> np.ndarray:
+    """(n,) float +1 / -1 from +1 / -1 / "ccw" / "cw" (a scalar is shared); ValueError else."""
+    values = np.asarray(direction, dtype=object)
+    values = np.full(n, values.item(), dtype=object) if values.ndim == 0 else values
+    if values.shape != (n,):
+        raise ValueError(f"direction: expected a scalar or shape ({n},), got {values.shape}")
+    out = np.array([parse_state(v, row=k) for k, v in enumerate(values)], dtype=float)
+    bad = np.flatnonzero(out == 0)
+    if bad.size:
+        raise ValueError(f"direction: UAV {bad[0]}: an orbit turns: expected +1 / 'ccw' or "
+                         f"-1 / 'cw', got {values[bad[0]]!r}")
+    return out
+
+
+def validate_ellipse(fields) -> None:
+    """Check shapes and values of orbit fields; ValueError names the field and the UAV.
+
+    Accepts an :class:`Ellipse` or a dict of its fields (concrete values): finite
+    numbers, 0 < semi_minor <= semi_major, direction +1 or -1, speed >= 0.
+    """
+    get = fields._asdict() if isinstance(fields, Ellipse) else fields
+    center = per_uav("center", get["center"], None, (2,))
+    n = center.shape[0]
+    f = {k: per_uav(k, get[k], n) for k in ELLIPSE_FIELDS if k != "center"}
+    a, b = f["semi_major"], f["semi_minor"]
+    for k in range(n):
+        if not a[k] > 0:
+            raise ValueError(f"semi_major: UAV {k}: expected a > 0, got {float(a[k])!r}")
+        if not b[k] > 0:
+            raise ValueError(f"semi_minor: UAV {k}: expected b > 0, got {float(b[k])!r}")
+        if b[k] > a[k]:
+            raise ValueError(f"semi_minor: UAV {k}: expected b <= semi_major a = "
+                             f"{float(a[k])!r}, got b = {float(b[k])!r} (swap the axes and "
+                             "turn orientation by pi/2)")
+    bad = np.flatnonzero(np.abs(f["direction"]) != 1)
+    if bad.size:
+        raise ValueError(f"direction: UAV {bad[0]}: expected +1 (CCW) or -1 (CW), got "
+                         f"{float(f['direction'][bad[0]])!r}")
+    bad = np.flatnonzero(f["speed"] < 0)
+    if bad.size:
+        raise ValueError(f"speed: UAV {bad[0]}: expected a speed >= 0, got "
+                         f"{float(f['speed'][bad[0]])!r}")
+
+
 def _concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
@@ -226,20 +307,54 @@ def ellipse_max_curvature(semi_major, semi_minor):
     return jnp.asarray(semi_major) / (b * b)
 
 
+def ellipse_phase(position, center, semi_major, semi_minor, orientation) -> np.ndarray:
+    """Eccentric anomaly E0 of positions that must lie on their ellipses (NumPy, validated).
+
+    Args:
+      position: (N, 2) (or (N, 3); z is ignored) positions, m.
+      center: (N, 2) m; semi_major, semi_minor: (N,) m, 0 < b <= a; orientation: (N,) rad.
+
+    Returns:
+      (N,) E0 in (-pi, pi] of the nearest point of the ellipse (the position itself to
+      rounding).
+
+    Raises:
+      ValueError: a position farther than ``ON_ELLIPSE_RTOL * semi_major`` from its
+        ellipse, naming the UAV, the distance and the tolerance; bad axes as in
+        :func:`validate_ellipse`.
+    """
+    p = np.asarray(position, float)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise ValueError(f"position: expected shape (N, 2) or (N, 3), got {p.shape}")
+    n = p.shape[0]
+    p = per_uav("position", p[:, :2], n, (2,))
+    c = per_uav("center", center, n, (2,))
+    a, b = per_uav("semi_major", semi_major, n), per_uav("semi_minor", semi_minor, n)
+    psi = per_uav("orientation", orientation, n)
+    validate_ellipse(dict(center=c, altitude=0.0, semi_major=a, semi_minor=b,
+                          orientation=psi, direction=1.0, speed=0.0, climb_rate=0.0,
+                          phase=0.0))
+    return anomaly_on_ellipse(p, c, a, b, psi)
+
+
 # --------------------------------------------------------------------------- the series
 
-def sine_series(coefficients, x):
-    """sum_{k=1}^{K} coefficients[..., k-1] sin(k x) by Clenshaw's recurrence.
+def sine_series(coefficients, x, axis: int = -1):
+    """sum_{k=1}^{K} coefficients[k-1] sin(k x) by Clenshaw's recurrence.
 
     One sin and one cos of x and K steps b_k = c_k + 2 cos(x) b_(k+1) - b_(k+2); the sum
-    is b_1 sin x. ``coefficients`` (..., K) broadcasts against ``x``.
+    is b_1 sin x. The terms run along ``axis`` of ``coefficients`` (the last by default:
+    (..., K); the solver's lanes hold them as (K, lanes), ``axis=0``); the rest
+    broadcasts against ``x``.
     """
     x = jnp.asarray(x)
+    coefficients = jnp.moveaxis(coefficients, axis, -1)
     k_terms = coefficients.shape[-1]
-    if k_terms == 0:
-        return jnp.zeros(jnp.broadcast_shapes(x.shape, coefficients.shape[:-1]), x.dtype)
-    two_cos = 2.0 * jnp.cos(x)
     shape = jnp.broadcast_shapes(x.shape, coefficients.shape[:-1])
+    if k_terms == 0:
+        return jnp.zeros(shape, jnp.result_type(x, coefficients))
+    sin_x, cos_x = sincos(x)
+    two_cos = 2.0 * cos_x
     zero = jnp.zeros(shape, jnp.result_type(x, coefficients))
 
     def step(carry, ck):
@@ -248,7 +363,7 @@ def sine_series(coefficients, x):
 
     (b1, _), _ = jax.lax.scan(step, (zero, zero), jnp.moveaxis(coefficients, -1, 0)[::-1],
                               unroll=min(k_terms, 8))
-    return b1 * jnp.sin(x)
+    return b1 * sin_x
 
 
 def default_grid(terms: int) -> int:
@@ -420,25 +535,38 @@ def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
 
 # --------------------------------------------------------------------------- the kernel
 
+def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1):
+    """Where on its ellipse a UAV is at arc angle ``sigma``, relative to the centre.
+
+    Args (elementwise, broadcast): sigma, rad; coefficients, the series c_k along
+    ``axis`` (see :func:`sine_series`); a, b, m; (ux, uy) the unit major axis.
+
+    Returns:
+      (rx, ry, tx, ty, w): p - c, m; dp/dE (tx, ty), m/rad, counter-clockwise;
+      w = |dp/dE|. E = sigma + sum c_k sin(2 k sigma), evaluated on the half lap
+      |sigma - n pi| <= pi/2 where the series converges fastest.
+    """
+    turns = jnp.round(sigma / jnp.pi)                   # E = e + turns pi, |e| <~ pi/2
+    r = sigma - turns * jnp.pi
+    e = r + sine_series(coefficients, 2.0 * r, axis)
+    sign = 1.0 - 2.0 * jnp.remainder(turns, 2.0)
+    se, ce = sincos(e)
+    ce, se = sign * ce, sign * se
+    lx, ly = a * ce, b * se                             # local position
+    tx, ty = -a * se, b * ce                            # dp/dE, local
+    return (ux * lx - uy * ly, uy * lx + ux * ly, ux * tx - uy * ty, uy * tx + ux * ty,
+            jnp.hypot(tx, ty))
+
+
 @jax.jit
 def _evaluate(s: EllipseSeries, t):
     """Position (..., 3), unit tangent in the flight direction (..., 2) and w(E) at t."""
-    sigma = s.sigma0 + s.rate * t
-    turns = jnp.round(sigma / jnp.pi)                   # E = e + turns pi, |e| <~ pi/2
-    r = sigma - turns * jnp.pi
-    e = r + sine_series(s.coefficients, 2.0 * r)
-    sign = 1.0 - 2.0 * jnp.remainder(turns, 2.0)
-    ce, se = sign * jnp.cos(e), sign * jnp.sin(e)
-    a, b = s.semi_major, s.semi_minor
-    lx, ly = a * ce, b * se                             # local position
-    tx, ty = -a * se, b * ce                            # dp/dE, local
-    w = jnp.hypot(tx, ty)
-    ux, uy = s.major[..., 0], s.major[..., 1]
-    px = s.center[..., 0] + ux * lx - uy * ly
-    py = s.center[..., 1] + uy * lx + ux * ly
+    rx, ry, tx, ty, w = orbit_point(s.sigma0 + s.rate * t, s.coefficients, s.semi_major,
+                                    s.semi_minor, s.major[..., 0], s.major[..., 1])
+    px, py = s.center[..., 0] + rx, s.center[..., 1] + ry
     pz = s.altitude + s.climb_rate * t
     gain = s.direction / w
-    dx, dy = gain * (ux * tx - uy * ty), gain * (uy * tx + ux * ty)
+    dx, dy = gain * tx, gain * ty
     px, py, pz, dx, dy, w = jnp.broadcast_arrays(px, py, pz, dx, dy, w)
     return jnp.stack([px, py, pz], -1), jnp.stack([dx, dy], -1), w
 
@@ -493,3 +621,111 @@ def ellipse_positions(ellipse: Ellipse, t, *, tol: float = 1e-6,
     """
     series = ellipse_coefficients(ellipse, ellipse_terms(ellipse, tol, max_terms=max_terms))
     return ellipse_position_velocity(series, jnp.asarray(t)[..., None])[0]
+
+
+# --------------------------------------------------------------------------- swarms
+
+#: Position error (m) the series of a swarm's ellipses is chosen for in float64: far below
+#: the solver's 1 cm, and a time error of at most 2e-8 m / d'(t*) at a crossing.
+SWARM_POSITION_TOL = 1e-8
+
+
+def ellipse_swarm(ellipse: Ellipse) -> Swarm:
+    """The swarm rows of elliptical orbits: each UAV's state now and its axes (jittable).
+
+    Returns:
+      A :class:`Swarm` with ``ellipse`` set: position c + a cos E0 u + b sin E0 v (z the
+      altitude), heading the tangent in the flight direction, speed V, curvature
+      d a b / w^3 (the ellipse's at E0, w = |dp/dE|), climb rate, and the axes.
+    """
+    e = ellipse
+    a, b = jnp.asarray(e.semi_major), jnp.asarray(e.semi_minor)
+    psi = jnp.asarray(e.orientation)
+    d = jnp.asarray(e.direction)
+    rx, ry, tx, ty, w = orbit_point(jnp.asarray(e.phase), jnp.zeros(a.shape + (0,), a.dtype),
+                                    a, b, jnp.cos(psi), jnp.sin(psi))
+    c = jnp.asarray(e.center)
+    position = jnp.stack([c[..., 0] + rx, c[..., 1] + ry,
+                          jnp.broadcast_to(jnp.asarray(e.altitude), rx.shape)], -1)
+    return Swarm(position, wrap_angle(jnp.arctan2(d * ty, d * tx)), jnp.asarray(e.speed),
+                 d * a * b / (w * w * w), jnp.asarray(e.climb_rate),
+                 ellipse=EllipseAxes(a, b, psi))
+
+
+def swarm_orbits(swarm: Swarm) -> Ellipse:
+    """The orbits of a swarm's ellipse rows in centre / phase form (jittable).
+
+    From the row's position p, heading h and direction d = sign(curvature): the tangent
+    d (-a sin E, b cos E) / w is (cos, sin)(h - psi), so E0 = atan2(-d cos(h - psi) / a,
+    d sin(h - psi) / b) and c = p - a cos E0 u - b sin E0 v. Rows that fly arcs and
+    straights (semi_major = 0) get a unit circle in their place (never used).
+    """
+    ax = swarm.ellipse
+    on = ax.semi_major > 0
+    a = jnp.where(on, ax.semi_major, 1.0)
+    b = jnp.where(on, ax.semi_minor, 1.0)
+    psi = ax.orientation
+    d = jnp.where(swarm.curvature < 0, -1.0, 1.0).astype(a.dtype)
+    hl = swarm.heading - psi
+    e0 = jnp.arctan2(-d * jnp.cos(hl) / a, d * jnp.sin(hl) / b)
+    rx, ry, _, _, _ = orbit_point(e0, jnp.zeros(a.shape + (0,), a.dtype), a, b, jnp.cos(psi),
+                                  jnp.sin(psi))
+    p = swarm.position
+    return Ellipse(jnp.stack([p[:, 0] - rx, p[:, 1] - ry], -1), p[:, 2], a, b, psi, d,
+                   swarm.speed, swarm.climb_rate, e0)
+
+
+def swarm_terms(swarm: Swarm, tol: float | None = None, *,
+                max_terms: int = DEFAULT_MAX_TERMS) -> int:
+    """Fourier terms K for a swarm's ellipses (static; concrete axes needed).
+
+    The smallest K whose proven position error is <= ``tol`` (default
+    :data:`SWARM_POSITION_TOL`, or 16 ulps of the largest semi-major axis when that is
+    larger, as in float32), rounded up to a multiple of 8 (fewer compiled kernels), and
+    at least 1 (the derivative w.r.t. the axes needs c_1 even on a circle).
+
+    Raises:
+      ValueError: traced axes (under ``jit``: pass ``ellipse_terms``), or an ellipse too
+        eccentric (see :func:`ellipse_terms`).
+    """
+    ax = swarm.ellipse
+    a, b = (concrete(x) for x in (ax.semi_major, ax.semi_minor))
+    if a is None or b is None:
+        raise ValueError("ellipse_terms: the swarm's ellipse axes are traced (under jit), "
+                         "so the number of Fourier terms cannot be chosen from them: pass "
+                         "ellipse_terms=K (llt_jax.ellipse_terms gives K for an Ellipse)"
+                         )
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    on = a > 0
+    if not on.any():
+        return 1
+    if tol is None:
+        tol = max(SWARM_POSITION_TOL,
+                  16 * float(jnp.finfo(jnp.asarray(ax.semi_major).dtype).eps) * a[on].max())
+    n = int(on.sum())
+    ell = Ellipse(np.zeros((n, 2)), np.zeros(n), a[on], b[on], np.zeros(n), np.ones(n),
+                  np.zeros(n), np.zeros(n), np.zeros(n))
+    k = ellipse_terms(ell, tol, max_terms=max_terms)
+    return max(1, -(-k // 8) * 8)
+
+
+#: Rows of :func:`orbit_rows` before the coefficients.
+ORBIT_ROWS = 9
+
+
+def orbit_rows(swarm: Swarm, terms: int):
+    """(9 + K, N) per-UAV constants of the solver's ellipse motion (jittable).
+
+    Rows: on (1 on an ellipse, 0 else), the offset c - p from the UAV to its centre
+    (x, y), the unit major axis (x, y), a, b, the arc angle at t = 0 and its rate
+    d 2 pi V / P; then the K coefficients c_k. Motion relative to t = 0 needs no absolute
+    coordinate: p(t) - p(0) = (c - p(0)) + (p(t) - c).
+    """
+    orbits = swarm_orbits(swarm)
+    s = ellipse_coefficients(orbits, terms)
+    p = swarm.position
+    on = (swarm.ellipse.semi_major > 0).astype(s.rate.dtype)
+    head = jnp.stack([on, s.center[:, 0] - p[:, 0], s.center[:, 1] - p[:, 1],
+                      s.major[:, 0], s.major[:, 1], s.semi_major, s.semi_minor,
+                      s.sigma0, s.rate])
+    return jnp.concatenate([head, s.coefficients.T])

@@ -111,8 +111,7 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
     for a, b in chunks(p, capacity):
         n = b - a
         take = (lambda x: padded(np.asarray(x)[a:b], capacity, np.asarray(x)[a]))
-        ci = Swarm(*[take(f) for f in si])
-        cj = Swarm(*[take(f) for f in sj])
+        ci, cj = (jax.tree_util.tree_map(take, s) for s in (si, sj))
         valid = np.arange(capacity) < n
         llt, status = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid,
                                    float(tol))

@@ -40,6 +40,7 @@ import numpy as np
 from .batching import bucket
 from .engine.adjoint import queue_lifetimes
 from .engine.candidates import expand, grid, grid_budget
+from .ellipse import orbit_rows, swarm_terms
 from .engine.pair import uav_table
 from .engine.prefix import compact
 from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS
@@ -50,7 +51,7 @@ from .swarm import Swarm, check_swarm
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
            "linked_pairs", "owned_links", "uav_ranges", "check_pairs", "check_options",
-           "pairs_solve",
+           "pairs_solve", "ellipse_terms_of",
            "DEFAULT_TOL", "DEFAULT_HORIZON", "DEFAULT_LANES", "DEFAULT_MAX_STEPS"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
@@ -152,11 +153,36 @@ def _queue_size(count_fn, fallback: int, capacity):
 # --------------------------------------------------------------------------- kernels
 
 def _uav_ok(swarm: Swarm, ranges):
-    """(N,) in-graph input check: finite fields, speed >= 0, finite range > 0."""
+    """(N,) in-graph input check: finite fields, speed >= 0, finite range > 0, and on an
+    ellipse 0 < b <= a and a non-zero curvature (its sign is the direction)."""
     finite = jnp.all(jnp.isfinite(swarm.position), -1)
-    for f in swarm[1:]:
+    for f in swarm[1:5]:
         finite = finite & jnp.isfinite(f)
-    return finite & (swarm.speed >= 0) & jnp.isfinite(ranges) & (ranges > 0)
+    ok = finite & (swarm.speed >= 0) & jnp.isfinite(ranges) & (ranges > 0)
+    if swarm.ellipse is None:
+        return ok
+    a, b, psi = swarm.ellipse
+    on = a > 0
+    axes = (jnp.isfinite(a) & jnp.isfinite(b) & jnp.isfinite(psi) & (a >= 0)
+            & (~on | ((b > 0) & (b <= a) & (swarm.curvature != 0))))
+    return ok & axes
+
+
+def _table(swarm: Swarm, ranges, terms):
+    """The solver's (F, N) UAV table, with the ellipse rows when the swarm has ellipses."""
+    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms)
+    return uav_table(kinematics(swarm), ranges, orbits)
+
+
+def ellipse_terms_of(swarm: Swarm, terms):
+    """The static number of Fourier terms for the swarm's ellipses: ``terms`` when given
+    (an int >= 1), else chosen from the axes (:func:`llt_jax.ellipse.swarm_terms`);
+    None without ellipses."""
+    if swarm.ellipse is None:
+        return None
+    if terms is None:
+        return swarm_terms(swarm)
+    return _positive_int("ellipse_terms", terms)
 
 
 def _options_ok(horizon, tol):
@@ -168,18 +194,17 @@ def _linked(position, ranges, pi, pj):
     return (pi != pj) & in_range(jnp.sum(d * d, -1), jnp.minimum(ranges[pi], ranges[pj]))
 
 
-def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps):
+def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, terms=None):
     """Lifetimes, status and evaluation counts of the pairs (pi, pj) with a queue of
     ``size`` linked pairs (traceable; the body of :func:`lifetime_pairs`, also run per
-    device by :mod:`llt_jax.sharding`)."""
-    kin = kinematics(swarm)
+    device by :mod:`llt_jax.sharding`). ``terms``: the ellipses' Fourier terms (static)."""
     horizon = jnp.broadcast_to(horizon, pi.shape)
     ok = _uav_ok(swarm, ranges)
     ok = ok[pi] & ok[pj] & _options_ok(horizon, tol)
-    linked = _linked(kin.position, ranges, pi, pj) & ok
+    linked = _linked(swarm.position, ranges, pi, pj) & ok
     order, count, ranks = compact(linked, size)
-    llt, status, evals = queue_lifetimes(uav_table(kin, ranges), pi[order], pj[order], count,
-                                         horizon[order], tol, lanes, max_steps)
+    llt, status, evals = queue_lifetimes(_table(swarm, ranges, terms), pi[order], pj[order],
+                                         count, horizon[order], tol, lanes, max_steps)
     slot = jnp.where(jnp.arange(size, dtype=jnp.int32) < count, order, pi.shape[0])
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
     st = jnp.zeros(pi.shape, jnp.int8).at[slot].set(status, mode="drop")
@@ -191,7 +216,7 @@ def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps):
     return out, st, jnp.zeros(pi.shape, jnp.int32).at[slot].set(evals, mode="drop")
 
 
-_pairs_kernel = jax.jit(pairs_solve, static_argnames=("size", "lanes", "max_steps"))
+_pairs_kernel = jax.jit(pairs_solve, static_argnames=("size", "lanes", "max_steps", "terms"))
 
 
 @jax.jit
@@ -209,13 +234,14 @@ def _padded(swarm, ranges, n_pad):
     mask (traceable)."""
     n = swarm.position.shape[0]
     pad = n_pad - n
-    padded = Swarm(*[jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
-                     if n else jnp.zeros((pad,) + f.shape[1:], f.dtype) for f in swarm])
+    padded = jax.tree_util.tree_map(
+        lambda f: jnp.concatenate([f, jnp.broadcast_to(f[:1], (pad,) + f.shape[1:])])
+        if n else jnp.zeros((pad,) + f.shape[1:], f.dtype), swarm)
     return padded, jnp.pad(ranges, (0, pad), constant_values=1.0), jnp.arange(n_pad) < n
 
 
-@functools.partial(jax.jit, static_argnames=("n_pad",))
-def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None):
+@functools.partial(jax.jit, static_argnames=("n_pad", "terms"))
+def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None, terms=None):
     """The swarm padded to ``n_pad`` rows, the cell grid of its valid UAVs and their
     table in sorted order (the first of two calls: its candidate count sizes the second's
     buffers). Returns (grid, table, ok_uav, valid, horizon, tol, own in sorted order or
@@ -229,7 +255,7 @@ def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None):
     ok = ok_uav & _options_ok(horizon, tol)
     g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
     own = None if own is None else jnp.pad(own, (0, n_pad - n))[g.order]
-    return g, uav_table(kin, ranges)[:, g.order], ok_uav, valid, horizon, tol, own
+    return g, _table(swarm, ranges, terms)[:, g.order], ok_uav, valid, horizon, tol, own
 
 
 def _candidate_links(g, table, size, own=None):
@@ -291,14 +317,16 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_s
     return (m, s, e), counts
 
 
-def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None):
+def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None,
+           terms=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
+    terms = ellipse_terms_of(swarm, terms)
     n = swarm.position.shape[0]
     r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
     g, table, ok_uav, valid, horizon, tol, own = _grid_kernel(swarm, r, horizon, tol, n_pad,
-                                                              own)
+                                                              own, terms)
     size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
     out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes,
                                 max_steps, n if dense else None)
@@ -316,12 +344,14 @@ def _results(values, status, evals, return_status, return_evaluations):
 def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
                     capacity: int | None = None, lanes: int = DEFAULT_LANES,
                     max_steps: int = DEFAULT_MAX_STEPS, on_failure: str = "raise",
-                    return_status: bool = False, return_evaluations: bool = False):
+                    return_status: bool = False, return_evaluations: bool = False,
+                    ellipse_terms: int | None = None):
     """Link lifetime of every pair of UAVs, in one jitted call.
 
     Args:
       swarm: the swarm at time t0 (positions m, heading rad, speeds m/s,
-        curvature 1/m, climb rate m/s).
+        curvature 1/m, climb rate m/s; UAVs on ellipses when it carries
+        :class:`~llt_jax.swarm.EllipseAxes`).
       comm_range: transmission range, m: a scalar or one per UAV
         (r_ij = min(r_i, r_j)).
       horizon: s, a scalar; lifetimes beyond it are +inf.
@@ -340,6 +370,10 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
       return_status: also return the (N, N) int8 :class:`~llt_jax.status.Status`.
       return_evaluations: also return the (N, N) int32 count of distance evaluations
         per pair (not differentiable).
+      ellipse_terms: Fourier terms K of the ellipses' inverse arc length (static).
+        Default: the fewest whose proven position error is <= 1e-8 m
+        (:func:`llt_jax.ellipse.swarm_terms`), read off the axes; under ``jit`` they
+        are traced and K must be given.
 
     Returns:
       (N, N) array, s: LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij}; 0 where the
@@ -355,7 +389,7 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
                   on_failure=on_failure)
     (m, s, e), counts, size = _links(swarm, comm_range, horizon, tol, capacity, lanes,
-                                     max_steps, True)
+                                     max_steps, True, terms=ellipse_terms)
     check_status(counts, on_failure, "lifetime_matrix", max_steps=max_steps, capacity=size)
     return _results(m, s, e, return_status, return_evaluations)
 
@@ -363,7 +397,7 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
 def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
                    lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS,
                    on_failure: str = "raise", return_status: bool = False,
-                   return_evaluations: bool = False):
+                   return_evaluations: bool = False, ellipse_terms: int | None = None):
     """Linked pairs and their lifetimes as a pair list (COO): no N x N array anywhere.
 
     For swarms too big for a dense matrix. Candidates come from a cell grid
@@ -377,13 +411,15 @@ def lifetime_links(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DEF
     """
     return owned_links(swarm, comm_range, horizon, None, tol=tol, lanes=lanes,
                        max_steps=max_steps, on_failure=on_failure, return_status=return_status,
-                       return_evaluations=return_evaluations, what="lifetime_links")
+                       return_evaluations=return_evaluations, what="lifetime_links",
+                       ellipse_terms=ellipse_terms)
 
 
 def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
                 lanes: int = DEFAULT_LANES, max_steps: int = DEFAULT_MAX_STEPS,
                 on_failure: str = "raise", return_status: bool = False,
-                return_evaluations: bool = False, what: str = "owned_links"):
+                return_evaluations: bool = False, what: str = "owned_links",
+                ellipse_terms: int | None = None):
     """:func:`lifetime_links` restricted to the linked pairs with at least one UAV in
     ``own`` ((N,) bool, or None for all): the pairs a process of a spatial split solves
     (:mod:`llt_jax.distributed`); pairs of two other UAVs are never solved."""
@@ -395,7 +431,7 @@ def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
             raise ValueError(f"own: expected ({n},) bool, got shape {own.shape} dtype "
                              f"{own.dtype}")
     (qi, qj, count, llt, status, evals), counts, size = _links(
-        swarm, comm_range, horizon, tol, None, lanes, max_steps, False, own)
+        swarm, comm_range, horizon, tol, None, lanes, max_steps, False, own, ellipse_terms)
     check_status(counts, on_failure, what, max_steps=max_steps, capacity=size)
     k = int(count)
     pairs = jnp.stack([jnp.minimum(qi[:k], qj[:k]), jnp.maximum(qi[:k], qj[:k])], -1)
@@ -411,7 +447,7 @@ def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
     if n == 0:
         return np.zeros((0, 2), np.int64)
     r = _range_arg(comm_range, n, swarm.position.dtype)
-    g, table = _grid_kernel(swarm, r, 1.0, 1.0, bucket(n))[:2]
+    g, table = _grid_kernel(swarm._replace(ellipse=None), r, 1.0, 1.0, bucket(n))[:2]
     a, b, ok = (np.asarray(x) for x in _linked_kernel(g, table, bucket(max(1, int(g.count)))))
     order = np.asarray(g.order)
     i, j = order[a[ok]], order[b[ok]]
@@ -421,11 +457,12 @@ def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
 def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
                    tol=DEFAULT_TOL, capacity: int | None = None, lanes: int = DEFAULT_LANES,
                    max_steps: int = DEFAULT_MAX_STEPS, on_failure: str = "raise",
-                   return_status: bool = False, return_evaluations: bool = False):
+                   return_status: bool = False, return_evaluations: bool = False,
+                   ellipse_terms: int | None = None):
     """Link lifetimes of a list of pairs (COO), for swarms too big for a dense matrix.
 
     Args:
-      swarm, comm_range, tol, lanes, max_steps, on_failure: as in
+      swarm, comm_range, tol, lanes, max_steps, on_failure, ellipse_terms: as in
         :func:`lifetime_matrix`.
       pairs: (P, 2) integer UAV indices; a pair (i, i) gives +inf.
       horizon: s, a scalar or one per pair.
@@ -437,6 +474,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
       (P,) lifetimes, s (then status and evaluations if asked). Jittable.
     """
     swarm = check_swarm(swarm)
+    terms = ellipse_terms_of(swarm, ellipse_terms)
     n = swarm.position.shape[0]
     pairs = check_pairs(pairs, n)
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
@@ -450,7 +488,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     pi, pj = pairs[:, 0], pairs[:, 1]
     size = _queue_size(lambda: _count_pairs(swarm.position, ranges, pi, pj), p, capacity)
     llt, status, evals = _pairs_kernel(swarm, ranges, pi, pj, jnp.asarray(horizon, dtype),
-                                       jnp.asarray(tol, dtype), size, lanes, max_steps)
+                                       jnp.asarray(tol, dtype), size, lanes, max_steps, terms)
     check_status(status_counts(status), on_failure, "lifetime_pairs", max_steps=max_steps,
                  capacity=size)
     return _results(llt, status, evals, return_status, return_evaluations)
@@ -458,7 +496,8 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
 
 def pair_lifetime(a: Swarm, b: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
                   tol=DEFAULT_TOL, max_steps: int = DEFAULT_MAX_STEPS,
-                  on_failure: str = "raise", return_status: bool = False):
+                  on_failure: str = "raise", return_status: bool = False,
+                  ellipse_terms: int | None = None):
     """Lifetime of the link between two single UAVs (fields without the UAV axis).
 
     Works under ``jax.vmap``, ``jax.jit`` and both differentiation modes.
@@ -467,8 +506,9 @@ def pair_lifetime(a: Swarm, b: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
       Scalar LLT, s (0 if not linked, +inf if unbroken within the horizon, NaN if the
       solve failed), and the scalar status if asked.
     """
-    both = Swarm(*[jnp.stack([jnp.asarray(x), jnp.asarray(y)]) for x, y in zip(a, b)])
+    both = jax.tree_util.tree_map(lambda x, y: jnp.stack([jnp.asarray(x), jnp.asarray(y)]),
+                                  a, b)
     out = lifetime_pairs(both, np.array([[0, 1]]), comm_range, horizon, tol=tol, capacity=1,
                          lanes=1, max_steps=max_steps, on_failure=on_failure,
-                         return_status=return_status)
+                         return_status=return_status, ellipse_terms=ellipse_terms)
     return (out[0][0], out[1][0]) if return_status else out[0]

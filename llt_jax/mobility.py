@@ -425,7 +425,7 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
                              f"{duration} s for every UAV")
         steps *= 2
     start = np.asarray(start)
-    segs = Swarm(*[np.asarray(f) for f in segs])
+    segs = jax.tree_util.tree_map(np.asarray, segs)
     used = start < duration
     count = int(np.max(np.sum(used, axis=1)))
     size = min(_pad_to(count), start.shape[1])
@@ -433,7 +433,7 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
     last = np.maximum(np.sum(used, axis=1) - 1, 0)                   # last real segment
     rows = np.arange(start.shape[0])[:, None]
     fill = np.where(used, np.arange(size)[None, :], last[:, None])
-    segs = Swarm(*[jnp.asarray(f[:, :size][rows, fill]) for f in segs])
+    segs = jax.tree_util.tree_map(lambda f: jnp.asarray(f[:, :size][rows, fill]), segs)
     start = np.where(used, start, np.inf)
     return Plan(jnp.asarray(start), segs, jnp.asarray(duration, start.dtype))
 

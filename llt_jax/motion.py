@@ -16,8 +16,9 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from .ellipse import ellipse_coefficients, ellipse_position_velocity, swarm_orbits, swarm_terms
 from .numerics import sinc_from_sin, wrap_angle
-from .swarm import Swarm
+from .swarm import Swarm, check_swarm
 from .trig import sincos
 
 __all__ = ["positions", "velocities", "turn_centers", "advance_swarm", "Kinematics", "kinematics",
@@ -94,8 +95,21 @@ def mean_velocity_and_velocity(k: Kinematics, t):
     return jnp.stack([mx, my, vz], -1), jnp.stack([vx, vy, vz], -1)
 
 
+def _motion(swarm: Swarm, t):
+    """Positions and velocities (..., N, 3) at times t (..., 1); UAVs on ellipses follow
+    their ellipse (:mod:`llt_jax.ellipse`, series for 1e-8 m)."""
+    mean, v = mean_velocity_and_velocity(kinematics(swarm), t)
+    p = jnp.asarray(swarm.position) + t[..., None] * mean
+    if swarm.ellipse is None:
+        return p, v
+    series = ellipse_coefficients(swarm_orbits(swarm), swarm_terms(swarm))
+    pe, ve = ellipse_position_velocity(series, t)
+    on = (jnp.asarray(swarm.ellipse.semi_major) > 0)[..., None]
+    return jnp.where(on, pe, p), jnp.where(on, ve, v)
+
+
 def positions(swarm: Swarm, t) -> jnp.ndarray:
-    """Positions of every UAV at time(s) t.
+    """Positions of every UAV at time(s) t (on its arc, straight or ellipse).
 
     Args:
       swarm: the swarm at time 0.
@@ -104,22 +118,21 @@ def positions(swarm: Swarm, t) -> jnp.ndarray:
     Returns:
       (..., N, 3) positions, m.
     """
-    t = jnp.asarray(t)[..., None]
-    mean, _ = mean_velocity_and_velocity(kinematics(swarm), t)
-    return jnp.asarray(swarm.position) + t[..., None] * mean
+    return _motion(swarm, jnp.asarray(t)[..., None])[0]
 
 
 def velocities(swarm: Swarm, t) -> jnp.ndarray:
     """Velocities of every UAV at time(s) t, (..., N, 3) m/s (same broadcasting as positions)."""
-    t = jnp.asarray(t)[..., None]
-    return mean_velocity_and_velocity(kinematics(swarm), t)[1]
+    return _motion(swarm, jnp.asarray(t)[..., None])[1]
 
 
 def turn_centers(swarm: Swarm) -> jnp.ndarray:
     """Horizontal turn centres p + (1/kappa) * left normal of the heading, (N, 2) m.
 
-    Straight rows (kappa = 0) get NaN.
+    Straight rows (kappa = 0) get NaN. Swarms with ellipses are refused (ValueError).
     """
+    if swarm.ellipse is not None:
+        check_swarm(swarm, ellipses="turn_centers")
     k = jnp.asarray(swarm.curvature)
     inv = jnp.where(k != 0, 1.0 / jnp.where(k != 0, k, 1.0), jnp.nan)
     h = jnp.asarray(swarm.heading)
@@ -138,7 +151,12 @@ def advance_swarm(swarm: Swarm, dt) -> Swarm:
       The swarm at time +dt: p + dt * (mean velocity over dt) (the chord of
       :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
       speed, curvature and climb rate unchanged.
+
+    Raises:
+      ValueError: a swarm with elliptical orbits (not supported here).
     """
+    if swarm.ellipse is not None:
+        check_swarm(swarm, ellipses="advance_swarm")
     dt = jnp.broadcast_to(jnp.asarray(dt, jnp.asarray(swarm.speed).dtype),
                           jnp.shape(swarm.speed))
     mean, _ = mean_velocity_and_velocity(kinematics(swarm), dt)

@@ -114,7 +114,7 @@ def _pair_states(plan: Plan, uav, t, capacity: int) -> Swarm:
     if not parts:
         dtype = np.asarray(plan.start).dtype
         return Swarm(np.zeros((0, 3), dtype), *[np.zeros(0, dtype)] * 4)
-    return Swarm(*[np.concatenate(f) for f in zip(*parts)])
+    return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
 
 
 def _in_range(plan: Plan, ranges, pi, pj, t, capacity) -> np.ndarray:

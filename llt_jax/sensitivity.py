@@ -64,7 +64,7 @@ from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, lifetime_matr
                         lifetime_pairs, linked_pairs, uav_ranges)
 from .keys import as_key
 from .routing.gradients import differentiable_route_lifetimes
-from .swarm import Swarm, float_dtype
+from .swarm import Swarm, check_swarm, float_dtype
 
 __all__ = ["PairGradients", "pair_gradients", "LifetimeUncertainty", "lifetime_uncertainty",
            "best_route_lifetime"]
@@ -77,7 +77,7 @@ _MC_LANES = 1 << 18    # pairs x samples per Monte-Carlo call (memory bound)
 def _pair_swarm(swarm: Swarm, pairs) -> Swarm:
     """Swarm of 2P rows: row 2p is UAV pairs[p, 0], row 2p + 1 is UAV pairs[p, 1]."""
     idx = jnp.asarray(pairs).reshape(-1)
-    return Swarm(*[jnp.asarray(f)[idx] for f in swarm])
+    return jax.tree_util.tree_map(lambda f: jnp.asarray(f)[idx], swarm)
 
 
 # --------------------------------------------------------------------------- pair gradients
@@ -127,6 +127,7 @@ def pair_gradients(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, pairs=N
       field theta of UAV i and j and for r_ij; zero for pairs at 0 or +inf and
       for i == j.
     """
+    check_swarm(swarm, ellipses="pair_gradients")
     n = swarm.position.shape[0]
     dtype = float_dtype(swarm)
     pairs = (jnp.asarray(linked_pairs(swarm, comm_range)) if pairs is None
@@ -134,7 +135,7 @@ def pair_gradients(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, pairs=N
     p = pairs.shape[0]
     ranges = uav_ranges(comm_range, n, dtype)
     r_pair = jnp.minimum(ranges[pairs[:, 0]], ranges[pairs[:, 1]])
-    rows = _pair_swarm(Swarm(*[jnp.asarray(f, dtype) for f in swarm]), pairs)
+    rows = _pair_swarm(jax.tree_util.tree_map(lambda f: jnp.asarray(f, dtype), swarm), pairs)
     local = np.arange(2 * p).reshape(p, 2)
 
     def llt_of(sw, r):
@@ -287,8 +288,9 @@ def lifetime_uncertainty(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
     Returns:
       :class:`LifetimeUncertainty` with per-pair arrays in the swarm's dtype.
     """
+    check_swarm(swarm, ellipses="lifetime_uncertainty")
     dtype = float_dtype(swarm)
-    swarm = Swarm(*[jnp.asarray(f, dtype) for f in swarm])
+    swarm = jax.tree_util.tree_map(lambda f: jnp.asarray(f, dtype), swarm)
     sigma = _sigmas(swarm, position_sigma, speed_sigma, heading_sigma, curvature_sigma,
                     climb_sigma, dtype)
     g = pair_gradients(swarm, comm_range, horizon, pairs=pairs, tol=tol)
@@ -339,5 +341,6 @@ def best_route_lifetime(swarm: Swarm, comm_range, src: int, dst: int,
       Scalar route lifetime, s (0 with no route, +inf when src == dst or the
       route outlives the horizon).
     """
+    check_swarm(swarm, ellipses="best_route_lifetime")
     llt = lifetime_matrix(swarm, comm_range, horizon, tol=tol)
     return differentiable_route_lifetimes(llt)[src, dst]

@@ -61,7 +61,7 @@ def lifetime_pairs_sharded(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORI
       (P,) lifetimes, s, identical to :func:`~llt_jax.lifetime_pairs` on one device.
     """
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, on_failure=on_failure)
-    swarm = check_swarm(swarm)
+    swarm = check_swarm(swarm, ellipses="lifetime_pairs_sharded")
     n = swarm.position.shape[0]
     pairs = np.asarray(check_pairs(pairs, n))
     if mesh is None:

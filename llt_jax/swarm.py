@@ -6,6 +6,15 @@ A UAV moves with horizontal speed ``V`` along heading ``psi`` (rad, CCW from
 arc/straight, straight/straight) are all this one motion; see
 :mod:`llt_jax.motion`.
 
+**Ellipses.** A swarm may also carry :class:`EllipseAxes` (``Swarm.ellipse``): the UAVs
+whose ``semi_major`` is > 0 fly an ellipse with those axes at constant ground speed V
+(:mod:`llt_jax.ellipse`), counter-clockwise when their curvature is > 0, clockwise when
+< 0. Their row is their state now: position, heading (the tangent), speed and climb rate
+fix where on the ellipse they are and so its centre, as position, heading and curvature
+fix an arc's centre; the curvature's magnitude is not used (:func:`hello_fields` and
+:func:`~llt_jax.ellipse.ellipse_swarm` store the ellipse's curvature there, so that
+the row is also the UAV's instantaneous constant-curvature state).
+
 **Validation.** :class:`Swarm` is a plain NamedTuple (a pytree), so ``Swarm(...)`` and
 ``._replace(...)`` check nothing; every engine entry point runs :func:`check_swarm`,
 which always checks shapes (they are static, also under ``jit``) and, whenever the
@@ -24,12 +33,13 @@ from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
+from .ellipse_points import anomaly_on_ellipse
 from .numerics import wrap_angle
 
 if TYPE_CHECKING:
     import jax
 
-__all__ = ["Swarm", "STATES", "parse_state", "validate_swarm", "check_swarm", "hello_fields",
+__all__ = ["Swarm", "EllipseAxes", "STATES", "parse_state", "validate_swarm", "check_swarm", "hello_fields",
            "float_dtype", "check_finite", "FIELDS"]
 
 #: Movement states of the report's Hello message and their direction sign.
@@ -39,8 +49,25 @@ STATES = {"cw": -1, "clockwise": -1, "ccw": 1, "counterclockwise": 1,
 #: Relative tolerance on |p - c| = R for an arc row.
 ON_CIRCLE_RTOL = 1e-6
 
-#: Field names in order.
+#: Field names in order (the constant-curvature state; ``ellipse`` is optional).
 FIELDS = ("position", "heading", "speed", "curvature", "climb_rate")
+
+#: Fields of :class:`EllipseAxes`.
+AXES = ("semi_major", "semi_minor", "orientation")
+
+
+class EllipseAxes(NamedTuple):
+    """Ellipses of the UAVs on elliptical orbits (a pytree; leaves (N,), row k is UAV k).
+
+    Attributes:
+      semi_major: a, m; 0 for a UAV that flies its constant-curvature motion.
+      semi_minor: b, m, 0 < b <= a where a > 0 (ignored where a = 0).
+      orientation: psi, direction of the major axis, rad CCW from +x.
+    """
+
+    semi_major: "jax.Array"
+    semi_minor: "jax.Array"
+    orientation: "jax.Array"
 
 
 class Swarm(NamedTuple):
@@ -52,6 +79,8 @@ class Swarm(NamedTuple):
       speed: (N,) horizontal speed, m/s, >= 0.
       curvature: (N,) signed curvature 1/m: +1/R CCW, -1/R CW, 0 straight.
       climb_rate: (N,) vertical speed, m/s.
+      ellipse: :class:`EllipseAxes` or None (every UAV on arcs and straights); the
+        UAVs with semi_major > 0 fly ellipses (module doc).
     """
 
     position: "jax.Array"
@@ -59,6 +88,7 @@ class Swarm(NamedTuple):
     speed: "jax.Array"
     curvature: "jax.Array"
     climb_rate: "jax.Array"
+    ellipse: EllipseAxes | None = None
 
     @property
     def size(self) -> int:
@@ -66,12 +96,15 @@ class Swarm(NamedTuple):
         return self.position.shape[0]
 
     @classmethod
-    def create(cls, position, heading, speed, curvature=None, climb_rate=None) -> "Swarm":
+    def create(cls, position, heading, speed, curvature=None, climb_rate=None,
+               ellipse=None) -> "Swarm":
         """Validated swarm from engine-form fields (curvature, climb default 0).
+
+        ``ellipse``: optional :class:`EllipseAxes` (or a tuple of its three fields).
 
         Raises:
           ValueError: naming the field (and UAV) for a wrong shape, a non-number, a
-            non-finite value or a negative speed.
+            non-finite value, a negative speed or bad ellipse axes.
         """
         import jax.numpy as jnp
 
@@ -84,19 +117,25 @@ class Swarm(NamedTuple):
                                                                              curvature),
                       climb_rate=zeros if climb_rate is None else _float_array("climb_rate",
                                                                                climb_rate))
+        if ellipse is not None:
+            fields["ellipse"] = EllipseAxes(*[_float_array(f"ellipse.{k}", v)
+                                              for k, v in zip(AXES, ellipse)])
         validate_swarm(fields)
-        return cls(**{k: jnp.asarray(v) for k, v in fields.items()})
+        axes = fields.pop("ellipse", None)
+        return cls(**{k: jnp.asarray(v) for k, v in fields.items()},
+                   ellipse=None if axes is None else EllipseAxes(*map(jnp.asarray, axes)))
 
     @classmethod
     def from_hello(cls, position, state, center, radius, speed, heading=None,
-                   climb_rate=None) -> "Swarm":
+                   climb_rate=None, *, semi_minor=None, orientation=None) -> "Swarm":
         """Swarm from the report's Hello-message fields (see :func:`hello_fields`)."""
         return cls.create(**hello_fields(position, state, center, radius, speed, heading,
-                                         climb_rate))
+                                         climb_rate, semi_minor=semi_minor,
+                                         orientation=orientation))
 
 
 def hello_fields(position, state, center, radius, speed, heading=None,
-                 climb_rate=None) -> dict:
+                 climb_rate=None, *, semi_minor=None, orientation=None) -> dict:
     """Engine-form fields (NumPy, validated) from the report's Hello-message fields.
 
     Args:
@@ -109,14 +148,24 @@ def hello_fields(position, state, center, radius, speed, heading=None,
         arcs, whose heading is the tangent implied by position, centre and
         direction: psi = atan2(y - cy, x - cx) + dir * pi/2.
       climb_rate: (N,) m/s, default 0.
+      semi_minor: (N,) m, or None: a turning row with 0 < semi_minor < radius flies
+        the ellipse of semi-major axis ``radius`` and semi-minor axis ``semi_minor``
+        about ``center`` at constant ground speed; NaN (an empty cell) or equal to
+        ``radius``: the circle.
+      orientation: (N,) rad CCW from +x, the ellipse's major axis (default 0; NaN: 0).
 
     Returns:
-      dict of the :data:`FIELDS` as NumPy float arrays, curvature = dir / R.
+      dict of the :data:`FIELDS` as NumPy float arrays, curvature = dir / R, and
+      ``ellipse`` (:class:`EllipseAxes`, NumPy) when some row is an ellipse: its
+      heading is the ellipse's tangent at the position and its curvature the
+      ellipse's there, dir a b / w^3 with w = sqrt(a^2 sin^2 E + b^2 cos^2 E).
 
     Raises:
       ValueError: unknown state, non-finite or negative numbers, a straight
-        row without heading, or an arc row whose position is not on its
-        circle (|p - c| = R to 1e-6 relative), naming the UAV and both numbers.
+        row without heading, an arc row whose position is not on its
+        circle (|p - c| = R to 1e-6 relative) or an ellipse row whose position is not
+        on its ellipse (within 1e-6 a), or semi_minor > radius, naming the UAV and the
+        numbers.
     """
     position = _float_array("position", position)
     n = position.shape[0] if position.ndim == 2 else -1
@@ -134,6 +183,10 @@ def hello_fields(position, state, center, radius, speed, heading=None,
     heading_a = (np.full(n, np.nan) if heading is None
                  else _float_array("heading", heading, (n,), finite=False))
 
+    minor = (np.full(n, np.nan) if semi_minor is None
+             else _float_array("semi_minor", semi_minor, (n,), finite=False))
+    axis = (np.zeros(n) if orientation is None
+            else _float_array("orientation", orientation, (n,), finite=False))
     curvature = np.zeros(n)
     psi = np.zeros(n)
     for k in range(n):
@@ -145,23 +198,56 @@ def hello_fields(position, state, center, radius, speed, heading=None,
             if not (math.isfinite(rad) and rad > 0):
                 raise ValueError(f"radius: UAV {k}: expected a finite radius > 0, got {rad}")
             off = position[k, :2] - c
-            dist = float(np.hypot(off[0], off[1]))
-            if abs(dist - rad) > ON_CIRCLE_RTOL * rad:
-                raise ValueError(
-                    f"position: UAV {k} is not on its circle: |p - c| = {dist!r} m "
-                    f"but radius = {rad!r} m (tolerance {ON_CIRCLE_RTOL:g} relative)")
-            curvature[k] = direction[k] / rad
-            psi[k] = np.arctan2(off[1], off[0]) + direction[k] * np.pi / 2
+            b = minor[k]
+            if math.isnan(b) or b == rad:
+                _on_circle(k, position[k, :2], c, rad)
+                curvature[k] = direction[k] / rad
+                psi[k] = np.arctan2(off[1], off[0]) + direction[k] * np.pi / 2
+            elif not (math.isfinite(b) and 0 < b < rad):
+                raise ValueError(f"semi_minor: UAV {k}: expected 0 < semi_minor <= radius "
+                                 f"(the semi-major axis) = {rad!r} m, got {float(b)!r}")
+            elif not math.isfinite(axis[k]):
+                raise ValueError(f"orientation: UAV {k}: expected a finite angle, got "
+                                 f"{float(axis[k])}")
         else:
             if not np.isfinite(heading_a[k]):
                 raise ValueError(
                     f"heading: UAV {k} flies straight and needs a finite heading, "
                     f"got {float(heading_a[k])}")
             psi[k] = heading_a[k]
-    fields = dict(position=position, heading=wrap_angle(psi), speed=speed,
-                  curvature=curvature, climb_rate=climb)
+    on = is_arc & np.isfinite(minor) & (minor != radius_a)
+    fields = dict(position=position, heading=psi, speed=speed, curvature=curvature,
+                  climb_rate=climb)
+    if on.any():
+        fields["ellipse"] = _ellipse_rows(fields, on, direction, center_a, radius_a, minor,
+                                          np.where(np.isnan(axis), 0.0, axis))
+    fields["heading"] = wrap_angle(fields["heading"])
     validate_swarm(fields)
     return fields
+
+
+def _on_circle(k, xy, c, rad):
+    dist = float(np.hypot(*(xy - c)))
+    if abs(dist - rad) > ON_CIRCLE_RTOL * rad:
+        raise ValueError(f"position: UAV {k} is not on its circle: |p - c| = {dist!r} m "
+                         f"but radius = {rad!r} m (tolerance {ON_CIRCLE_RTOL:g} relative)")
+
+
+def _ellipse_rows(fields, on, direction, center, a, b, psi) -> EllipseAxes:
+    """Heading and curvature of the ellipse rows (in ``fields``, in place) from where their
+    positions lie on the ellipses, and the :class:`EllipseAxes` (a = 0 elsewhere)."""
+    rows = np.flatnonzero(on)
+    a, b, psi, d = a[rows], b[rows], psi[rows], direction[rows]
+    e0 = anomaly_on_ellipse(fields["position"][rows, :2], center[rows], a, b, psi, rows)
+    se, ce = np.sin(e0), np.cos(e0)
+    w = np.hypot(a * se, b * ce)
+    fields["heading"][rows] = psi + np.arctan2(d * b * ce, -d * a * se)
+    fields["curvature"][rows] = d * a * b / w ** 3
+    n = on.shape[0]
+    axes = EllipseAxes(np.zeros(n), np.zeros(n), np.zeros(n))
+    for field, value in zip(axes, (a, b, psi)):
+        field[rows] = value
+    return axes
 
 
 def float_dtype(swarm: Swarm):
@@ -169,7 +255,10 @@ def float_dtype(swarm: Swarm):
     dtypes, at least JAX's default float (float64 only when x64 is on)."""
     import jax.numpy as jnp
 
-    return jnp.result_type(*[jnp.asarray(f).dtype for f in swarm], float)
+    import jax
+
+    return jnp.result_type(*[jnp.asarray(f).dtype for f in jax.tree_util.tree_leaves(swarm)],
+                           float)
 
 
 def parse_state(value, row: int | None = None) -> int:
@@ -214,14 +303,39 @@ def validate_swarm(fields) -> None:
     bad = np.flatnonzero(speed < 0)
     if bad.size:
         raise ValueError(f"speed: UAV {bad[0]}: expected a speed >= 0, got {float(speed[bad[0]])}")
+    if get.get("ellipse") is not None:
+        _validate_axes(get["ellipse"], np.asarray(get["curvature"], dtype=float), n)
 
 
-def check_swarm(swarm, name: str = "swarm") -> Swarm:
+def _validate_axes(axes, curvature, n) -> None:
+    if not isinstance(axes, tuple) or len(axes) != len(AXES):
+        raise ValueError(f"ellipse: expected llt_jax.EllipseAxes{AXES}, got "
+                         f"{type(axes).__name__}")
+    a, b, psi = (_float_array(f"ellipse.{k}", v, (n,)) for k, v in zip(AXES, axes))
+    on = a > 0
+    checks = ((a < 0, "ellipse.semi_major", "a semi-major axis >= 0 m (0: not an ellipse)", a),
+              (on & ~(b > 0), "ellipse.semi_minor", "a semi-minor axis > 0 m", b),
+              (on & (b > a), "ellipse.semi_minor", "semi_minor <= semi_major (swap the axes "
+               "and turn the orientation by pi/2)", b),
+              (on & (curvature == 0), "curvature", "a non-zero curvature on an ellipse (its "
+               "sign is the direction: > 0 counter-clockwise)", curvature))
+    for mask, name, want, got in checks:
+        bad = np.flatnonzero(mask)
+        if bad.size:
+            raise ValueError(f"{name}: UAV {bad[0]}: expected {want}, got {float(got[bad[0]])}")
+
+
+def check_swarm(swarm, name: str = "swarm", *, ellipses: str | None = None) -> Swarm:
     """The engine's input check: a :class:`Swarm` of one float dtype, shapes right.
 
-    Shapes are always checked (static, also under ``jit``); values (finite, speed >= 0)
-    only when concrete. Fields are cast to :func:`float_dtype` so that mixed float32 /
-    float64 inputs compute in one precision.
+    Shapes are always checked (static, also under ``jit``); values (finite, speed >= 0,
+    ellipse axes) only when concrete. Fields are cast to :func:`float_dtype` so that
+    mixed float32 / float64 inputs compute in one precision.
+
+    Args:
+      ellipses: None if the caller solves elliptical orbits; else the caller's name, and
+        a swarm that carries :class:`EllipseAxes` is refused (rather than flown as
+        circles).
 
     Raises:
       ValueError: naming ``name``, the field and the UAV.
@@ -248,11 +362,26 @@ def check_swarm(swarm, name: str = "swarm") -> Swarm:
         if a.shape != (n,):
             raise ValueError(f"{name}.{field}: expected shape ({n},) (one per UAV), got "
                              f"{tuple(a.shape)}")
-    dtype = jnp.result_type(*[a.dtype for a in fields], float)
-    out = Swarm(*[a.astype(dtype) for a in fields])
-    if not any(isinstance(a, jax.core.Tracer) for a in out):
+    axes = swarm.ellipse
+    if axes is not None:
+        if ellipses is not None:
+            raise ValueError(f"{name}.ellipse: {ellipses} supports arcs and straights only, "
+                             "not elliptical orbits (their lifetimes: lifetime_matrix, "
+                             "lifetime_links, lifetime_pairs)")
+        if not isinstance(axes, tuple) or len(axes) != len(AXES):
+            raise ValueError(f"{name}.ellipse: expected llt_jax.EllipseAxes{AXES}, got "
+                             f"{type(axes).__name__}")
+        axes = [jnp.asarray(a) for a in axes]
+        for field, a in zip(AXES, axes):
+            if a.shape != (n,):
+                raise ValueError(f"{name}.ellipse.{field}: expected shape ({n},) (one per "
+                                 f"UAV), got {tuple(a.shape)}")
+    dtype = jnp.result_type(*[a.dtype for a in fields + (axes or [])], float)
+    out = Swarm(*[a.astype(dtype) for a in fields],
+                ellipse=None if axes is None else EllipseAxes(*[a.astype(dtype) for a in axes]))
+    if not any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(out)):
         try:
-            validate_swarm(Swarm(*[np.asarray(a) for a in out]))
+            validate_swarm(jax.tree_util.tree_map(np.asarray, out))
         except ValueError as e:
             raise ValueError(f"{name}.{e}") from None
     return out

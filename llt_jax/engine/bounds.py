@@ -24,6 +24,11 @@ distance reaches r + tol/2.
 * arc/disc (the slow pass only): |D_xy| <= |p_i - c_j| + R_j with p_i followed exactly
   on its circle, whose first exit from the allowed arc is a closed-form angle.
 
+A UAV on an ellipse (semi-axes a >= b) has speed V and acceleration at most V^2 a / b^2,
+and stays within a of its (fixed) centre: its anchor is the centre and its radius a, so
+the second-order, first-order, circle and split bounds hold as written; the same-rate
+forms and the arc/disc bound are for circles only and are not used for it.
+
 The solver calls :func:`step_bound` on scalar components (:mod:`llt_jax.engine.pair`);
 :func:`certified_step` is the same bound on (..., 3) vectors and
 :class:`~llt_jax.motion.Kinematics`.
@@ -36,7 +41,7 @@ import jax.numpy as jnp
 
 from ..motion import Kinematics
 from ..numerics import safe_div
-from .pair import Pair, State, pair_from_kinematics
+from .pair import Pair, State, circle_anchor, pair_from_kinematics
 
 __all__ = ["certified_step", "step_bound", "arc_bound", "quadratic_interval"]
 
@@ -88,6 +93,21 @@ def _arc_step(ex, ey, ox, oy, w_me, m):
     return jnp.where((gamma >= 1) & (m > 0), jnp.inf, h)
 
 
+def anchors(s: State, c: Pair):
+    """(oix, oiy, ojx, ojy): each UAV's offset to its anchor at the state's time (carried
+    by the state with ellipses, else J v / omega from the velocity)."""
+    if s.oix is not None:
+        return s.oix, s.oiy, s.ojx, s.ojy
+    return (*circle_anchor(c.i, s.vix, s.viy), *circle_anchor(c.j, s.vjx, s.vjy))
+
+
+def _circles(c: Pair):
+    """True where neither UAV is on an ellipse (the circle-only bounds apply)."""
+    if c.oi is None:
+        return True
+    return (c.oi.on == 0) & (c.oj.on == 0)
+
+
 def step_bound(s: State, c: Pair, L, arcs: bool = False):
     """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (module doc).
 
@@ -104,7 +124,7 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     wx, wy, wz = s.vix - s.vjx, s.viy - s.vjy, ci.climb - cj.climb     # W = v_i - v_j
     d2 = s.dx * s.dx + s.dy * s.dy + s.dz * s.dz
     d = jnp.sqrt(d2)
-    same_rate = ci.turn == cj.turn
+    same_rate = (ci.turn == cj.turn) & _circles(c)
     w_xy = jnp.sqrt(wx * wx + wy * wy)
     accel = jnp.where(same_rate, jnp.abs(ci.turn) * w_xy, ci.accel + cj.accel)
     # second order (currently inside: its upper root) and first order
@@ -113,9 +133,9 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     h1 = safe_div(L - d, ci.speed3 + cj.speed3, jnp.inf)
     step = jnp.maximum(h1, h2)
 
-    # anchors: a = p + J v / omega (the centre) for arcs, a = p for straight
-    oix, oiy = -s.viy * ci.inv_turn, s.vix * ci.inv_turn
-    ojx, ojy = -s.vjy * cj.inv_turn, s.vjx * cj.inv_turn
+    # anchors: a = p + o, o = J v / omega (to the centre) for arcs, 0 for straight, c - p
+    # for ellipses
+    oix, oiy, ojx, ojy = anchors(s, c)
     # same rate: the relative offset straight from W, without cancelling two large offsets
     # (turn radii of 1e12 m in float32)
     orx = jnp.where(same_rate, -wy * ci.inv_turn, oix - ojx)
@@ -149,8 +169,7 @@ def arc_bound(s: State, c: Pair, L):
     """The arc/disc bound alone (0 where it does not apply): each UAV followed exactly on
     its circle, the other's disc of radius R around its centre (module doc)."""
     ci, cj = c.i, c.j
-    oix, oiy = -s.viy * ci.inv_turn, s.vix * ci.inv_turn
-    ojx, ojy = -s.vjy * cj.inv_turn, s.vjx * cj.inv_turn
+    oix, oiy, ojx, ojy = anchors(s, c)
     ex, ey = s.dx + oix - ojx, s.dy + oiy - ojy          # e = c_i - c_j
     lxy2 = L * L - s.dz * s.dz
     lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
@@ -159,7 +178,7 @@ def arc_bound(s: State, c: Pair, L):
                         _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri))
     # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
     both = ((ci.turn != 0) & (cj.turn != 0) & (ci.climb == cj.climb) & (lxy2 > 0)
-            & (ri < 10 * L) & (rj < 10 * L))
+            & (ri < 10 * L) & (rj < 10 * L) & _circles(c))
     return jnp.where(both, h_arc, 0.0)
 
 

@@ -7,6 +7,14 @@ operation (XLA gathers a column of F values for about the price of one value), w
 per-UAV quantities the bounds need (1/omega, 2V/omega, V/|omega|, ...) computed once
 per UAV instead of once per step. The motion itself is
 :func:`llt_jax.motion.displacement_velocity`, the one place it is written.
+
+**Ellipses.** A swarm with elliptical orbits gets :data:`~llt_jax.ellipse.ORBIT_ROWS` + K
+more rows (:func:`llt_jax.ellipse.orbit_rows`: the offset to the centre, the axes, the
+arc angle and its rate, the series). Its lanes then evaluate both motions and keep the
+one each UAV flies (under ``vmap`` a branch would run both anyway); the state also
+carries each UAV's offset to its *anchor* (the centre of its circle or ellipse, itself
+when straight), which the bounds use. A swarm without ellipses runs the same code
+without those rows and fields.
 """
 
 from __future__ import annotations
@@ -15,10 +23,11 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from ..ellipse import ORBIT_ROWS, orbit_point
 from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
-__all__ = ["Uav", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
+__all__ = ["Uav", "Orbit", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
            "pair_from_kinematics",
            "State", "state_at", "initial_state", "distance_rate"]
 
@@ -42,6 +51,33 @@ class Uav(NamedTuple):
     accel: jnp.ndarray      # V |omega|, m/s^2
 
 
+class Orbit(NamedTuple):
+    """Per-UAV constants of the ellipse motion (rows of :func:`llt_jax.ellipse.orbit_rows`)."""
+
+    on: jnp.ndarray       # 1 on an ellipse, 0 on an arc or straight
+    ox: jnp.ndarray       # c - p at t = 0, m
+    oy: jnp.ndarray
+    ux: jnp.ndarray       # unit major axis
+    uy: jnp.ndarray
+    a: jnp.ndarray        # m
+    b: jnp.ndarray
+    sigma0: jnp.ndarray   # arc angle at t = 0, rad
+    rate: jnp.ndarray     # d sigma / dt, rad/s (its sign is the direction)
+    coefficients: jnp.ndarray   # (K, ...) the series of E(sigma)
+
+
+_UAV_ROWS = len(Uav._fields)
+
+
+def _split(columns):
+    """(Uav, Orbit or None) from table columns (F, ...)."""
+    uav = Uav(*columns[:_UAV_ROWS])
+    if columns.shape[0] == _UAV_ROWS:
+        return uav, None
+    rest = columns[_UAV_ROWS:]
+    return uav, Orbit(*rest[:ORBIT_ROWS], rest[ORBIT_ROWS:])
+
+
 def uav_rows(x, y, z, hx, hy, speed, turn, climb, rng) -> Uav:
     """:class:`Uav` with the derived quantities filled in (elementwise)."""
     inv = safe_div(1.0, turn, 0.0)
@@ -52,11 +88,21 @@ def uav_rows(x, y, z, hx, hy, speed, turn, climb, rng) -> Uav:
                speed * jnp.abs(turn))
 
 
-def uav_table(kin: Kinematics, ranges):
-    """(F, N) table of :class:`Uav` rows from the kinematics and the (N,) ranges."""
+def uav_table(kin: Kinematics, ranges, orbits=None):
+    """(F, N) table of :class:`Uav` rows from the kinematics and the (N,) ranges, and the
+    ellipse rows ``orbits`` ((9 + K, N), :func:`llt_jax.ellipse.orbit_rows`) below them
+    when given: an ellipse UAV's radius row is then its semi-major axis (it never leaves
+    the disc of radius a about its centre) and its acceleration bound V^2 a / b^2."""
     p, h = kin.position, kin.direction
-    return jnp.stack(uav_rows(p[:, 0], p[:, 1], p[:, 2], h[:, 0], h[:, 1], kin.speed,
-                              kin.curvature * kin.speed, kin.climb_rate, ranges))
+    u = uav_rows(p[:, 0], p[:, 1], p[:, 2], h[:, 0], h[:, 1], kin.speed,
+                 kin.curvature * kin.speed, kin.climb_rate, ranges)
+    if orbits is None:
+        return jnp.stack(u)
+    o = Orbit(*orbits[:ORBIT_ROWS], orbits[ORBIT_ROWS:])
+    on = o.on > 0
+    u = u._replace(radius=jnp.where(on, o.a, u.radius),
+                   accel=jnp.where(on, u.speed * u.speed * o.a / (o.b * o.b), u.accel))
+    return jnp.concatenate([jnp.stack(u), orbits])
 
 
 class Pair(NamedTuple):
@@ -69,11 +115,13 @@ class Pair(NamedTuple):
     j: Uav
     r: jnp.ndarray        # range r_ij = min(r_i, r_j), m
     horizon: jnp.ndarray  # s
+    oi: Orbit | None = None   # ellipse constants (swarms with ellipses only)
+    oj: Orbit | None = None
 
 
-def _pair(ui: Uav, uj: Uav, r, horizon) -> Pair:
+def _pair(ui: Uav, uj: Uav, r, horizon, oi=None, oj=None) -> Pair:
     return Pair(ui.x - uj.x, ui.y - uj.y, ui.z - uj.z, ui, uj, r,
-                jnp.broadcast_to(horizon, jnp.shape(ui.x)))
+                jnp.broadcast_to(horizon, jnp.shape(ui.x)), oi, oj)
 
 
 def pair_of(table, i, j, horizon) -> Pair:
@@ -85,8 +133,8 @@ def pair_of(table, i, j, horizon) -> Pair:
 def pair_from_columns(ti, tj, horizon) -> Pair:
     """The pairs whose UAVs' table columns are ``ti``, ``tj`` (F, P) (gathered once; a
     solver loop builds the pair from them inside its step, where the row slices fuse)."""
-    ui, uj = Uav(*ti), Uav(*tj)
-    return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon)
+    (ui, oi), (uj, oj) = _split(ti), _split(tj)
+    return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon, oi, oj)
 
 
 def pair_from_kinematics(ki: Kinematics, kj: Kinematics, r=jnp.inf, horizon=jnp.inf,
@@ -102,7 +150,9 @@ def pair_from_kinematics(ki: Kinematics, kj: Kinematics, r=jnp.inf, horizon=jnp.
 
 
 class State(NamedTuple):
-    """Relative position D = p_i - p_j and the horizontal velocities at one time."""
+    """Relative position D = p_i - p_j and the horizontal velocities at one time; with
+    ellipses also each UAV's offset to its anchor (None: the bounds derive it from the
+    velocity, J v / omega)."""
 
     dx: jnp.ndarray
     dy: jnp.ndarray
@@ -111,22 +161,55 @@ class State(NamedTuple):
     viy: jnp.ndarray
     vjx: jnp.ndarray
     vjy: jnp.ndarray
+    oix: jnp.ndarray | None = None
+    oiy: jnp.ndarray | None = None
+    ojx: jnp.ndarray | None = None
+    ojy: jnp.ndarray | None = None
+
+
+def circle_anchor(u: Uav, vx, vy):
+    """Offset from a UAV to the centre of its circle, J v / omega (0 when straight)."""
+    return -vy * u.inv_turn, vx * u.inv_turn
+
+
+def _move(u: Uav, o: Orbit | None, t):
+    """Displacement since t = 0, velocity and (with ellipses) the anchor offset at t."""
+    dx, dy, vx, vy = displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
+    if o is None:
+        return dx, dy, vx, vy, None, None
+    rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
+                                    o.uy, axis=0)
+    gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
+    cx, cy = circle_anchor(u, vx, vy)
+    on = o.on > 0
+    pick = lambda e, c: jnp.where(on, e, c)   # noqa: E731
+    return (pick(o.ox + rx, dx), pick(o.oy + ry, dy), pick(gain * tx, vx), pick(gain * ty, vy),
+            pick(-rx, cx), pick(-ry, cy))
 
 
 def state_at(c: Pair, t) -> State:
-    """The pair's state at t (two motion evaluations, one sincos each)."""
-    def move(u):
-        return displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
-    ix, iy, vix, viy = move(c.i)
-    jx, jy, vjx, vjy = move(c.j)
+    """The pair's state at t (two motion evaluations, one sincos each; two more each with
+    ellipses)."""
+    ix, iy, vix, viy, oix, oiy = _move(c.i, c.oi, t)
+    jx, jy, vjx, vjy, ojx, ojy = _move(c.j, c.oj, t)
     return State(c.dx + (ix - jx), c.dy + (iy - jy), c.dz + t * (c.i.climb - c.j.climb),
-                 vix, viy, vjx, vjy)
+                 vix, viy, vjx, vjy, oix, oiy, ojx, ojy)
 
 
 def initial_state(c: Pair) -> State:
     """The state at t = 0, read off the constants (no evaluation)."""
-    return State(c.dx, c.dy, c.dz, c.i.speed * c.i.hx, c.i.speed * c.i.hy,
-                 c.j.speed * c.j.hx, c.j.speed * c.j.hy)
+    vix, viy = c.i.speed * c.i.hx, c.i.speed * c.i.hy
+    vjx, vjy = c.j.speed * c.j.hx, c.j.speed * c.j.hy
+    if c.oi is None:
+        return State(c.dx, c.dy, c.dz, vix, viy, vjx, vjy)
+
+    def anchor(u, o, vx, vy):
+        cx, cy = circle_anchor(u, vx, vy)
+        on = o.on > 0
+        return jnp.where(on, o.ox, cx), jnp.where(on, o.oy, cy)
+
+    return State(c.dx, c.dy, c.dz, vix, viy, vjx, vjy, *anchor(c.i, c.oi, vix, viy),
+                 *anchor(c.j, c.oj, vjx, vjy))
 
 
 def distance_rate(s: State, c: Pair):

@@ -112,7 +112,7 @@ def _rows(fn, m: int, *arrays) -> Swarm:
         parts.append([np.asarray(f, np.float64)[:b - a] for f in out])
     if not parts:
         return Swarm(np.zeros((0, 3)), *[np.zeros(0)] * 4)
-    return Swarm(*[np.concatenate(f) for f in zip(*parts)])
+    return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
 
 
 def _segments_at(start: np.ndarray, ticks: np.ndarray):
@@ -215,7 +215,8 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
     t = np.asarray(t, np.float64)
     m = i.size
     both = _rows(lambda u, tt: states_at(plan, u, tt), 2 * m, np.r_[i, j], np.r_[t, t])
-    a, b = Swarm(*[f[:m] for f in both]), Swarm(*[f[m:] for f in both])
+    a, b = (jax.tree_util.tree_map(lambda f, s=s: f[s], both) for s in (slice(None, m),
+                                                                          slice(m, None)))
     if policy == "llt":
         life = solve_states(a, b, ranges[i], ranges[j], np.full(m, horizon), tol=tol)
     else:
