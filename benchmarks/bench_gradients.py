@@ -68,7 +68,7 @@ def main(argv=None) -> None:
 
     swarm = standard_swarm(args.n, key=args.seed, comm_range=RANGE)
     rng = np.random.default_rng(1)
-    direction = Swarm(*[jnp.asarray(rng.normal(size=np.shape(f))) for f in swarm])
+    direction = jax.tree_util.tree_map(lambda f: jnp.asarray(rng.normal(size=np.shape(f))), swarm)
     grad = jax.grad(total_finite)
 
     calls = {

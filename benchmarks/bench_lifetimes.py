@@ -62,7 +62,7 @@ def errors(got, want):
 
 def run(n, repeats, taylor_sample, ref_sample, seed=0):
     swarm = standard_swarm(n, key=seed)
-    fields = [np.asarray(f) for f in swarm]
+    fields = [np.asarray(f) for f in swarm[:5]]
     llt, evals = lifetime_matrix(swarm, RANGE, HORIZON, return_evaluations=True)
     llt, evals = np.asarray(llt), np.asarray(evals)
     i, j = np.nonzero(np.triu(llt > 0, 1))

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from .keys import uniforms
-from .swarm import Swarm
+from .keys import as_key, uniforms
+from .swarm import EllipseAxes, Swarm
 
 __all__ = ["standard_swarm", "area_side"]
 
@@ -21,13 +21,18 @@ def area_side(n: int, comm_range: float = 800.0, neighbours: float = 10.0) -> fl
 def standard_swarm(n: int, key=0, comm_range: float = 800.0,
                    neighbours: float = 10.0, straight_fraction: float = 1 / 3,
                    speed=(10.0, 40.0), radius=(50.0, 600.0), altitude=(100.0, 300.0),
-                   climb_rate: float = 0.0) -> Swarm:
+                   climb_rate: float = 0.0, ellipse_fraction: float = 0.0,
+                   axis_ratio=(0.4, 0.9)) -> Swarm:
     """Random swarm: uniform over a square sized for ``neighbours`` mean neighbours.
 
     Speeds uniform in ``speed`` m/s, turn radii uniform in ``radius`` m, altitudes
     uniform in ``altitude`` m, a ``straight_fraction`` flying straight and the
     rest turning CW or CCW with equal odds; headings uniform. With ``climb_rate``
-    > 0 each UAV climbs at a rate uniform in [-climb_rate, climb_rate] m/s.
+    > 0 each UAV climbs at a rate uniform in [-climb_rate, climb_rate] m/s. With
+    ``ellipse_fraction`` > 0 that fraction of the UAVs (taken from the turning ones) flies
+    ellipses instead of circles: semi-major axis the drawn radius, b / a uniform in
+    ``axis_ratio``, major axis uniform in direction, each UAV where its position and
+    heading put it (the swarm is otherwise the same as with ``ellipse_fraction`` = 0).
     ``key``: a ``jax.random`` key or an int seed; the same key gives the same swarm in
     float32 and float64 (only the final arrays take the session's precision).
     """
@@ -45,4 +50,20 @@ def standard_swarm(n: int, key=0, comm_range: float = 800.0,
     curvature = np.where(straight, 0.0, direction / r)
     heading = between((-math.pi, math.pi), u[7])
     climb = between((-climb_rate, climb_rate), u[8]) if climb_rate > 0 else np.zeros(n)
-    return Swarm.create(position, heading, v, curvature, climb)
+    if not ellipse_fraction > 0:
+        return Swarm.create(position, heading, v, curvature, climb)
+    if straight_fraction + ellipse_fraction > 1:
+        raise ValueError(f"ellipse_fraction: expected <= 1 - straight_fraction = "
+                         f"{1 - straight_fraction:g}, got {ellipse_fraction:g}")
+    import jax
+
+    w = uniforms(jax.random.fold_in(as_key(key), 1), (2, n))
+    on = (u[5] >= straight_fraction) & (u[5] < straight_fraction + ellipse_fraction)
+    a = np.where(on, r, 0.0)
+    b = a * between(axis_ratio, w[0])
+    psi = between((-math.pi, math.pi), w[1])
+    # the ellipse's curvature at the UAV: d a b / w^3, w = |dp/dE| where the tangent is h
+    hl = heading - psi
+    speed_e = np.hypot(np.cos(hl) / np.where(on, a, 1.0), np.sin(hl) / np.where(on, b, 1.0))
+    curvature = np.where(on, direction * a * b * speed_e ** 3, curvature)
+    return Swarm.create(position, heading, v, curvature, climb, EllipseAxes(a, b, psi))

@@ -39,8 +39,8 @@ from .numerics import wrap_angle
 if TYPE_CHECKING:
     import jax
 
-__all__ = ["Swarm", "EllipseAxes", "STATES", "parse_state", "validate_swarm", "check_swarm", "hello_fields",
-           "float_dtype", "check_finite", "FIELDS"]
+__all__ = ["Swarm", "EllipseAxes", "STATES", "parse_state", "validate_swarm", "check_swarm",
+           "hello_fields", "float_dtype", "check_finite", "FIELDS", "AXES"]
 
 #: Movement states of the report's Hello message and their direction sign.
 STATES = {"cw": -1, "clockwise": -1, "ccw": 1, "counterclockwise": 1,

@@ -272,7 +272,8 @@ def test_phase_of_points_on_the_ellipse():
 
 
 def test_nearest_point_distance_against_brute_force():
-    from llt_jax.ellipse_points import nearest_point as _nearest_point   # the distance the on-ellipse check uses
+    # the distance the on-ellipse check uses
+    from llt_jax.ellipse_points import nearest_point as _nearest_point
     rng = np.random.default_rng(1)
     for _ in range(30):
         a = rng.uniform(100, 1000)

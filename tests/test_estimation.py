@@ -6,12 +6,12 @@ chi^2 tests' error rates), LLT degradation with noise, and the ``estimate`` comm
 import argparse
 import math
 
+import jax
 import numpy as np
 import pytest
 from conftest import random_uavs, swarm_of
 
 import reference as ref
-from llt_jax import Swarm
 from llt_jax.cli import estimate as estimate_cli
 from llt_jax.ground_truth import solve_states
 from llt_jax.estimation import chi2_quantile, estimate_swarm, fit_swarm
@@ -94,7 +94,7 @@ def test_llt_degrades_with_gps_noise():
     r = np.full(pi.size, 800.0)
 
     def llt(s):   # the engine on pairs of rows, through one compiled fixed-size kernel
-        rows = lambda idx: Swarm(*[np.asarray(f)[idx] for f in s])   # noqa: E731
+        rows = lambda idx: jax.tree_util.tree_map(lambda f: np.asarray(f)[idx], s)   # noqa: E731
         return solve_states(rows(pi), rows(pj), r, r, np.full(pi.size, 3600.0))
 
     want = llt(true)
@@ -269,7 +269,7 @@ def test_straight_flights_stay_straight_at_1cm():
     r = np.full(pi.size, 800.0)
 
     def llt(s):
-        rows = lambda idx: Swarm(*[np.asarray(f)[idx] for f in s])   # noqa: E731
+        rows = lambda idx: jax.tree_util.tree_map(lambda f: np.asarray(f)[idx], s)   # noqa: E731
         return solve_states(rows(pi), rows(pj), r, r, np.full(pi.size, 3600.0))
 
     want, got, got3 = llt(true), llt(fit.swarm), llt(three)

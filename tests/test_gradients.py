@@ -213,7 +213,7 @@ def test_grazing_excursion_against_reference():
     gradient is large and still matches the reference (tol below the depth)."""
     a, b, t_exit = ref.grazing_pair(1e-3, 0.5, R, seed=3)
     s = swarm_of([a, b])
-    one = [Swarm(*[x[k] for x in s]) for k in (0, 1)]
+    one = [jax.tree_util.tree_map(lambda x, k=k: x[k], s) for k in (0, 1)]
     f = lambda a, b, r: pair_lifetime(a, b, r, H, tol=1e-5)
     assert float(f(*one, R)) == pytest.approx(t_exit, abs=1e-6)
     gr = float(jax.grad(f, argnums=(0, 1, 2))(*one, jnp.asarray(R))[2])
@@ -249,7 +249,7 @@ def direction(swarm, rng):
 
 
 def reference_matrix(swarm, r, horizon=None):
-    uavs = ref.from_engine_fields(*[np.asarray(f) for f in swarm])
+    uavs = ref.from_engine_fields(*[np.asarray(f) for f in swarm[:5]])
     n = len(uavs)
     m = np.full((n, n), np.inf)
     for i, j in itertools.combinations(range(n), 2):
@@ -322,7 +322,7 @@ def test_matrix_gradients_forward_reverse_and_special_pairs():
             along = along + np.sum(term.reshape(len(i), -1), -1)
     np.testing.assert_allclose(along, fd[i, j], rtol=1e-5, atol=1e-6)
     k = int(np.argmax(np.isfinite(np.asarray(g.lifetime))))
-    one = lambda s, n: Swarm(*[f[n] for f in s])
+    one = lambda s, n: jax.tree_util.tree_map(lambda f: f[n], s)
     ga, gb, gr = GRAD(one(swarm, i[k]), one(swarm, j[k]), jnp.asarray(R))
     for x, y in zip((*ga, *gb, gr), (*one(g.a, k), *one(g.b, k), g.comm_range[k])):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-15)

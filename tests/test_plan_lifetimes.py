@@ -223,7 +223,7 @@ def test_recomputation_with_no_later_change_is_the_ground_truth(plan):
     for row in np.flatnonzero(first & (preds.changes >= 2))[:4]:
         (i, j), t = links.pairs[preds.link[row]], preds.time[row]
         s = plan_state(run, t, np.array([i, j]))
-        a, b = ref.from_engine_fields(*[np.asarray(f) for f in s])
+        a, b = ref.from_engine_fields(*[np.asarray(f) for f in s[:5]])
         assert abs(t + ref.first_break(a, b, R, 3600.0) - preds.predicted[row]) < 1e-6
     no_change = preds.changes[first] == 0
     assert np.max(np.abs(preds.error[first][no_change])) < 1e-9

@@ -234,7 +234,7 @@ def test_spatial_split_solves_every_pair_exactly_once():
     seen = {}
     for k in range(2):
         local, own = spatial_split(pos, ranges, 2, k)
-        part = Swarm(*[np.asarray(f)[local] for f in swarm])
+        part = jax.tree_util.tree_map(lambda f: np.asarray(f)[local], swarm)
         p, v = (np.asarray(a) for a in owned_links(part, R, H, jnp.asarray(own)))
         for (a, b), x in zip(local[p].tolist(), v):
             assert (a, b) not in seen

@@ -1,12 +1,16 @@
 """Swarm CSV: one row per UAV in the report's Hello fields, with its id and range.
 
-Header ``id,x,y,z,state,cx,cy,radius,speed,heading_deg[,climb_rate][,range]``, columns
-in any order. Units: m, m/s, degrees for the heading. ``cx,cy,radius`` may be empty on
-straight rows, ``heading_deg`` on arcs; ``climb_rate`` (m/s) is optional (default 0);
-``range`` (m), when present, is every UAV's own transmission range (a pair's range is
-the smaller of the two). Ids are free text, unique. Any other column is an error that
-names it and the closest known name (a misspelt ``climb_rte`` must not quietly become a
-climb rate of 0).
+Header ``id,x,y,z,state,cx,cy,radius,speed,heading_deg[,climb_rate][,range]
+[,semi_minor][,orientation_deg]``, columns in any order. Units: m, m/s, degrees for the
+heading. ``cx,cy,radius`` may be empty on straight rows, ``heading_deg`` on arcs;
+``climb_rate`` (m/s) is optional (default 0); ``range`` (m), when present, is every UAV's
+own transmission range (a pair's range is the smaller of the two). Ellipses: a turning
+row with ``semi_minor`` (m) below ``radius`` flies the ellipse of semi-major axis
+``radius`` and semi-minor axis ``semi_minor`` about ``cx,cy`` at constant ground speed,
+its major axis ``orientation_deg`` degrees CCW from +x (default 0); its position must lie
+on that ellipse. ``semi_minor`` empty or equal to ``radius`` is the circle. Ids are
+free text, unique. Any other column is an error that names it and the closest known name
+(a misspelt ``climb_rte`` must not quietly become a climb rate of 0).
 
 Reading is two steps so the command line can reject a bad file before it imports JAX:
 :func:`parse_swarm_csv` (NumPy only, every check) and :func:`read_swarm_file` (that plus
@@ -31,7 +35,7 @@ __all__ = ["SwarmFile", "parse_swarm_csv", "as_jax", "read_swarm_file", "read_sw
            "write_swarm", "is_swarm_csv", "check_ids", "SWARM_COLUMNS"]
 
 SWARM_COLUMNS = ("id", "x", "y", "z", "state", "cx", "cy", "radius", "speed",
-                 "heading_deg", "climb_rate", "range")
+                 "heading_deg", "climb_rate", "range", "semi_minor", "orientation_deg")
 _REQUIRED = SWARM_COLUMNS[:10]
 
 
@@ -97,6 +101,7 @@ def parse_swarm_csv(path) -> SwarmFile:
     position, center = np.zeros((n, 3)), np.full((n, 2), np.nan)
     radius, heading = np.full(n, np.nan), np.full(n, np.nan)
     speed, climb, ranges = np.zeros(n), np.zeros(n), np.zeros(n)
+    minor, axis = np.full(n, np.nan), np.zeros(n)
     state = np.zeros(n, int)
     for k, (line_no, row) in enumerate(table):
         try:
@@ -114,10 +119,19 @@ def parse_swarm_csv(path) -> SwarmFile:
         if state[k] != 0:
             center[k] = [number(row, line_no, "cx"), number(row, line_no, "cy")]
             radius[k] = positive(row, line_no, "radius")
+            minor[k] = number(row, line_no, "semi_minor", required=False)
+            if not math.isnan(minor[k]) and not 0 < minor[k] <= radius[k]:
+                raise ValueError(f"{path}: line {line_no}: column semi_minor: expected "
+                                 f"0 < semi_minor <= radius = {radius[k]:g} m (empty: a "
+                                 f"circle), got {minor[k]:g}")
+            axis[k] = math.radians(number(row, line_no, "orientation_deg", required=False,
+                                          default=0.0))
         else:
             heading[k] = math.radians(number(row, line_no, "heading_deg"))
     try:
-        fields = hello_fields(position, state, center, radius, speed, heading, climb)
+        fields = hello_fields(position, state, center, radius, speed, heading, climb,
+                              semi_minor=minor if "semi_minor" in col else None,
+                              orientation=axis)
     except ValueError as e:   # name the line and id of the UAV the check refers to
         msg = str(e)
         for k, line_no in enumerate(lines):
@@ -130,7 +144,8 @@ def parse_swarm_csv(path) -> SwarmFile:
 
 def as_jax(parsed: SwarmFile) -> SwarmFile:
     """The same file with its swarm as JAX arrays (JAX's default float; imports JAX)."""
-    return parsed._replace(swarm=Swarm.create(**parsed.swarm._asdict()))
+    fields = parsed.swarm._asdict()
+    return parsed._replace(swarm=Swarm.create(**fields))
 
 
 def read_swarm_file(path) -> SwarmFile:
@@ -175,6 +190,9 @@ def check_ids(ids, n: int, name: str = "ids") -> tuple:
 def write_swarm(swarm: Swarm, path, *, ids=None, comm_range=None) -> None:
     """Write a swarm as CSV in the Hello form (centre and radius for arcs), atomically.
 
+    UAVs on ellipses get their centre, ``radius`` = the semi-major axis, ``semi_minor``
+    and ``orientation_deg`` (columns written only when the swarm has ellipses).
+
     Args:
       swarm: the :class:`Swarm` (JAX or NumPy fields).
       path: the output file.
@@ -188,11 +206,17 @@ def write_swarm(swarm: Swarm, path, *, ids=None, comm_range=None) -> None:
         folder.
     """
     fields = {name: np.asarray(value, float) for name, value in zip(FIELDS, swarm)}
-    validate_swarm(fields)
+    axes = None if swarm.ellipse is None else tuple(np.asarray(a, float) for a in swarm.ellipse)
+    validate_swarm(dict(fields, ellipse=axes))
     pos, head, kappa = fields["position"], fields["heading"], fields["curvature"]
     n = pos.shape[0]
     ids = check_ids(range(n) if ids is None else ids, n)
-    columns = SWARM_COLUMNS if comm_range is not None else SWARM_COLUMNS[:-1]
+    columns = SWARM_COLUMNS[:11] + (("range",) if comm_range is not None else ())
+    on = np.zeros(n, bool)
+    if axes is not None:
+        on = axes[0] > 0
+        columns += ("semi_minor", "orientation_deg")
+        centers = _ellipse_centers(swarm)
     if comm_range is not None:
         ranges = np.broadcast_to(np.asarray(comm_range, float), (n,))
         bad = np.flatnonzero(~(np.isfinite(ranges) & (ranges > 0)))
@@ -203,7 +227,13 @@ def write_swarm(swarm: Swarm, path, *, ids=None, comm_range=None) -> None:
     w = csv.writer(out, lineterminator="\n")
     w.writerow(columns)
     for k in range(n):
-        if kappa[k] != 0:
+        extra = []
+        if on[k]:
+            arc = ["ccw" if kappa[k] > 0 else "cw", _num(centers[k, 0]), _num(centers[k, 1]),
+                   _num(axes[0][k])]
+            hdeg = ""
+            extra = [_num(axes[1][k]), _num(math.degrees(axes[2][k]))]
+        elif kappa[k] != 0:
             cx = pos[k, 0] - math.sin(head[k]) / kappa[k]
             cy = pos[k, 1] + math.cos(head[k]) / kappa[k]
             arc = ["ccw" if kappa[k] > 0 else "cw", _num(cx), _num(cy), _num(1 / abs(kappa[k]))]
@@ -213,8 +243,18 @@ def write_swarm(swarm: Swarm, path, *, ids=None, comm_range=None) -> None:
             hdeg = _num(math.degrees(head[k]))
         row = [ids[k], *map(_num, pos[k]), *arc, _num(fields["speed"][k]), hdeg,
                _num(fields["climb_rate"][k])]
-        w.writerow(row + [_num(ranges[k])] if comm_range is not None else row)
+        row += [_num(ranges[k])] if comm_range is not None else []
+        if axes is not None:
+            row += extra or ["", ""]
+        w.writerow(row)
     atomic_write(path, out.getvalue().encode())
+
+
+def _ellipse_centers(swarm) -> np.ndarray:
+    """(N, 2) centres of the ellipse rows (imports JAX: only swarms with ellipses)."""
+    from ..ellipse import swarm_orbits
+
+    return np.asarray(swarm_orbits(swarm).center, float)
 
 
 def _num(x) -> str:
