@@ -10,7 +10,13 @@ the linked pairs at 1.0 s and 0.1 s; (b) the report's method (12 Taylor terms
 the float64 engine, itself spot-checked against the independent dense-sampling
 reference (tests/reference.py) on a sample of pairs.
 
-    python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--save [--json PATH]]
+Mixed swarm: the same standard swarm with a third of the UAVs on ellipses (b/a
+uniform in 0.4-0.9, semi-major axis the drawn radius), timed beside the circular one
+in the same run: seconds, Fourier terms K, distance evaluations per pair by pair class
+(circle/straight-only, one ellipse, two ellipses), and the cost ratio.
+
+    python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--mixed-sizes 1000]
+                                         [--save [--json PATH]]
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ import baselines  # noqa: E402
 import reference  # noqa: E402
 
 from llt_jax import lifetime_matrix  # noqa: E402
+from llt_jax.ellipse import swarm_terms  # noqa: E402
 from llt_jax.scenarios import standard_swarm  # noqa: E402
 
 RANGE, HORIZON = 800.0, 3600.0
@@ -106,6 +113,50 @@ def run(n, repeats, taylor_sample, ref_sample, seed=0):
                                          median_err=ref_err[1], inf_mismatch=ref_err[2]))
 
 
+def evaluation_stats(e):
+    return dict(pairs=int(e.size), mean=float(e.mean()) if e.size else 0.0,
+                p99=float(np.percentile(e, 99)) if e.size else 0.0,
+                max=int(e.max()) if e.size else 0)
+
+
+def mixed(n, repeats, seed=0):
+    """The circular standard swarm and the same swarm with a third on ellipses."""
+    out = {}
+    for name, frac in (("circular", 0.0), ("mixed", 1 / 3)):
+        swarm = standard_swarm(n, key=seed, ellipse_fraction=frac)
+        llt, evals = (np.asarray(a) for a in lifetime_matrix(swarm, RANGE, HORIZON,
+                                                             return_evaluations=True))
+        engine = lambda: lifetime_matrix(swarm, RANGE, HORIZON).block_until_ready()  # noqa: E731
+        engine()
+        linked = np.triu(llt > 0, 1)
+        row = dict(seconds=best_time(engine, repeats), linked_pairs=int(linked.sum()))
+        on = (np.zeros(n, bool) if swarm.ellipse is None
+              else np.asarray(swarm.ellipse.semi_major) > 0)
+        cls = on[:, None].astype(int) + on[None, :]
+        row["evaluations"] = evaluation_stats(evals[linked])
+        row["by_class"] = {label: evaluation_stats(evals[linked & (cls == k)])
+                           for k, label in enumerate(("no ellipse", "one ellipse",
+                                                      "two ellipses"))}
+        row["terms"] = swarm_terms(swarm) if swarm.ellipse is not None else 0
+        row["ellipses"] = int(on.sum())
+        out[name] = row
+    out["ratio"] = out["mixed"]["seconds"] / out["circular"]["seconds"]
+    out["n"] = n
+    return out
+
+
+def print_mixed(res):
+    print(f"\nN = {res['n']}, mixed swarm ({res['mixed']['ellipses']} on ellipses, K = "
+          f"{res['mixed']['terms']} Fourier terms) vs circular:")
+    for name in ("circular", "mixed"):
+        r = res[name]
+        parts = ", ".join(f"{k} {v['pairs']} pairs mean {v['mean']:.1f} max {v['max']}"
+                          for k, v in r["by_class"].items() if v["pairs"])
+        print(f"  {name:9s} {r['seconds']:8.4f} s  evaluations per pair mean "
+              f"{r['evaluations']['mean']:.1f}, p99 {r['evaluations']['p99']:.0f} ({parts})")
+    print(f"  mixed / circular: {res['ratio']:.2f}x (target <= 2x)")
+
+
 def print_table(res):
     base = res["rows"][0]
     print(f"\nN = {res['n']}: {res['linked_pairs']} linked pairs; distance evaluations per pair "
@@ -133,6 +184,7 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--taylor-sample", type=int, default=200)
     p.add_argument("--ref-sample", type=int, default=10)
+    p.add_argument("--mixed-sizes", type=int, nargs="*", default=[1000])
     p.add_argument("--json", default=str(HERE / "results" / "lifetimes.json"))
     p.add_argument("--save", action="store_true",
                    help="write the JSON result to --json (default: print only, keep the "
@@ -141,6 +193,9 @@ def main(argv=None):
     results = [run(n, args.repeats, args.taylor_sample, args.ref_sample) for n in args.sizes]
     for res in results:
         print_table(res)
+    mixed_results = [mixed(n, args.repeats) for n in args.mixed_sizes]
+    for res in mixed_results:
+        print_mixed(res)
     meta = dict(machine=platform.machine(), processor=platform.processor(),
                 cpus=os.cpu_count(), jax=jax.__version__, backend=jax.default_backend(),
                 precision="float64", range_m=RANGE, horizon_s=HORIZON)
@@ -148,7 +203,7 @@ def main(argv=None):
     if not args.save:
         print(f"\nnot saved (--save writes {out})")
         return
-    print(f"\nwrote {save_json(out, dict(meta=meta, results=results))}")
+    print(f"\nwrote {save_json(out, dict(meta=meta, results=results, mixed=mixed_results))}")
 
 
 if __name__ == "__main__":

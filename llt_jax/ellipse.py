@@ -104,6 +104,7 @@ ELLIPSE_FIELDS = ("center", "altitude", "semi_major", "semi_minor", "orientation
 
 _AGM_STEPS = 10      # quadratic convergence: exact to rounding for b/a >= 1e-12
 _RIEMANN = 4096      # intervals of the lower Riemann sum for eta
+_UNROLLED = 128      # sine series up to this many terms are written out (fused)
 
 
 class Ellipse(NamedTuple):
@@ -345,24 +346,29 @@ def sine_series(coefficients, x, axis: int = -1):
     One sin and one cos of x and K steps b_k = c_k + 2 cos(x) b_(k+1) - b_(k+2); the sum
     is b_1 sin x. The terms run along ``axis`` of ``coefficients`` (the last by default:
     (..., K); the solver's lanes hold them as (K, lanes), ``axis=0``); the rest
-    broadcasts against ``x``.
+    broadcasts against ``x``. Up to :data:`_UNROLLED` terms the recurrence is written out
+    (one elementwise expression XLA fuses into a single loop), beyond it a ``scan``.
     """
     x = jnp.asarray(x)
-    coefficients = jnp.moveaxis(coefficients, axis, -1)
-    k_terms = coefficients.shape[-1]
-    shape = jnp.broadcast_shapes(x.shape, coefficients.shape[:-1])
+    coefficients = jnp.moveaxis(coefficients, axis, 0)
+    k_terms = coefficients.shape[0]
+    shape = jnp.broadcast_shapes(x.shape, coefficients.shape[1:])
+    zero = jnp.zeros(shape, jnp.result_type(x, coefficients))
     if k_terms == 0:
-        return jnp.zeros(shape, jnp.result_type(x, coefficients))
+        return zero
     sin_x, cos_x = sincos(x)
     two_cos = 2.0 * cos_x
-    zero = jnp.zeros(shape, jnp.result_type(x, coefficients))
+    if k_terms <= _UNROLLED:
+        b1, b2 = zero, zero
+        for k in range(k_terms - 1, -1, -1):
+            b1, b2 = coefficients[k] + two_cos * b1 - b2, b1
+        return b1 * sin_x
 
     def step(carry, ck):
         b1, b2 = carry
         return (ck + two_cos * b1 - b2, b1), None
 
-    (b1, _), _ = jax.lax.scan(step, (zero, zero), jnp.moveaxis(coefficients, -1, 0)[::-1],
-                              unroll=min(k_terms, 8))
+    (b1, _), _ = jax.lax.scan(step, (zero, zero), coefficients[::-1], unroll=8)
     return b1 * sin_x
 
 
@@ -388,12 +394,19 @@ def _series(e: Ellipse, terms: int, grid: int) -> EllipseSeries:
     half = jnp.concatenate([pad, -0.5j * grid * forward, pad], -1)    # irfft: sum d_n sin 2nE
     sigma = ee + jnp.fft.irfft(half, n=grid, axis=-1)                 # sigma(E_j)
 
-    def coefficient(k):   # trapezoidal rule for c_k = 1/(pi k) int_0^pi cos(2 k sigma) dE
-        return jnp.mean(jnp.cos(2.0 * k * sigma), axis=-1) / k
+    # trapezoidal rule for c_k = 1/(pi k) int_0^pi cos(2 k sigma) dE, with cos(2 k sigma)
+    # by the Chebyshev recurrence (one cos per grid point instead of K; rounding grows
+    # like k eps)
+    cos2 = jnp.cos(2.0 * sigma)
+
+    def chebyshev(carry, _):
+        prev, cur = carry                                   # cos(2(k-1) sigma), cos(2k sigma)
+        return (cur, 2.0 * cos2 * cur - prev), jnp.mean(cur, axis=-1)
 
     if terms:
         ks = jnp.arange(1, terms + 1, dtype=dtype)
-        coeffs = jnp.moveaxis(jax.lax.map(coefficient, ks), 0, -1)
+        _, means = jax.lax.scan(chebyshev, (jnp.ones_like(cos2), cos2), None, length=terms)
+        coeffs = jnp.moveaxis(means, 0, -1) / ks
     else:
         coeffs = jnp.zeros(a.shape + (0,), dtype)
     phase = jnp.asarray(e.phase, dtype)

@@ -110,7 +110,7 @@ def _pair_states(plan: Plan, uav, t, capacity: int) -> Swarm:
     for a, b in chunks(m, capacity):
         s = states_at(plan, jnp.asarray(padded(uav[a:b], capacity, 0)),
                           jnp.asarray(padded(t[a:b], capacity, 0)))
-        parts.append([np.asarray(f)[:b - a] for f in s])
+        parts.append(jax.tree_util.tree_map(lambda f: np.asarray(f)[:b - a], s))
     if not parts:
         dtype = np.asarray(plan.start).dtype
         return Swarm(np.zeros((0, 3), dtype), *[np.zeros(0, dtype)] * 4)

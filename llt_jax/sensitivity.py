@@ -228,7 +228,7 @@ def _noisy(key, swarm: Swarm, sigma: Swarm) -> Swarm:
     """One draw of the swarm with independent Gaussian noise on every field."""
     keys = jax.random.split(key, 5)
     return Swarm(*[jnp.asarray(f) + s * jax.random.normal(k, jnp.shape(f), s.dtype)
-                   for f, s, k in zip(swarm, sigma, keys)])
+                   for f, s, k in zip(swarm[:5], sigma[:5], keys)])
 
 
 @jax.jit
@@ -247,7 +247,7 @@ def _linear_std(g: PairGradients, sigma: Swarm) -> jax.Array:
     var = 0.0
     for side, grad in ((0, g.a), (1, g.b)):
         u = g.pairs[:, side]
-        for f, s in zip(grad, sigma):
+        for f, s in zip(grad[:5], sigma[:5]):
             var = var + jnp.sum(jnp.reshape((s[u] * f) ** 2, (f.shape[0], -1)), -1)
     return jnp.sqrt(var)
 

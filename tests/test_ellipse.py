@@ -10,51 +10,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import optimize, special
+from scipy import optimize
 
 import llt_jax
 from llt_jax import (Ellipse, Swarm, ellipse_coefficients, ellipse_error_bound,
                      ellipse_max_curvature, ellipse_perimeter, ellipse_position_velocity,
                      ellipse_positions, ellipse_state, ellipse_terms)
 from llt_jax.ellipse import ellipse_phase
+from ellipse_reference import ref_perimeter, ref_positions
 
 
 # --------------------------------------------------------------------------- the reference
-
-def ref_arc(a, b, e):
-    """Arc length from the vertex (a, 0), CCW, at eccentric anomaly e (any real)."""
-    m = 1.0 - (b / a) ** 2
-    return a * (special.ellipeinc(e - math.pi / 2, m) + special.ellipe(m))
-
-
-def ref_perimeter(a, b):
-    return 4.0 * a * special.ellipe(1.0 - (b / a) ** 2)
-
-
-def ref_anomaly(a, b, s):
-    """Eccentric anomaly at arc length s: brentq on ellipeinc over one half lap."""
-    half = ref_perimeter(a, b) / 2
-    out = []
-    for si in np.atleast_1d(s):
-        n = math.floor(si / half)
-        rest = si - n * half
-        e = optimize.brentq(lambda x: ref_arc(a, b, x) - rest, -1e-9, math.pi + 1e-9,
-                            xtol=1e-15, rtol=1e-15)
-        out.append(e + n * math.pi)
-    return np.array(out)
-
-
-def ref_positions(o, t):
-    """(T, 3) positions of one orbit dict at times t (float64)."""
-    a, b = o["a"], o["b"]
-    s = ref_arc(a, b, o["phase"]) + o["direction"] * o["speed"] * np.asarray(t, float)
-    e = ref_anomaly(a, b, s)
-    u = np.array([math.cos(o["psi"]), math.sin(o["psi"])])
-    v = np.array([-u[1], u[0]])
-    xy = np.asarray(o["center"]) + np.outer(a * np.cos(e), u) + np.outer(b * np.sin(e), v)
-    z = o["altitude"] + o["climb"] * np.asarray(t, float)
-    return np.column_stack([xy, np.atleast_1d(z)])
-
 
 def orbit(center=(0.0, 0.0), a=1000.0, b=500.0, psi=0.0, direction=1, speed=20.0,
           phase=0.0, altitude=100.0, climb=0.0):

@@ -173,7 +173,7 @@ def test_vmap_jit_and_jvp_agree():
     tangent = jax.tree_util.tree_map(lambda x: jnp.full_like(x, 0.01), stack(a))
     _, dt = jax.vmap(lambda x, y, v: jax.jvp(lambda s: lifetime_fn(s, y, R), (x,), (v,)))(
         stack(a), stack(b), tangent)
-    dots = sum(jnp.sum(0.01 * g.reshape(3, -1), -1) for g in batched[0])
+    dots = sum(jnp.sum(0.01 * g.reshape(3, -1), -1) for g in jax.tree_util.tree_leaves(batched[0]))
     np.testing.assert_allclose(dt, dots, rtol=1e-10)
 
 
@@ -306,7 +306,7 @@ def test_matrix_gradients_forward_reverse_and_special_pairs():
     gs, gr = jax.grad(loss, argnums=(0, 1))(swarm, jnp.asarray(R))
     for leaf in jax.tree_util.tree_leaves((gs, gr)):
         assert np.all(np.isfinite(np.asarray(leaf)))
-    dot = sum(float(jnp.vdot(g, d)) for g, d in zip(gs, v)) + float(gr) * vr
+    dot = sum(float(jnp.vdot(g, d)) for g, d in zip(gs[:5], v[:5])) + float(gr) * vr
     assert abs(dot - np.sum(w * fd)) <= 1e-5 * np.sum(np.abs(w * fd))
     assert dot == pytest.approx(float(np.sum(w * tangent)), rel=1e-10)   # VJP = JVP^T
     # the per-pair helper: finite, and its 15 numbers per pair give the same derivative
@@ -473,7 +473,7 @@ def test_route_gradient_against_reference():
     assert float(value) == pytest.approx(b[src, dst], abs=1e-9)
     assert float(tangent) == pytest.approx(fd, rel=1e-5)
     gs, gr = jax.grad(f, argnums=(0, 1))(swarm, jnp.asarray(R))
-    dot = sum(float(jnp.vdot(g, d)) for g, d in zip(gs, v)) + float(gr) * vr
+    dot = sum(float(jnp.vdot(g, d)) for g, d in zip(gs[:5], v[:5])) + float(gr) * vr
     assert dot == pytest.approx(fd, rel=1e-5)
     # the same through widest_route's (fewest-hop) route
     route, life = widest_route(m, int(src), int(dst))

@@ -66,7 +66,7 @@ def off_track(kind, xy, i):
 def real_segments(plan, i):
     start = np.asarray(plan.start[i])
     k = int(np.sum(np.isfinite(start)))
-    f = {n: np.asarray(v[i, :k]) for n, v in plan.segments._asdict().items()}
+    f = {n: np.asarray(v[i, :k]) for n, v in plan.segments._asdict().items() if v is not None}
     uavs = ref.from_engine_fields(f["position"], f["heading"], f["speed"], f["curvature"],
                                   f["climb_rate"])
     return start[:k], uavs

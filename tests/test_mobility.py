@@ -25,7 +25,7 @@ HUGE = (-1e7, -1e7, 1e7, 1e7)
 def segments(plan):
     """Per UAV, the real segments as (start, end, reference UAV dict) tuples."""
     start = np.asarray(plan.start)
-    f = {k: np.asarray(v) for k, v in plan.segments._asdict().items()}
+    f = {k: np.asarray(v) for k, v in plan.segments._asdict().items() if v is not None}
     out = []
     for i in range(start.shape[0]):
         k_n = int(np.sum(np.isfinite(start[i])))

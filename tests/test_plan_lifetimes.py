@@ -30,7 +30,7 @@ class Piecewise:
     def __init__(self, plan, i):
         start = np.asarray(plan.start)[i]
         k_n = int(np.sum(np.isfinite(start)))
-        f = {k: np.asarray(v)[i, :k_n] for k, v in plan.segments._asdict().items()}
+        f = {k: np.asarray(v)[i, :k_n] for k, v in plan.segments._asdict().items() if v is not None}
         self.uavs = ref.from_engine_fields(f["position"], f["heading"], f["speed"],
                                            f["curvature"], f["climb_rate"])
         self.start = start[:k_n]

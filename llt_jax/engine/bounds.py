@@ -70,6 +70,19 @@ def _extend(step, interval):
     return jnp.where(h_in <= step, jnp.maximum(step, h_out), step)
 
 
+def _angle_ahead(theta, gamma, rising, m):
+    """How far an angle theta may turn (increasing when ``rising``) while cos(theta) <= gamma.
+
+    The allowed set is |theta| >= beta = arccos(gamma). Returns (ahead, inside, forever):
+    the turn to the first boundary, whether theta is allowed now, and whether every angle
+    is (gamma >= 1); ``m`` <= 0 allows nothing.
+    """
+    beta = jnp.arccos(jnp.clip(gamma, -1.0, 1.0))
+    ahead = jnp.where(rising, jnp.where(theta <= -beta, -beta - theta, 2 * jnp.pi - beta - theta),
+                      jnp.where(theta >= beta, theta - beta, theta + 2 * jnp.pi - beta))
+    return ahead, (jnp.abs(theta) >= beta) & (gamma > -1) & (m > 0), (gamma >= 1) & (m > 0)
+
+
 def _arc_step(ex, ey, ox, oy, w_me, m):
     """How long a UAV on its circle stays within m of a point e away from its centre.
 
@@ -83,14 +96,35 @@ def _arc_step(ex, ey, ox, oy, w_me, m):
     num = m * m - rho * rho - r_me * r_me
     gamma = jnp.where(rho * r_me > 0, num / jnp.where(rho * r_me > 0, 2 * r_me * rho, 1.0),
                       jnp.where(num >= 0, jnp.inf, -jnp.inf))
-    beta = jnp.arccos(jnp.clip(gamma, -1.0, 1.0))
     ux, uy = -ox, -oy
     phi = jnp.arctan2(ex * uy - ey * ux, ex * ux + ey * uy)   # angle from e to u
-    ahead = jnp.where(w_me > 0, jnp.where(phi <= -beta, -beta - phi, 2 * jnp.pi - beta - phi),
-                      jnp.where(phi >= beta, phi - beta, phi + 2 * jnp.pi - beta))
-    inside = (jnp.abs(phi) >= beta) & (gamma > -1) & (m > 0)
+    ahead, inside, forever = _angle_ahead(phi, gamma, w_me > 0, m)
     h = jnp.where(inside, safe_div(ahead, jnp.abs(w_me), jnp.inf), 0.0)
-    return jnp.where((gamma >= 1) & (m > 0), jnp.inf, h)
+    return jnp.where(forever, jnp.inf, h)
+
+
+def _ellipse_step(ex, ey, ox, oy, orbit, speed, m):
+    """How long a UAV on its ellipse stays within m of a point e away from its centre.
+
+    With p - c = a cos E u + b sin E v, |e + p - c|^2 = |e|^2 + 2 rho cos(E - phi)
+    + a^2 cos^2 E + b^2 sin^2 E <= |e|^2 + a^2 + 2 rho cos(E - phi), where
+    rho e^(i phi) = a (e.u) + i b (e.v): the UAV stays within m while cos(E - phi) <= gamma
+    = (m^2 - |e|^2 - a^2) / (2 rho), and E moves at dE/dt = V / |dp/dE| <= V / b, so it
+    needs at least b dE / V seconds to turn dE.
+    """
+    a, b, ux, uy = orbit.a, orbit.b, orbit.ux, orbit.uy
+    cos_e, sin_e = -(ox * ux + oy * uy) / a, -(oy * ux - ox * uy) / b   # p - c = -o
+    eu, ev = ex * ux + ey * uy, ey * ux - ex * uy
+    rho = jnp.hypot(a * eu, b * ev)
+    num = m * m - (ex * ex + ey * ey) - a * a
+    gamma = jnp.where(rho > 0, num / jnp.where(rho > 0, 2 * rho, 1.0),
+                      jnp.where(num >= 0, jnp.inf, -jnp.inf))
+    # E - phi from the two phasors, one atan2
+    cr, sr = a * eu, b * ev
+    theta = jnp.arctan2(sin_e * cr - cos_e * sr, cos_e * cr + sin_e * sr)
+    ahead, inside, forever = _angle_ahead(theta, gamma, orbit.rate > 0, m)
+    h = jnp.where(inside, safe_div(b * ahead, speed, jnp.inf), 0.0)
+    return jnp.where(forever, jnp.inf, h)
 
 
 def anchors(s: State, c: Pair):
@@ -167,19 +201,30 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
 
 def arc_bound(s: State, c: Pair, L):
     """The arc/disc bound alone (0 where it does not apply): each UAV followed exactly on
-    its circle, the other's disc of radius R around its centre (module doc)."""
+    its circle (or, a little conservatively, on its ellipse), the other within its disc
+    of radius R (a for an ellipse) around its centre (module doc)."""
     ci, cj = c.i, c.j
     oix, oiy, ojx, ojy = anchors(s, c)
     ex, ey = s.dx + oix - ojx, s.dy + oiy - ojy          # e = c_i - c_j
     lxy2 = L * L - s.dz * s.dz
     lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
     ri, rj = jnp.sqrt(oix * oix + oiy * oiy), jnp.sqrt(ojx * ojx + ojy * ojy)
-    h_arc = jnp.maximum(_arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj),
+    turn_i, turn_j = ci.turn != 0, cj.turn != 0
+    if c.oi is None:
+        h_i = _arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj)
+        h_j = _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri)
+    else:
+        on_i, on_j = c.oi.on > 0, c.oj.on > 0
+        ri, rj = jnp.where(on_i, ci.radius, ri), jnp.where(on_j, cj.radius, rj)
+        h_i = jnp.where(on_i, _ellipse_step(ex, ey, oix, oiy, c.oi, ci.speed, lxy - rj),
+                        _arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj))
+        h_j = jnp.where(on_j, _ellipse_step(-ex, -ey, ojx, ojy, c.oj, cj.speed, lxy - ri),
                         _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri))
+        turn_i, turn_j = turn_i | on_i, turn_j | on_j
     # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
-    both = ((ci.turn != 0) & (cj.turn != 0) & (ci.climb == cj.climb) & (lxy2 > 0)
-            & (ri < 10 * L) & (rj < 10 * L) & _circles(c))
-    return jnp.where(both, h_arc, 0.0)
+    both = (turn_i & turn_j & (ci.climb == cj.climb) & (lxy2 > 0) & (ri < 10 * L)
+            & (rj < 10 * L))
+    return jnp.where(both, jnp.maximum(h_i, h_j), 0.0)
 
 
 def certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):

@@ -21,13 +21,14 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from ..ellipse import ORBIT_ROWS, orbit_point
 from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
-__all__ = ["Uav", "Orbit", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
+__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
            "pair_from_kinematics",
            "State", "state_at", "initial_state", "distance_rate"]
 
@@ -66,15 +67,15 @@ class Orbit(NamedTuple):
     coefficients: jnp.ndarray   # (K, ...) the series of E(sigma)
 
 
-_UAV_ROWS = len(Uav._fields)
+UAV_ROWS = len(Uav._fields)
 
 
 def _split(columns):
     """(Uav, Orbit or None) from table columns (F, ...)."""
-    uav = Uav(*columns[:_UAV_ROWS])
-    if columns.shape[0] == _UAV_ROWS:
+    uav = Uav(*columns[:UAV_ROWS])
+    if columns.shape[0] == UAV_ROWS:
         return uav, None
-    rest = columns[_UAV_ROWS:]
+    rest = columns[UAV_ROWS:]
     return uav, Orbit(*rest[:ORBIT_ROWS], rest[ORBIT_ROWS:])
 
 
@@ -173,18 +174,35 @@ def circle_anchor(u: Uav, vx, vy):
 
 
 def _move(u: Uav, o: Orbit | None, t):
-    """Displacement since t = 0, velocity and (with ellipses) the anchor offset at t."""
-    dx, dy, vx, vy = displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
+    """Displacement since t = 0, velocity and (with ellipses) the anchor offset at t.
+
+    With ellipses, a ``lax.switch`` on the lanes as a whole runs only the motion they
+    fly: circles and straights, ellipses, or (lanes of both kinds) both and a select. The
+    queue orders pairs by kind (:func:`~llt_jax.engine.queue.solve_queue`), so that the
+    mixed case is rare.
+    """
+    t = jnp.broadcast_to(t, jnp.shape(u.x))
+
+    def circle(t):
+        dx, dy, vx, vy = displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
+        return (dx, dy, vx, vy, *circle_anchor(u, vx, vy))
+
     if o is None:
-        return dx, dy, vx, vy, None, None
-    rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
-                                    o.uy, axis=0)
-    gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
-    cx, cy = circle_anchor(u, vx, vy)
+        return circle(t)[:4] + (None, None)
+
+    def ellipse(t):
+        rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
+                                        o.uy, axis=0)
+        gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
+        return o.ox + rx, o.oy + ry, gain * tx, gain * ty, -rx, -ry
+
     on = o.on > 0
-    pick = lambda e, c: jnp.where(on, e, c)   # noqa: E731
-    return (pick(o.ox + rx, dx), pick(o.oy + ry, dy), pick(gain * tx, vx), pick(gain * ty, vy),
-            pick(-rx, cx), pick(-ry, cy))
+
+    def both(t):
+        return tuple(jnp.where(on, e, c) for e, c in zip(ellipse(t), circle(t)))
+
+    kind = jnp.where(jnp.all(on), 1, jnp.where(jnp.any(on), 2, 0))
+    return jax.lax.switch(kind, (circle, ellipse, both), t)
 
 
 def state_at(c: Pair, t) -> State:

@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from ..status import Status
-from .pair import pair_from_columns, pair_of
+from .pair import UAV_ROWS, pair_from_columns, pair_of
 from .prefix import ranks
 from .step import advance, initial_lane
 
@@ -151,6 +151,9 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     slow = max_steps > FAST_STEPS
     state = (jnp.zeros(p, dtype), jnp.zeros(p, jnp.int32), jnp.zeros(p, jnp.int32),
              jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
+    perm = None
+    if table.shape[0] > UAV_ROWS:
+        qi, qj, horizon, perm = _by_kind(table, qi, qj, horizon, count)
     args = (table, qi, qj, horizon, count, tol)
     if slow and p > ONE_LOOP:
         state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
@@ -164,4 +167,21 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     out = jnp.where(failed, jnp.nan, out)
     evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
     status = jnp.where(failed, jnp.int8(Status.MAX_STEPS), jnp.int8(Status.OK))
+    if perm is not None:
+        out, status, evals = (jnp.zeros_like(a).at[perm].set(a) for a in (out, status, evals))
     return out, status, evals
+
+
+def _by_kind(table, qi, qj, horizon, count):
+    """The queue ordered by how many of a pair's UAVs fly ellipses (0, 1, 2; stable), the
+    ellipse UAV first in a mixed pair, so that lanes mostly share one motion
+    (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm): entry k of
+    the new queue is entry perm[k] of the old."""
+    on = table[UAV_ROWS] > 0
+    oi, oj = on[qi], on[qj]
+    kind = oi.astype(jnp.int32) + oj.astype(jnp.int32)
+    kind = jnp.where(jnp.arange(qi.shape[0]) < count, kind, 3)
+    perm = jnp.argsort(kind, stable=True)
+    swap = oj & ~oi
+    qi, qj = jnp.where(swap, qj, qi), jnp.where(swap, qi, qj)
+    return qi[perm], qj[perm], horizon[perm], perm

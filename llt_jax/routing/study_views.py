@@ -109,7 +109,7 @@ def _rows(fn, m: int, *arrays) -> Swarm:
     parts = []
     for a, b in chunks(m, STATE_CALL):
         out = fn(*[jnp.asarray(padded(x[a:b], STATE_CALL, x[a])) for x in arrays])
-        parts.append([np.asarray(f, np.float64)[:b - a] for f in out])
+        parts.append(jax.tree_util.tree_map(lambda f: np.asarray(f, np.float64)[:b - a], out))
     if not parts:
         return Swarm(np.zeros((0, 3)), *[np.zeros(0)] * 4)
     return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
