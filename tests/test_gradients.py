@@ -317,7 +317,7 @@ def test_matrix_gradients_forward_reverse_and_special_pairs():
         assert np.all(np.isfinite(np.asarray(leaf)))
     along = float(vr) * np.asarray(g.comm_range)
     for side, u in ((g.a, i), (g.b, j)):
-        for grad_f, v_f in zip(side, v):
+        for grad_f, v_f in zip(side[:5], v[:5]):
             term = np.asarray(grad_f) * np.asarray(v_f)[u]
             along = along + np.sum(term.reshape(len(i), -1), -1)
     np.testing.assert_allclose(along, fd[i, j], rtol=1e-5, atol=1e-6)

@@ -28,8 +28,8 @@ from ..ellipse import ORBIT_ROWS, orbit_point
 from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
-__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of", "pair_from_columns",
-           "pair_from_kinematics",
+__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
+           "pair_from_columns", "pair_from_kinematics",
            "State", "state_at", "initial_state", "distance_rate"]
 
 
