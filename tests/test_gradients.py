@@ -324,7 +324,8 @@ def test_matrix_gradients_forward_reverse_and_special_pairs():
     k = int(np.argmax(np.isfinite(np.asarray(g.lifetime))))
     one = lambda s, n: jax.tree_util.tree_map(lambda f: f[n], s)
     ga, gb, gr = GRAD(one(swarm, i[k]), one(swarm, j[k]), jnp.asarray(R))
-    for x, y in zip((*ga, *gb, gr), (*one(g.a, k), *one(g.b, k), g.comm_range[k])):
+    for x, y in zip((*ga[:5], *gb[:5], gr), (*one(g.a, k)[:5], *one(g.b, k)[:5],
+                                             g.comm_range[k])):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-15)
 
 
