@@ -76,7 +76,7 @@ def lifetime_links_distributed(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON
     import jax
 
     swarm = check_swarm(swarm)
-    terms = ellipse_terms_of(swarm, None)   # one K for every process's part
+    terms = ellipse_terms_of(swarm, None)[0]   # one K for every process's part
     n = swarm.position.shape[0]
     ranges = np.asarray(uav_ranges(comm_range, n, swarm.position.dtype))
     procs, me = jax.process_count(), jax.process_index()

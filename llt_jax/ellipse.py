@@ -405,7 +405,8 @@ def _series(e: Ellipse, terms: int, grid: int) -> EllipseSeries:
 
     if terms:
         ks = jnp.arange(1, terms + 1, dtype=dtype)
-        _, means = jax.lax.scan(chebyshev, (jnp.ones_like(cos2), cos2), None, length=terms)
+        _, means = jax.lax.scan(chebyshev, (jnp.ones_like(cos2), cos2), None, length=terms,
+                                unroll=min(terms, 8))
         coeffs = jnp.moveaxis(means, 0, -1) / ks
     else:
         coeffs = jnp.zeros(a.shape + (0,), dtype)
@@ -726,14 +727,21 @@ def swarm_terms(swarm: Swarm, tol: float | None = None, *,
 ORBIT_ROWS = 9
 
 
-def orbit_rows(swarm: Swarm, terms: int):
+def orbit_rows(swarm: Swarm, terms: int, rows=None):
     """(9 + K, N) per-UAV constants of the solver's ellipse motion (jittable).
 
     Rows: on (1 on an ellipse, 0 else), the offset c - p from the UAV to its centre
     (x, y), the unit major axis (x, y), a, b, the arc angle at t = 0 and its rate
     d 2 pi V / P; then the K coefficients c_k. Motion relative to t = 0 needs no absolute
     coordinate: p(t) - p(0) = (c - p(0)) + (p(t) - c).
+
+    ``rows``: (R,) int indices of the UAVs on ellipses (repeats allowed), when known: the
+    series (K x grid work per UAV) is computed for them alone and the other columns are 0.
     """
+    if rows is not None:
+        n = swarm.position.shape[0]
+        sub = orbit_rows(jax.tree_util.tree_map(lambda f: f[rows], swarm), terms)
+        return jnp.zeros((sub.shape[0], n), sub.dtype).at[:, rows].set(sub)
     orbits = swarm_orbits(swarm)
     s = ellipse_coefficients(orbits, terms)
     p = swarm.position

@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import bucket
+from .batching import bucket, padded
 from .engine.adjoint import queue_lifetimes
 from .engine.candidates import expand, grid, grid_budget
 from .ellipse import orbit_rows, swarm_terms
@@ -168,21 +168,28 @@ def _uav_ok(swarm: Swarm, ranges):
     return ok & axes
 
 
-def _table(swarm: Swarm, ranges, terms):
-    """The solver's (F, N) UAV table, with the ellipse rows when the swarm has ellipses."""
-    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms)
+def _table(swarm: Swarm, ranges, terms, rows=None):
+    """The solver's (F, N) UAV table, with the ellipse rows when the swarm has ellipses
+    (their series computed for ``rows`` alone when given)."""
+    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms, rows)
     return uav_table(kinematics(swarm), ranges, orbits)
 
 
 def ellipse_terms_of(swarm: Swarm, terms):
-    """The static number of Fourier terms for the swarm's ellipses: ``terms`` when given
-    (an int >= 1), else chosen from the axes (:func:`llt_jax.ellipse.swarm_terms`);
-    None without ellipses."""
+    """(K, rows) for the swarm's ellipses, (None, None) without: K static, ``terms`` when
+    given (an int >= 1), else chosen from the axes (:func:`llt_jax.ellipse.swarm_terms`);
+    ``rows`` the indices of the UAVs on ellipses padded to a bucket size when the axes
+    are concrete (so only their series are computed), else None."""
     if swarm.ellipse is None:
-        return None
-    if terms is None:
-        return swarm_terms(swarm)
-    return _positive_int("ellipse_terms", terms)
+        return None, None
+    terms = swarm_terms(swarm) if terms is None else _positive_int("ellipse_terms", terms)
+    a = concrete(swarm.ellipse.semi_major)
+    if a is None:
+        return terms, None
+    rows = np.flatnonzero(np.asarray(a) > 0)
+    if rows.size == 0:
+        return terms, np.zeros(1, np.int32)
+    return terms, padded(rows.astype(np.int32), bucket(rows.size), rows[0])
 
 
 def _options_ok(horizon, tol):
@@ -194,16 +201,18 @@ def _linked(position, ranges, pi, pj):
     return (pi != pj) & in_range(jnp.sum(d * d, -1), jnp.minimum(ranges[pi], ranges[pj]))
 
 
-def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, terms=None):
+def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, terms=None,
+                rows=None):
     """Lifetimes, status and evaluation counts of the pairs (pi, pj) with a queue of
     ``size`` linked pairs (traceable; the body of :func:`lifetime_pairs`, also run per
-    device by :mod:`llt_jax.sharding`). ``terms``: the ellipses' Fourier terms (static)."""
+    device by :mod:`llt_jax.sharding`). ``terms``, ``rows``: the ellipses' Fourier terms
+    (static) and rows (:func:`ellipse_terms_of`)."""
     horizon = jnp.broadcast_to(horizon, pi.shape)
     ok = _uav_ok(swarm, ranges)
     ok = ok[pi] & ok[pj] & _options_ok(horizon, tol)
     linked = _linked(swarm.position, ranges, pi, pj) & ok
     order, count, ranks = compact(linked, size)
-    llt, status, evals = queue_lifetimes(_table(swarm, ranges, terms), pi[order], pj[order],
+    llt, status, evals = queue_lifetimes(_table(swarm, ranges, terms, rows), pi[order], pj[order],
                                          count, horizon[order], tol, lanes, max_steps)
     slot = jnp.where(jnp.arange(size, dtype=jnp.int32) < count, order, pi.shape[0])
     out = jnp.zeros(pi.shape, llt.dtype).at[slot].set(llt, mode="drop")
@@ -241,7 +250,7 @@ def _padded(swarm, ranges, n_pad):
 
 
 @functools.partial(jax.jit, static_argnames=("n_pad", "terms"))
-def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None, terms=None):
+def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None, terms=None, rows=None):
     """The swarm padded to ``n_pad`` rows, the cell grid of its valid UAVs and their
     table in sorted order (the first of two calls: its candidate count sizes the second's
     buffers). Returns (grid, table, ok_uav, valid, horizon, tol, own in sorted order or
@@ -255,7 +264,7 @@ def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None, terms=None):
     ok = ok_uav & _options_ok(horizon, tol)
     g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
     own = None if own is None else jnp.pad(own, (0, n_pad - n))[g.order]
-    return g, _table(swarm, ranges, terms)[:, g.order], ok_uav, valid, horizon, tol, own
+    return g, _table(swarm, ranges, terms, rows)[:, g.order], ok_uav, valid, horizon, tol, own
 
 
 def _candidate_links(g, table, size, own=None):
@@ -321,12 +330,12 @@ def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, o
            terms=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
-    terms = ellipse_terms_of(swarm, terms)
+    terms, rows = ellipse_terms_of(swarm, terms)
     n = swarm.position.shape[0]
     r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
     g, table, ok_uav, valid, horizon, tol, own = _grid_kernel(swarm, r, horizon, tol, n_pad,
-                                                              own, terms)
+                                                              own, terms, rows)
     size = _queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
     out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes,
                                 max_steps, n if dense else None)
@@ -474,7 +483,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
       (P,) lifetimes, s (then status and evaluations if asked). Jittable.
     """
     swarm = check_swarm(swarm)
-    terms = ellipse_terms_of(swarm, ellipse_terms)
+    terms, rows = ellipse_terms_of(swarm, ellipse_terms)
     n = swarm.position.shape[0]
     pairs = check_pairs(pairs, n)
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
@@ -488,7 +497,8 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
     pi, pj = pairs[:, 0], pairs[:, 1]
     size = _queue_size(lambda: _count_pairs(swarm.position, ranges, pi, pj), p, capacity)
     llt, status, evals = _pairs_kernel(swarm, ranges, pi, pj, jnp.asarray(horizon, dtype),
-                                       jnp.asarray(tol, dtype), size, lanes, max_steps, terms)
+                                       jnp.asarray(tol, dtype), size, lanes, max_steps, terms,
+                                       rows)
     check_status(status_counts(status), on_failure, "lifetime_pairs", max_steps=max_steps,
                  capacity=size)
     return _results(llt, status, evals, return_status, return_evaluations)

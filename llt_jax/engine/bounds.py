@@ -130,16 +130,18 @@ def _ellipse_step(ex, ey, ox, oy, orbit, speed, m):
 def anchors(s: State, c: Pair):
     """(oix, oiy, ojx, ojy): each UAV's offset to its anchor at the state's time (carried
     by the state with ellipses, else J v / omega from the velocity)."""
-    if s.oix is not None:
-        return s.oix, s.oiy, s.ojx, s.ojy
-    return (*circle_anchor(c.i, s.vix, s.viy), *circle_anchor(c.j, s.vjx, s.vjy))
+    oi = (s.oix, s.oiy) if s.oix is not None else circle_anchor(c.i, s.vix, s.viy)
+    oj = (s.ojx, s.ojy) if s.ojx is not None else circle_anchor(c.j, s.vjx, s.vjy)
+    return (*oi, *oj)
 
 
 def _circles(c: Pair):
     """True where neither UAV is on an ellipse (the circle-only bounds apply)."""
-    if c.oi is None:
-        return True
-    return (c.oi.on == 0) & (c.oj.on == 0)
+    out = True
+    for o in (c.oi, c.oj):
+        if o is not None:
+            out = out & (o.on == 0)
+    return out
 
 
 def step_bound(s: State, c: Pair, L, arcs: bool = False):
@@ -194,7 +196,10 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
         return step
     if arcs is True:
         return jnp.maximum(step, arc_bound(s, c, L))
-    # a traced flag (one solve loop for both passes): the arc bound runs only when set
+    # a traced flag (one solve loop for both passes): the arc bound runs only when set;
+    # the ellipses' series stay out of the branch's operands (XLA copies them)
+    c = c._replace(**{k: None if o is None else o._replace(coefficients=None)
+                      for k, o in (("oi", c.oi), ("oj", c.oj))})
     return jnp.maximum(step, jax.lax.cond(arcs, arc_bound, lambda s, c, L: jnp.zeros_like(step),
                                           s, c, L))
 
@@ -209,18 +214,21 @@ def arc_bound(s: State, c: Pair, L):
     lxy2 = L * L - s.dz * s.dz
     lxy = jnp.sqrt(jnp.maximum(lxy2, 0.0))
     ri, rj = jnp.sqrt(oix * oix + oiy * oiy), jnp.sqrt(ojx * ojx + ojy * ojy)
-    turn_i, turn_j = ci.turn != 0, cj.turn != 0
-    if c.oi is None:
-        h_i = _arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj)
-        h_j = _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri)
-    else:
-        on_i, on_j = c.oi.on > 0, c.oj.on > 0
-        ri, rj = jnp.where(on_i, ci.radius, ri), jnp.where(on_j, cj.radius, rj)
-        h_i = jnp.where(on_i, _ellipse_step(ex, ey, oix, oiy, c.oi, ci.speed, lxy - rj),
-                        _arc_step(ex, ey, oix, oiy, ci.turn, lxy - rj))
-        h_j = jnp.where(on_j, _ellipse_step(-ex, -ey, ojx, ojy, c.oj, cj.speed, lxy - ri),
-                        _arc_step(-ex, -ey, ojx, ojy, cj.turn, lxy - ri))
-        turn_i, turn_j = turn_i | on_i, turn_j | on_j
+    if c.oi is not None:
+        ri = jnp.where(c.oi.on > 0, ci.radius, ri)    # the disc of radius a about the centre
+    if c.oj is not None:
+        rj = jnp.where(c.oj.on > 0, cj.radius, rj)
+
+    def exact(e_x, e_y, ox, oy, u, o, m):   # one UAV on its circle or ellipse, exactly
+        h = _arc_step(e_x, e_y, ox, oy, u.turn, m)
+        if o is None:
+            return h, u.turn != 0
+        on = o.on > 0
+        return jnp.where(on, _ellipse_step(e_x, e_y, ox, oy, o, u.speed, m), h), \
+            (u.turn != 0) | on
+
+    h_i, turn_i = exact(ex, ey, oix, oiy, ci, c.oi, lxy - rj)
+    h_j, turn_j = exact(-ex, -ey, ojx, ojy, cj, c.oj, lxy - ri)
     # radii beyond 10 L: the UAV is nearly straight and the angles would lose precision
     both = (turn_i & turn_j & (ci.climb == cj.climb) & (lxy2 > 0) & (ri < 10 * L)
             & (rj < 10 * L))

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 
 from ..ellipse import ORBIT_ROWS, orbit_point
@@ -30,7 +29,8 @@ from ..numerics import safe_div
 
 __all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
            "pair_from_columns", "pair_from_kinematics",
-           "State", "state_at", "initial_state", "distance_rate"]
+           "State", "state_at", "initial_state", "with_anchors", "circle_anchor",
+           "distance_rate"]
 
 
 class Uav(NamedTuple):
@@ -131,11 +131,14 @@ def pair_of(table, i, j, horizon) -> Pair:
     return pair_from_columns(jnp.take(table, i, axis=1), jnp.take(table, j, axis=1), horizon)
 
 
-def pair_from_columns(ti, tj, horizon) -> Pair:
+def pair_from_columns(ti, tj, horizon, orbits=(True, True)) -> Pair:
     """The pairs whose UAVs' table columns are ``ti``, ``tj`` (F, P) (gathered once; a
-    solver loop builds the pair from them inside its step, where the row slices fuse)."""
+    solver loop builds the pair from them inside its step, where the row slices fuse).
+    ``orbits``: static, per side, whether to keep the ellipse rows (False: that side's
+    UAVs are known to fly arcs and straights, and its motion is the cheap one)."""
     (ui, oi), (uj, oj) = _split(ti), _split(tj)
-    return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon, oi, oj)
+    return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon, oi if orbits[0] else None,
+                 oj if orbits[1] else None)
 
 
 def pair_from_kinematics(ki: Kinematics, kj: Kinematics, r=jnp.inf, horizon=jnp.inf,
@@ -174,35 +177,23 @@ def circle_anchor(u: Uav, vx, vy):
 
 
 def _move(u: Uav, o: Orbit | None, t):
-    """Displacement since t = 0, velocity and (with ellipses) the anchor offset at t.
+    """Displacement since t = 0, velocity and (with an orbit) the anchor offset at t.
 
-    With ellipses, a ``lax.switch`` on the lanes as a whole runs only the motion they
-    fly: circles and straights, ellipses, or (lanes of both kinds) both and a select. The
-    queue orders pairs by kind (:func:`~llt_jax.engine.queue.solve_queue`), so that the
-    mixed case is rare.
+    With an orbit the lanes evaluate both motions and keep the one each UAV flies (a
+    branch on the lanes as a whole costs more than the select inside XLA's CPU
+    conditionals); the queue runs a side without orbit when none of its lanes needs one
+    (:func:`~llt_jax.engine.queue.solve_queue`).
     """
-    t = jnp.broadcast_to(t, jnp.shape(u.x))
-
-    def circle(t):
-        dx, dy, vx, vy = displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
-        return (dx, dy, vx, vy, *circle_anchor(u, vx, vy))
-
+    dx, dy, vx, vy = displacement_velocity(u.hx, u.hy, u.speed, u.turn, t, u.diameter)
     if o is None:
-        return circle(t)[:4] + (None, None)
-
-    def ellipse(t):
-        rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
-                                        o.uy, axis=0)
-        gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
-        return o.ox + rx, o.oy + ry, gain * tx, gain * ty, -rx, -ry
-
+        return dx, dy, vx, vy, None, None
+    rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
+                                    o.uy, axis=0)
+    gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
     on = o.on > 0
-
-    def both(t):
-        return tuple(jnp.where(on, e, c) for e, c in zip(ellipse(t), circle(t)))
-
-    kind = jnp.where(jnp.all(on), 1, jnp.where(jnp.any(on), 2, 0))
-    return jax.lax.switch(kind, (circle, ellipse, both), t)
+    ellipse = o.ox + rx, o.oy + ry, gain * tx, gain * ty, -rx, -ry
+    return tuple(jnp.where(on, e, c)
+                 for e, c in zip(ellipse, (dx, dy, vx, vy, *circle_anchor(u, vx, vy))))
 
 
 def state_at(c: Pair, t) -> State:
@@ -215,19 +206,31 @@ def state_at(c: Pair, t) -> State:
 
 
 def initial_state(c: Pair) -> State:
-    """The state at t = 0, read off the constants (no evaluation)."""
+    """The state at t = 0, read off the constants (no evaluation); with orbits it carries
+    both UAVs' anchor offsets."""
     vix, viy = c.i.speed * c.i.hx, c.i.speed * c.i.hy
     vjx, vjy = c.j.speed * c.j.hx, c.j.speed * c.j.hy
-    if c.oi is None:
-        return State(c.dx, c.dy, c.dz, vix, viy, vjx, vjy)
+    s = State(c.dx, c.dy, c.dz, vix, viy, vjx, vjy)
+    if c.oi is None and c.oj is None:
+        return s
 
     def anchor(u, o, vx, vy):
         cx, cy = circle_anchor(u, vx, vy)
+        if o is None:
+            return cx, cy
         on = o.on > 0
         return jnp.where(on, o.ox, cx), jnp.where(on, o.oy, cy)
 
-    return State(c.dx, c.dy, c.dz, vix, viy, vjx, vjy, *anchor(c.i, c.oi, vix, viy),
-                 *anchor(c.j, c.oj, vjx, vjy))
+    return s._replace(**dict(zip(("oix", "oiy", "ojx", "ojy"),
+                                 (*anchor(c.i, c.oi, vix, viy), *anchor(c.j, c.oj, vjx, vjy)))))
+
+
+def with_anchors(s: State, c: Pair) -> State:
+    """``s`` with both anchor offsets filled in (a side without them is on a circle or
+    straight: J v / omega)."""
+    oi = (s.oix, s.oiy) if s.oix is not None else circle_anchor(c.i, s.vix, s.viy)
+    oj = (s.ojx, s.ojy) if s.ojx is not None else circle_anchor(c.j, s.vjx, s.vjy)
+    return s._replace(oix=oi[0], oiy=oi[1], ojx=oj[0], ojy=oj[1])
 
 
 def distance_rate(s: State, c: Pair):

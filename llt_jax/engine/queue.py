@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from ..status import Status
-from .pair import UAV_ROWS, pair_from_columns, pair_of
+from .pair import UAV_ROWS, pair_from_columns, pair_of, with_anchors
 from .prefix import ranks
 from .step import advance, initial_lane
 
@@ -69,6 +69,7 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
     """
     p = qi.shape[0]
     dtype = table.dtype
+    ellipses = table.shape[0] > UAV_ROWS
 
     def body(c):
         phase, ptr, e, live, outcome, used, lane, (out, evals, deferred, n_def, failed) = c
@@ -100,15 +101,37 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         cap = jnp.where(phase == 0, fast, max_steps)
         arcs = (phase == 1) if first < 1 <= last else (first == 1)
 
-        def inner(_, c):   # ROUND steps; a lane that is done runs on, its outcome kept
-            lane, outcome, used = c
-            lane, done, value = advance(lane, pair_from_columns(*cols), tol, arcs)
-            running = outcome == _RUNNING
-            outcome = jnp.where(running & done, value,
-                                jnp.where(running & (lane.steps >= cap), _STOPPED, outcome))
-            return lane, outcome, jnp.where(running, lane.steps, used)
+        def steps(orbits):   # ROUND steps; a lane that is done runs on, its outcome kept
+            def inner(_, c):
+                lane, outcome, used = c
+                lane, done, value = advance(lane, pair_from_columns(*cols, orbits), tol, arcs)
+                running = outcome == _RUNNING
+                outcome = jnp.where(running & done, value,
+                                    jnp.where(running & (lane.steps >= cap), _STOPPED, outcome))
+                return lane, outcome, jnp.where(running, lane.steps, used)
 
-        lane, outcome, used = jax.lax.fori_loop(0, ROUND, inner, (lane, outcome, used))
+            def run(c):
+                lane, outcome, used = c
+                if ellipses:   # a side without orbit derives its anchors inside
+                    lane = lane._replace(state=_drop_anchors(lane.state, orbits))
+                lane, outcome, used = jax.lax.fori_loop(0, ROUND, inner, (lane, outcome, used))
+                if ellipses:
+                    lane = lane._replace(state=with_anchors(lane.state,
+                                                            pair_from_columns(*cols)))
+                return lane, outcome, used
+            return run
+
+        if ellipses:
+            # the queue is ordered by kind, the ellipse UAV first: most rounds need the
+            # ellipse motion on no side or on side i only
+            on_i = jnp.any(live & (cols[0][UAV_ROWS] > 0))
+            on_j = jnp.any(live & (cols[1][UAV_ROWS] > 0))
+            kind = jnp.where(on_j, 2, jnp.where(on_i, 1, 0))
+            lane, outcome, used = jax.lax.switch(
+                kind, [steps((False, False)), steps((True, False)), steps((True, True))],
+                (lane, outcome, used))
+        else:
+            lane, outcome, used = steps((True, True))((lane, outcome, used))
         return (phase, ptr, e, live, outcome, used, lane,
                 (out, evals, deferred, n_def, failed))
 
@@ -170,6 +193,13 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     if perm is not None:
         out, status, evals = (jnp.zeros_like(a).at[perm].set(a) for a in (out, status, evals))
     return out, status, evals
+
+
+def _drop_anchors(state, orbits):
+    """The state without the anchor offsets of the sides run without orbit."""
+    keep_i, keep_j = orbits
+    return state._replace(**({} if keep_i else dict(oix=None, oiy=None)),
+                          **({} if keep_j else dict(ojx=None, ojy=None)))
 
 
 def _by_kind(table, qi, qj, horizon, count):
