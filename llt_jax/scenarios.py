@@ -61,7 +61,7 @@ def standard_swarm(n: int, key=0, comm_range: float = 800.0,
     on = (u[5] >= straight_fraction) & (u[5] < straight_fraction + ellipse_fraction)
     a = np.where(on, r, 0.0)
     b = a * between(axis_ratio, w[0])
-    psi = between((-math.pi, math.pi), w[1])
+    psi = np.where(on, between((-math.pi, math.pi), w[1]), 0.0)
     # the ellipse's curvature at the UAV: d a b / w^3, w = |dp/dE| where the tangent is h
     hl = heading - psi
     speed_e = np.hypot(np.cos(hl) / np.where(on, a, 1.0), np.sin(hl) / np.where(on, b, 1.0))

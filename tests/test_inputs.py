@@ -309,3 +309,103 @@ def test_outputs_honour_the_umask(tmp_path, umask, mode):
     atomic_write(tmp_path / "keep.bin", b"y")          # a replaced file keeps its mode
     assert stat.S_IMODE((tmp_path / "keep.bin").stat().st_mode) == 0o640
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.bin", "new.bin", "s.csv"]
+
+
+# --------------------------------------------------------------------------- ellipse rows
+
+E_HEADER = HEADER.rstrip("\n") + ",semi_minor,orientation_deg\n"
+A, B, PSI_DEG, E0 = 400.0, 200.0, 30.0, 1.0
+
+
+def on_ellipse(e=E0, c=(50.0, -20.0), a=A, b=B, psi_deg=PSI_DEG):
+    psi = math.radians(psi_deg)
+    u, v = np.array([math.cos(psi), math.sin(psi)]), np.array([-math.sin(psi), math.cos(psi)])
+    return np.asarray(c) + a * math.cos(e) * u + b * math.sin(e) * v
+
+
+def ellipse_row(uid="4", state="ccw", xy=None, minor=B, deg=PSI_DEG, a=A):
+    x, y = (float(v) for v in (on_ellipse() if xy is None else xy))
+    return f"{uid},{x!r},{y!r},150,{state},50,-20,{a},25,,0,{minor},{deg}\n"
+
+
+def test_read_swarm_ellipse_rows(tmp_path):
+    rows = [r.rstrip("\n") + ",,\n" for r in GOOD] + [ellipse_row(), ellipse_row("5", "cw")]
+    s = read_swarm(write(tmp_path, E_HEADER + "".join(rows)))
+    assert s.ellipse is not None
+    assert np.allclose(np.asarray(s.ellipse.semi_major), [0, 0, 0, A, A])
+    assert np.allclose(np.asarray(s.ellipse.semi_minor)[3:], [B, B])
+    assert np.allclose(np.asarray(s.ellipse.orientation)[3:], math.radians(PSI_DEG))
+    # heading and curvature from the parametric ellipse by central differences in E
+    h = 1e-5
+    d1 = (on_ellipse(E0 + h) - on_ellipse(E0 - h)) / (2 * h)
+    d2 = (on_ellipse(E0 + h) - 2 * on_ellipse(E0) + on_ellipse(E0 - h)) / h ** 2
+    kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / np.hypot(*d1) ** 3
+    for k, sign in ((3, 1.0), (4, -1.0)):
+        heading = math.atan2(sign * d1[1], sign * d1[0])
+        assert abs(math.remainder(float(s.heading[k]) - heading, 2 * math.pi)) < 1e-9
+        assert math.isclose(float(s.curvature[k]), sign * kappa, rel_tol=1e-6)
+    # the arcs and straights are read as before
+    assert np.allclose(np.asarray(s.curvature)[:3], [0.01, 0.0, -0.01])
+
+
+@pytest.mark.parametrize("minor", ["", repr(A)])
+def test_ellipse_columns_empty_or_round_are_circles(tmp_path, minor):
+    xy = (50.0 + A, -20.0)
+    s = read_swarm(write(tmp_path, E_HEADER + ellipse_row(xy=xy, minor=minor, deg="")))
+    assert s.ellipse is None
+    assert math.isclose(float(s.curvature[0]), 1 / A)
+
+
+@pytest.mark.parametrize("row, words", [
+    (ellipse_row(xy=on_ellipse() + [1.0, 0.0]), ["line 2 (id 4)", "not on its ellipse",
+                                                "semi_major"]),
+    (ellipse_row(minor=500.0), ["line 2", "column semi_minor", "<= radius"]),
+    (ellipse_row(minor=-5.0), ["line 2", "column semi_minor", "0 < semi_minor"]),
+    (ellipse_row(minor="nan"), ["line 2", "semi_minor", "finite"]),
+    (ellipse_row(deg="east"), ["line 2", "orientation_deg", "east"]),
+])
+def test_read_swarm_rejects_bad_ellipse_rows(tmp_path, row, words):
+    with pytest.raises(ValueError) as e:
+        read_swarm(write(tmp_path, E_HEADER + row))
+    for w in words:
+        assert w in str(e.value), (w, str(e.value))
+
+
+def test_ellipse_swarm_write_read_round_trip(tmp_path):
+    big = llt_jax.scenarios.standard_swarm(40, key=3, climb_rate=1.0, ellipse_fraction=1 / 3)
+    assert int(np.sum(np.asarray(big.ellipse.semi_major) > 0)) >= 8
+    write_swarm(big, tmp_path / "big.csv")
+    assert "semi_minor,orientation_deg" in (tmp_path / "big.csv").read_text().splitlines()[0]
+    back = read_swarm(tmp_path / "big.csv")
+    for a, b in zip(jax_leaves(big), jax_leaves(back)):
+        assert np.allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-9)
+
+
+def test_parse_ellipse_csv_needs_no_jax(tmp_path):
+    src = write(tmp_path, E_HEADER + ellipse_row())
+    code = ("import sys; from llt_jax.io.swarm_csv import parse_swarm_csv; "
+            f"f = parse_swarm_csv({str(src)!r}); "
+            "assert 'jax' not in sys.modules, 'jax imported'; print(f.swarm.ellipse.semi_minor)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "[200.]" in r.stdout
+
+
+def test_cli_lifetimes_of_an_ellipse_file(tmp_path, capsys):
+    from llt_jax.cli import main
+
+    rows = [r.rstrip("\n") + ",,\n" for r in GOOD] + [ellipse_row(),
+                                                      ellipse_row("5", "cw", on_ellipse(2.0))]
+    src = write(tmp_path, E_HEADER + "".join(rows))
+    out = tmp_path / "llt.csv"
+    assert main(["lifetimes", str(src), "--range", "600", "--out", str(out)]) == 0
+    want = np.asarray(lifetime_matrix(read_swarm(src), 600.0))
+    back = llt_jax.read_lifetimes(out)
+    assert np.array_equal(back.matrix, want)
+    assert np.isfinite(want[3, 4]) and want[3, 4] > 0   # the two ellipses' link breaks
+
+
+def jax_leaves(tree):
+    import jax
+
+    return jax.tree_util.tree_leaves(tree)
