@@ -14,9 +14,11 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   :func:`fewest_hop_route`, :func:`route_lifetime`, and the differentiable forms.
 * Plans and mobility: :class:`Plan`, :func:`smooth_turn_plan`, :func:`plan_positions`,
   :func:`plan_state`, :func:`plan_lifetimes` (ground truth), :func:`recompute_lifetimes`.
-* Beyond circles: :class:`Ellipse` orbits at constant ground speed
-  (:func:`ellipse_coefficients`, :func:`ellipse_position_velocity`, ...) and loiter
-  patterns as plans (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
+* Beyond circles: UAVs on ellipses at constant ground speed in the same swarm and the
+  same solve (``Swarm.ellipse``, :class:`EllipseAxes`; :func:`ellipse_swarm` from
+  :class:`Ellipse` orbits; the series :func:`ellipse_coefficients`,
+  :func:`ellipse_position_velocity`, ...) and loiter patterns as plans
+  (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
 * Estimation from GPS fixes: :func:`fit_swarm` (least squares over a window, straight
   vs arc tested against the GPS noise), :func:`estimate_swarm` (three fixes).
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
@@ -48,7 +50,7 @@ enable_compile_cache()   # JAX's persistent compile cache, unless configured (se
 
 # public name -> the module that defines it
 _EXPORTS = {
-    "swarm": ["Swarm", "parse_state", "validate_swarm"],
+    "swarm": ["Swarm", "EllipseAxes", "parse_state", "validate_swarm"],
     "motion": ["positions", "velocities", "turn_centers", "advance_swarm"],
     "lifetimes": ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
                   "linked_pairs", "DEFAULT_HORIZON", "DEFAULT_TOL"],
@@ -84,7 +86,8 @@ _EXPORTS = {
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
-                "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase"],
+                "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase",
+                "ellipse_swarm", "swarm_orbits"],
     "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
@@ -109,7 +112,7 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .ellipse import (Ellipse, EllipseSeries, ellipse_coefficients,  # noqa: F401
                           ellipse_error_bound, ellipse_max_curvature, ellipse_perimeter,
                           ellipse_phase, ellipse_position_velocity, ellipse_positions,
-                          ellipse_state, ellipse_terms)
+                          ellipse_state, ellipse_swarm, ellipse_terms, swarm_orbits)
     from .estimation import TrackFit, estimate_swarm, fit_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401
@@ -145,4 +148,4 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .sharding import lifetime_pairs_sharded  # noqa: F401
     from .distributed import lifetime_links_distributed  # noqa: F401
     from .status import SolveError, Status  # noqa: F401
-    from .swarm import Swarm, parse_state, validate_swarm  # noqa: F401
+    from .swarm import EllipseAxes, Swarm, parse_state, validate_swarm  # noqa: F401

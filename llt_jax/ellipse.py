@@ -104,7 +104,6 @@ ELLIPSE_FIELDS = ("center", "altitude", "semi_major", "semi_minor", "orientation
 
 _AGM_STEPS = 10      # quadratic convergence: exact to rounding for b/a >= 1e-12
 _RIEMANN = 4096      # intervals of the lower Riemann sum for eta
-_UNROLLED = 128      # sine series up to this many terms are written out (fused)
 
 
 class Ellipse(NamedTuple):
@@ -340,14 +339,15 @@ def ellipse_phase(position, center, semi_major, semi_minor, orientation) -> np.n
 
 # --------------------------------------------------------------------------- the series
 
-def sine_series(coefficients, x, axis: int = -1):
+def sine_series(coefficients, x, axis: int = -1, unrolled: bool = False):
     """sum_{k=1}^{K} coefficients[k-1] sin(k x) by Clenshaw's recurrence.
 
     One sin and one cos of x and K steps b_k = c_k + 2 cos(x) b_(k+1) - b_(k+2); the sum
     is b_1 sin x. The terms run along ``axis`` of ``coefficients`` (the last by default:
     (..., K); the solver's lanes hold them as (K, lanes), ``axis=0``); the rest
-    broadcasts against ``x``. Up to :data:`_UNROLLED` terms the recurrence is written out
-    (one elementwise expression XLA fuses into a single loop), beyond it a ``scan``.
+    broadcasts against ``x``. ``unrolled``: the recurrence written out (one elementwise
+    expression XLA fuses into a single loop: the solver's lanes) instead of a ``scan``
+    (compiles fast, also in reverse mode).
     """
     x = jnp.asarray(x)
     coefficients = jnp.moveaxis(coefficients, axis, 0)
@@ -358,7 +358,7 @@ def sine_series(coefficients, x, axis: int = -1):
         return zero
     sin_x, cos_x = sincos(x)
     two_cos = 2.0 * cos_x
-    if k_terms <= _UNROLLED:
+    if unrolled:
         b1, b2 = zero, zero
         for k in range(k_terms - 1, -1, -1):
             b1, b2 = coefficients[k] + two_cos * b1 - b2, b1
@@ -370,6 +370,39 @@ def sine_series(coefficients, x, axis: int = -1):
 
     (b1, _), _ = jax.lax.scan(step, (zero, zero), coefficients[::-1], unroll=8)
     return b1 * sin_x
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
+def _cos_means(sigma, terms: int):
+    """mean_j cos(2 k sigma_j), k = 1..K, (..., K): the trapezoidal rule for k c_k, by the
+    Chebyshev recurrence (one cos per point instead of K; rounding grows like k eps) in
+    an unrolled scan. Its derivative is written out (the JVP below), so that reverse mode
+    transposes a plain scan: through the unrolled one it compiled for a minute."""
+    two_cos = 2.0 * jnp.cos(2.0 * sigma)
+
+    def step(carry, _):   # cos(2(k+1) s) = 2 cos(2 s) cos(2 k s) - cos(2(k-1) s)
+        prev, cur = carry
+        return (cur, two_cos * cur - prev), jnp.mean(cur, axis=-1)
+
+    start = (jnp.ones_like(sigma), 0.5 * two_cos)
+    return jnp.moveaxis(jax.lax.scan(step, start, None, length=terms, unroll=min(terms, 8))[1],
+                        0, -1)
+
+
+@_cos_means.defjvp
+def _cos_means_jvp(terms, primals, tangents):
+    (sigma,), (d_sigma,) = primals, tangents
+    # d/dsigma_j cos(2 k sigma_j) = -2 k sin(2 k sigma_j)
+    ks = jnp.arange(1, terms + 1, dtype=sigma.dtype)
+    two_cos = 2.0 * jnp.cos(2.0 * sigma)
+
+    def step(carry, _):   # the same recurrence for sin(2 k s)
+        prev, cur = carry
+        return (cur, two_cos * cur - prev), jnp.mean(cur * d_sigma, axis=-1)
+
+    start = (jnp.zeros_like(sigma), jnp.sin(2.0 * sigma))
+    sines = jnp.moveaxis(jax.lax.scan(step, start, None, length=terms)[1], 0, -1)
+    return _cos_means(sigma, terms), -2.0 * ks * sines
 
 
 def default_grid(terms: int) -> int:
@@ -394,20 +427,9 @@ def _series(e: Ellipse, terms: int, grid: int) -> EllipseSeries:
     half = jnp.concatenate([pad, -0.5j * grid * forward, pad], -1)    # irfft: sum d_n sin 2nE
     sigma = ee + jnp.fft.irfft(half, n=grid, axis=-1)                 # sigma(E_j)
 
-    # trapezoidal rule for c_k = 1/(pi k) int_0^pi cos(2 k sigma) dE, with cos(2 k sigma)
-    # by the Chebyshev recurrence (one cos per grid point instead of K; rounding grows
-    # like k eps)
-    cos2 = jnp.cos(2.0 * sigma)
-
-    def chebyshev(carry, _):
-        prev, cur = carry                                   # cos(2(k-1) sigma), cos(2k sigma)
-        return (cur, 2.0 * cos2 * cur - prev), jnp.mean(cur, axis=-1)
-
     if terms:
         ks = jnp.arange(1, terms + 1, dtype=dtype)
-        _, means = jax.lax.scan(chebyshev, (jnp.ones_like(cos2), cos2), None, length=terms,
-                                unroll=min(terms, 8))
-        coeffs = jnp.moveaxis(means, 0, -1) / ks
+        coeffs = _cos_means(sigma, terms) / ks
     else:
         coeffs = jnp.zeros(a.shape + (0,), dtype)
     phase = jnp.asarray(e.phase, dtype)
@@ -549,11 +571,12 @@ def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
 
 # --------------------------------------------------------------------------- the kernel
 
-def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1):
+def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1, unrolled: bool = False):
     """Where on its ellipse a UAV is at arc angle ``sigma``, relative to the centre.
 
     Args (elementwise, broadcast): sigma, rad; coefficients, the series c_k along
-    ``axis`` (see :func:`sine_series`); a, b, m; (ux, uy) the unit major axis.
+    ``axis`` (see :func:`sine_series`, also for ``unrolled``); a, b, m; (ux, uy) the unit
+    major axis.
 
     Returns:
       (rx, ry, tx, ty, w): p - c, m; dp/dE (tx, ty), m/rad, counter-clockwise;
@@ -562,7 +585,7 @@ def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1):
     """
     turns = jnp.round(sigma / jnp.pi)                   # E = e + turns pi, |e| <~ pi/2
     r = sigma - turns * jnp.pi
-    e = r + sine_series(coefficients, 2.0 * r, axis)
+    e = r + sine_series(coefficients, 2.0 * r, axis, unrolled)
     sign = 1.0 - 2.0 * jnp.remainder(turns, 2.0)
     se, ce = sincos(e)
     ce, se = sign * ce, sign * se
@@ -736,12 +759,15 @@ def orbit_rows(swarm: Swarm, terms: int, rows=None):
     coordinate: p(t) - p(0) = (c - p(0)) + (p(t) - c).
 
     ``rows``: (R,) int indices of the UAVs on ellipses (repeats allowed), when known: the
-    series (K x grid work per UAV) is computed for them alone and the other columns are 0.
+    series (K x grid work per UAV) is computed for them alone; the other columns hold a
+    unit circle (on = 0, never used, but finite with finite derivatives, so that the
+    selects in the solver pass no NaN cotangent).
     """
     if rows is not None:
         n = swarm.position.shape[0]
         sub = orbit_rows(jax.tree_util.tree_map(lambda f: f[rows], swarm), terms)
-        return jnp.zeros((sub.shape[0], n), sub.dtype).at[:, rows].set(sub)
+        unit = jnp.zeros(sub.shape[0], sub.dtype).at[jnp.array([3, 5, 6])].set(1.0)
+        return jnp.broadcast_to(unit[:, None], (sub.shape[0], n)).at[:, rows].set(sub)
     orbits = swarm_orbits(swarm)
     s = ellipse_coefficients(orbits, terms)
     p = swarm.position

@@ -375,6 +375,11 @@ def test_front_ends_agree(mixed, terms):
     every = np.array([(i, j) for i in range(N) for j in range(N)])
     got = np.asarray(lifetime_pairs(swarm, every, R, H, ellipse_terms=terms))
     assert np.allclose(got.reshape(N, N), m, rtol=1e-12, atol=0)
+    # one process of the spatial split (every pair solved here, one K for the whole swarm)
+    pd, ld = llt_jax.lifetime_links_distributed(swarm, R, H)
+    assert np.array_equal(np.asarray(pd), pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))])
+    assert np.allclose(np.asarray(ld), m[np.asarray(pd)[:, 0], np.asarray(pd)[:, 1]],
+                       rtol=1e-12, atol=0)
 
 
 # --------------------------------------------------------------------------- 6. gradients

@@ -188,7 +188,7 @@ def _move(u: Uav, o: Orbit | None, t):
     if o is None:
         return dx, dy, vx, vy, None, None
     rx, ry, tx, ty, w = orbit_point(o.sigma0 + o.rate * t, o.coefficients, o.a, o.b, o.ux,
-                                    o.uy, axis=0)
+                                    o.uy, axis=0, unrolled=True)
     gain = jnp.where(o.rate < 0, -u.speed, u.speed) / w
     on = o.on > 0
     ellipse = o.ox + rx, o.oy + ry, gain * tx, gain * ty, -rx, -ry
