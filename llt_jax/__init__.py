@@ -87,7 +87,7 @@ _EXPORTS = {
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
                 "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase",
-                "ellipse_swarm", "swarm_orbits"],
+                "ellipse_swarm", "swarm_orbits", "swarm_terms"],
     "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
@@ -112,7 +112,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .ellipse import (Ellipse, EllipseSeries, ellipse_coefficients,  # noqa: F401
                           ellipse_error_bound, ellipse_max_curvature, ellipse_perimeter,
                           ellipse_phase, ellipse_position_velocity, ellipse_positions,
-                          ellipse_state, ellipse_swarm, ellipse_terms, swarm_orbits)
+                          ellipse_state, ellipse_swarm, ellipse_terms, swarm_orbits,
+                          swarm_terms)
     from .estimation import TrackFit, estimate_swarm, fit_swarm  # noqa: F401
     from .ground_truth import plan_lifetimes  # noqa: F401
     from .io.arrays import load_array, save_array  # noqa: F401

@@ -7,7 +7,8 @@ beyond the slab's upper edge. A linked pair is solved by the process owning the 
 with the lower slab: its partner is within one range in x, so inside that slab or its
 halo. Pairs of two halo UAVs are never listed there, so every linked pair is solved
 exactly once. Each pair's solve depends on that pair alone (:mod:`llt_jax.engine.queue`),
-so the result equals the single-process one. Results are exchanged with
+so the result equals the single-process one (with ellipses, to about an ulp; see there).
+Results are exchanged with
 ``jax.experimental.multihost_utils.process_allgather`` over the ``jax.distributed``
 runtime (on CPU: gloo); no other transport.
 
@@ -76,7 +77,7 @@ def lifetime_links_distributed(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON
     import jax
 
     swarm = check_swarm(swarm)
-    terms = ellipse_terms_of(swarm, None)[0]   # one K for every process's part
+    terms = ellipse_terms_of(swarm, None, tol)[0]   # one K for every process's part
     n = swarm.position.shape[0]
     ranges = np.asarray(uav_ranges(comm_range, n, swarm.position.dtype))
     procs, me = jax.process_count(), jax.process_index()

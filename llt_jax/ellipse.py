@@ -93,7 +93,8 @@ __all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
            "ellipse_position_velocity", "ellipse_positions", "ellipse_state",
            "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "turn_directions",
            "sine_series", "orbit_point", "ellipse_swarm", "swarm_orbits", "swarm_terms",
-           "orbit_rows", "ORBIT_ROWS", "SWARM_POSITION_TOL", "ON_ELLIPSE_RTOL",
+           "orbit_rows", "ORBIT_ROWS", "SWARM_POSITION_TOL", "position_tol", "check_terms",
+           "ON_ELLIPSE_RTOL",
            "DEFAULT_MAX_TERMS", "ELLIPSE_FIELDS"]
 
 #: Largest number of Fourier terms :func:`ellipse_terms` accepts by default.
@@ -712,38 +713,80 @@ def swarm_orbits(swarm: Swarm) -> Ellipse:
                    swarm.speed, swarm.climb_rate, e0)
 
 
+def _swarm_axes(swarm: Swarm, what: str):
+    """(rows, orbits): the indices of the ellipse rows and their axes as an (R,)
+    :class:`Ellipse` (the rest of its fields placeholders); ValueError for traced axes."""
+    ax = swarm.ellipse
+    a, b = (concrete(x) for x in (ax.semi_major, ax.semi_minor))
+    if a is None or b is None:
+        raise ValueError(f"{what}: the swarm's ellipse axes are traced (under jit), so the "
+                         "number of Fourier terms cannot be chosen from them: pass "
+                         "ellipse_terms=K (K = llt_jax.swarm_terms(swarm) outside jit)")
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rows = np.flatnonzero(a > 0)
+    r = rows.size
+    return rows, Ellipse(np.zeros((r, 2)), np.zeros(r), a[rows], b[rows], np.zeros(r),
+                         np.ones(r), np.zeros(r), np.zeros(r), np.zeros(r))
+
+
+def position_tol(swarm: Swarm, tol=None) -> float:
+    """The series' position error allowed, m: :data:`SWARM_POSITION_TOL`, at least 16 ulps
+    of the largest semi-major axis (float32), at most ``tol`` / 8 (the solver's tolerance
+    keeps half of tol for the step bounds; the series may use a quarter of that half)."""
+    a = concrete(swarm.ellipse.semi_major)
+    top = 0.0 if a is None or np.size(a) == 0 else float(np.max(a))
+    eps = float(jnp.finfo(jnp.asarray(swarm.ellipse.semi_major).dtype).eps)
+    out = max(SWARM_POSITION_TOL, 16 * eps * top)
+    t = None if tol is None else concrete(tol)
+    return out if t is None else min(out, float(t) / 8)
+
+
 def swarm_terms(swarm: Swarm, tol: float | None = None, *,
                 max_terms: int = DEFAULT_MAX_TERMS) -> int:
     """Fourier terms K for a swarm's ellipses (static; concrete axes needed).
 
-    The smallest K whose proven position error is <= ``tol`` (default
-    :data:`SWARM_POSITION_TOL`, or 16 ulps of the largest semi-major axis when that is
-    larger, as in float32), rounded up to a multiple of 8 (fewer compiled kernels), and
-    at least 1 (the derivative w.r.t. the axes needs c_1 even on a circle).
+    The smallest K whose proven position error is <= :func:`position_tol` (the solver
+    tolerance ``tol``, m, when given) on every ellipse row, rounded up to a multiple of 8
+    (fewer compiled kernels), and at least 1 (the derivative w.r.t. the axes needs c_1
+    even on a circle). Pass it as ``ellipse_terms`` under ``jit``.
 
     Raises:
-      ValueError: traced axes (under ``jit``: pass ``ellipse_terms``), or an ellipse too
-        eccentric (see :func:`ellipse_terms`).
+      ValueError: traced axes, or an ellipse too eccentric for ``max_terms`` (naming the
+        UAV and its b/a).
     """
-    ax = swarm.ellipse
-    a, b = (concrete(x) for x in (ax.semi_major, ax.semi_minor))
-    if a is None or b is None:
-        raise ValueError("ellipse_terms: the swarm's ellipse axes are traced (under jit), "
-                         "so the number of Fourier terms cannot be chosen from them: pass "
-                         "ellipse_terms=K (llt_jax.ellipse_terms gives K for an Ellipse)"
-                         )
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    on = a > 0
-    if not on.any():
+    rows, orbits = _swarm_axes(swarm, "swarm_terms")
+    if rows.size == 0:
         return 1
-    if tol is None:
-        tol = max(SWARM_POSITION_TOL,
-                  16 * float(jnp.finfo(jnp.asarray(ax.semi_major).dtype).eps) * a[on].max())
-    n = int(on.sum())
-    ell = Ellipse(np.zeros((n, 2)), np.zeros(n), a[on], b[on], np.zeros(n), np.ones(n),
-                  np.zeros(n), np.zeros(n), np.zeros(n))
-    k = ellipse_terms(ell, tol, max_terms=max_terms)
+    try:
+        k = ellipse_terms(orbits, position_tol(swarm, tol), max_terms=max_terms)
+    except ValueError as e:   # name the swarm's UAV, not the ellipse subset's
+        msg = str(e)
+        for sub, row in enumerate(rows):
+            msg = msg.replace(f"UAV {sub}:", f"UAV {row}:", 1) if f"UAV {sub}:" in msg else msg
+        raise ValueError(msg.replace("use a rounder ellipse, a larger tol or a larger "
+                                     "max_terms", "use a rounder ellipse or a larger tol")
+                         ) from None
     return max(1, -(-k // 8) * 8)
+
+
+def check_terms(swarm: Swarm, terms: int, tol=None) -> None:
+    """ValueError when ``terms`` Fourier terms do not meet :func:`position_tol` on every
+    ellipse row (concrete axes; under ``jit`` the caller owns K)."""
+    try:
+        rows, orbits = _swarm_axes(swarm, "ellipse_terms")
+    except ValueError:
+        return
+    if rows.size == 0:
+        return
+    bound = ellipse_error_bound(orbits, terms)
+    allowed = position_tol(swarm, tol)
+    worst = int(np.argmax(bound))
+    if bound[worst] > allowed:
+        raise ValueError(
+            f"ellipse_terms: K = {terms} terms leave a proven position error of "
+            f"{float(bound[worst]):.3g} m on UAV {rows[worst]} (b/a = "
+            f"{float(orbits.semi_minor[worst] / orbits.semi_major[worst]):.3g}), more than "
+            f"{allowed:.3g} m; K >= {swarm_terms(swarm, tol)} (llt_jax.swarm_terms) is enough")
 
 
 #: Rows of :func:`orbit_rows` before the coefficients.

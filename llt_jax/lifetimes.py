@@ -40,14 +40,14 @@ import numpy as np
 from .batching import bucket, padded
 from .engine.adjoint import queue_lifetimes
 from .engine.candidates import expand, grid, grid_budget
-from .ellipse import orbit_rows, swarm_terms
 from .engine.pair import uav_table
 from .engine.prefix import compact
 from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS
+from .ellipse import check_terms, orbit_rows, swarm_terms
 from .motion import kinematics
 from .numerics import in_range
 from .status import ON_FAILURE, Status, check_status, concrete, status_counts
-from .swarm import Swarm, check_swarm
+from .swarm import EllipseAxes, Swarm, check_swarm
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
            "linked_pairs", "owned_links", "uav_ranges", "check_pairs", "check_options",
@@ -175,20 +175,29 @@ def _table(swarm: Swarm, ranges, terms, rows=None):
     return uav_table(kinematics(swarm), ranges, orbits)
 
 
-def ellipse_terms_of(swarm: Swarm, terms):
+def ellipse_terms_of(swarm: Swarm, terms, tol=None):
     """(K, rows) for the swarm's ellipses, (None, None) without: K static, ``terms`` when
-    given (an int >= 1), else chosen from the axes (:func:`llt_jax.ellipse.swarm_terms`);
-    ``rows`` the indices of the UAVs on ellipses padded to a bucket size when the axes
-    are concrete (so only their series are computed), else None."""
+    given (an int >= 1, checked against the proven series error when the axes are
+    concrete), else chosen from the axes (:func:`llt_jax.ellipse.swarm_terms`) for the
+    solver tolerance ``tol``; ``rows`` the indices of the UAVs on ellipses padded to a
+    bucket size when the axes are concrete (so only their series are computed), else
+    None."""
     if swarm.ellipse is None:
         return None, None
-    terms = swarm_terms(swarm) if terms is None else _positive_int("ellipse_terms", terms)
+    if terms is None:
+        terms = swarm_terms(swarm, tol)
+    else:
+        terms = _positive_int("ellipse_terms", terms)
+        check_terms(swarm, terms, tol)
     a = concrete(swarm.ellipse.semi_major)
     if a is None:
         return terms, None
     rows = np.flatnonzero(np.asarray(a) > 0)
+    n = np.shape(a)[0]
     if rows.size == 0:
         return terms, np.zeros(1, np.int32)
+    if bucket(rows.size) >= n:   # no saving: every row's series
+        return terms, None
     return terms, padded(rows.astype(np.int32), bucket(rows.size), rows[0])
 
 
@@ -330,7 +339,7 @@ def _links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, o
            terms=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve."""
     swarm = check_swarm(swarm)
-    terms, rows = ellipse_terms_of(swarm, terms)
+    terms, rows = ellipse_terms_of(swarm, terms, tol)
     n = swarm.position.shape[0]
     r = _range_arg(comm_range, n, swarm.position.dtype)
     n_pad = bucket(n)
@@ -380,9 +389,10 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
       return_evaluations: also return the (N, N) int32 count of distance evaluations
         per pair (not differentiable).
       ellipse_terms: Fourier terms K of the ellipses' inverse arc length (static).
-        Default: the fewest whose proven position error is <= 1e-8 m
-        (:func:`llt_jax.ellipse.swarm_terms`), read off the axes; under ``jit`` they
-        are traced and K must be given.
+        Default: the fewest whose proven position error is <= min(1e-8 m, tol / 8)
+        (:func:`llt_jax.swarm_terms`), read off the axes; a K given is checked against
+        that bound (ValueError); under ``jit`` the axes are traced, K must be given and
+        its accuracy is the caller's.
 
     Returns:
       (N, N) array, s: LLT_ij = inf{t >= 0 : |p_i(t) - p_j(t)| >= r_ij}; 0 where the
@@ -483,7 +493,7 @@ def lifetime_pairs(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORIZON, *,
       (P,) lifetimes, s (then status and evaluations if asked). Jittable.
     """
     swarm = check_swarm(swarm)
-    terms, rows = ellipse_terms_of(swarm, ellipse_terms)
+    terms, rows = ellipse_terms_of(swarm, ellipse_terms, tol)
     n = swarm.position.shape[0]
     pairs = check_pairs(pairs, n)
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
@@ -516,6 +526,9 @@ def pair_lifetime(a: Swarm, b: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
       Scalar LLT, s (0 if not linked, +inf if unbroken within the horizon, NaN if the
       solve failed), and the scalar status if asked.
     """
+    if (a.ellipse is None) != (b.ellipse is None):   # one on an ellipse: 0 axes for the other
+        zero = EllipseAxes(0.0, 0.0, 0.0)
+        a, b = (u if u.ellipse is not None else u._replace(ellipse=zero) for u in (a, b))
     both = jax.tree_util.tree_map(lambda x, y: jnp.stack([jnp.asarray(x), jnp.asarray(y)]),
                                   a, b)
     out = lifetime_pairs(both, np.array([[0, 1]]), comm_range, horizon, tol=tol, capacity=1,

@@ -95,35 +95,39 @@ def mean_velocity_and_velocity(k: Kinematics, t):
     return jnp.stack([mx, my, vz], -1), jnp.stack([vx, vy, vz], -1)
 
 
-def _motion(swarm: Swarm, t):
+def _motion(swarm: Swarm, t, terms):
     """Positions and velocities (..., N, 3) at times t (..., 1); UAVs on ellipses follow
-    their ellipse (:mod:`llt_jax.ellipse`, series for 1e-8 m)."""
+    their ellipse (:mod:`llt_jax.ellipse`, ``terms`` Fourier terms, default for 1e-8 m)."""
     mean, v = mean_velocity_and_velocity(kinematics(swarm), t)
     p = jnp.asarray(swarm.position) + t[..., None] * mean
     if swarm.ellipse is None:
         return p, v
-    series = ellipse_coefficients(swarm_orbits(swarm), swarm_terms(swarm))
+    if terms is None:
+        terms = swarm_terms(swarm)
+    series = ellipse_coefficients(swarm_orbits(swarm), terms)
     pe, ve = ellipse_position_velocity(series, t)
     on = (jnp.asarray(swarm.ellipse.semi_major) > 0)[..., None]
     return jnp.where(on, pe, p), jnp.where(on, ve, v)
 
 
-def positions(swarm: Swarm, t) -> jnp.ndarray:
+def positions(swarm: Swarm, t, *, ellipse_terms: int | None = None) -> jnp.ndarray:
     """Positions of every UAV at time(s) t (on its arc, straight or ellipse).
 
     Args:
       swarm: the swarm at time 0.
       t: scalar or array of times, s (broadcast against the UAV axis as ``t[..., None]``).
+      ellipse_terms: Fourier terms of the ellipses' series (static; default
+        :func:`llt_jax.swarm_terms`, which needs concrete axes: give it under ``jit``).
 
     Returns:
       (..., N, 3) positions, m.
     """
-    return _motion(swarm, jnp.asarray(t)[..., None])[0]
+    return _motion(swarm, jnp.asarray(t)[..., None], ellipse_terms)[0]
 
 
-def velocities(swarm: Swarm, t) -> jnp.ndarray:
-    """Velocities of every UAV at time(s) t, (..., N, 3) m/s (same broadcasting as positions)."""
-    return _motion(swarm, jnp.asarray(t)[..., None])[1]
+def velocities(swarm: Swarm, t, *, ellipse_terms: int | None = None) -> jnp.ndarray:
+    """Velocities of every UAV at time(s) t, (..., N, 3) m/s (arguments as positions)."""
+    return _motion(swarm, jnp.asarray(t)[..., None], ellipse_terms)[1]
 
 
 def turn_centers(swarm: Swarm) -> jnp.ndarray:

@@ -167,6 +167,10 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
     uav = uav.astype(np.int64)
     m = uav.shape[0]
     start = _finite("start", start)
+    if getattr(segments, "ellipse", None) is not None:
+        raise ValueError("segments.ellipse: plans are arcs and straights only, not elliptical "
+                         "orbits (their lifetimes: lifetime_matrix, lifetime_links, "
+                         "lifetime_pairs)")
     fields = {"position": _finite("segments.position", segments.position, (3,))}
     for name in ("heading", "speed", "curvature", "climb_rate"):
         fields[name] = _finite(f"segments.{name}", getattr(segments, name))

@@ -61,8 +61,8 @@ class EllipseAxes(NamedTuple):
 
     Attributes:
       semi_major: a, m; 0 for a UAV that flies its constant-curvature motion.
-      semi_minor: b, m, 0 < b <= a where a > 0 (ignored where a = 0).
-      orientation: psi, direction of the major axis, rad CCW from +x.
+      semi_minor: b, m, 0 < b <= a where a > 0 (finite, not used, where a = 0).
+      orientation: psi, direction of the major axis, rad CCW from +x (finite everywhere).
     """
 
     semi_major: "jax.Array"
@@ -118,6 +118,7 @@ class Swarm(NamedTuple):
                       climb_rate=zeros if climb_rate is None else _float_array("climb_rate",
                                                                                climb_rate))
         if ellipse is not None:
+            _check_axes_tuple(ellipse)
             fields["ellipse"] = EllipseAxes(*[_float_array(f"ellipse.{k}", v)
                                               for k, v in zip(AXES, ellipse)])
         validate_swarm(fields)
@@ -152,7 +153,8 @@ def hello_fields(position, state, center, radius, speed, heading=None,
         the ellipse of semi-major axis ``radius`` and semi-minor axis ``semi_minor``
         about ``center`` at constant ground speed; NaN (an empty cell) or equal to
         ``radius``: the circle.
-      orientation: (N,) rad CCW from +x, the ellipse's major axis (default 0; NaN: 0).
+      orientation: (N,) rad CCW from +x, the ellipse's major axis (default 0; must be
+        finite on an ellipse row, ignored elsewhere).
 
     Returns:
       dict of the :data:`FIELDS` as NumPy float arrays, curvature = dir / R, and
@@ -220,7 +222,7 @@ def hello_fields(position, state, center, radius, speed, heading=None,
                   climb_rate=climb)
     if on.any():
         fields["ellipse"] = _ellipse_rows(fields, on, direction, center_a, radius_a, minor,
-                                          np.where(np.isnan(axis), 0.0, axis))
+                                          np.where(on, axis, 0.0))
     fields["heading"] = wrap_angle(fields["heading"])
     validate_swarm(fields)
     return fields
@@ -253,9 +255,8 @@ def _ellipse_rows(fields, on, direction, center, a, b, psi) -> EllipseAxes:
 def float_dtype(swarm: Swarm):
     """The floating dtype computations on ``swarm`` run in: the widest of its fields'
     dtypes, at least JAX's default float (float64 only when x64 is on)."""
-    import jax.numpy as jnp
-
     import jax
+    import jax.numpy as jnp
 
     return jnp.result_type(*[jnp.asarray(f).dtype for f in jax.tree_util.tree_leaves(swarm)],
                            float)
@@ -307,10 +308,14 @@ def validate_swarm(fields) -> None:
         _validate_axes(get["ellipse"], np.asarray(get["curvature"], dtype=float), n)
 
 
-def _validate_axes(axes, curvature, n) -> None:
+def _check_axes_tuple(axes, name: str = "ellipse") -> None:
     if not isinstance(axes, tuple) or len(axes) != len(AXES):
-        raise ValueError(f"ellipse: expected llt_jax.EllipseAxes{AXES}, got "
-                         f"{type(axes).__name__}")
+        raise ValueError(f"{name}: expected llt_jax.EllipseAxes{AXES}, got "
+                         f"{type(axes).__name__} of {len(axes) if isinstance(axes, tuple) else 1}")
+
+
+def _validate_axes(axes, curvature, n) -> None:
+    _check_axes_tuple(axes)
     a, b, psi = (_float_array(f"ellipse.{k}", v, (n,)) for k, v in zip(AXES, axes))
     on = a > 0
     checks = ((a < 0, "ellipse.semi_major", "a semi-major axis >= 0 m (0: not an ellipse)", a),
@@ -368,9 +373,7 @@ def check_swarm(swarm, name: str = "swarm", *, ellipses: str | None = None) -> S
             raise ValueError(f"{name}.ellipse: {ellipses} supports arcs and straights only, "
                              "not elliptical orbits (their lifetimes: lifetime_matrix, "
                              "lifetime_links, lifetime_pairs)")
-        if not isinstance(axes, tuple) or len(axes) != len(AXES):
-            raise ValueError(f"{name}.ellipse: expected llt_jax.EllipseAxes{AXES}, got "
-                             f"{type(axes).__name__}")
+        _check_axes_tuple(axes, f"{name}.ellipse")
         axes = [jnp.asarray(a) for a in axes]
         for field, a in zip(AXES, axes):
             if a.shape != (n,):

@@ -579,8 +579,9 @@ def test_create_bad_ellipse_rows(change, match):
     lambda s: llt_jax.pair_gradients(s, R, H, pairs=np.array([[0, 1]])),
     lambda s: llt_jax.lifetime_uncertainty(s, R, H, position_sigma=1.0, n_samples=0),
     lambda s: llt_jax.lifetime_pairs_sharded(s, np.array([[0, 1]]), R, H),
+    lambda s: llt_jax.best_route_lifetime(s, R, 0, 1, H),
 ], ids=["advance_swarm", "turn_centers", "pair_gradients", "lifetime_uncertainty",
-        "lifetime_pairs_sharded"])
+        "lifetime_pairs_sharded", "best_route_lifetime"])
 def test_arc_only_functions_refuse_ellipses(call, request):
     swarm = Swarm.from_hello(**hello_args())
     name = request.node.callspec.id
@@ -601,3 +602,45 @@ def test_positions_follow_the_reference(mixed):
         assert err < 1e-6, (k, kind(u), err)
         worst[kind(u)] = max(worst.get(kind(u), 0.0), err)
     print("positions: worst error (m) by kind", worst)
+
+
+def test_plans_refuse_ellipses():
+    swarm = Swarm.from_hello(**hello_args())
+    n = swarm.position.shape[0]
+    with pytest.raises(ValueError, match="segments.ellipse: plans are arcs and straights"):
+        llt_jax.plan_from_segments(np.arange(n), np.zeros(n), swarm, 100.0)
+
+
+# --------------------------------------------------------------------------- 10. K given
+
+def test_too_few_terms_are_refused_and_too_thin_names_the_uav(mixed, terms):
+    _, swarm, _, _ = mixed
+    rows = np.flatnonzero(np.asarray(swarm.ellipse.semi_major) > 0)
+    with pytest.raises(ValueError, match=r"ellipse_terms: K = 1 terms leave a proven position "
+                                         r"error of .* m on UAV \d+ .*K >= \d+"):
+        lifetime_matrix(swarm, R, H, ellipse_terms=1, capacity=CAP)
+    # a smaller solver tol asks for more terms (the series may use tol / 8)
+    assert swarm_terms(swarm, 1e-9) > swarm_terms(swarm)
+    # the error names the swarm's UAV, not its index among the ellipses
+    k = int(rows[-1])
+    b = np.array(swarm.ellipse.semi_minor)
+    b[k] = 0.02 * float(swarm.ellipse.semi_major[k])
+    thin = swarm._replace(ellipse=swarm.ellipse._replace(semi_minor=jnp.asarray(b)))
+    with pytest.raises(ValueError, match=rf"semi_minor: UAV {k}: b/a = 0.02 needs about"):
+        lifetime_matrix(thin, R, H, capacity=CAP)
+
+
+def test_positions_under_jit_and_a_mixed_pair(mixed, terms):
+    uavs, swarm, m, _ = mixed
+    t = jnp.asarray([0.0, 77.7, 300.0])
+    got = jax.jit(lambda s, t: llt_jax.positions(s, t, ellipse_terms=terms))(swarm, t)
+    assert np.allclose(np.asarray(got), np.asarray(llt_jax.positions(swarm, t)), rtol=0,
+                       atol=1e-7)
+    on = np.asarray(swarm.ellipse.semi_major) > 0
+    link = on[:, None] & ~on[None, :] & (m > 0) & np.isfinite(m)
+    i, j = (int(x[0]) for x in np.nonzero(link))   # an ellipse linked to an arc or straight
+    one = lambda k: jax.tree_util.tree_map(lambda f: f[k], swarm)   # noqa: E731
+    lone = one(j)._replace(ellipse=None)        # a single UAV without ellipse axes
+    for a, b in ((one(i), lone), (lone, one(i))):
+        got = float(llt_jax.pair_lifetime(a, b, R, H, ellipse_terms=terms))
+        assert got == pytest.approx(m[i, j], rel=1e-12, abs=1e-12)

@@ -135,6 +135,12 @@ def anchors(s: State, c: Pair):
     return (*oi, *oj)
 
 
+def _fixed_anchor(u, o):
+    """True where the UAV's anchor stands still: it turns (a circle's centre) or flies an
+    ellipse (the ellipse's centre)."""
+    return (u.turn != 0) if o is None else (u.turn != 0) | (o.on > 0)
+
+
 def _circles(c: Pair):
     """True where neither UAV is on an ellipse (the circle-only bounds apply)."""
     out = True
@@ -177,8 +183,9 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     orx = jnp.where(same_rate, -wy * ci.inv_turn, oix - ojx)
     ory = jnp.where(same_rate, wx * ci.inv_turn, oiy - ojy)
     a0x, a0y, a0z = s.dx + orx, s.dy + ory, s.dz
-    a1x = jnp.where(ci.turn != 0, 0.0, s.vix) - jnp.where(cj.turn != 0, 0.0, s.vjx)
-    a1y = jnp.where(ci.turn != 0, 0.0, s.viy) - jnp.where(cj.turn != 0, 0.0, s.vjy)
+    fixed_i, fixed_j = _fixed_anchor(ci, c.oi), _fixed_anchor(cj, c.oj)
+    a1x = jnp.where(fixed_i, 0.0, s.vix) - jnp.where(fixed_j, 0.0, s.vjx)
+    a1y = jnp.where(fixed_i, 0.0, s.viy) - jnp.where(fixed_j, 0.0, s.vjy)
     a1z = wz
     rho = jnp.where(same_rate, w_xy * jnp.abs(ci.inv_turn), ci.radius + cj.radius)
     m = L - rho

@@ -29,7 +29,7 @@ from ..numerics import safe_div
 
 __all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
            "pair_from_columns", "pair_from_kinematics",
-           "State", "state_at", "initial_state", "with_anchors", "circle_anchor",
+           "State", "state_at", "initial_state", "circle_anchor",
            "distance_rate"]
 
 
@@ -223,14 +223,6 @@ def initial_state(c: Pair) -> State:
 
     return s._replace(**dict(zip(("oix", "oiy", "ojx", "ojy"),
                                  (*anchor(c.i, c.oi, vix, viy), *anchor(c.j, c.oj, vjx, vjy)))))
-
-
-def with_anchors(s: State, c: Pair) -> State:
-    """``s`` with both anchor offsets filled in (a side without them is on a circle or
-    straight: J v / omega)."""
-    oi = (s.oix, s.oiy) if s.oix is not None else circle_anchor(c.i, s.vix, s.viy)
-    oj = (s.ojx, s.ojy) if s.ojx is not None else circle_anchor(c.j, s.vjx, s.vjy)
-    return s._replace(oix=oi[0], oiy=oi[1], ojx=oj[0], ojy=oj[1])
 
 
 def distance_rate(s: State, c: Pair):

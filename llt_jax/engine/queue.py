@@ -15,7 +15,9 @@ eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
 the pool size or on which pairs share a device, so results are bit-identical however
-the work is split. The fast pass gives each pair up to :data:`FAST_STEPS` evaluations
+the work is split (with ellipses, to about an ulp: which compiled form of a round runs,
+with or without a side's ellipse motion, depends on the other lanes, and XLA's forms
+may round differently). The fast pass gives each pair up to :data:`FAST_STEPS` evaluations
 with the cheap bounds; a pair that is not done by then (a slow circling pair, about 1 %)
 is deferred and solved again from t = 0 in the slow pass, which adds the arc/disc bound
 (two atan2 and two acos more per step) in a pool an eighth the size. A pair that still
@@ -29,7 +31,8 @@ import jax
 import jax.numpy as jnp
 
 from ..status import Status
-from .pair import UAV_ROWS, pair_from_columns, pair_of, with_anchors
+from .bounds import anchors
+from .pair import UAV_ROWS, pair_from_columns, pair_of
 from .prefix import ranks
 from .step import advance, initial_lane
 
@@ -115,9 +118,11 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
                 if ellipses:   # a side without orbit derives its anchors inside
                     lane = lane._replace(state=_drop_anchors(lane.state, orbits))
                 lane, outcome, used = jax.lax.fori_loop(0, ROUND, inner, (lane, outcome, used))
-                if ellipses:
-                    lane = lane._replace(state=with_anchors(lane.state,
-                                                            pair_from_columns(*cols)))
+                if ellipses:   # back to one lane layout: every side's anchors
+                    s = lane.state
+                    full = dict(zip(("oix", "oiy", "ojx", "ojy"),
+                                    anchors(s, pair_from_columns(*cols))))
+                    lane = lane._replace(state=s._replace(**full))
                 return lane, outcome, used
             return run
 
