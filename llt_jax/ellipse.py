@@ -70,6 +70,12 @@ at the computed E, so |v| = V to rounding.
 **Bounds for certification.** |v| = V and |acceleration| = V^2 kappa(E) <= V^2 a / b^2
 (:func:`ellipse_max_curvature`); the series positions differ from the exact ellipse by at
 most :func:`ellipse_error_bound`.
+
+**In a swarm.** A :class:`~llt_jax.swarm.Swarm` row with :class:`~llt_jax.swarm.EllipseAxes`
+is a UAV on its ellipse (:func:`swarm_orbits` recovers centre and phase from its position
+and heading, :func:`ellipse_swarm` goes the other way); the lifetime engine evaluates it
+with :func:`orbit_point` on the per-UAV rows of :func:`orbit_rows`, K from
+:func:`swarm_terms` (a position error of at most min(1e-8 m, tol / 8)).
 """
 
 from __future__ import annotations
