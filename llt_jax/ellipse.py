@@ -379,37 +379,19 @@ def sine_series(coefficients, x, axis: int = -1, unrolled: bool = False):
     return b1 * sin_x
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
 def _cos_means(sigma, terms: int):
     """mean_j cos(2 k sigma_j), k = 1..K, (..., K): the trapezoidal rule for k c_k, by the
-    Chebyshev recurrence (one cos per point instead of K; rounding grows like k eps) in
-    an unrolled scan. Its derivative is written out (the JVP below), so that reverse mode
-    transposes a plain scan: through the unrolled one it compiled for a minute."""
+    Chebyshev recurrence cos(2(k+1) s) = 2 cos(2 s) cos(2 k s) - cos(2(k-1) s) (one cos
+    per point instead of K; rounding grows like k eps)."""
     two_cos = 2.0 * jnp.cos(2.0 * sigma)
 
-    def step(carry, _):   # cos(2(k+1) s) = 2 cos(2 s) cos(2 k s) - cos(2(k-1) s)
+    def step(carry, _):
         prev, cur = carry
         return (cur, two_cos * cur - prev), jnp.mean(cur, axis=-1)
 
     start = (jnp.ones_like(sigma), 0.5 * two_cos)
     return jnp.moveaxis(jax.lax.scan(step, start, None, length=terms, unroll=min(terms, 8))[1],
                         0, -1)
-
-
-@_cos_means.defjvp
-def _cos_means_jvp(terms, primals, tangents):
-    (sigma,), (d_sigma,) = primals, tangents
-    # d/dsigma_j cos(2 k sigma_j) = -2 k sin(2 k sigma_j)
-    ks = jnp.arange(1, terms + 1, dtype=sigma.dtype)
-    two_cos = 2.0 * jnp.cos(2.0 * sigma)
-
-    def step(carry, _):   # the same recurrence for sin(2 k s)
-        prev, cur = carry
-        return (cur, two_cos * cur - prev), jnp.mean(cur * d_sigma, axis=-1)
-
-    start = (jnp.zeros_like(sigma), jnp.sin(2.0 * sigma))
-    sines = jnp.moveaxis(jax.lax.scan(step, start, None, length=terms)[1], 0, -1)
-    return _cos_means(sigma, terms), -2.0 * ks * sines
 
 
 def default_grid(terms: int) -> int:
