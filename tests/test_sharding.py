@@ -20,6 +20,14 @@ def test_sharded_pairs_match_single_device():
         assert len(pairs) > 1000 and np.isinf(a[-3])
         assert np.array_equal(np.isinf(a), np.isinf(b)) and np.array_equal(a == 0, b == 0)
         assert np.abs(a[fin] - b[fin]).max() < 1e-9
+        # a third of the UAVs on ellipses: the same per device
+        m = L.standard_swarm(300, key=2, climb_rate=1.0, ellipse_fraction=1 / 3)
+        pairs = L.linked_pairs(m, 800.0)
+        a = np.asarray(L.lifetime_pairs_sharded(m, pairs, 800.0))
+        b = np.asarray(L.lifetime_pairs(m, pairs, 800.0))
+        fin = np.isfinite(b)
+        assert len(pairs) > 1000 and np.array_equal(np.isinf(a), np.isinf(b))
+        assert np.abs(a[fin] - b[fin]).max() < 1e-9 * max(1.0, b[fin].max())
         print("ok")
     """)
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
