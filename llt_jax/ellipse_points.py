@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["nearest_point", "anomaly_on_ellipse", "ON_ELLIPSE_RTOL"]
+__all__ = ["nearest_point", "anomaly_on_ellipse", "curvature_at_heading", "ON_ELLIPSE_RTOL"]
 
 #: Relative tolerance (of the semi-major axis) on the distance of a position from its ellipse.
 ON_ELLIPSE_RTOL = 1e-6
@@ -55,6 +55,14 @@ def nearest_point(x, y, a, b, steps: int = 160):
     exact = (g == 0) & ~on_major & ~on_minor
     x0, x1 = np.where(exact, y0, x0), np.where(exact, y1, x1)
     return sx * x0, sy * x1, np.hypot(x0 - y0, x1 - y1)
+
+
+def curvature_at_heading(local_heading, a, b):
+    """Unsigned curvature a b / w^3 of the ellipse where its tangent points along
+    ``local_heading`` (rad, from the major axis); w = |dp/dE| there, and since the unit
+    tangent is (-a sin E, b cos E) / w, 1 / w = |(cos h / a, sin h / b)|."""
+    inv_w = np.hypot(np.cos(local_heading) / a, np.sin(local_heading) / b)
+    return a * b * inv_w ** 3
 
 
 def anomaly_on_ellipse(position, center, a, b, psi, rows=None) -> np.ndarray:

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .ellipse_points import curvature_at_heading
 from .keys import as_key, uniforms
 from .swarm import EllipseAxes, Swarm
 
@@ -62,8 +63,6 @@ def standard_swarm(n: int, key=0, comm_range: float = 800.0,
     a = np.where(on, r, 0.0)
     b = a * between(axis_ratio, w[0])
     psi = np.where(on, between((-math.pi, math.pi), w[1]), 0.0)
-    # the ellipse's curvature at the UAV: d a b / w^3, w = |dp/dE| where the tangent is h
-    hl = heading - psi
-    speed_e = np.hypot(np.cos(hl) / np.where(on, a, 1.0), np.sin(hl) / np.where(on, b, 1.0))
-    curvature = np.where(on, direction * a * b * speed_e ** 3, curvature)
+    bend = curvature_at_heading(heading - psi, np.where(on, a, 1.0), np.where(on, b, 1.0))
+    curvature = np.where(on, direction * bend, curvature)
     return Swarm.create(position, heading, v, curvature, climb, EllipseAxes(a, b, psi))

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
-from .ellipse_points import anomaly_on_ellipse
+from .ellipse_points import anomaly_on_ellipse, curvature_at_heading
 from .numerics import wrap_angle
 
 if TYPE_CHECKING:
@@ -241,10 +241,9 @@ def _ellipse_rows(fields, on, direction, center, a, b, psi) -> EllipseAxes:
     rows = np.flatnonzero(on)
     a, b, psi, d = a[rows], b[rows], psi[rows], direction[rows]
     e0 = anomaly_on_ellipse(fields["position"][rows, :2], center[rows], a, b, psi, rows)
-    se, ce = np.sin(e0), np.cos(e0)
-    w = np.hypot(a * se, b * ce)
-    fields["heading"][rows] = psi + np.arctan2(d * b * ce, -d * a * se)
-    fields["curvature"][rows] = d * a * b / w ** 3
+    local = np.arctan2(d * b * np.cos(e0), -d * a * np.sin(e0))   # the tangent at E0
+    fields["heading"][rows] = psi + local
+    fields["curvature"][rows] = d * curvature_at_heading(local, a, b)
     n = on.shape[0]
     axes = EllipseAxes(np.zeros(n), np.zeros(n), np.zeros(n))
     for field, value in zip(axes, (a, b, psi)):

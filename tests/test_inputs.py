@@ -218,15 +218,21 @@ def test_write_swarm_rejects():
         write_swarm(s, "x.csv", comm_range=[800.0, 0.0, 800.0])
 
 
-def test_parse_swarm_csv_needs_no_jax(tmp_path):
-    """The command line checks files before importing JAX: the NumPy parse never imports it."""
-    src = write(tmp_path, HEADER + "".join(GOOD))
+def parsed_without_jax(src, show: str) -> str:
+    """stdout of parsing ``src`` in a fresh process that must not import JAX, printing the
+    expression ``show`` of the parsed file ``f``."""
     code = ("import sys; from llt_jax.io.swarm_csv import parse_swarm_csv; "
             f"f = parse_swarm_csv({str(src)!r}); "
-            "assert 'jax' not in sys.modules, 'jax imported'; print(f.ids, f.swarm.curvature)")
+            f"assert 'jax' not in sys.modules, 'jax imported'; print({show})")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "('1', '2', '3') [ 0.01  0.   -0.01]" in r.stdout
+    return r.stdout
+
+
+def test_parse_swarm_csv_needs_no_jax(tmp_path):
+    """The command line checks files before importing JAX: the NumPy parse never imports it."""
+    out = parsed_without_jax(write(tmp_path, HEADER + "".join(GOOD)), "f.ids, f.swarm.curvature")
+    assert "('1', '2', '3') [ 0.01  0.   -0.01]" in out
 
 
 def test_fixes_unknown_column_and_stable_order(tmp_path):
@@ -382,13 +388,9 @@ def test_ellipse_swarm_write_read_round_trip(tmp_path):
 
 
 def test_parse_ellipse_csv_needs_no_jax(tmp_path):
-    src = write(tmp_path, E_HEADER + ellipse_row())
-    code = ("import sys; from llt_jax.io.swarm_csv import parse_swarm_csv; "
-            f"f = parse_swarm_csv({str(src)!r}); "
-            "assert 'jax' not in sys.modules, 'jax imported'; print(f.swarm.ellipse.semi_minor)")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert "[200.]" in r.stdout
+    out = parsed_without_jax(write(tmp_path, E_HEADER + ellipse_row()),
+                             "f.swarm.ellipse.semi_minor")
+    assert "[200.]" in out
 
 
 def test_cli_lifetimes_of_an_ellipse_file(tmp_path, capsys):

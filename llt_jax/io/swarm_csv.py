@@ -144,8 +144,7 @@ def parse_swarm_csv(path) -> SwarmFile:
 
 def as_jax(parsed: SwarmFile) -> SwarmFile:
     """The same file with its swarm as JAX arrays (JAX's default float; imports JAX)."""
-    fields = parsed.swarm._asdict()
-    return parsed._replace(swarm=Swarm.create(**fields))
+    return parsed._replace(swarm=Swarm.create(**parsed.swarm._asdict()))
 
 
 def read_swarm_file(path) -> SwarmFile:
