@@ -10,8 +10,15 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 jax.config.update("jax_enable_x64", True)
+
+# Property-based tests: bounded, deterministic and quick on 2 cores (the whole hypothesis
+# suite is meant to stay under a minute). JAX compiles on a new shape, so examples are few.
+settings.register_profile("llt", max_examples=25, deadline=None, derandomize=True,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("llt")
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "benchmarks"))
