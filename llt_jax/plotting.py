@@ -17,7 +17,9 @@ __all__ = ["plot_swarm", "save_figure", "RouteDrawing", "require_matplotlib"]
 # the first route is drawn solid on top, the others dashed
 _ROUTE_STYLES = [dict(color="#0a84ff", lw=3.2, ls="-"), dict(color="#00c853", lw=2.2, ls="--"),
                  dict(color="#00e5ff", lw=2.2, ls=":")]
-_UNBROKEN = "#a6bddb"     # links that outlive the horizon: one quiet colour, not the scale
+# links that outlive the horizon: one hue the link scale and the routes do not use, drawn
+# wide enough to see beside the coloured links
+_UNBROKEN = dict(color="#17becf", lw=1.8, ls="-")
 
 
 class RouteDrawing(NamedTuple):
@@ -77,9 +79,11 @@ def plot_swarm(swarm, llt, png: Path, *, ahead: float = 60.0, routes=(), ids=Non
                                      lw=0.6, zorder=1))
     if (~finite).any():
         ax.add_collection(LineCollection(np.stack([p0[i[~finite], :2], p0[j[~finite], :2]], 1),
-                                         colors=_UNBROKEN, lw=0.7, zorder=2))
-        ax.plot([], [], color=_UNBROKEN, lw=1.5,
-                label="unbroken" + (f" within {horizon:g} s" if horizon else ""))
+                                         colors=_UNBROKEN["color"], lw=_UNBROKEN["lw"],
+                                         linestyles=[_UNBROKEN["ls"]], zorder=3.5))
+        ax.plot([], [], **_UNBROKEN,
+                label="unbroken" + (f" within {horizon:g} s" if horizon else "")
+                      + f" ({int((~finite).sum())} links)")
     cmap = ListedColormap(plt.get_cmap("inferno")(np.linspace(0.0, 0.82, 256)))  # no pale end
     lc = None
     if finite.any():
@@ -103,6 +107,9 @@ def plot_swarm(swarm, llt, png: Path, *, ahead: float = 60.0, routes=(), ids=Non
                 patheffects.Normal()]
         ax.plot(p0[r, 0], p0[r, 1], zorder=6 - k * 0.1, label=route.label, path_effects=halo,
                 **style)
+        # relays on top of their route line, or the line hides them
+        ax.scatter(p0[r[1:-1], 0], p0[r[1:-1], 1], s=26, c="white", zorder=6.5 - k * 0.1,
+                   edgecolors=style["color"], linewidths=1.6)
         if k == 0:
             ax.scatter(p0[r[[0, -1]], 0], p0[r[[0, -1]], 1], s=80, c=style["color"], zorder=7,
                        edgecolors="white", linewidths=1.5)

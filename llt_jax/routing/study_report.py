@@ -75,8 +75,9 @@ def plot_study(study, png: Path, *, title: str = "") -> None:
     lifetime; symmetric-log time axis, so routes dead on arrival show at 0); then one
     panel per predicting policy ("llt", "let": the oracle's lie on the diagonal by
     construction) of predicted against actual lifetime of the routes that broke in the
-    window (+inf predictions left out), on shared log axes up to the 99.5th percentile,
-    so that neither policy's cloud hides the other's."""
+    window, on shared log axes that hold every plotted point, so that neither policy's
+    cloud hides the other's. What a panel leaves out (censored routes, +inf predictions)
+    is counted in its legend."""
     from ..plotting import require_matplotlib, save_figure
 
     plt = require_matplotlib()
@@ -92,20 +93,24 @@ def plot_study(study, png: Path, *, title: str = "") -> None:
         colours[policy] = line.get_color()
         broke = m & ~study.censored & np.isfinite(study.predicted) & (study.actual > 0)
         if policy in predicting and broke.any():
-            clouds[policy] = (study.actual[broke], study.predicted[broke])
+            clouds[policy] = (study.actual[broke], study.predicted[broke],
+                              int(m.sum() - broke.sum()))
     left.set_xscale("symlog", linthresh=1.0)
     left.set_xlabel("actual route lifetime, s")
     left.set_ylabel("fraction of routes")
     left.legend(loc="upper left")
     left.grid(alpha=0.3)
     if clouds:
-        values = np.concatenate([np.r_[a, p] for a, p in clouds.values()])
-        lo, hi = max(float(values.min()), 1e-2), float(np.percentile(values, 99.5))
+        values = np.concatenate([np.r_[a, p] for a, p, _ in clouds.values()])
+        values = values[values > 0]
+        lo, hi = float(values.min()) / 1.5, float(values.max()) * 1.5
     for ax, policy in zip(axes[1:], predicting):
         if policy in clouds:
-            actual, predicted = clouds[policy]
+            actual, predicted, left_out = clouds[policy]
             ax.scatter(actual, predicted, s=3, alpha=0.25, color=colours[policy],
-                       label=f"{policy} ({actual.size} broken routes)")
+                       label=f"{policy}: {actual.size} broken routes"
+                             + (f" ({left_out} censored, dead on arrival or predicted +inf:"
+                                f" not shown)" if left_out else ""))
             ax.plot([lo, hi], [lo, hi], color="0.3", lw=1, ls="--", label="predicted = actual")
             ax.set_xscale("log")
             ax.set_yscale("log")
