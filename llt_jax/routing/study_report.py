@@ -108,9 +108,11 @@ def plot_study(study, png: Path, *, title: str = "") -> None:
         if policy in clouds:
             actual, predicted, left_out = clouds[policy]
             ax.scatter(actual, predicted, s=3, alpha=0.25, color=colours[policy],
-                       label=f"{policy}: {actual.size} broken routes"
-                             + (f" ({left_out} censored, dead on arrival or predicted +inf:"
-                                f" not shown)" if left_out else ""))
+                       label=f"{policy}: {actual.size} broken routes")
+            if left_out:
+                ax.text(0.98, 0.02, f"not shown: {left_out} censored, dead on arrival\n"
+                                    f"or predicted +inf", transform=ax.transAxes,
+                        ha="right", va="bottom", fontsize=8, color="0.3")
             ax.plot([lo, hi], [lo, hi], color="0.3", lw=1, ls="--", label="predicted = actual")
             ax.set_xscale("log")
             ax.set_yscale("log")
