@@ -422,6 +422,9 @@ def test_figure_has_one_cloud_per_predicting_policy(smooth, monkeypatch):
              & (st.actual > 0))
         xy = ax.collections[0].get_offsets()
         np.testing.assert_array_equal(np.asarray(xy), np.c_[st.actual[m], st.predicted[m]])
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()   # every point inside the axes
+        assert x0 < xy[:, 0].min() and xy[:, 0].max() < x1
+        assert y0 < xy[:, 1].min() and xy[:, 1].max() < y1
     import matplotlib.pyplot as plt
     plt.close(fig)
 
