@@ -6,7 +6,8 @@
     llt-jax lifetimes swarm.csv --range 800 --out llt.pairs.csv   # id_i,id_j,llt
     llt-jax lifetimes swarm.csv --out llt.npz                     # pair list, range column
 
-OUT is a dense matrix (``.npy``; ``.csv`` with the ids as header and first column) or a
+OUT is a dense matrix (``.npy``, with the ids in ``OUT.ids.csv`` beside it; ``.csv`` with
+the ids as header and first column) or a
 pair list of the linked pairs (``.pairs.csv``, ``.npz``, or any ``.csv`` with
 ``--pairs``); formats in :mod:`llt_jax.io.links`. A ``.csv`` for more than
 :data:`DENSE_CSV_LIMIT` UAVs gets the pair list unless ``--dense`` says otherwise. The
@@ -71,17 +72,22 @@ def run(args) -> int:
     parsed, ranges = swarm_input(args.swarm, args.range)
     n = len(parsed.ids)
     pairs_out, why = _pair_list(args, out, n)
+    if out is not None and out.suffix.lower() == ".npy":   # before any solving
+        from ..io.sidecars import check_side_files, ids_path
+        check_side_files(out, [ids_path(out)])
     with progress("lifetimes") as stage:
         setup_jax(args.precision)
         stage(f"solving {n} UAVs")
         clock, pairs, life, matrix = solve_links(parsed, ranges, args.horizon,
                                                  dense=not pairs_out)
         stage("writing")
+        side = None
         if pairs_out:
             write_pairs(pairs, life, parsed.ids, out)
         else:
-            write_matrix(matrix, out, ids=parsed.ids)
+            side = write_matrix(matrix, out, ids=parsed.ids)
     print(summary_line(n, life, clock))
     what = f"pair list of {len(life)} links{why}" if pairs_out else f"{n} x {n} matrix"
-    print(f"wrote {out}: {what}")
+    also = f"; ids in {side}" if side is not None else ""
+    print(f"wrote {out}: {what}{also}")
     return 0

@@ -1,6 +1,9 @@
 """Lifetime files: the dense matrix (with the UAV ids in CSV) and pair lists.
 
-* Matrix ``.npy``: the (N, N) float array, rows in swarm-file order (no ids).
+* Matrix ``.npy``: the (N, N) float array, rows in swarm-file order; the ids in the
+  sidecar ``NAME.npy.ids.csv`` (``node,id``, :mod:`llt_jax.io.sidecars`). A ``.npy``
+  without one (written elsewhere) reads with ``ids=None``: callers that look UAVs up by
+  id refuse it rather than take row numbers for ids.
 * Matrix ``.csv``: header ``id,<id 1>,...,<id N>``, then one row per UAV, its id and its
   N lifetimes, s (``inf``: unbroken within the horizon, and the diagonal; 0: not
   linked). A CSV of numbers only (no header) also reads, with row numbers as ids.
@@ -24,7 +27,8 @@ from typing import NamedTuple
 import numpy as np
 
 from .atomic import atomic_write
-from .swarm_csv import check_ids, is_swarm_csv
+from .sidecars import IDS_HEADER, check_text_ids, claim_ids_sidecar, read_ids
+from .swarm_csv import is_swarm_csv
 from .tables import csv_number
 
 __all__ = ["LifetimeFile", "is_pairs_path", "write_matrix", "write_pairs", "read_lifetimes",
@@ -38,7 +42,8 @@ class LifetimeFile(NamedTuple):
 
     Attributes:
       matrix: (N, N) float64 lifetimes, s (diagonal +inf, 0 where not linked).
-      ids: (N,) tuple of str, or None for a file without ids (``.npy``, a bare CSV).
+      ids: (N,) tuple of str, or None for a file without ids (a ``.npy`` without its
+        ids sidecar, a bare CSV).
     """
 
     matrix: np.ndarray
@@ -58,23 +63,39 @@ def upper_links(matrix) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([i, j], -1), m[i, j]
 
 
-def write_matrix(llt, path, *, ids=None) -> None:
-    """Write an (N, N) lifetime matrix: ``.npy`` (no ids) or ``.csv`` with the ids as header
-    and first column (bare numbers when ``ids`` is None), atomically.
+def write_matrix(llt, path, *, ids=None) -> Path | None:
+    """Write an (N, N) lifetime matrix atomically: ``.npy`` with the ids in its sidecar
+    ``NAME.npy.ids.csv``, or ``.csv`` with the ids as header and first column (bare
+    numbers when ``ids`` is None).
+
+    Args:
+      llt: (N, N) lifetimes, s.
+      path: the output file.
+      ids: the N UAV ids (distinct non-empty strings without surrounding white space),
+        or None (a ``.npy`` then gets no sidecar, and a stale one of the file being
+        replaced is removed).
+
+    Returns:
+      The ids sidecar written, or None.
 
     Raises:
-      ValueError: not square, ids of the wrong length, or another suffix.
+      ValueError: not square, bad ids, another suffix, or an ids sidecar that is not this
+        file's (:func:`~llt_jax.io.sidecars.check_side_files`).
     """
     path = Path(path)
     m = np.asarray(llt)
     if m.ndim != 2 or m.shape[0] != m.shape[1]:
         raise ValueError(f"{path}: expected a square (N, N) matrix, got shape {m.shape}")
     suffix = path.suffix.lower()
+    if ids is not None:
+        ids = check_text_ids(ids, m.shape[0])
     if suffix == ".npy":
+        sidecar = claim_ids_sidecar(path, ids)
         buf = io.BytesIO()
         np.save(buf, m)
+        side = sidecar()           # first: a reader never meets the new matrix with old ids
         atomic_write(path, buf.getvalue())
-        return
+        return side
     if suffix != ".csv":
         raise ValueError(f"{path}: unknown suffix {path.suffix!r}; expected .npy or .csv")
     out = io.StringIO()
@@ -83,10 +104,10 @@ def write_matrix(llt, path, *, ids=None) -> None:
     if ids is None:
         out.writelines(rows)
     else:
-        ids = check_ids(ids, m.shape[0])
         csv.writer(out, lineterminator="\n").writerow(["id", *ids])
         out.writelines(uid + "," + row for uid, row in zip(_cells(ids), rows))
     atomic_write(path, out.getvalue().encode())
+    return None
 
 
 def write_pairs(pairs, llt, ids, path) -> None:
@@ -95,7 +116,7 @@ def write_pairs(pairs, llt, ids, path) -> None:
     Args:
       pairs: (K, 2) int row indices into ``ids``.
       llt: (K,) lifetimes, s.
-      ids: the N UAV ids (unique).
+      ids: the N UAV ids (distinct non-empty strings without surrounding white space).
       path: the output file.
     """
     path = Path(path)
@@ -106,7 +127,7 @@ def write_pairs(pairs, llt, ids, path) -> None:
     lo, hi = np.minimum(p[:, 0], p[:, 1]), np.maximum(p[:, 0], p[:, 1])
     order = np.lexsort((hi, lo))
     lo, hi, life = lo[order], hi[order], life[order]
-    ids = check_ids(ids, len(ids))
+    ids = check_text_ids(ids, len(ids))
     if lo.size and (lo.min() < 0 or hi.max() >= len(ids) or np.any(lo == hi)):
         raise ValueError(f"{path}: pairs must be two different rows in [0, {len(ids)})")
     buf = io.BytesIO()
@@ -133,10 +154,12 @@ def read_lifetimes(path) -> LifetimeFile:
         return _read_npz(path)
     if suffix == ".npy":
         try:
-            return LifetimeFile(np.asarray(np.load(path, allow_pickle=False), float), None)
+            m = np.asarray(np.load(path, allow_pickle=False), float)
         except (OSError, ValueError, EOFError) as e:
             why = e.strerror if isinstance(e, OSError) and e.strerror else e
             raise ValueError(f"{path}: cannot read array ({why})") from None
+        ids = read_ids(path, range(m.shape[0])) if m.ndim == 2 else None
+        return LifetimeFile(m, ids)
     if suffix != ".csv":
         raise ValueError(f"{path}: unknown suffix {path.suffix!r}; expected .npy, .csv or "
                          ".npz")
@@ -154,6 +177,9 @@ def read_lifetimes(path) -> LifetimeFile:
         return _pairs_to_dense(path, rows[1:])
     if is_swarm_csv(path):
         raise ValueError(f"{path}: a swarm CSV, not a lifetime file")
+    if tuple(header) == IDS_HEADER:
+        raise ValueError(f"{path}: an ids sidecar (node,id), not a lifetime file; give the "
+                         "file it belongs to")
     if header[0] == "id":
         return _read_matrix_csv(path, header[1:], rows[1:])
     return LifetimeFile(_numbers(path, rows, 0), None)   # a bare matrix of numbers
