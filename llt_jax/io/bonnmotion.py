@@ -24,8 +24,9 @@ import numpy as np
 
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
 from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
-                           resolve_end, trace_waypoints)
+from .sidecars import check_side_files, claim_ids_sidecar
+from .trace_common import TraceFile, check_altitude, fmt, fmt_rows, number, read_text, resolve_end
+from .trace_write import PYTHON_NAMES, WrittenTrace, native_ids, resolve_area, written_waypoints
 
 __all__ = ["read_bonnmotion", "write_bonnmotion", "bonnmotion_paths"]
 
@@ -174,48 +175,73 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
 
 
 def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
-                     two_d=None) -> tuple[Path, Path]:
+                     two_d=None, area=None, model=None, names=PYTHON_NAMES) -> WrittenTrace:
     """Write a plan as BonnMotion ``NAME.movements[.gz]`` and ``NAME.params``.
 
-    Waypoints come from :func:`~llt_jax.plans.plan_waypoints` (arcs within
-    ``max_chord_error`` m); ``duration`` is ``plan.end``, ``nn`` the UAV count,
-    ``x``, ``y`` (, ``z``) the largest coordinates (at least 0).
+    Waypoints: :func:`~llt_jax.io.trace_write.written_waypoints` (one per segment
+    boundary; arcs within ``max_chord_error`` m). Params: ``model``, ``ignore=0.0``,
+    ``x``, ``y`` (, ``z``) the area, ``duration`` = ``plan.end``, ``nn`` the UAV count,
+    ``circular=false``, ``J`` (``2D`` / ``3D``) and ``llt_jax_area`` (``given``, or
+    ``extent``: the waypoints' extent from the origin, not a simulation area).
 
     Args:
       plan: the plan; it must start at t >= 0 and not jump.
       path: ``NAME.movements.gz`` (gzip), ``NAME.movements`` or ``NAME`` (gzip).
-      ids: BonnMotion has no node ids (a node is its line): only the count is
-        checked.
+      ids: node ids; BonnMotion numbers nodes by line, so ids other than 0..N-1 go to
+        the sidecar ``<movements>.ids.csv`` (:mod:`llt_jax.io.sidecars`).
       max_chord_error: m.
-      two_d: None: 2-D when every z of every node is one and the same constant
-        (all pairwise distances are then kept; the file has no z, so read it back
-        with ``altitude=`` that z), else 3-D (``#3D``, ``J=3D``); True: 2-D, or a
-        ValueError when z varies; False: 3-D.
+      two_d: None / False: 3-D (``#3D``, ``J=3D``), whatever the altitudes; True: 2-D
+        (a note when the common z is not 0: the file cannot hold it), a ValueError
+        when z varies.
+      area: m, ``(x, y[, z])`` of the simulation area, or None (the extent).
+      model: the ``model=`` value (BonnMotion's generator name when the trace came from
+        one); default ``llt_jax waypoints (not a BonnMotion model)``.
+      names: how messages name the options (:data:`~llt_jax.io.trace_write.PYTHON_NAMES`).
 
     Returns:
-      (movements path, params path).
+      A :class:`~llt_jax.io.trace_write.WrittenTrace`.
+
+    Raises:
+      ValueError: a bad option, a plan the format cannot hold, or a side file that is
+        not this trace's (:func:`~llt_jax.io.sidecars.check_side_files`); nothing is
+        written then.
     """
     n = plan.start.shape[0]
-    if ids is not None and len(ids) != n:
-        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(ids)}")
-    times, positions = trace_waypoints(plan, "BonnMotion", max_chord_error, from_zero=True)
+    nodes, side_ids = native_ids(ids, n, "bonnmotion")
+    model = "llt_jax waypoints (not a BonnMotion model)" if model is None else str(model)
+    if not model.strip() or any(c in model for c in "=\n\r"):
+        raise ValueError(f"model: expected a name without '=' or line breaks, got {model!r}")
+    times, positions = written_waypoints(plan, "BonnMotion", max_chord_error,
+                                         from_zero=True)
     p = np.concatenate(positions)
-    flat = bool(p[:, 2].min() == p[:, 2].max())
-    if two_d and not flat:
-        raise ValueError(f"two_d: altitudes vary ({p[:, 2].min()} to {p[:, 2].max()} m); a 2-D "
-                         "BonnMotion file has no z: write 3-D (two_d=False or None)")
-    dim = 2 if (flat if two_d is None else bool(two_d)) else 3
+    notes = []
+    if two_d:
+        if p[:, 2].min() != p[:, 2].max():
+            raise ValueError(f"{names['two_d']}: altitudes vary ({p[:, 2].min()} to "
+                             f"{p[:, 2].max()} m); a 2-D BonnMotion file has no z: drop "
+                             f"{names['two_d']} to write 3-D")
+        if p[0, 2] != 0:
+            notes.append(("z_not_stored", float(p[0, 2])))
+    dim = 2 if two_d else 3
     lines = ["#3D"] if dim == 3 else []
     for t, xyz in zip(times, positions):
         lines.append(" ".join(fmt_rows(np.column_stack([t, xyz[:, :dim]]).reshape(1, -1))[0]))
-    top = np.maximum(p.max(axis=0), 0.0)
-    params = ["model=llt_jax", "ignore=0.0", f"x={fmt(top[0])}", f"y={fmt(top[1])}"]
-    params += [f"z={fmt(top[2])}"] if dim == 3 else []
-    params += [f"duration={fmt(plan.end)}", f"nn={n}", "circular=false", f"J={dim}D"]
+    box, given = resolve_area(area, positions, dim, names)
+    params = [f"model={model}", "ignore=0.0"]
+    params += [f"{k}={fmt(v)}" for k, v in zip("xyz", box)]
+    params += [f"duration={fmt(plan.end)}", f"nn={n}", "circular=false", f"J={dim}D",
+               f"llt_jax_area={'given' if given else 'extent'}"]
     movements, params_path = bonnmotion_paths(path, reading=False)
+    other = (Path(str(movements)[:-3]) if movements.name.endswith(".gz") else
+             Path(str(movements) + ".gz"))
+    check_side_files(movements, [params_path], siblings=[other])
+    sidecar = claim_ids_sidecar(movements, side_ids, nodes)
     data = ("\n".join(lines) + "\n").encode()
     if movements.name.endswith(".gz"):
         data = gzip.compress(data, compresslevel=6, mtime=0)
+    side = sidecar()
     atomic_write(params_path, ("\n".join(params) + "\n").encode())
     atomic_write(movements, data)
-    return movements, params_path
+    files = (movements, params_path) + ((side,) if side is not None else ())
+    return WrittenTrace(files, "bonnmotion", dim, sum(len(t) for t in times), side, box,
+                        given, tuple(notes))

@@ -12,7 +12,8 @@ are skipped; anything else is an error):
   |dxy| / speed and waits there until its next command.
 * ``$ns_ at t "$node_(i) setdest x y z speed"`` (BonnMotion's 3-D form): the same in
   3-D, ``speed`` along the 3-D line (BonnMotion writes 3-D distance / time).
-  ns-3's helper skips this form; :func:`write_ns2` with ``two_d=True`` avoids it.
+  ns-3's helper skips this form; :func:`write_ns2` writes it only on request
+  (``two_d=False``), by default the 2-D form with ``set Z_``.
 * ``$ns_ at t "$node_(i) set X_ v"`` (or Y_, Z_): a jump; from t the node is at its
   position then with that coordinate replaced, and stands still (as in ns-3, where
   setting a position stops the node).
@@ -38,8 +39,10 @@ import numpy as np
 
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
 from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
-                           resolve_end, trace_waypoints)
+from .sidecars import check_side_files, claim_ids_sidecar
+from .trace_common import TraceFile, check_altitude, fmt, fmt_rows, number, read_text, resolve_end
+from .trace_write import (PYTHON_NAMES, WrittenTrace, native_ids, resolve_area,
+                          varying_altitude, written_waypoints)
 
 __all__ = ["read_ns2", "write_ns2", "ns2_params_path"]
 
@@ -240,63 +243,58 @@ def read_ns2(path, *, end=None, altitude=0.0) -> TraceFile:
     return TraceFile(plan, tuple(ids), "ns2", params, spans)
 
 
-def _ns2_ids(ids, n: int) -> list[int]:
-    if ids is None:
-        return list(range(n))
-    if len(ids) != n:
-        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(ids)}")
-    out = []
-    for k, v in enumerate(ids):
-        text = str(v).strip()
-        if isinstance(v, bool) or not (text.isascii() and text.isdigit()):
-            raise ValueError(f"ids: entry {k}: ns-2 node ids are non-negative integers, got "
-                             f"{v!r}")
-        out.append(int(text))
-    if len(set(out)) != n:
-        raise ValueError("ids: node ids must be distinct")
-    return out
-
-
 def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
-              two_d: bool = False) -> tuple[Path, Path]:
+              two_d=None, area=None, names=PYTHON_NAMES) -> WrittenTrace:
     """Write a plan as an ns-2 movement file and ``NAME.ns_params`` beside it.
 
     Every node gets ``set X_``, ``Y_``, ``Z_`` (its position at the plan's start),
-    then per waypoint interval (:func:`~llt_jax.plans.plan_waypoints`, arcs within
-    ``max_chord_error`` m) a ``setdest`` at its start time towards its end at
-    distance / duration; pauses need no command (the node waits where it
-    arrived); a jump is ``set X_`` / ``Y_`` / ``Z_`` at its time. ``.ns_params``
-    holds ``set val(x)``, ``val(y)``, (``val(z)``), ``val(nn)`` (largest id + 1) and
-    ``val(duration)`` (``plan.end``).
+    then per waypoint interval (:func:`~llt_jax.io.trace_write.written_waypoints`, arcs
+    within ``max_chord_error`` m) a ``setdest`` at its start time towards its end at
+    distance / duration; pauses need no command (the node waits where it arrived); a
+    jump is ``set X_`` / ``Y_`` (/ ``Z_``) at its time. ``.ns_params`` holds
+    ``set val(x)``, ``val(y)`` (, ``val(z)``) the area (a ``# area:`` comment says
+    whether it was given or is the waypoints' extent), ``val(nn)`` (largest node
+    number + 1) and ``val(duration)`` (``plan.end``).
 
     Args:
       plan: the plan (starting at t >= 0).
       path: the movement file.
-      ids: node ids (non-negative integers, distinct; default 0..N-1).
+      ids: node ids: distinct non-negative integers are the node numbers; other ids
+        get nodes 0..N-1 and the sidecar ``<path>.ids.csv`` (:mod:`llt_jax.io.sidecars`).
       max_chord_error: m.
-      two_d: False: 3-D ``setdest x y z speed`` (BonnMotion's form). True:
-        ``setdest x y speed`` at constant altitude (``set Z_`` once per node),
-        which ns-3's ``Ns2MobilityHelper`` reads; ValueError if a node's altitude
-        varies.
+      two_d: None / True (the default): ``setdest x y speed`` (horizontal speed), the
+        altitude kept by ``set Z_``: what ns-3's ``Ns2MobilityHelper`` reads. A node
+        whose altitude varies stays at its first z, with a note saying so. False: 3-D
+        ``setdest x y z speed`` (BonnMotion's form, 3-D speed), with a note that ns-3
+        ignores it.
+      area: m, ``(x, y[, z])`` of the simulation area, or None (the extent).
+      names: how notes and messages name the options.
 
     Returns:
-      (movement file, params file).
+      A :class:`~llt_jax.io.trace_write.WrittenTrace`.
+
+    Raises:
+      ValueError: a bad option, a plan starting before 0, or a side file that is not
+        this file's (:func:`~llt_jax.io.sidecars.check_side_files`); nothing is
+        written then.
     """
     n = plan.start.shape[0]
-    if ns2_params_path(path) == Path(path):
+    path = Path(path)
+    params_path = ns2_params_path(path)
+    if params_path == path:
         raise ValueError(f"{path}: is where the .ns_params file goes; name the movement file "
                          "NAME.ns_movements")
-    node_ids = _ns2_ids(ids, n)
-    times, positions = trace_waypoints(plan, "ns-2", max_chord_error, jumps=True,
-                                       from_zero=True)
-    if two_d:
-        for i, p in enumerate(positions):
-            if p[:, 2].min() != p[:, 2].max():
-                raise ValueError(f"two_d: UAV {i} (node {node_ids[i]}) changes altitude "
-                                 f"({p[:, 2].min()} to {p[:, 2].max()} m); 2-D setdest keeps "
-                                 "Z_ constant: write 3-D (two_d=False)")
-    dim = 2 if two_d else 3
-    form = "setdest x y speed (2-D)" if two_d else "setdest x y z speed (3-D)"
+    node_ids, side_ids = native_ids(ids, n, "ns2")
+    times, positions = written_waypoints(plan, "ns-2", max_chord_error, jumps=True,
+                                         from_zero=True)
+    three_d = two_d is False
+    notes = [("ns2_3d", None)] if three_d else []
+    varying = [] if three_d else varying_altitude(positions)
+    if varying:
+        notes.append(("altitude_lost", varying))
+    dim = 3 if three_d else 2
+    form = ("setdest x y z speed (3-D)" if three_d else
+            "setdest x y speed (2-D, altitude by set Z_)")
     lines = [f"# ns-2 movements by llt_jax: {n} nodes, {form}, until t = {fmt(plan.end)} s"]
     for node, t, p in zip(node_ids, times, positions):
         ref = f"$node_({node})"
@@ -309,13 +307,20 @@ def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR
             tk, *xyz, v = text[k]
             if dt[k] == 0:                                          # a jump
                 lines += [f'$ns_ at {tk} "{ref} set {axis} {c}"'
-                          for axis, c, d in zip(_AXES, xyz, step[k]) if d != 0]
+                          for axis, c, d in list(zip(_AXES, xyz, step[k]))[:dim] if d != 0]
             else:
                 lines.append(f'$ns_ at {tk} "{ref} setdest {" ".join(xyz[:dim])} {v}"')
-    top = np.maximum(np.concatenate(positions).max(axis=0), 0.0)
-    params = [f"set val({k}) {fmt(v)}" for k, v in zip("xyz"[:dim], top)]
+    box, given = resolve_area(area, positions, dim, names)
+    said = "given" if given else "the extent of the waypoints, not a simulation area"
+    params = [f"# area: {said}"]
+    params += [f"set val({k}) {fmt(v)}" for k, v in zip("xyz", box)]
     params += [f"set val(nn) {max(node_ids) + 1}", f"set val(duration) {fmt(plan.end)}"]
-    params_path = ns2_params_path(path)
+    check_side_files(path, [params_path],
+                     siblings=[path.with_suffix(s) for s in (".ns_movements", ".ns2", ".tcl")])
+    sidecar = claim_ids_sidecar(path, side_ids)
+    side = sidecar()
     atomic_write(params_path, ("\n".join(params) + "\n").encode())
     atomic_write(path, ("\n".join(lines) + "\n").encode())
-    return Path(path), params_path
+    files = (path, params_path) + ((side,) if side is not None else ())
+    return WrittenTrace(files, "ns2", dim, sum(len(t) for t in times), side, box, given,
+                        tuple(notes))

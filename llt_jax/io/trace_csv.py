@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import io
+from pathlib import Path
 
 import numpy as np
 
@@ -32,8 +33,10 @@ from ..estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
 from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_segments, plan_from_waypoints
 from ..swarm import Swarm
 from .atomic import atomic_write
+from .sidecars import check_text_ids
 from .tables import csv_number, csv_table
-from .trace_common import TraceFile, fmt_rows, resolve_end, trace_waypoints
+from .trace_common import TraceFile, fmt_rows, resolve_end
+from .trace_write import PYTHON_NAMES, WrittenTrace, written_waypoints
 
 __all__ = ["read_trace_csv", "write_trace_csv", "TRACE_COLUMNS"]
 
@@ -168,33 +171,32 @@ def read_trace_csv(path, *, end=None, arcs=False,
     return TraceFile(plan, tuple(ids), "csv", {}, spans)
 
 
-def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR):
-    """Write a plan as ``id,t,x,y,z`` rows (UAV by UAV, in time order).
+def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
+                    names=PYTHON_NAMES) -> WrittenTrace:
+    """Write a plan as ``id,t,x,y,z`` rows (UAV by UAV, in time order), atomically.
 
-    The rows are the waypoints of :func:`~llt_jax.plans.plan_waypoints` (arcs
-    within ``max_chord_error`` m); read back without ``arcs`` they give the same
-    positions. A plan that jumps cannot be written (two fixes at one time).
+    The rows are :func:`~llt_jax.io.trace_write.written_waypoints` (arcs within
+    ``max_chord_error`` m); read back without ``arcs`` they give the same positions. A
+    plan that jumps cannot be written (two fixes at one time).
 
     Args:
       plan: the plan.
       path: the CSV file.
-      ids: UAV ids (distinct, non-empty, no surrounding spaces; default 0..N-1).
+      ids: UAV ids (distinct, non-empty, no surrounding white space; default 0..N-1).
       max_chord_error: m.
+      names: how messages name the options.
+
+    Returns:
+      A :class:`~llt_jax.io.trace_write.WrittenTrace` (3-D, no side files).
     """
     n = plan.start.shape[0]
-    names = [str(k) for k in range(n)] if ids is None else [str(v) for v in ids]
-    if len(names) != n:
-        raise ValueError(f"ids: expected {n} ids (one per UAV), got {len(names)}")
-    bad = [k for k, v in enumerate(names) if not v or v != v.strip()]
-    if bad:
-        raise ValueError(f"ids: entry {bad[0]}: {names[bad[0]]!r}; expected a non-empty id "
-                         "without surrounding spaces")
-    if len(set(names)) != n:
-        raise ValueError("ids: UAV ids must be distinct")
-    times, positions = trace_waypoints(plan, "CSV", max_chord_error)
+    names_ = [str(k) for k in range(n)] if ids is None else check_text_ids(ids, n)
+    times, positions = written_waypoints(plan, "CSV", max_chord_error, keep_window=True)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(TRACE_COLUMNS)
-    for name, t, p in zip(names, times, positions):
+    for name, t, p in zip(names_, times, positions):
         w.writerows([name, *r] for r in fmt_rows(np.column_stack([t, p])))
     atomic_write(path, out.getvalue().encode())
+    return WrittenTrace((Path(path),), "csv", 3, sum(len(t) for t in times), None, None,
+                        False, ())

@@ -17,13 +17,15 @@ from pathlib import Path
 
 from ..estimation import DEFAULT_COLLINEAR_TOL
 from ..plans import DEFAULT_CHORD_ERROR, Plan
-from .bonnmotion import read_bonnmotion, write_bonnmotion
+from .bonnmotion import bonnmotion_paths, read_bonnmotion, write_bonnmotion
 from .ns2 import read_ns2, write_ns2
+from .sidecars import read_ids
 from .trace_common import TraceFile
 from .trace_csv import read_trace_csv, write_trace_csv
+from .trace_write import PYTHON_NAMES, WrittenTrace, note_text
 
-__all__ = ["read_trace", "read_trace_file", "write_trace", "TraceFile", "trace_format",
-           "TRACE_FORMATS"]
+__all__ = ["read_trace", "read_trace_file", "write_trace", "TraceFile", "WrittenTrace",
+           "trace_format", "TRACE_FORMATS"]
 
 TRACE_FORMATS = ("bonnmotion", "ns2", "csv")
 _BY_SUFFIX = {".movements.gz": "bonnmotion", ".movements": "bonnmotion",
@@ -70,7 +72,9 @@ def read_trace_file(path, *, format=None, end=None, altitude=None, arcs=None,
       collinear_tol: CSV with ``arcs`` only, m.
 
     Returns:
-      A :class:`TraceFile` (plan, ids, format, params, spans).
+      A :class:`TraceFile` (plan, ids, format, params, spans). BonnMotion and ns-2
+      ids are the file's node numbers (ints), or the strings of the ids sidecar
+      ``<file>.ids.csv`` beside it (:mod:`llt_jax.io.sidecars`) when there is one.
 
     Raises:
       ValueError: on malformed input, naming the file, the line and what was
@@ -87,7 +91,10 @@ def read_trace_file(path, *, format=None, end=None, altitude=None, arcs=None,
                                              else collinear_tol))
     _only(fmt_name, given, ("end", "altitude"))
     reader = read_bonnmotion if fmt_name == "bonnmotion" else read_ns2
-    return reader(path, end=end, altitude=0.0 if altitude is None else altitude)
+    trace = reader(path, end=end, altitude=0.0 if altitude is None else altitude)
+    main = bonnmotion_paths(path)[0] if fmt_name == "bonnmotion" else path
+    ids = read_ids(main, trace.ids)       # the ids a writer put beside the file
+    return trace if ids is None else trace._replace(ids=ids)
 
 
 def read_trace(path, *, format=None, **options) -> Plan:
@@ -97,7 +104,8 @@ def read_trace(path, *, format=None, **options) -> Plan:
 
 
 def write_trace(plan: Plan, path, *, format=None, ids=None,
-                max_chord_error: float = DEFAULT_CHORD_ERROR, two_d=None) -> None:
+                max_chord_error: float = DEFAULT_CHORD_ERROR, two_d=None, area=None,
+                model=None, names=None) -> WrittenTrace:
     """Write a plan as a mobility trace, atomically (no half-written file is left).
 
     Arcs (curvature != 0) become waypoints: for every t in the plan's window
@@ -106,32 +114,61 @@ def write_trace(plan: Plan, path, *, format=None, ids=None,
     theta on radius R is off its chord by at most R (1 - cos(theta / 2)), its
     sagitta; see :func:`~llt_jax.plans.plan_waypoints`). Straight segments need
     only their end points, so waypoint plans read back equal to float rounding
-    (numbers are written as the shortest text that reads back the same float64).
+    (numbers are written as the shortest text that reads back the same float64), one
+    waypoint per segment boundary (:mod:`llt_jax.io.trace_write`).
+
+    Nothing is dropped without a word: every format keeps z (BonnMotion 3-D unless
+    ``two_d=True``; ns-2 by ``set Z_``), ids the format cannot hold go to the sidecar
+    ``<file>.ids.csv`` (read back by :func:`read_trace_file`), and what a file cannot
+    hold (altitude changes in 2-D ns-2, a constant z in 2-D BonnMotion, the 3-D ns-2
+    form that ns-3 ignores) is a ``UserWarning``. A side file (``.params``,
+    ``.ns_params``, ids sidecar) that is not this output's own is never replaced
+    (:mod:`llt_jax.io.sidecars`).
 
     Args:
       plan: the plan.
       path: the file; the format's side file goes beside it (BonnMotion
         ``NAME.params``, ns-2 ``NAME.ns_params``).
       format: "bonnmotion", "ns2" or "csv"; default from the name.
-      ids: node ids to write (e.g. :attr:`TraceFile.ids`): ns-2 non-negative
-        integers, CSV any distinct strings; BonnMotion has none (count checked).
+      ids: node ids to write (e.g. :attr:`TraceFile.ids`), distinct non-empty strings
+        (or ints) without surrounding white space.
       max_chord_error: m, > 0.
-      two_d: BonnMotion: None (default) 2-D when all z are one constant, else
-        3-D; True / False force 2-D (error if z varies) / 3-D. ns-2: True writes
-        ``setdest x y speed`` at constant altitude per node (``set Z_``; error if
-        a node's altitude varies), False / None 3-D ``setdest x y z speed``. Not
-        for CSV.
+      two_d: BonnMotion: None / False 3-D (``J=3D``), True 2-D (error if z varies).
+        ns-2: None / True 2-D ``setdest x y speed`` with ``set Z_`` (what ns-3 reads;
+        a node whose altitude varies keeps its first z, with a warning), False 3-D
+        ``setdest x y z speed`` (with a warning: ns-3 ignores it). Not for CSV.
+      area: m, ``(x, y[, z])``: the simulation area for BonnMotion ``x=``/``y=``/``z=``
+        and ns-2 ``set val(x)``...; None: the waypoints' extent, marked as such.
+      model: BonnMotion only: the ``model=`` value (default says it is llt_jax
+        waypoints, not a BonnMotion model).
+      names: how warnings and errors name the options (default the Python arguments;
+        ``llt-jax convert`` passes its flags).
+
+    Returns:
+      A :class:`~llt_jax.io.trace_write.WrittenTrace`: files, dims, waypoint count,
+      ids sidecar, area and notes.
 
     Raises:
       ValueError: a bad option, ids, or a plan the format cannot hold (a jump in
-        BonnMotion or CSV; times before 0 in BonnMotion or ns-2).
+        BonnMotion or CSV; times before 0 in BonnMotion or ns-2), or a side file that is
+        not this output's.
     """
+    import warnings
+
+    names = PYTHON_NAMES if names is None else {**PYTHON_NAMES, **names}
     fmt_name = trace_format(path, format)
     if fmt_name == "csv":
-        if two_d is not None:
-            raise ValueError("two_d: not an option of the csv format (it always has z)")
-        write_trace_csv(plan, path, ids=ids, max_chord_error=max_chord_error)
+        _only(fmt_name, dict(two_d=two_d, area=area, model=model), ())
+        written = write_trace_csv(plan, path, ids=ids, max_chord_error=max_chord_error,
+                                  names=names)
     elif fmt_name == "bonnmotion":
-        write_bonnmotion(plan, path, ids=ids, max_chord_error=max_chord_error, two_d=two_d)
+        written = write_bonnmotion(plan, path, ids=ids, max_chord_error=max_chord_error,
+                                   two_d=two_d, area=area, model=model, names=names)
     else:
-        write_ns2(plan, path, ids=ids, max_chord_error=max_chord_error, two_d=bool(two_d))
+        _only(fmt_name, dict(model=model), ())
+        written = write_ns2(plan, path, ids=ids, max_chord_error=max_chord_error,
+                            two_d=two_d, area=area, names=names)
+    for note in written.notes:
+        warnings.warn(f"{written.files[0]}: {note_text(note, names, ids)}", UserWarning,
+                      stacklevel=2)
+    return written
