@@ -403,7 +403,11 @@ def test_round_trip_straight_plans_exact(tmp_path, kind):
             p[:, 2] = 77.0
     plan = plan_from_waypoints(times, pts, 70.0)
     ids = [3, 9, 1, 40] if kind.startswith("ns2") else None
-    write_trace(plan, tmp_path / NAMES[kind], ids=ids, two_d=True if kind == "ns2-2d" else None)
+    if kind == "ns2":                  # the 3-D form: on request, with a word about ns-3
+        with pytest.warns(UserWarning, match=r"ns-3's Ns2MobilityHelper ignores them"):
+            write_trace(plan, tmp_path / NAMES[kind], ids=ids, two_d=False)
+    else:
+        write_trace(plan, tmp_path / NAMES[kind], ids=ids)
     tf = read_trace_file(tmp_path / NAMES[kind])
     tt = np.linspace(0, 70, 1401)
     order = np.argsort(ids) if ids else np.arange(4)         # ns-2 rows: ids ascending
@@ -414,13 +418,21 @@ def test_round_trip_straight_plans_exact(tmp_path, kind):
         assert tf.ids == tuple(sorted(ids))
 
 
+def write_3d(plan, path, **options):
+    """write_trace keeping z in every format (ns-2: the 3-D form, with its ns-3 warning)."""
+    if path.suffix == ".ns_movements":
+        with pytest.warns(UserWarning, match=r"ns-3's Ns2MobilityHelper ignores them"):
+            return write_trace(plan, path, two_d=False, **options)
+    return write_trace(plan, path, **options)
+
+
 @pytest.mark.parametrize("name", ["c.movements.gz", "c.ns_movements", "c.csv"])
 def test_round_trip_arcs_within_chord_error(tmp_path, name):
     """A climbing circle written with a 5 cm bound reads back within 5 cm of its closed
     form, and no more waypoints than needed (the error comes close to the bound)."""
     plan, truth, duration = circle_plan(radius=120.0, speed=30.0, turns=2.5, climb=-0.5,
                                         direction=-1, t0=10.0)
-    write_trace(plan, tmp_path / name, max_chord_error=0.05)
+    write_3d(plan, tmp_path / name, max_chord_error=0.05)
     tt = np.linspace(10.0, 10.0 + duration, 100_001)
     err = np.linalg.norm(at(read_trace(tmp_path / name), tt)[:, 0] - truth(tt), axis=-1)
     assert 0.9 * 0.05 < err.max() <= 0.05 * (1 + 1e-9)
@@ -430,7 +442,7 @@ def test_round_trip_smooth_turn_plans(tmp_path, smooth):
     tt = np.linspace(0, 240, 24001)
     want = at(smooth, tt)
     for name in ("s.movements.gz", "s.ns_movements", "s.csv"):
-        write_trace(smooth, tmp_path / name, max_chord_error=0.2)
+        write_3d(smooth, tmp_path / name, max_chord_error=0.2)
         err = np.linalg.norm(at(read_trace(tmp_path / name), tt) - want, axis=-1)
         assert err.max() <= 0.2 * (1 + 1e-9), name
 
@@ -438,18 +450,20 @@ def test_round_trip_smooth_turn_plans(tmp_path, smooth):
 def test_bonnmotion_dimensions(tmp_path):
     flat = plan_from_waypoints([[0, 10], [0, 10]], [[[0, 0, 80], [10, 0, 80]],
                                                     [[5, 5, 80], [5, 9, 80]]], 10)
-    write_trace(flat, tmp_path / "f.movements")
+    write_trace(flat, tmp_path / "g.movements")          # level flight at 80 m is 3-D
+    assert (tmp_path / "g.movements").read_text().startswith("#3D\n")
+    assert "J=3D" in (tmp_path / "g.params").read_text()
+    assert np.allclose(at(read_trace(tmp_path / "g.movements"), [3.0]), at(flat, [3.0]))
+    # 2-D only on request, and the lost altitude is said
+    with pytest.warns(UserWarning, match=r"the common altitude z = 80 m is not in it"):
+        write_trace(flat, tmp_path / "f.movements", two_d=True)
     text = (tmp_path / "f.movements").read_text()
     assert not text.startswith("#3D") and len(text.split("\n")[0].split()) == 6
     assert "J=2D" in (tmp_path / "f.params").read_text()
-    # a 2-D file drops the common altitude: read it back with altitude=
     assert np.allclose(at(read_trace(tmp_path / "f.movements", altitude=80), [0, 5, 10]),
                        at(flat, [0, 5, 10]), atol=1e-12)
-    write_trace(flat, tmp_path / "g.movements", two_d=False)
-    assert (tmp_path / "g.movements").read_text().startswith("#3D\n")
-    assert np.allclose(at(read_trace(tmp_path / "g.movements"), [3.0]), at(flat, [3.0]))
     climbing = plan_from_waypoints([[0, 10]], [[[0, 0, 80], [10, 0, 90]]], 10)
-    with pytest.raises(ValueError, match=r"two_d: altitudes vary \(80.0 to 90.0 m\)"):
+    with pytest.raises(ValueError, match=r"two_d=True: altitudes vary \(80.0 to 90.0 m\)"):
         write_trace(climbing, tmp_path / "h.movements", two_d=True)
 
 
@@ -457,7 +471,8 @@ def test_ns2_jumps_and_ids_round_trip(tmp_path):
     plan = plan_from_waypoints([[0, 10, 10, 20, 30]],
                                [[[0, 0, 5], [10, 0, 5], [60, 40, 9], [60, 50, 9], [60, 50, 9]]],
                                30)
-    write_trace(plan, tmp_path / "j.ns_movements", ids=["7"])
+    with pytest.warns(UserWarning, match=r"ns-3's Ns2MobilityHelper ignores them"):
+        write_trace(plan, tmp_path / "j.ns_movements", ids=["7"], two_d=False)
     text = (tmp_path / "j.ns_movements").read_text()
     assert '$ns_ at 10.0 "$node_(7) set X_ 60.0"' in text
     tf = read_trace_file(tmp_path / "j.ns_movements")
@@ -469,8 +484,10 @@ def test_ns2_jumps_and_ids_round_trip(tmp_path):
                            rf"{fmt_name} waypoints cannot hold a jump"):
             write_trace(plan, tmp_path / name)
         assert not (tmp_path / name).exists()
-    with pytest.raises(ValueError, match=r"two_d: UAV 0 \(node 7\) changes altitude"):
-        write_trace(plan, tmp_path / "k.ns_movements", ids=[7], two_d=True)
+    with pytest.warns(UserWarning, match=r"the altitude changes of UAV 7 \(5 to 9 m\) are "
+                      r"lost; two_d=False writes 3-D setdest"):
+        write_trace(plan, tmp_path / "k.ns_movements", ids=[7])
+    assert np.allclose(at(read_trace(tmp_path / "k.ns_movements"), tt)[:, 0, 2], 5.0)
 
 
 def test_writer_refusals_leave_nothing(tmp_path):
@@ -480,11 +497,9 @@ def test_writer_refusals_leave_nothing(tmp_path):
             write_trace(plan, tmp_path / name)
     write_trace(plan, tmp_path / "n.csv", ids=["uav one"])
     assert read_trace_file(tmp_path / "n.csv").ids == ("uav one",)
-    with pytest.raises(ValueError, match=r"ids: entry 0: ns-2 node ids are non-negative"):
-        write_trace(plan, tmp_path / "m.ns_movements", ids=["x"])
     with pytest.raises(ValueError, match=r"ids: expected 1 ids"):
         write_trace(plan, tmp_path / "m.csv", ids=["a", "b"])
-    with pytest.raises(ValueError, match=r"ids: entry 0: ' a'; expected a non-empty id"):
+    with pytest.raises(ValueError, match=r"ids: entry 0: ' a' has surrounding white space"):
         write_trace(plan, tmp_path / "m.csv", ids=[" a"])
     with pytest.raises(ValueError, match=r"cannot tell the trace format from the name"):
         write_trace(plan, tmp_path / "m.txt")
