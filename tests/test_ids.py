@@ -223,3 +223,17 @@ def test_routes_out_npy_keeps_ids(tmp_path, capsys):
     back = read_lifetimes(tmp_path / "r.npy")
     assert back.ids == tuple(IDS)
     assert np.array_equal(back.matrix, np.asarray(llt_jax.route_lifetimes(m)))
+
+
+@given(text=st.text(st.sampled_from(list('node,id01 "\n\r\x00é')), max_size=40))
+def test_hostile_ids_sidecar_is_read_or_refused_by_name(tmp_path_factory, text):
+    """Any sidecar text: the ids of both rows, or a ValueError naming the sidecar."""
+    folder = tmp_path_factory.mktemp("side")
+    np.save(folder / "l.npy", np.full((2, 2), np.inf))
+    (folder / "l.npy.ids.csv").write_text("node,id\n" + text, encoding="utf-8")
+    try:
+        ids = read_lifetimes(folder / "l.npy").ids
+    except ValueError as e:
+        assert str(e).startswith(str(folder / "l.npy.ids.csv"))
+        return
+    assert len(ids) == 2 and len(set(ids)) == 2 and all(u and u == u.strip() for u in ids)

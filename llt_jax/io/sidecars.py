@@ -117,7 +117,10 @@ def read_ids(path, nodes) -> tuple | None:
     except (OSError, UnicodeDecodeError) as e:
         why = e.strerror if isinstance(e, OSError) else "not UTF-8 text"
         raise ValueError(f"{side}: cannot read the ids of {Path(path).name} ({why})") from None
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:
+        raise ValueError(f"{side}: not a CSV file ({e}); expected node,id rows") from None
     if not rows or tuple(c.strip() for c in rows[0]) != IDS_HEADER:
         raise ValueError(f"{side}: line 1: expected the header node,id (the ids of "
                          f"{Path(path).name})")
