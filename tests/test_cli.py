@@ -167,10 +167,12 @@ def test_routes_take_and_print_ids(swarm_csv, tmp_path, capsys, name):
     capsys.readouterr()
     # a linked pair of rows far apart in the id list
     i, j = max(zip(*np.nonzero(np.triu(dense > 0, 1))), key=lambda p: abs(p[0] - p[1]))
-    route, life = widest_route(dense, int(i), int(j))
+    order = sorted(range(len(IDS)), key=IDS.__getitem__)     # ties go by id order
+    place = {k: r for r, k in enumerate(order)}
+    route, life = widest_route(dense[np.ix_(order, order)], place[int(i)], place[int(j)])
     assert main(["routes", *source, "--src", IDS[i], "--dst", IDS[j]]) == 0
     got = json.loads(capsys.readouterr().out)
-    assert got == {"route": [IDS[k] for k in route], "lifetime": None if np.isinf(life)
+    assert got == {"route": [IDS[order[k]] for k in route], "lifetime": None if np.isinf(life)
                    else life, "hops": len(route) - 1}
     assert main(["routes", *source, "--src", IDS[i]]) == 0
     many = json.loads(capsys.readouterr().out)
