@@ -278,3 +278,13 @@ def test_write_read_round_trip(tmp_path_factory, case, name):
     for r, k in enumerate(rows):
         want = lerp(times[k], points[k], tt)
         assert np.allclose(got[:, r], want, rtol=1e-12, atol=1e-9)
+
+
+def test_a_jump_is_refused_in_cli_words(tmp_path, capsys):
+    ns = tmp_path / "j.ns2"
+    ns.write_text('$node_(0) set X_ 0\n$node_(0) set Y_ 0\n$ns_ at 5.0 "$node_(0) set X_ 50"\n')
+    assert main(["convert", str(ns), str(tmp_path / "j.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "plan: UAV 0 jumps 50 m at t = 5.0 s; CSV waypoints cannot hold a jump (ns-2 " \
+           "can: an .ns_movements output)" in err and "format=" not in err
+    assert not (tmp_path / "j.csv").exists()

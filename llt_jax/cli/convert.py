@@ -123,6 +123,8 @@ def run(args) -> int:
     options = {} if out_fmt == "csv" else {"two_d": two_d, "area": given}
     if out_fmt == "bonnmotion":
         model = trace.params.get("model") if trace.format == "bonnmotion" else None
+        if model and "=" in model:      # BonnMotion splits params lines at every '='
+            model = None
         options["model"] = model or (f"{trace.format} trace converted by llt-jax (not a "
                                      "BonnMotion model)")
     written = write_trace(plan, args.output, format=out_fmt, ids=trace.ids,

@@ -212,7 +212,7 @@ def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHOR
     if not model.strip() or any(c in model for c in "=\n\r"):
         raise ValueError(f"model: expected a name without '=' or line breaks, got {model!r}")
     times, positions = written_waypoints(plan, "BonnMotion", max_chord_error,
-                                         from_zero=True)
+                                         from_zero=True, names=names)
     p = np.concatenate(positions)
     notes = []
     if two_d:

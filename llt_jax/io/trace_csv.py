@@ -191,7 +191,8 @@ def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD
     """
     n = plan.start.shape[0]
     names_ = [str(k) for k in range(n)] if ids is None else check_text_ids(ids, n)
-    times, positions = written_waypoints(plan, "CSV", max_chord_error, keep_window=True)
+    times, positions = written_waypoints(plan, "CSV", max_chord_error, keep_window=True,
+                                         names=names)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(TRACE_COLUMNS)

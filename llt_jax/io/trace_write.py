@@ -36,9 +36,10 @@ __all__ = ["WrittenTrace", "written_waypoints", "resolve_area", "native_ids", "n
 
 #: How notes and errors name the options, for Python callers and for ``llt-jax convert``.
 PYTHON_NAMES = {"two_d": "two_d=True", "three_d": "two_d=False", "area": "area=",
-                "altitude": "read_trace(..., altitude=Z)", "ids": "ids="}
+                "altitude": "read_trace(..., altitude=Z)", "ns2": "format='ns2'"}
 CLI_NAMES = {"two_d": "--two-d", "three_d": "--three-d", "area": "--area",
-             "altitude": "read_trace(..., altitude=Z) in Python", "ids": "the input's ids"}
+             "altitude": "read_trace(..., altitude=Z) in Python",
+             "ns2": "an .ns_movements output"}
 
 
 class WrittenTrace(NamedTuple):
@@ -69,7 +70,7 @@ class WrittenTrace(NamedTuple):
 
 def written_waypoints(plan: Plan, fmt_name: str, max_chord_error: float, *,
                       jumps: bool = False, from_zero: bool = False,
-                      keep_window: bool = False):
+                      keep_window: bool = False, names=PYTHON_NAMES):
     """The waypoints a writer puts in its file (module doc).
 
     Args:
@@ -80,22 +81,32 @@ def written_waypoints(plan: Plan, fmt_name: str, max_chord_error: float, *,
       from_zero: whether the format's times start at 0.
       keep_window: keep final pauses when no node's waypoints would reach the plan's
         end otherwise (CSV: the end is the latest fix).
+      names: how messages name the options (:data:`PYTHON_NAMES`).
 
     Returns:
       (times, positions) per UAV, float64.
 
     Raises:
-      ValueError: as :func:`~llt_jax.io.trace_common.trace_waypoints`, and for a jump
-        at the plan's very end in a format without jumps.
+      ValueError: as :func:`~llt_jax.io.trace_common.trace_waypoints`: a plan starting
+        before 0 where times start at 0, or a jump (also one at the plan's very end) in
+        a format without jumps.
     """
-    times, positions = trace_waypoints(plan, fmt_name, max_chord_error, jumps=jumps,
+    times, positions = trace_waypoints(plan, fmt_name, max_chord_error, jumps=True,
                                        from_zero=from_zero)
+
+    def no_jump(i, gap, t):
+        return ValueError(f"plan: UAV {i} jumps {gap:.6g} m at t = {t} s; {fmt_name} "
+                          f"waypoints cannot hold a jump (ns-2 can: {names['ns2']})")
     start = np.asarray(plan.start, dtype=float)
     stored = np.asarray(plan.segments.position, dtype=float)
     end = float(plan.end)
     out_t, out_p, pauses = [], [], []
     for i, (t, p) in enumerate(zip(times, positions)):
         t, p = np.array(t, dtype=float), np.array(p, dtype=float)
+        same = np.flatnonzero(np.diff(t) == 0)
+        if same.size and not jumps:
+            k = same[0]
+            raise no_jump(i, float(np.linalg.norm(p[k + 1] - p[k])), t[k])
         at_end = np.flatnonzero(start[i] == end)
         if at_end.size and t[-1] == end:
             q = stored[i, at_end[-1]]      # plan_positions(end): the last segment at end
@@ -105,9 +116,7 @@ def written_waypoints(plan: Plan, fmt_name: str, max_chord_error: float, *,
             elif jumps:
                 t, p = np.append(t, end), np.vstack([p, q])
             else:
-                raise ValueError(f"plan: UAV {i} jumps {gap:.6g} m at its end t = {end} s; "
-                                 f"{fmt_name} waypoints cannot hold a jump (ns-2 can: "
-                                 "format='ns2')")
+                raise no_jump(i, gap, end)
         elif t.shape[0] >= 2 and t[-2] < t[-1] and np.array_equal(p[-1], p[-2]):
             pauses.append(i)
         out_t.append(t)
