@@ -288,3 +288,46 @@ def test_a_jump_is_refused_in_cli_words(tmp_path, capsys):
     assert "plan: UAV 0 jumps 50 m at t = 5.0 s; CSV waypoints cannot hold a jump (ns-2 " \
            "can: an .ns_movements output)" in err and "format=" not in err
     assert not (tmp_path / "j.csv").exists()
+
+
+@pytest.mark.slow
+def test_ns3_reads_the_default_ns2_file(tmp_path):
+    """ns-3's own reader (``-m slow``: importing ns-3 takes about 100 s on 2 cores; skipped
+    without the ``ns3`` package): the default file moves level flights exactly, z included
+    (set Z_); a climbing node keeps its first z, as the warning says; the 3-D form,
+    written on request, does not move in ns-3 at all."""
+    ns = pytest.importorskip("ns").ns
+    import warnings
+
+    times = [[0, 10, 20, 30], [0, 15, 30], [0, 30]]
+    pts = [[[0, 0, 100], [100, 0, 100], [100, 50, 100], [0, 50, 100]],
+           [[10, 10, 250], [300, 10, 250], [300, 200, 250]],
+           [[5, 5, 60], [5, 400, 140]]]
+    plan = plan_from_waypoints(times, pts, 30.0, start=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        write_trace(plan, tmp_path / "d2.ns_movements")
+        write_trace(plan, tmp_path / "d3.ns_movements", two_d=False)
+    tt = [0.0, 5.0, 12.5, 20.0, 27.0, 30.0]
+    want = np.array([[lerp(np.array(times[i], float), np.array(pts[i], float), t)
+                      for i in range(3)] for t in tt])
+
+    def replay(name):
+        nodes = ns.NodeContainer()
+        nodes.Create(3)
+        ns.Ns2MobilityHelper(str(tmp_path / name)).Install(nodes.Begin(), nodes.End())
+        got = []
+        for t in tt:
+            ns.Simulator.Stop(ns.Seconds(t - ns.Simulator.Now().GetSeconds()))
+            ns.Simulator.Run()
+            got.append([[p.x, p.y, p.z] for p in (
+                nodes.Get(i).GetObject[ns.MobilityModel]().GetPosition() for i in range(3))])
+        ns.Simulator.Destroy()
+        return np.array(got)
+
+    got = replay("d2.ns_movements")
+    assert np.allclose(got[:, :2], want[:, :2], atol=1e-6)          # level: exact, with z
+    assert np.allclose(got[:, 2, :2], want[:, 2, :2], atol=1e-6)    # climbing: x, y right
+    assert np.all(got[:, 2, 2] == 60.0)                             # ... z stays (warned)
+    still = replay("d3.ns_movements")
+    assert np.allclose(still, still[:1], atol=0)                     # ns-3 ignores 3-D setdest
