@@ -237,3 +237,15 @@ def test_hostile_ids_sidecar_is_read_or_refused_by_name(tmp_path_factory, text):
         assert str(e).startswith(str(folder / "l.npy.ids.csv"))
         return
     assert len(ids) == 2 and len(set(ids)) == 2 and all(u and u == u.strip() for u in ids)
+
+
+def test_lifetimes_refuses_a_foreign_sidecar_before_solving(tmp_path, capsys):
+    (tmp_path / "s.csv").write_text("id,x,y,z,state,cx,cy,radius,speed,heading_deg\n"
+                                    "a,0,0,0,straight,,,,1,0\nb,5,0,0,straight,,,,1,0\n")
+    (tmp_path / "l.npy.ids.csv").write_text("node,id\n0,zz\n")
+    assert main(["lifetimes", str(tmp_path / "s.csv"), "--range", "800", "--out",
+                 str(tmp_path / "l.npy")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "l.npy.ids.csv: exists, and l.npy does not" in err
+    assert not (tmp_path / "l.npy").exists()
+    assert (tmp_path / "l.npy.ids.csv").read_text() == "node,id\n0,zz\n"
