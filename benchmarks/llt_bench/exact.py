@@ -82,7 +82,8 @@ class Answer:
 
     Attributes:
       cls: "zero" (not linked), "inf" (no crossing within the horizon) or "finite".
-      lo, hi: for "finite", LLT in (lo, hi], s (hi - lo <= 5e-13); else None.
+      lo, hi: for "finite", LLT in (lo, hi], s (hi - lo <= 5e-13, hi <= horizon); else
+        None.
       margin: m, see the module doc (0 for a finite answer).
       depth: m, depth of the first excursion proven (0 unless finite).
       steps: distance evaluations used.
@@ -117,7 +118,7 @@ def _gauss_legendre(n: int):
             dp = n * (x * p1 - p0) / (x * x - 1)
             dx = p1 / dp
             x -= dx
-            if abs(dx) < mpf(10) ** (-DPS - 5):
+            if abs(dx) < mpf(10) ** (-DPS - 2):
                 break
         nodes.append(x)
         weights.append(2 / ((1 - x * x) * dp * dp))
@@ -250,7 +251,9 @@ def _anomaly64(s: float, a: float, b: float) -> float:
 
 def _gl_cache():
     if NODES not in _GL:
-        _GL[NODES] = _gauss_legendre(NODES)
+        with mpmath.workdps(DPS + 10):
+            nodes, weights = _gauss_legendre(NODES)
+        _GL[NODES] = [+x for x in nodes], [+w for w in weights]
     return _GL[NODES]
 
 
@@ -360,21 +363,22 @@ def _step(pair: _Pair, f, fp, wn, level, sign: int, limit) -> tuple:
 
 
 def _first_crossing(pair: _Pair, level, t, horizon):
-    """Certified upper stepping from t: ("inf", None) if f < level^2 on [t, horizon],
-    else ("finite", lo) with f < level^2 on [t, lo] and f(lo + WIDTH) >= level^2."""
+    """Certified upper stepping from t (f(t) < level^2): ("inf", None, None) if
+    f < level^2 on [t, horizon], else ("finite", lo, hi) with f < level^2 on [t, lo],
+    f(hi) >= level^2 and lo < hi <= min(lo + WIDTH, horizon)."""
     level2 = level * level
     f, fp, wn = pair(t)
     if f >= level2:
-        return "here", t
+        raise Uncertified("stepping started out of range")
     while True:
         h, reached = _step(pair, f, fp, wn, level, +1, horizon - t)
         if reached:
-            return "inf", None
+            return "inf", None, None
         if h < TINY:
             lo = t + h
-            f_hi = pair(lo + WIDTH)[0]
-            if f_hi >= level2 + pair.slack(level):
-                return "finite", lo
+            hi = min(lo + WIDTH, horizon)     # a crossing after the horizon is no break
+            if pair(hi)[0] >= level2 + pair.slack(level):
+                return "finite", lo, hi
             t = lo       # [t, lo] proven; not on a crossing yet (a very close approach)
             f, fp, wn = pair(t)
             continue
@@ -385,7 +389,7 @@ def _first_crossing(pair: _Pair, level, t, horizon):
 def _excursion_depth(pair: _Pair, level, t, want) -> float:
     """Depth d - level proven for the excursion through t (f(t) >= level^2): lower
     stepping keeps f >= level^2 until d >= level + want (or the excursion ends)."""
-    level2, target2 = level * level, (level + want) ** 2
+    target2 = (level + want) ** 2
     f, fp, wn = pair(t)
     best = mpmath.sqrt(f) - level
     for _ in range(20_000):
@@ -422,19 +426,15 @@ def certify(row_i, row_j, comm_range, horizon, *, margin=1e-3, depth=1.0) -> Ans
         f0 = pair(mpf(0))[0]
         if f0 >= r * r:
             return Answer("zero", None, None, float(mpmath.sqrt(f0) - r), 0.0, pair.evals)
-        t, level, proved = mpf(0), r, 0.0
+        t = mpf(0)
         if margin > 0 and mpmath.sqrt(f0) < r - margin:
-            kind, lo = _first_crossing(pair, r - mpf(margin), mpf(0), big_h)
+            kind, lo, _ = _first_crossing(pair, r - mpf(margin), t, big_h)
             if kind == "inf":
                 return Answer("inf", None, None, float(margin), 0.0, pair.evals)
             t = lo      # f < (r - margin)^2 < r^2 on [0, lo]: resume against r from there
-        kind, lo = _first_crossing(pair, level, t, big_h)
-        if kind == "inf":
-            return Answer("inf", None, None, proved, 0.0, pair.evals)
-        if kind == "here":      # only after the margin pass, within WIDTH of its bracket
-            lo, hi = t - WIDTH, t
-        else:
-            hi = lo + WIDTH
+        kind, lo, hi = _first_crossing(pair, r, t, big_h)
+        if kind == "inf":       # d < r proven, the margin not
+            return Answer("inf", None, None, 0.0, 0.0, pair.evals)
         got = _excursion_depth(pair, r, hi, mpf(depth))
         return Answer("finite", lo, hi, 0.0, got, pair.evals)
 

@@ -50,9 +50,10 @@ def _swarm(rows, dtype):
                          arr(rows[:, 6]), ellipse=ellipse)
 
 
-def llt_jax_method(dtype_name: str):
+def llt_jax_method(dtype_name: str, pad: int = PAD, split_ellipses: bool = True):
     """llt_jax.lifetime_pairs (default tol 1 cm) in float64 or float32: one call per
-    PAD pairs (padded with unlinked pairs), ellipse pairs in calls of their own."""
+    ``pad`` pairs (padded with unlinked pairs, so one compiled shape serves every call),
+    pairs with an ellipse in calls of their own unless ``split_ellipses`` is False."""
     def method(a, b, r, horizon):
         import jax
         import jax.numpy as jnp
@@ -65,23 +66,23 @@ def llt_jax_method(dtype_name: str):
         p = a.shape[0]
         t = np.full(p, np.nan)
         failed = np.zeros(p, bool)
-        ell = (a[:, 7] > 0) | (b[:, 7] > 0)
+        ell = ((a[:, 7] > 0) | (b[:, 7] > 0)) & split_ellipses
         for group in (np.flatnonzero(~ell), np.flatnonzero(ell)):
-            for start in range(0, group.size, PAD):
-                idx = group[start:start + PAD]
+            for start in range(0, group.size, pad):
+                idx = group[start:start + pad]
                 n = idx.size
-                pa, pb = np.zeros((PAD, a.shape[1])), np.zeros((PAD, a.shape[1]))
+                pa, pb = np.zeros((pad, a.shape[1])), np.zeros((pad, a.shape[1]))
                 pa[:n], pb[:n] = a[idx], b[idx]
                 pb[n:, 0] = 1e3                         # padding: 1 km apart, range 1 m
-                ranges = np.ones(2 * PAD)
+                ranges = np.ones(2 * pad)
                 ranges[0:2 * n:2] = ranges[1:2 * n:2] = r[idx]
-                hz = np.ones(PAD)
+                hz = np.ones(pad)
                 hz[:n] = horizon[idx]
                 swarm = _swarm(_fields(pa, pb), dtype)
-                pairs = np.arange(2 * PAD).reshape(PAD, 2)
+                pairs = np.arange(2 * pad).reshape(pad, 2)
                 llt, status = llt_jax.lifetime_pairs(
                     swarm, pairs, jnp.asarray(ranges, dtype), jnp.asarray(hz, dtype),
-                    capacity=PAD, return_status=True, on_failure="ignore")
+                    capacity=pad, return_status=True, on_failure="ignore")
                 llt, status = np.asarray(llt, float)[:n], np.asarray(status)[:n]
                 t[idx] = llt
                 failed[idx] = (status != 0) | np.isnan(llt)
