@@ -180,3 +180,14 @@ def test_llt_jax_float64_on_every_committed_case(committed):
     o = _engine_outcomes(committed, pad=bench_methods.PAD)
     assert not {"late", "early", "class"} & set(o), [
         (c["id"], k) for c, k in zip(committed, o) if k not in ("exact", "failed")]
+
+
+def test_generator_redraws_committed_cases_from_their_seeds(committed):
+    from llt_bench import generate
+
+    names = list(families.FAMILIES)
+    for name in ("straight", "boundary", "first_turn"):
+        c = next(c for c in committed if c["family"] == name)
+        k = int(c["id"].split("/")[1])
+        again, _, _ = generate.one_case((names.index(name), name, k))
+        assert again == c, c["id"]

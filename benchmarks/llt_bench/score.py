@@ -11,6 +11,8 @@ every family's pairs in one call and is scored per case against the certified an
 * ``early``: both finite, more than 1e-6 s before it (a break that is not there);
 * ``class``: wrong class (0 vs +inf vs finite; e.g. a missed break reported as +inf);
 * ``failed``: the method reported a failure (a status, or NaN) instead of a number;
+* ``late > 1 s``: the late ones more than a second late (a missed excursion rather
+  than a step's rounding);
 * ``s``: wall time of the method's calls on the family (the first call of a JAX method
   includes compiling unless the persistent compile cache has the kernel).
 
@@ -58,7 +60,8 @@ def outcomes(t_method, failed, t_exact, cls_exact) -> np.ndarray:
 
 
 def score(method, cases: list) -> dict:
-    """{family: {n, exact, late, early, class, failed, s, worst_late_s}} and "all"."""
+    """{family: {n, exact, late, early, class, failed, late_1s, s, worst_late_s, cases}}
+    and "all" (``cases``: up to 20 ids per bad outcome)."""
     a, b, r, h, t, cls = arrays(cases)
     fam = np.array([c["family"] for c in cases])
     table = {}
@@ -71,11 +74,12 @@ def score(method, cases: list) -> dict:
         late = o == "late"
         row = {k: int(np.sum(o == k)) for k in OUTCOMES}
         row.update(n=int(idx.size), s=round(seconds, 3),
+                   late_1s=int(np.sum(got[late] - t[idx][late] > 1.0)),
                    worst_late_s=float(np.max(got[late] - t[idx][late])) if late.any() else 0.0,
                    cases={k: [cases[i]["id"] for i in idx[o == k]][:20]
                           for k in OUTCOMES[1:]})
         table[name] = row
-    total = {k: sum(v[k] for v in table.values()) for k in OUTCOMES + ("n",)}
+    total = {k: sum(v[k] for v in table.values()) for k in OUTCOMES + ("n", "late_1s")}
     total["s"] = round(sum(v["s"] for v in table.values()), 3)
     total["worst_late_s"] = max(v["worst_late_s"] for v in table.values())
     table["all"] = total
@@ -84,23 +88,23 @@ def score(method, cases: list) -> dict:
 
 def format_table(name: str, table: dict) -> str:
     """Markdown table of one method's scores."""
-    lines = [f"**{name}**", "", "| family | n | exact | late | early | class | failed | s |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [f"**{name}**", "", "| family | n | exact | late | early | class | failed "
+             "| late > 1 s | s |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for fam, row in table.items():
         lines.append(f"| {fam} | {row['n']} | " + " | ".join(str(row[k]) for k in OUTCOMES)
-                     + f" | {row['s']:.2f} |")
+                     + f" | {row['late_1s']} | {row['s']:.2f} |")
     return "\n".join(lines)
 
 
 def format_summary(results: dict) -> str:
     """Markdown: one row per method (all cases), then exact counts per family."""
-    lines = ["| method | exact | late | early | class | failed | worst late s | s |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| method | exact | late | early | class | failed | late > 1 s | worst late s "
+             "| s |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, table in results.items():
         row = table["all"]
         worst = row["worst_late_s"]
         lines.append(f"| {name} | " + " | ".join(str(row[k]) for k in OUTCOMES)
-                     + f" | {worst:.3g} | {row['s']:.1f} |")
+                     + f" | {row['late_1s']} | {worst:.3g} | {row['s']:.1f} |")
     families = [f for f in next(iter(results.values())) if f != "all"]
     lines += ["", "Exact answers per family (of n):", "",
               "| family | n | " + " | ".join(results) + " |",
