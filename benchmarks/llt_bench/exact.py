@@ -438,9 +438,3 @@ def certify(row_i, row_j, comm_range, horizon, *, margin=1e-3, depth=1.0) -> Ans
         got = _excursion_depth(pair, r, hi, mpf(depth))
         return Answer("finite", lo, hi, 0.0, got, pair.evals)
 
-
-def distance(row_i, row_j, t) -> mpf:
-    """|p_i(t) - p_j(t)|, m, at ``DPS`` digits (for checks and the generator)."""
-    with mpmath.workdps(DPS):
-        f = _Pair(row_i, row_j)(mpf(t))[0]
-        return mpmath.sqrt(f)
