@@ -292,8 +292,8 @@ def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
 
 # --------------------------------------------------------------------------- plans as waypoints
 
-#: m, the default bound on the distance between a plan and the waypoints written for it.
-DEFAULT_CHORD_ERROR = 0.1
+# defined beside the trace readers, which must import without JAX
+from .io.trace_common import DEFAULT_CHORD_ERROR  # noqa: E402
 
 
 def _pieces(theta, kappa, budget):

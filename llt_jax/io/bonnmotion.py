@@ -22,12 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
-from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
-                           resolve_end, trace_waypoints)
+from typing import TYPE_CHECKING
 
-__all__ = ["read_bonnmotion", "write_bonnmotion", "bonnmotion_paths"]
+from .atomic import atomic_write
+from .tables import MAX_MAGNITUDE
+from .trace_common import (DEFAULT_CHORD_ERROR, ParsedTrace, TraceFile, check_altitude,
+                           check_speeds, fmt, fmt_rows, number, read_text, resolve_end,
+                           trace_file, trace_waypoints)
+
+if TYPE_CHECKING:
+    from ..plans import Plan
+
+__all__ = ["read_bonnmotion", "parse_bonnmotion", "write_bonnmotion", "bonnmotion_paths"]
 
 _SUFFIXES = (".movements.gz", ".movements")
 
@@ -81,7 +87,13 @@ def _dimension(params: dict, param_lines: dict, params_path: Path, header_3d: bo
 
 
 def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
-    """Read a BonnMotion trace (see the module doc for the format).
+    """Read a BonnMotion trace (see the module doc for the format): :func:`parse_bonnmotion`
+    and its plan (imports JAX)."""
+    return trace_file(parse_bonnmotion(path, end=end, altitude=altitude))
+
+
+def parse_bonnmotion(path, *, end=None, altitude=0.0) -> ParsedTrace:
+    """Read and check a BonnMotion trace with NumPy alone (no JAX import).
 
     Args:
       path: ``NAME.movements.gz``, ``NAME.movements`` or ``NAME``; ``NAME.params``
@@ -90,18 +102,23 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
       altitude: m, the z of every node of a 2-D trace.
 
     Returns:
-      A :class:`TraceFile`: ids 0..N-1, params as read, spans the first and last
-      waypoint times.
+      A :class:`~llt_jax.io.trace_common.ParsedTrace`: ids 0..N-1, params as read,
+      spans the first and last waypoint times.
 
     Raises:
-      ValueError: naming the file and line: a missing ``.params`` or
-        ``duration``, a truncated gzip, a non-numeric or non-finite number, a
+      ValueError: naming the file and line: a missing movements file, a missing
+        ``.params`` or ``duration``, a truncated gzip, a non-numeric, non-finite or
+        too large (> :data:`~llt_jax.io.tables.MAX_MAGNITUDE`) number, a
         count of numbers that is not whole waypoints, a negative time, time
         going backwards, two waypoints at one time in different places, ``nn``
         not matching the node lines, or no nodes.
     """
     altitude = check_altitude(altitude)
     movements, params_path = bonnmotion_paths(path)
+    if not movements.exists() and not str(path).endswith(_SUFFIXES):
+        raise ValueError(f"{movements}: no such file (nor {str(path)}.movements); expected a "
+                         "BonnMotion movements file")
+    text = read_text(movements, "BonnMotion movements")   # the file named first
     params, param_lines = _read_params(params_path)
     if "duration" not in params:
         raise ValueError(f"{params_path}: missing duration=; expected the trace's length in s")
@@ -109,7 +126,6 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
     if duration < 0:
         raise ValueError(f"{params_path}: line {param_lines['duration']}: duration: expected "
                          f">= 0 s, got {params['duration']!r}")
-    text = read_text(movements, "BonnMotion movements")
     rows = text.splitlines()
     while rows and not rows[-1].strip():
         rows.pop()
@@ -128,7 +144,7 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
                              f"expected whole waypoints '{what}' ({width} numbers each)")
         try:
             values = np.array(tokens, dtype=float)
-            bad = np.flatnonzero(~np.isfinite(values))
+            bad = np.flatnonzero(~(np.abs(values) <= MAX_MAGNITUDE))    # NaN compares False
         except ValueError:
             bad = None
         if bad is None or bad.size:
@@ -154,6 +170,7 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
             raise ValueError(f"{movements}: line {line_no}: node {node}: waypoints {k - 1} and "
                              f"{k} are both at t = {t[k]} but in different places; expected "
                              "one position per time")
+        check_speeds(t, xyz, lambda k: f"{movements}: line {line_no}: node {node}: waypoint {k}")
         times.append(t)
         positions.append(xyz)
         spans.append((t[0], t[-1]))
@@ -169,11 +186,11 @@ def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
         if nn != len(times):
             raise ValueError(f"{movements}: {len(times)} node lines, but {params_path} line "
                              f"{param_lines['nn']} says nn={nn}")
-    plan = plan_from_waypoints(times, positions, resolve_end(end, duration, 0.0), start=0.0)
-    return TraceFile(plan, tuple(range(len(times))), "bonnmotion", params, np.array(spans))
+    return ParsedTrace(tuple(range(len(times))), "bonnmotion", params, np.array(spans), 0.0,
+                       resolve_end(end, duration, 0.0), tuple(times), tuple(positions))
 
 
-def write_bonnmotion(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
+def write_bonnmotion(plan: "Plan", path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
                      two_d=None) -> tuple[Path, Path]:
     """Write a plan as BonnMotion ``NAME.movements[.gz]`` and ``NAME.params``.
 

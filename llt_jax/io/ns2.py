@@ -36,12 +36,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_waypoints
-from .atomic import atomic_write
-from .trace_common import (TraceFile, check_altitude, fmt, fmt_rows, number, read_text,
-                           resolve_end, trace_waypoints)
+from typing import TYPE_CHECKING
 
-__all__ = ["read_ns2", "write_ns2", "ns2_params_path"]
+from .atomic import atomic_write
+from .tables import MAX_MAGNITUDE
+from .trace_common import (DEFAULT_CHORD_ERROR, ParsedTrace, TraceFile, check_altitude,
+                           fmt, fmt_rows, number, read_text, resolve_end,
+                           trace_file, trace_waypoints)
+
+if TYPE_CHECKING:
+    from ..plans import Plan
+
+__all__ = ["read_ns2", "parse_ns2", "write_ns2", "ns2_params_path"]
 
 _NODE = r"\$node_\(\s*([^)\s]*)\s*\)"
 _INITIAL = re.compile(rf"^{_NODE}\s+set\s+(\S+)\s+(\S+)$")
@@ -94,7 +100,7 @@ def _parse(path, text):
                 t, *values = map(float, [g[0], g[2], g[3], g[4]] + ([g[5]] if g[5] else []))
             except ValueError:
                 t, values = math.nan, []
-            if math.isfinite(t) and t >= 0 and all(map(math.isfinite, values)) and \
+            if 0 <= t <= MAX_MAGNITUDE and all(abs(v) <= MAX_MAGNITUDE for v in values) and \
                     values and values[-1] >= 0:
                 add(int(g[1]), t, ("setdest", values), line_no)
                 continue
@@ -189,7 +195,13 @@ def _read_params(path: Path) -> tuple[dict, dict]:
 
 
 def read_ns2(path, *, end=None, altitude=0.0) -> TraceFile:
-    """Read an ns-2 movement file (semantics in the module doc).
+    """Read an ns-2 movement file (semantics in the module doc): :func:`parse_ns2` and
+    its plan (imports JAX)."""
+    return trace_file(parse_ns2(path, end=end, altitude=altitude))
+
+
+def parse_ns2(path, *, end=None, altitude=0.0) -> ParsedTrace:
+    """Read and check an ns-2 movement file with NumPy alone (no JAX import).
 
     Args:
       path: the movement file.
@@ -222,7 +234,13 @@ def read_ns2(path, *, end=None, altitude=0.0) -> TraceFile:
             raise ValueError(f"{path}: node {node} has no initial position ({where}): "
                              f"expected `$node_({node}) set {' and '.join(missing)} <value>`")
         start = [axes[0][0], axes[1][0], axes[2][0] if 2 in axes else altitude]
-        t, p = _waypoints(start, commands.get(node, []))
+        todo = commands.get(node, [])
+        t, p = _waypoints(start, todo)
+        if not t[-1] <= MAX_MAGNITUDE:    # only the last setdest can arrive that late
+            line = [c[3] for c in todo if c[1] == "setdest"][-1]
+            raise ValueError(f"{path}: line {line}: node {node}: setdest arrives at t = "
+                             f"{t[-1]:g} s (too slow for its distance); expected arrivals by "
+                             f"t = {MAX_MAGNITUDE:g} s")
         times.append(t)
         positions.append(p)
     params_path = ns2_params_path(path)
@@ -235,9 +253,9 @@ def read_ns2(path, *, end=None, altitude=0.0) -> TraceFile:
         if default < 0:
             raise ValueError(f"{params_path}: line {lines['duration']}: duration: expected "
                              f">= 0 s, got {params['duration']!r}")
-    plan = plan_from_waypoints(times, positions, resolve_end(end, default, 0.0), start=0.0)
     spans = np.array([(0.0, float(t[-1])) for t in times])
-    return TraceFile(plan, tuple(ids), "ns2", params, spans)
+    return ParsedTrace(tuple(ids), "ns2", params, spans, 0.0, resolve_end(end, default, 0.0),
+                       tuple(times), tuple(positions))
 
 
 def _ns2_ids(ids, n: int) -> list[int]:
@@ -257,7 +275,7 @@ def _ns2_ids(ids, n: int) -> list[int]:
     return out
 
 
-def write_ns2(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
+def write_ns2(plan: "Plan", path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR,
               two_d: bool = False) -> tuple[Path, Path]:
     """Write a plan as an ns-2 movement file and ``NAME.ns_params`` beside it.
 

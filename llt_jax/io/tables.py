@@ -8,7 +8,25 @@ import io
 import math
 from pathlib import Path
 
-__all__ = ["csv_table", "csv_number"]
+__all__ = ["csv_table", "csv_number", "MAX_MAGNITUDE", "check_magnitude"]
+
+#: The largest |number| a file or option may hold (m, s, m/s): float64 keeps 0.125 m of
+#: resolution at 1e15 m, and squared distances (1e30) stay far from overflow; beyond it
+#: a trace's positions and times lose the precision its intervals need.
+MAX_MAGNITUDE = 1e15
+
+
+def check_magnitude(value: float, where: str, text=None) -> float:
+    """``value`` when finite with |value| <= :data:`MAX_MAGNITUDE`; else ValueError
+    starting with ``where`` (the file and line, or the option) and quoting ``text``."""
+    shown = repr(text) if text is not None else repr(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: expected a finite number, got {shown}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise ValueError(f"{where}: {shown} is too large; expected |value| <= "
+                         f"{MAX_MAGNITUDE:g} (float64 loses the precision positions and "
+                         "times need beyond it)")
+    return value
 
 
 def csv_table(path, columns, required, kind: str):
@@ -41,8 +59,7 @@ def csv_table(path, columns, required, kind: str):
         raise ValueError(f"{path}: empty file; expected header {','.join(columns)}") from None
     for k, name in enumerate(header):
         if name not in columns:
-            close = difflib.get_close_matches(name, columns, n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = _closest(name, columns, [c for c in required if c not in header])
             raise ValueError(f"{path}: line 1: unknown column {name!r}{hint}; {kind} files "
                              f"have the columns {','.join(columns)}")
         if name in header[:k]:
@@ -80,7 +97,14 @@ def csv_number(path, line_no: int, name: str, cell: str, required: bool = True,
     except ValueError:
         raise ValueError(f"{path}: line {line_no}: column {name}: {cell!r} is not a "
                          "number") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{path}: line {line_no}: column {name}: expected a finite "
-                         f"number, got {cell!r}")
-    return value
+    return check_magnitude(value, f"{path}: line {line_no}: column {name}", cell)
+
+
+def _closest(name: str, columns, missing) -> str:
+    """' (did you mean 'x'?)' for an unknown column: the closest known name, or, for a
+    short name difflib cannot place (``time`` for ``t``), the one required column that
+    is missing."""
+    close = difflib.get_close_matches(name, columns, n=1, cutoff=0.6)
+    if not close and len(missing) == 1:
+        close = missing
+    return f" (did you mean {close[0]!r}?)" if close else ""

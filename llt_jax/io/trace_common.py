@@ -1,22 +1,32 @@
 """What the mobility-trace formats share: the :class:`TraceFile` result, reading text
 (gzip or not) with errors that name the file, numbers with errors that name the line,
-and the waypoints a writer puts in a file."""
+and the waypoints a writer puts in a file.
+
+Reading is two steps so that the command line rejects a bad file before it imports
+JAX: each format's ``parse_*`` checks everything with NumPy and returns a
+:class:`ParsedTrace`; :func:`trace_file` turns that into the :class:`TraceFile` (this
+step imports JAX). Nothing here imports JAX at module import time."""
 
 from __future__ import annotations
 
 import gzip
-import math
 import zlib
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_waypoints
+from .tables import MAX_MAGNITUDE, check_magnitude
 
-__all__ = ["TraceFile", "read_text", "number", "fmt", "fmt_rows", "trace_waypoints",
-           "check_altitude",
-           "resolve_end"]
+if TYPE_CHECKING:
+    from ..plans import Plan
+
+__all__ = ["TraceFile", "ParsedTrace", "trace_file", "read_text", "number", "fmt",
+           "fmt_rows", "trace_waypoints", "check_altitude", "resolve_end", "check_speeds",
+           "DEFAULT_CHORD_ERROR"]
+
+#: m, the default bound on the distance between a plan and the waypoints written for it.
+DEFAULT_CHORD_ERROR = 0.1
 
 
 class TraceFile(NamedTuple):
@@ -42,6 +52,46 @@ class TraceFile(NamedTuple):
     spans: np.ndarray
 
 
+class ParsedTrace(NamedTuple):
+    """A trace file read and checked with NumPy alone (no JAX import): everything a
+    :class:`TraceFile` holds, with the plan still as NumPy waypoints or segments.
+
+    Attributes:
+      ids, format, params, spans: as in :class:`TraceFile`.
+      start: s, the plan's first time.
+      end: s, the plan's end (>= start).
+      times, positions: per node, (K,) waypoint times (s, non-decreasing) and (K, 3)
+        positions (m); None when ``segments`` holds the plan.
+      segments: None, or the flat segment list of
+        :func:`~llt_jax.plans.plan_from_segments`: (uav (M,), start (M,), position
+        (M, 3), heading, speed, curvature, climb_rate (M,) each), NumPy.
+    """
+
+    ids: tuple
+    format: str
+    params: dict
+    spans: np.ndarray
+    start: float
+    end: float
+    times: tuple | None = None
+    positions: tuple | None = None
+    segments: tuple | None = None
+
+
+def trace_file(parsed: ParsedTrace) -> TraceFile:
+    """The :class:`TraceFile` of a parsed trace (imports JAX: the plan's arrays take
+    JAX's default float)."""
+    from ..plans import plan_from_segments, plan_from_waypoints
+    from ..swarm import Swarm
+
+    if parsed.segments is None:
+        plan = plan_from_waypoints(parsed.times, parsed.positions, parsed.end,
+                                   start=parsed.start)
+    else:
+        uav, start, *fields = parsed.segments
+        plan = plan_from_segments(uav, start, Swarm(*fields), parsed.end, n=len(parsed.ids))
+    return TraceFile(plan, parsed.ids, parsed.format, parsed.params, parsed.spans)
+
 def read_text(path, kind: str) -> str:
     """The text of a file (gunzipped when its name ends in .gz).
 
@@ -54,6 +104,8 @@ def read_text(path, kind: str) -> str:
         data = path.read_bytes()
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file; expected a {kind} file") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a folder; expected a {kind} file") from None
     except OSError as e:
         raise ValueError(f"{path}: cannot read {kind} file ({e.strerror})") from None
     if path.name.endswith(".gz"):
@@ -71,15 +123,28 @@ def read_text(path, kind: str) -> str:
 
 
 def number(path, line: int, what: str, token: str) -> float:
-    """A finite float from a token; ValueError naming the file, line and field."""
+    """A finite float of magnitude <= :data:`~llt_jax.io.tables.MAX_MAGNITUDE` from a
+    token; ValueError naming the file, line and field."""
     try:
         value = float(token)
     except ValueError:
         raise ValueError(f"{path}: line {line}: {what}: {token!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{path}: line {line}: {what}: expected a finite number, got "
-                         f"{token!r}")
-    return value
+    return check_magnitude(value, f"{path}: line {line}: {what}", token)
+
+
+def check_speeds(t: np.ndarray, xyz: np.ndarray, where) -> None:
+    """ValueError when a node moves faster than :data:`~llt_jax.io.tables.MAX_MAGNITUDE`
+    m/s between two waypoints (waypoints close in time, far apart: the plan's speed
+    would overflow); ``where(k)`` names waypoint k (file, line, node) for the message."""
+    dt = np.diff(t)
+    step = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        speed = np.where(dt > 0, step / np.where(dt > 0, dt, 1.0), 0.0)
+    bad = np.flatnonzero(~(speed <= MAX_MAGNITUDE))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"{where(k + 1)}: moves {step[k]:g} m in {dt[k]:g} s; expected speeds "
+                         f"<= {MAX_MAGNITUDE:g} m/s")
 
 
 def fmt(x) -> str:
@@ -92,7 +157,7 @@ def fmt_rows(rows) -> list[list[str]]:
     return [list(map(repr, r)) for r in np.asarray(rows, dtype=float).tolist()]
 
 
-def trace_waypoints(plan: Plan, fmt_name: str, max_chord_error: float = DEFAULT_CHORD_ERROR,
+def trace_waypoints(plan: "Plan", fmt_name: str, max_chord_error: float = DEFAULT_CHORD_ERROR,
                     *, jumps: bool = False, from_zero: bool = False):
     """Waypoints for a writer (:func:`~llt_jax.plans.plan_waypoints`) with its limits.
 
@@ -109,6 +174,8 @@ def trace_waypoints(plan: Plan, fmt_name: str, max_chord_error: float = DEFAULT_
     Raises:
       ValueError: a jump the format cannot hold, or a plan starting before 0.
     """
+    from ..plans import plan_waypoints
+
     times, positions = plan_waypoints(plan, max_chord_error=max_chord_error)
     if from_zero and times[0][0] < 0:
         raise ValueError(f"plan: starts at t = {times[0][0]} s; {fmt_name} times start at 0: "
@@ -130,9 +197,7 @@ def check_altitude(altitude) -> float:
         z = float(altitude)
     except (TypeError, ValueError):
         raise ValueError(f"altitude: expected a number (m), got {altitude!r}") from None
-    if not math.isfinite(z):
-        raise ValueError(f"altitude: expected a finite number (m), got {altitude!r}")
-    return z
+    return check_magnitude(z, "altitude")
 
 
 def resolve_end(end, default: float, start: float) -> float:
@@ -143,7 +208,7 @@ def resolve_end(end, default: float, start: float) -> float:
         value = float(end)
     except (TypeError, ValueError):
         raise ValueError(f"end: expected a time in s, got {end!r}") from None
-    if not (math.isfinite(value) and value >= start):
+    if not (abs(value) <= MAX_MAGNITUDE and value >= start):
         raise ValueError(f"end: expected a finite time >= {start} s (the trace's start), got "
                          f"{end!r}")
     return value

@@ -1,4 +1,5 @@
-"""Timestamped positions CSV (flight logs): ``id,t,x,y,z`` (s, m), rows in any order.
+"""Timestamped positions CSV (flight logs): ``id,t,x,y,z`` (s, m); each UAV's rows in
+time order (rows of different UAVs may interleave), as BonnMotion and ns-2 demand.
 
 **Window.** The plan covers [t_first, end]: t_first is the earliest fix of any UAV,
 end the latest (or ``end``). A UAV whose fixes start later holds its first fix
@@ -28,20 +29,25 @@ import io
 
 import numpy as np
 
-from ..estimation import DEFAULT_COLLINEAR_TOL, estimate_swarm
-from ..plans import DEFAULT_CHORD_ERROR, Plan, plan_from_segments, plan_from_waypoints
-from ..swarm import Swarm
-from .atomic import atomic_write
-from .tables import csv_number, csv_table
-from .trace_common import TraceFile, fmt_rows, resolve_end, trace_waypoints
+from typing import TYPE_CHECKING
 
-__all__ = ["read_trace_csv", "write_trace_csv", "TRACE_COLUMNS"]
+# _three_fix: estimate_swarm's NumPy core (estimate_swarm itself returns JAX arrays)
+from ..estimation import DEFAULT_COLLINEAR_TOL, _three_fix
+from .atomic import atomic_write
+from .tables import MAX_MAGNITUDE, csv_number, csv_table
+from .trace_common import (DEFAULT_CHORD_ERROR, ParsedTrace, TraceFile, check_speeds, fmt_rows,
+                           resolve_end, trace_file, trace_waypoints)
+
+if TYPE_CHECKING:
+    from ..plans import Plan
+
+__all__ = ["read_trace_csv", "parse_trace_csv", "write_trace_csv", "TRACE_COLUMNS"]
 
 TRACE_COLUMNS = ("id", "t", "x", "y", "z")
 
 
 def _fixes(path):
-    """ids (first appearance), per id (t (K,), xyz (K, 3), lines (K,)) sorted by t."""
+    """ids (first appearance), per id (t (K,), xyz (K, 3), lines (K,)) in time order."""
     col, table = csv_table(path, TRACE_COLUMNS, TRACE_COLUMNS, "trace")
     rows: dict[str, list] = {}
     for line, row in table:
@@ -49,18 +55,25 @@ def _fixes(path):
         if not uid:
             raise ValueError(f"{path}: line {line}: column id: empty; expected a UAV id")
         values = [csv_number(path, line, name, row[col[name]]) for name in TRACE_COLUMNS[1:]]
-        rows.setdefault(uid, []).append((*values, line))
+        fixes = rows.setdefault(uid, [])
+        if fixes and values[0] <= fixes[-1][0]:
+            t, before = fixes[-1][0], fixes[-1][4]
+            if values[0] == t:
+                raise ValueError(f"{path}: line {line}: column t: id {uid!r} has two fixes "
+                                 f"at t = {t!r} (also line {before})")
+            raise ValueError(f"{path}: line {line}: column t: id {uid!r}: t = {values[0]!r} "
+                             f"comes before its fix at t = {t!r} on line {before}; expected "
+                             "each UAV's rows in time order")
+        fixes.append((*values, line))
     if not rows:
         raise ValueError(f"{path}: no fixes; expected rows id,t,x,y,z after the header")
     out = {}
     for uid, fixes in rows.items():
-        a = np.array(sorted(fixes, key=lambda r: r[0]))
-        same = np.flatnonzero(np.diff(a[:, 0]) == 0)
-        if same.size:
-            k = same[0]
-            raise ValueError(f"{path}: line {int(a[k + 1, 4])}: column t: id {uid!r} has two "
-                             f"fixes at t = {float(a[k, 0])!r} (also line {int(a[k, 4])})")
-        out[uid] = (a[:, 0], a[:, 1:4], a[:, 4].astype(int))
+        a = np.array(fixes)
+        lines = a[:, 4].astype(int)
+        check_speeds(a[:, 0], a[:, 1:4], lambda k, lines=lines, uid=uid:
+                     f"{path}: line {lines[k]}: id {uid!r}")
+        out[uid] = (a[:, 0], a[:, 1:4], lines)
     return list(rows), out
 
 
@@ -81,7 +94,7 @@ def _arc_from(chord, dt, psi_end, straight):
     return heading, speed, curvature
 
 
-def _arc_plan(path, ids, fixes, t0, end, collinear_tol) -> Plan:
+def _arc_segments(path, ids, fixes, t0, collinear_tol) -> tuple:
     t = np.concatenate([fixes[u][0] for u in ids])
     p = np.concatenate([fixes[u][1] for u in ids])
     lines = np.concatenate([fixes[u][2] for u in ids])
@@ -103,18 +116,17 @@ def _arc_plan(path, ids, fixes, t0, end, collinear_tol) -> Plan:
     psi_end = np.zeros(j.shape[0])
     straight = np.ones(j.shape[0], bool)
     if mid.size:
-        est = estimate_swarm(a, b, c, (t[mid] - t[mid - 1], t[mid + 1] - t[mid]),
-                             collinear_tol=collinear_tol)
+        est = _three_fix(a, b, c, t[mid + 1] - t[mid - 1], collinear_tol)
         at = np.searchsorted(j, mid)
-        psi_end[at] = np.asarray(est.heading, dtype=float)
-        straight[at] = np.asarray(est.curvature) == 0
+        psi_end[at] = np.asarray(est["heading"], dtype=float)
+        straight[at] = np.asarray(est["curvature"]) == 0
     heading, speed, curvature = _arc_from(chord, dt, psi_end, straight)
     # a first interval followed by another ends where that one starts: same circle
     lead = np.flatnonzero((pos[j] == 0) & (counts[row[j]] >= 3))
     psi_end[lead], straight[lead] = heading[lead + 1], straight[lead + 1]
     h, v, k = _arc_from(chord[lead], dt[lead], psi_end[lead], straight[lead])
     heading[lead], speed[lead], curvature[lead] = h, v, k
-    bad = np.flatnonzero(~np.isfinite(speed))
+    bad = np.flatnonzero(~(np.abs(speed) <= MAX_MAGNITUDE))
     if bad.size:    # only a turn of a whole circle between two fixes gets here
         k = j[bad[0]]
         raise ValueError(f"{path}: lines {lines[k]}, {lines[k + 1]}: id {ids[row[k]]!r}: no "
@@ -130,13 +142,19 @@ def _arc_plan(path, ids, fixes, t0, end, collinear_tol) -> Plan:
     climb = chord[:, 2] / dt
     fields = [np.concatenate([x, zeros]) for x in (heading, speed, curvature, climb)]
     order = np.lexsort((seg_t, seg_row))
-    segments = Swarm(seg_p[order], *(f[order] for f in fields))
-    return plan_from_segments(seg_row[order], seg_t[order], segments, end, n=len(ids))
+    return (seg_row[order], seg_t[order], seg_p[order], *(f[order] for f in fields))
 
 
 def read_trace_csv(path, *, end=None, arcs=False,
                    collinear_tol=DEFAULT_COLLINEAR_TOL) -> TraceFile:
-    """Read a timestamped positions CSV (semantics in the module doc).
+    """Read a timestamped positions CSV (semantics in the module doc):
+    :func:`parse_trace_csv` and its plan (imports JAX)."""
+    return trace_file(parse_trace_csv(path, end=end, arcs=arcs, collinear_tol=collinear_tol))
+
+
+def parse_trace_csv(path, *, end=None, arcs=False,
+                    collinear_tol=DEFAULT_COLLINEAR_TOL) -> ParsedTrace:
+    """Read and check a timestamped positions CSV with NumPy alone (no JAX import).
 
     Args:
       path: the CSV file, header ``id,t,x,y,z``.
@@ -145,13 +163,15 @@ def read_trace_csv(path, *, end=None, arcs=False,
       collinear_tol: m, with ``arcs``: three fixes this close to a line fly straight.
 
     Returns:
-      A :class:`TraceFile`: ids as strings in order of first appearance, no
-      params, spans every UAV's first and last fix times.
+      A :class:`~llt_jax.io.trace_common.ParsedTrace`: ids as strings in order of
+      first appearance, no params, spans every UAV's first and last fix times.
 
     Raises:
-      ValueError: naming the file, line and column: a missing column, an empty
-        id, a non-numeric or non-finite number, two fixes of one UAV at one
-        time, no fixes, or (``arcs``) a full circle between three fixes.
+      ValueError: naming the file, line and column: a missing or unknown column
+        (with the closest name), an empty id, a non-numeric, non-finite or too
+        large (> :data:`~llt_jax.io.tables.MAX_MAGNITUDE`) number, a UAV's rows out
+        of time order or two at one time, a speed above that bound between fixes,
+        no fixes, or (``arcs``) a full circle between three fixes.
     """
     ids, fixes = _fixes(path)
     spans = np.array([(fixes[u][0][0], fixes[u][0][-1]) for u in ids])
@@ -161,14 +181,13 @@ def read_trace_csv(path, *, end=None, arcs=False,
         if not (np.isfinite(collinear_tol) and collinear_tol >= 0):
             raise ValueError(f"collinear_tol: expected a finite number >= 0 m, got "
                              f"{collinear_tol!r}")
-        plan = _arc_plan(path, ids, fixes, t0, t_end, collinear_tol)
-    else:
-        plan = plan_from_waypoints([fixes[u][0] for u in ids], [fixes[u][1] for u in ids],
-                                   t_end, start=t0)
-    return TraceFile(plan, tuple(ids), "csv", {}, spans)
+        return ParsedTrace(tuple(ids), "csv", {}, spans, t0, t_end,
+                           segments=_arc_segments(path, ids, fixes, t0, collinear_tol))
+    return ParsedTrace(tuple(ids), "csv", {}, spans, t0, t_end,
+                       tuple(fixes[u][0] for u in ids), tuple(fixes[u][1] for u in ids))
 
 
-def write_trace_csv(plan: Plan, path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR):
+def write_trace_csv(plan: "Plan", path, *, ids=None, max_chord_error=DEFAULT_CHORD_ERROR):
     """Write a plan as ``id,t,x,y,z`` rows (UAV by UAV, in time order).
 
     The rows are the waypoints of :func:`~llt_jax.plans.plan_waypoints` (arcs

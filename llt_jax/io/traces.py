@@ -7,6 +7,9 @@ fixes). Writers turn arcs into waypoints whose interpolation stays within
 ``max_chord_error`` of the plan (:func:`~llt_jax.plans.plan_waypoints`). Formats:
 :mod:`~llt_jax.io.bonnmotion`, :mod:`~llt_jax.io.ns2`, :mod:`~llt_jax.io.trace_csv`.
 
+Reading is two steps (:func:`parse_trace_file`, NumPy only, every check; then the
+plan, which imports JAX), so the command line rejects a bad file before importing JAX.
+
 The format comes from the name when not given: ``.movements`` / ``.movements.gz``
 BonnMotion, ``.ns_movements`` / ``.ns2`` / ``.tcl`` ns-2, ``.csv`` CSV.
 """
@@ -14,16 +17,19 @@ BonnMotion, ``.ns_movements`` / ``.ns2`` / ``.tcl`` ns-2, ``.csv`` CSV.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..estimation import DEFAULT_COLLINEAR_TOL
-from ..plans import DEFAULT_CHORD_ERROR, Plan
-from .bonnmotion import read_bonnmotion, write_bonnmotion
-from .ns2 import read_ns2, write_ns2
-from .trace_common import TraceFile
-from .trace_csv import read_trace_csv, write_trace_csv
+from .bonnmotion import parse_bonnmotion, write_bonnmotion
+from .ns2 import parse_ns2, write_ns2
+from .trace_common import DEFAULT_CHORD_ERROR, ParsedTrace, TraceFile, trace_file
+from .trace_csv import parse_trace_csv, write_trace_csv
 
-__all__ = ["read_trace", "read_trace_file", "write_trace", "TraceFile", "trace_format",
-           "TRACE_FORMATS"]
+if TYPE_CHECKING:
+    from ..plans import Plan
+
+__all__ = ["read_trace", "read_trace_file", "parse_trace_file", "write_trace", "TraceFile",
+           "ParsedTrace", "trace_format", "TRACE_FORMATS"]
 
 TRACE_FORMATS = ("bonnmotion", "ns2", "csv")
 _BY_SUFFIX = {".movements.gz": "bonnmotion", ".movements": "bonnmotion",
@@ -76,27 +82,37 @@ def read_trace_file(path, *, format=None, end=None, altitude=None, arcs=None,
       ValueError: on malformed input, naming the file, the line and what was
         expected; on an option the format does not have.
     """
+    return trace_file(parse_trace_file(path, format=format, end=end, altitude=altitude,
+                                       arcs=arcs, collinear_tol=collinear_tol))
+
+
+def parse_trace_file(path, *, format=None, end=None, altitude=None, arcs=None,
+                     collinear_tol=None) -> ParsedTrace:
+    """Read and check a mobility trace with NumPy alone (no JAX import): every error of
+    :func:`read_trace_file` (same arguments), and a
+    :class:`~llt_jax.io.trace_common.ParsedTrace` that
+    :func:`~llt_jax.io.trace_common.trace_file` turns into its :class:`TraceFile`."""
     fmt_name = trace_format(path, format)
     given = dict(end=end, altitude=altitude, arcs=arcs, collinear_tol=collinear_tol)
     if fmt_name == "csv":
         _only(fmt_name, given, ("end", "arcs", "collinear_tol"))
         if collinear_tol is not None and not arcs:
             raise ValueError("collinear_tol: only with arcs=True")
-        return read_trace_csv(path, end=end, arcs=bool(arcs),
-                              collinear_tol=(DEFAULT_COLLINEAR_TOL if collinear_tol is None
-                                             else collinear_tol))
+        return parse_trace_csv(path, end=end, arcs=bool(arcs),
+                               collinear_tol=(DEFAULT_COLLINEAR_TOL if collinear_tol is None
+                                              else collinear_tol))
     _only(fmt_name, given, ("end", "altitude"))
-    reader = read_bonnmotion if fmt_name == "bonnmotion" else read_ns2
+    reader = parse_bonnmotion if fmt_name == "bonnmotion" else parse_ns2
     return reader(path, end=end, altitude=0.0 if altitude is None else altitude)
 
 
-def read_trace(path, *, format=None, **options) -> Plan:
+def read_trace(path, *, format=None, **options) -> "Plan":
     """The :class:`~llt_jax.Plan` of a mobility trace (:func:`read_trace_file` for the
     node ids and metadata; same arguments)."""
     return read_trace_file(path, format=format, **options).plan
 
 
-def write_trace(plan: Plan, path, *, format=None, ids=None,
+def write_trace(plan: "Plan", path, *, format=None, ids=None,
                 max_chord_error: float = DEFAULT_CHORD_ERROR, two_d=None) -> None:
     """Write a plan as a mobility trace, atomically (no half-written file is left).
 
