@@ -218,8 +218,9 @@ def test_a_failed_solve_is_one_line_and_status_2(capsys, monkeypatch):
 
     monkeypatch.setattr(lifetimes_cli, "run", fails)
     assert main(["lifetimes", "x.csv", "--out", "x.npy"]) == 2
-    assert capsys.readouterr().err == ("llt-jax lifetimes: error: lifetime_matrix: 3 pair(s) "
-                                       "hit max_steps=65536\n")
+    # in the flags' words (cli_message), not the Python arguments'
+    assert capsys.readouterr().err == ("llt-jax lifetimes: error: 3 pair(s) hit --max-steps "
+                                       "65536\n")
 
 
 # --------------------------------------------------------------------------- before JAX

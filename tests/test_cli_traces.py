@@ -137,7 +137,7 @@ def test_convert_arcs_to_waypoints_within_the_stated_bound(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, where", [
     (["intervals", "{d}/missing.movements", "--range", "500", "--out", "{d}/o.csv"],
-     "missing.params"),
+     "missing.movements: no such file"),     # the file that is missing, not its .params
     (["intervals", "{d}/missing.ns_movements", "--range", "500", "--out", "{d}/o.csv"],
      "missing.ns_movements"),
     (["intervals", "{p}", "--range", "500", "--out", "{d}/o.txt"], "--out"),
@@ -162,9 +162,8 @@ def test_bad_input_one_line_and_exit_2(tmp_path, capsys, argv, where):
 def test_bad_numbers_are_refused_by_the_parser(tmp_path, capsys, option):
     argv = ["intervals", str(bonnmotion(tmp_path)), "--range", "500", *option, "--out",
             str(tmp_path / "o.csv")]
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    assert e.value.code == 2 and option[0] in capsys.readouterr().err
+    assert main(argv) == 2
+    assert option[0] in capsys.readouterr().err
     assert not (tmp_path / "o.csv").exists()
 
 

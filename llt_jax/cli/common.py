@@ -1,47 +1,130 @@
-"""Pieces every subcommand shares: argument checks, JAX set-up, compile/compute timing,
-progress and the summary line. Nothing here imports JAX at module import time: a
-subcommand checks its arguments and reads its files with NumPy first, and only then
-calls :func:`setup_jax`."""
+"""Pieces every subcommand shares: argument checks, CLI wording of library messages, JAX
+set-up, compile/compute timing, progress and the summary line. Nothing here imports JAX
+at module import time, and :func:`setup_jax` does not import it either: a subcommand
+checks its arguments and reads its files with NumPy first, and JAX is imported by the
+first computation."""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
 import math
+import os
+import re
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..cache import enable_compile_cache
 from ..io.atomic import check_folder
+from ..io.tables import MAX_MAGNITUDE
 
-__all__ = ["setup_jax", "summary_line", "positive", "at_least", "add_precision", "output_path",
-           "Clock", "progress", "swarm_input", "solve_links", "emit", "PROGRESS_DELAY_S"]
+__all__ = ["setup_jax", "summary_line", "positive", "finite", "at_least", "add_precision",
+           "output_path", "Clock", "progress", "swarm_input", "solve_links", "emit",
+           "add_solver_options", "solver_options", "cli_message", "trace_input",
+           "trace_window", "PROGRESS_DELAY_S"]
 
 #: Progress appears on stderr (a terminal only, with tqdm installed) after this long.
 PROGRESS_DELAY_S = 2.0
 
+#: What a library message calls an option (a Python argument), and the flag that sets it
+#: on the command line; ``_COMMAND_FLAGS`` overrides per subcommand.
+_FLAGS = {"t_start": "--start", "t_end": "--end", "max_steps": "--max-steps",
+          "on_failure": "--on-failure", "comm_range": "--range", "hello_interval": "--hello",
+          "max_chord_error": "--max-chord-error", "two_d": "--two-d", "horizon": "--horizon",
+          "tol": "--tol", "flows": "--flows", "sigma": "--sigma", "window": "--window",
+          "at": "--at", "arcs": "--arcs", "format": "--format", "policies": "--policies",
+          "reroute": "--reroute"}
+_COMMAND_FLAGS = {"study": {"t_end": "--duration"},
+                  "convert": {"format": "--in-format / --out-format"}}
+#: Python names in library messages with no flag behind them, and their CLI wording.
+_PHRASES = ((re.compile(r"\b(?:lifetime_matrix|lifetime_links|lifetime_pairs|link_intervals"
+                        r"|route_study): "), ""),
+            (re.compile(r" \(LinkIntervals\.failed lists them\)"), ""),
+            # the CLI always sizes buffers by counting: an overflow is a bug, not a knob
+            (re.compile(r"the buffer capacity=\S+; raise capacity \(or leave it None so that "
+                        r"it is sized by counting\)"), "an internal buffer (please report "
+                                                       "this)"),
+            (re.compile(r"\bLinkIntervals\.failed\b"), "the failed pairs"))
+_EDGE = r"(?<![\w\-./])"
+
+
+def cli_message(text: str, command: str | None = None) -> str:
+    """A library message as the command line says it: one line, Python argument names
+    replaced by the flags that set them (``on_failure='warn'`` -> ``--on-failure warn``,
+    ``raise max_steps`` -> ``raise --max-steps``, ``two_d=False`` -> ``without
+    --two-d``, ``comm_range:`` -> ``--range:``); file paths and ids are left alone.
+
+    Args:
+      text: the message (of a ValueError, SolveError or warning).
+      command: the subcommand, for the flags that differ between commands.
+    """
+    flags = dict(_FLAGS, **_COMMAND_FLAGS.get(command, {}))
+    names = "|".join(sorted(map(re.escape, flags), key=len, reverse=True))
+    text = " ".join(str(text).split("\n"))
+
+    def assigned(m):
+        flag, value = flags[m.group(1)], next(v for v in m.group(2, 3, 4) if v is not None)
+        if value == "True":
+            return flag
+        if value in ("False", "None"):
+            return f"without {flag}"
+        return f"{flag} {value}"
+
+    text = re.sub(_EDGE + rf"({names})=(?:'([^']*)'|\"([^\"]*)\"|([\w.+-]+))(?: or None)?",
+                  assigned, text)
+    # the rest of a list of choices: --format bonnmotion, 'ns2' or 'csv' -> ns2 or csv
+    text = re.sub(r"(--[\w-]+ \w+)((?:(?:, | or )'\w+')+)",
+                  lambda m: m.group(1) + m.group(2).replace("'", ""), text)
+    text = re.sub(_EDGE + rf"({names})(?=:)", lambda m: flags[m.group(1)], text)
+    bare = "|".join(re.escape(n) for n in flags if "_" in n)
+    text = re.sub(_EDGE + rf"({bare})(?![\w/]|\.\w)", lambda m: flags[m.group(1)], text)
+    for pattern, replacement in _PHRASES:
+        text = pattern.sub(replacement, text)
+    return text
+
 
 def setup_jax(precision: str = "float64") -> None:
-    """Import JAX for this process: the precision (before any JAX array exists) and the
-    persistent compilation cache (:mod:`llt_jax.cache`)."""
+    """Prepare JAX for this process without importing it: the precision (before any JAX
+    array exists) and the persistent compilation cache (:mod:`llt_jax.cache`). JAX is
+    imported by the first computation, after the files are checked; when it is imported
+    already, its config is updated."""
     enable_compile_cache()     # environment defaults before the import, else jax.config
-    import jax
+    x64 = precision == "float64"
+    jax = sys.modules.get("jax")
+    if jax is not None and getattr(jax, "config", None) is not None:
+        jax.config.update("jax_enable_x64", x64)
+    else:
+        os.environ["JAX_ENABLE_X64"] = "1" if x64 else "0"   # JAX reads it on import
 
-    jax.config.update("jax_enable_x64", precision == "float64")
 
-
-def positive(text: str) -> float:
-    """argparse type: a finite number > 0."""
+def _number(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value != math.inf):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if abs(value) > MAX_MAGNITUDE:
+        raise argparse.ArgumentTypeError(f"{text!r} is too large; expected at most "
+                                         f"{MAX_MAGNITUDE:g} in magnitude (m, s)")
+    return value
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite number of magnitude <= 1e15 (a time, s)."""
+    return _number(text)
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0 and <= 1e15 (a range, m; a horizon, s)."""
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
     return value
 
 
@@ -59,6 +142,69 @@ def at_least(minimum: int, what: str = ""):
         return value
 
     return parse
+
+
+def add_solver_options(q, *, on_failure: bool = True) -> None:
+    """``--max-steps`` and (with ``on_failure``) ``--on-failure``, for the subcommands
+    whose solves can fail; read back with :func:`solver_options`."""
+    q.add_argument("--max-steps", type=at_least(1, "evaluations"), default=None,
+                   help="distance evaluations per pair (per arc epoch for intervals) before "
+                        "the pair fails (default 65536)")
+    if on_failure:
+        q.add_argument("--on-failure", choices=("raise", "warn", "ignore"), default="raise",
+                       help="a pair that fails to solve: raise (default: error, nothing "
+                            "written), warn (one warning line; failed pairs NaN or left "
+                            "out) or ignore")
+
+
+def solver_options(args) -> dict:
+    """The keyword arguments for the library call from :func:`add_solver_options`' flags."""
+    out = {} if getattr(args, "max_steps", None) is None else {"max_steps": args.max_steps}
+    if hasattr(args, "on_failure"):
+        out["on_failure"] = args.on_failure
+    return out
+
+
+def trace_input(path, format=None):
+    """The trace file parsed and checked with NumPy (no JAX import), or ValueError naming
+    the file, line or flag (``format`` names ``--format``)."""
+    from ..io.traces import parse_trace_file
+
+    return parse_trace_file(path, format=format)
+
+
+def trace_window(parsed, path, start=None, end=None, *, end_flag: str = "--end"):
+    """The window [start, end], s, checked against the trace's span [first time, end]
+    before any work: a window outside the span is an error (nothing is extrapolated).
+
+    Args:
+      parsed: the :class:`~llt_jax.io.trace_common.ParsedTrace`.
+      path: the trace file, for messages.
+      start, end: the flags' values, s (None: the trace's first time / end).
+      end_flag: the flag that set ``end``, for messages.
+
+    Raises:
+      ValueError: a trace of zero duration (one fix per UAV, all at one time), a window
+        beyond the span, or start >= end, naming the flags.
+    """
+    t0, t1 = float(parsed.start), float(parsed.end)
+    if t1 <= t0:
+        raise ValueError(f"{path}: the trace has zero duration (every node is at its place "
+                         f"only at t = {t0:g} s: one fix or waypoint time per node); expected "
+                         "a trace that spans some time")
+    if start is not None and start < t0:
+        raise ValueError(f"--start: {start:g} s is before the trace starts (t = {t0:g} s); "
+                         f"expected --start >= {t0:g}")
+    if end is not None and end > t1:
+        raise ValueError(f"{end_flag}: the window ends at t = {end:g} s, after the trace ends "
+                         f"(t = {t1:g} s); nothing is extrapolated")
+    s, e = t0 if start is None else start, t1 if end is None else end
+    if not s < e:
+        said = f"--start {s:g}" if start is not None else f"the trace's start {t0:g}"
+        till = f"{end_flag} {e:g}" if end is not None else f"the trace's end {t1:g}"
+        raise ValueError(f"--start, {end_flag}: expected a window start before its end, got "
+                         f"{said} s >= {till} s")
+    return s, e
 
 
 def emit(text: str, out) -> None:
@@ -115,32 +261,51 @@ def swarm_input(path, comm_range):
     return parsed, comm_range
 
 
-def solve_links(parsed, comm_range, horizon, *, dense: bool):
+def solve_links(parsed, comm_range, horizon, *, dense: bool, solver=None,
+                failed: float = math.nan):
     """The engine on a parsed swarm file (call after :func:`setup_jax`).
+
+    Args:
+      parsed, comm_range, horizon: the swarm file, ranges (m) and horizon (s).
+      dense: the (N, N) matrix (True) or the pair list only.
+      solver: ``max_steps`` / ``on_failure`` (:func:`solver_options`); default raise.
+      failed: the value given to failed pairs when ``on_failure`` lets them through
+        (NaN; routes use 0: a failed link is not used, so route lifetimes are lower
+        bounds).
 
     Returns:
       (clock, pairs (K, 2) rows i < j, lifetimes (K,) s, the dense (N, N) matrix or None),
       NumPy arrays; ``dense=False`` never builds an N x N array.
 
     Raises:
-      ValueError: when the engine reports failed pairs as NaN (nothing is written).
+      SolveError: failed pairs with ``on_failure="raise"`` (nothing is written).
+      ValueError: when the engine reports failed pairs as NaN anyway.
     """
     from ..io.links import upper_links
     from ..io.swarm_csv import as_jax
     from ..lifetimes import lifetime_links, lifetime_matrix
 
+    options = dict(solver or {})
     swarm = as_jax(parsed).swarm
     with Clock() as clock:
         if dense:
-            matrix = np.asarray(lifetime_matrix(swarm, comm_range, horizon))
-            pairs, life = upper_links(matrix)
+            matrix = np.asarray(lifetime_matrix(swarm, comm_range, horizon, **options))
+            pairs, _ = upper_links(np.where(np.isnan(matrix), 1.0, matrix))
+            life = matrix[pairs[:, 0], pairs[:, 1]]     # failed pairs come along as NaN
         else:
             matrix = None
-            pairs, life = (np.asarray(a) for a in lifetime_links(swarm, comm_range, horizon))
-    failed = int(np.count_nonzero(np.isnan(life)) if matrix is None
-                 else np.count_nonzero(np.isnan(matrix)))
-    if failed:
-        raise ValueError(f"the solver failed on {failed} entries (NaN); nothing written")
+            pairs, life = (np.asarray(a) for a in lifetime_links(swarm, comm_range, horizon,
+                                                                 **options))
+    nan = np.isnan(life)
+    if nan.any() and options.get("on_failure", "raise") == "raise":
+        raise ValueError(f"the solver failed on {int(nan.sum())} pairs (NaN); nothing written")
+    if not math.isnan(failed):
+        if nan.any() and options.get("on_failure") == "warn":
+            warnings.warn(f"{int(nan.sum())} failed pair(s) are left out as links (LLT "
+                          f"{failed:g} s): the answers are lower bounds", RuntimeWarning,
+                          stacklevel=2)
+        life = np.where(nan, failed, life)
+        matrix = None if matrix is None else np.where(np.isnan(matrix), failed, matrix)
     return clock, pairs, life, matrix
 
 
@@ -201,11 +366,14 @@ def summary_line(n: int, lifetimes, clock: Clock | None = None) -> str:
       clock: the :class:`Clock` of the computation, if timed.
     """
     linked = np.asarray(lifetimes, float).reshape(-1)
-    finite = linked[np.isfinite(linked)]
+    failed = np.isnan(linked)
+    solved = linked[~failed]
+    finite = solved[np.isfinite(solved)]
     shortest = f"{finite.min():.3f} s" if finite.size else "none"
-    median = f"{np.median(linked):.3f} s" if linked.size else "none"
+    median = f"{np.median(solved):.3f} s" if solved.size else "none"
     text = (f"UAVs: {n}  linked pairs: {linked.size}  unbroken within horizon: "
-            f"{linked.size - finite.size}  shortest LLT: {shortest}  median LLT: {median}")
+            f"{solved.size - finite.size}  shortest LLT: {shortest}  median LLT: {median}")
+    text += f"  failed (NaN): {int(failed.sum())}" if failed.any() else ""
     return text + (f"  {clock.line()}" if clock is not None else "")
 
 

@@ -57,7 +57,6 @@ def _ids(trace, fmt: str):
 def run(args) -> int:
     """Run ``llt-jax convert``; returns the exit status (0)."""
     from ..io.traces import read_trace_file, trace_format, write_trace
-    from ..plans import plan_waypoints, segment_counts
 
     out_fmt = trace_format(args.output, args.out_format)
     setup_jax("float64")   # positions are copied, not computed: never round them to float32
@@ -65,6 +64,8 @@ def run(args) -> int:
         trace = read_trace_file(args.input, format=args.in_format, arcs=args.arcs or None)
     except ValueError as e:
         raise ValueError(str(e).replace("arcs: not an option", "--arcs: not an option")) from None
+    from ..plans import plan_waypoints, segment_counts   # after the NumPy checks: imports JAX
+
     plan = trace.plan
     two_d = True if args.two_d else None
     if out_fmt == "csv":

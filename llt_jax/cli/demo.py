@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (add_precision, output_path, positive, progress, setup_jax, solve_links,
-                     summary_line)
+from .common import (add_precision, at_least, output_path, positive, progress, setup_jax,
+                     solve_links, summary_line)
 
 __all__ = ["add_parser", "run", "run_demo"]
 
@@ -22,7 +22,7 @@ def add_parser(subparsers):
     q.add_argument("--range", type=positive, default=800.0, help="transmission range, m")
     q.add_argument("--horizon", type=positive, default=3600.0, help="s (default 3600)")
     add_precision(q)
-    q.add_argument("--n", type=int, default=300, help="UAVs (default 300)")
+    q.add_argument("--n", type=at_least(2, "UAVs"), default=300, help="UAVs (default 300)")
     q.add_argument("--seed", type=int, default=7)
     q.add_argument("--png", default="llt_demo.png", help="output picture (default llt_demo.png)")
     q.set_defaults(func=run)

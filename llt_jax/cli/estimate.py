@@ -21,7 +21,7 @@ import argparse
 import math
 import sys
 
-from .common import at_least, output_path, positive
+from .common import at_least, finite, output_path, positive
 
 __all__ = ["add_parser", "run"]
 
@@ -40,7 +40,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("--sigma", type=positive, required=True,
                    help="GPS noise std per coordinate, m (e.g. 0.02 for RTK, 2 for plain GPS)")
     q.add_argument("--out", required=True, help="output swarm CSV")
-    q.add_argument("--at", type=float, default=None,
+    q.add_argument("--at", type=finite, default=None,
                    help="time of the output snapshot, s (default: the newest fix)")
     q.add_argument("--window", type=at_least(3, "fixes"), default=DEFAULT_WINDOW,
                    help=f"newest fixes fitted per UAV (default {DEFAULT_WINDOW})")

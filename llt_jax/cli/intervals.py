@@ -15,9 +15,9 @@ start / still up at its end). The output is written atomically.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
-from .common import add_precision, positive, setup_jax
+from .common import (add_precision, add_solver_options, finite, output_path, positive,
+                     setup_jax, solver_options, trace_input, trace_window)
 
 __all__ = ["add_parser", "run", "add_trace_options", "trace_intervals", "HEADER"]
 
@@ -25,43 +25,36 @@ HEADER = "i,j,up,down,up_censored,down_censored"
 
 
 def add_trace_options(q) -> None:
-    """The trace and window options the ``intervals`` and ``stats`` subcommands share."""
+    """The trace, window and solver options the ``intervals`` and ``stats`` subcommands
+    share."""
     q.add_argument("trace", help="mobility trace: BonnMotion NAME.movements[.gz] (with "
                                  "NAME.params), ns-2 movements, or timestamped CSV")
     q.add_argument("--range", type=positive, required=True, help="transmission range, m")
-    q.add_argument("--start", type=float, default=None,
+    q.add_argument("--start", type=finite, default=None,
                    help="window start, s (default: the trace's first time)")
-    q.add_argument("--end", type=float, default=None,
+    q.add_argument("--end", type=finite, default=None,
                    help="window end, s (default: the trace's end)")
     q.add_argument("--format", choices=("bonnmotion", "ns2", "csv"), default=None,
                    help="trace format (default: from the file name)")
     q.add_argument("--tol", type=positive, default=0.01,
                    help="m, certification depth on arcs (default 0.01)")
-    q.add_argument("--max-steps", type=int, default=1 << 16,
-                   help="distance evaluations per arc epoch before a pair fails")
+    add_solver_options(q)
     add_precision(q)
 
 
 def trace_intervals(args):
-    """(TraceFile, LinkIntervals, seconds) for the trace and window named by ``args``."""
-    from ..intervals import link_intervals
-    from ..io.traces import read_trace_file
-    from ..status import SolveError
-
+    """(TraceFile, LinkIntervals, seconds) for the trace and window named by ``args``; the
+    file and window are checked with NumPy before JAX is imported."""
+    parsed = trace_input(args.trace, args.format)
+    trace_window(parsed, args.trace, args.start, args.end)
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
-    trace = read_trace_file(args.trace, format=args.format)
+    from ..intervals import link_intervals
+    from ..io.trace_common import trace_file
+
+    trace = trace_file(parsed)
     begin = time.perf_counter()
-    try:
-        li = link_intervals(trace.plan, args.range, args.start, args.end, tol=args.tol,
-                            max_steps=args.max_steps)
-    except SolveError as e:
-        raise ValueError(f"--max-steps: {e}") from None
-    except ValueError as e:
-        message = str(e)
-        for name, option in (("t_start", "--start"), ("t_end", "--end"), ("tol", "--tol"),
-                             ("max_steps", "--max-steps"), ("comm_range", "--range")):
-            message = message.replace(name, option)
-        raise ValueError(message) from None
+    li = link_intervals(trace.plan, args.range, args.start, args.end, tol=args.tol,
+                        **solver_options(args))
     return trace, li, time.perf_counter() - begin
 
 
@@ -96,9 +89,7 @@ def run(args) -> int:
     """Run ``llt-jax intervals``; returns the exit status (0)."""
     from ..io.atomic import atomic_write
 
-    out = Path(args.out)
-    if out.suffix.lower() != ".csv":
-        raise ValueError(f"--out: expected a .csv path, got {args.out!r}")
+    out = output_path(args.out, "--out", (".csv",))
     trace, li, seconds = trace_intervals(args)
     atomic_write(out, _csv(trace, li))
     pairs = len(set(zip(li.i.tolist(), li.j.tolist())))

@@ -16,8 +16,8 @@ checked before JAX is imported.
 
 from __future__ import annotations
 
-from .common import (add_precision, output_path, positive, progress, setup_jax, solve_links,
-                     summary_line, swarm_input)
+from .common import (add_precision, add_solver_options, output_path, positive, progress,
+                     setup_jax, solve_links, solver_options, summary_line, swarm_input)
 
 __all__ = ["add_parser", "run", "DENSE_CSV_LIMIT"]
 
@@ -35,6 +35,7 @@ def add_parser(subparsers):
     q.add_argument("--range", type=positive, default=None,
                    help="transmission range, m (default: the file's range column)")
     q.add_argument("--horizon", type=positive, default=3600.0, help="s (default 3600)")
+    add_solver_options(q)
     add_precision(q)
     q.add_argument("--out", required=True,
                    help="output: .npy or .csv (matrix), .pairs.csv or .npz (pair list)")
@@ -75,7 +76,7 @@ def run(args) -> int:
         setup_jax(args.precision)
         stage(f"solving {n} UAVs")
         clock, pairs, life, matrix = solve_links(parsed, ranges, args.horizon,
-                                                 dense=not pairs_out)
+                                                 dense=not pairs_out, solver=solver_options(args))
         stage("writing")
         if pairs_out:
             write_pairs(pairs, life, parsed.ids, out)

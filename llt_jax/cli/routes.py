@@ -23,7 +23,8 @@ import json
 import math
 import sys
 
-from .common import add_precision, output_path, positive, setup_jax, solve_links, swarm_input
+from .common import (add_precision, add_solver_options, output_path, positive, setup_jax,
+                     solve_links, solver_options, swarm_input)
 
 __all__ = ["add_parser", "run"]
 
@@ -44,6 +45,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="destination UAV id; without it, routes to every UAV")
     q.add_argument("--out", default=None,
                    help="write the all-pairs route lifetimes (.npy, or .csv with ids)")
+    add_solver_options(q)
     add_precision(q)
     q.set_defaults(func=run)
     return q
@@ -111,7 +113,8 @@ def run(args) -> int:
     from ..routing.paths import route_from_predecessors, widest_route, widest_routes_from
 
     if parsed is not None:
-        llt = solve_links(parsed, ranges, args.horizon, dense=True)[3]
+        llt = solve_links(parsed, ranges, args.horizon, dense=True, solver=solver_options(args),
+                          failed=0.0)[3]     # a failed link is left out: lower bounds
     try:
         llt = validate_llt(llt, name=str(args.input))
     except ValueError as e:

@@ -19,10 +19,10 @@ import json
 import math
 import time
 
-from .common import add_precision, at_least, emit, output_path, positive, setup_jax
+from .common import (add_precision, add_solver_options, at_least, emit, output_path, positive,
+                     setup_jax, trace_input, trace_window)
 
 __all__ = ["add_parser", "run", "summary_json"]
-
 
 
 def add_parser(subparsers):
@@ -54,6 +54,8 @@ def add_parser(subparsers):
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
     q.add_argument("--out", default=None, help="write the table / JSON to this file")
     q.add_argument("--png", default=None, help="also draw the figure to this PNG")
+    # no --on-failure: a study cannot be made from links whose timeline is unknown
+    add_solver_options(q, on_failure=False)
     add_precision(q)
     q.set_defaults(func=run)
     return q
@@ -92,28 +94,29 @@ def _checked(args):
 def run(args) -> int:
     """Run ``llt-jax study``; returns the exit status (0)."""
     policies = _checked(args)
+    parsed = t_end = None
+    if args.trace is not None:
+        parsed = trace_input(args.trace, args.format)
+        t_end = None if args.duration is None else float(parsed.start) + args.duration
+        trace_window(parsed, args.trace, None, t_end, end_flag="--duration")
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
+    from ..intervals import link_intervals
+    from ..io.trace_common import trace_file
+    from ..lifetimes import DEFAULT_TOL
     from ..routing.study import route_study, study_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan
 
     begin = time.perf_counter()
-    if args.trace is None:
+    if parsed is None:
         plan = study_plan(args.seed, args.smooth_turn, args.duration or 3600.0, args.range)
-        t_end = None
     else:
-        from ..io.traces import read_trace_file
-
-        plan = read_trace_file(args.trace, format=args.format).plan
-        t_end = None if args.duration is None else float(plan.start[:, 0].min()) + args.duration
-    try:
-        study = route_study(plan, args.range, args.flows, policies=policies, t_end=t_end,
-                            hello_interval=args.hello, reroute=args.reroute, key=args.seed)
-    except ValueError as e:
-        message = str(e)
-        for name, option in (("flows", "--flows"), ("hello_interval", "--hello"),
-                             ("comm_range", "--range"), ("t_end", "--duration")):
-            message = message.replace(f"{name}:", f"{option}:")
-        raise ValueError(message) from None
+        plan = trace_file(parsed).plan
+    # the study's own link timeline, with the step limit the flag sets
+    intervals = None if args.max_steps is None else link_intervals(
+        plan, args.range, None, t_end, tol=DEFAULT_TOL, max_steps=args.max_steps)
+    study = route_study(plan, args.range, args.flows, policies=policies, t_end=t_end,
+                        hello_interval=args.hello, reroute=args.reroute, key=args.seed,
+                        intervals=intervals)
     summary = study_summary(study)
     text = (json.dumps(summary_json(summary)) if args.json
             else format_study_table(summary)) + "\n"
