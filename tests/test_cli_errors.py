@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import llt_jax
@@ -414,21 +414,22 @@ def hostile_rows(draw):
     """Rows of a trace file: good ones, garbage, NaN/huge tokens, shuffled times and
     missing fields (fields joined by the format's separator later)."""
     n = draw(st.integers(1, 4))
+    hostile = draw(st.booleans())          # half the files are clean
     rows = []
     for node in range(n):
         times = sorted(draw(st.lists(st.sampled_from([0.0, 1.0, 2.5, 50.0, 100.0]),
                                      min_size=1, max_size=4, unique=True)))
-        if draw(st.booleans()):
+        if hostile and draw(st.booleans()):
             times = draw(st.permutations(times))
         for t in times:
             row = [str(t), str(draw(st.integers(-1000, 1000))), str(draw(st.integers(0, 9))),
                    "0"]
-            if draw(st.integers(0, 4)) == 0:
+            if hostile and draw(st.integers(0, 4)) == 0:
                 row[draw(st.integers(0, 3))] = draw(NUMBERS)
-            if draw(st.integers(0, 6)) == 0:
+            if hostile and draw(st.integers(0, 6)) == 0:
                 row = row[:draw(st.integers(0, 3))]
             rows.append((node, row))
-    if draw(st.integers(0, 4)) == 0:
+    if hostile and draw(st.integers(0, 4)) == 0:
         rows.insert(draw(st.integers(0, len(rows))), (0, [draw(st.text(max_size=12))]))
     return rows
 
@@ -477,35 +478,95 @@ def stop_before_jax(monkeypatch):
 
 COMMANDS = ["intervals", "stats", "study", "convert", "lifetimes", "routes", "estimate",
             "demo"]
+COMMAND_PARSERS = next(a for a in _parser()._actions if a.__class__.__name__ ==
+                       "_SubParsersAction").choices
+INPUTS = {"intervals": "TRACE", "stats": "TRACE", "study": "TRACE", "convert": "TRACE",
+          "lifetimes": "swarm.csv", "routes": "swarm.csv", "estimate": "fixes.csv", "demo": None}
+REQUIRED = {"intervals": [("--range", "500"), ("--out", "l.csv")],
+            "stats": [("--range", "500")], "study": [("--range", "500"), ("--flows", "2")],
+            "convert": [], "lifetimes": [("--range", "800"), ("--out", "x.npy")],
+            "routes": [("--src", "0")], "estimate": [("--sigma", "1"), ("--out", "s.csv")],
+            "demo": [("--png", "d.png")]}
+TRACES = ["hostile.csv", "hostile.movements", "hostile.ns_movements", "hostile", "missing.csv",
+          "pass.movements"]
 
 
-@settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(command=st.sampled_from(COMMANDS), rows=hostile_rows(),
-       words=st.lists(st.one_of(st.sampled_from(SAFE), st.sampled_from(FLAGS),
-                                st.sampled_from(VALUES)), max_size=8))
-def test_hostile_command_lines(command, rows, words):
+@st.composite
+def command_lines(draw):
+    """A command, its input (a hostile trace for the trace commands), flags with random
+    values, and now and then a stray word."""
+    command = draw(st.sampled_from(COMMANDS))
+    words = []
+    if INPUTS[command] is not None:
+        words.append(draw(st.sampled_from(TRACES)) if INPUTS[command] == "TRACE"
+                     else INPUTS[command])
+    if command == "convert":
+        words.append(draw(st.sampled_from(["out.movements", "out.csv", "out.ns2", "o.txt"])))
+    for flag, value in REQUIRED[command]:
+        if draw(st.integers(0, 9)):
+            words += [flag, value]
+    own = sorted(o for o in COMMAND_PARSERS[command]._option_string_actions
+                 if o not in ("-h", "--help"))
+    flags = st.one_of(st.sampled_from(own), st.sampled_from(own), st.sampled_from(own),
+                      st.sampled_from(FLAGS))
+    for flag, value in draw(st.lists(st.tuples(flags, st.sampled_from(VALUES + ["500"] * 6)),
+                                     max_size=3)):
+        words += [flag, value] if draw(st.integers(0, 5)) else [flag]
+    if draw(st.integers(0, 5)) == 0:
+        words.insert(draw(st.integers(0, len(words))), draw(st.sampled_from(SAFE + VALUES)))
+    return command, words
+
+
+@settings(suppress_health_check=[HealthCheck.function_scoped_fixture], max_examples=60)
+@given(line=command_lines(), rows=hostile_rows())
+def test_hostile_command_lines(line, rows):
     """Random argument lists over hostile files: exit 2 with exactly one ``error:`` line,
     or every check passes (the run then reaches its JAX stage); never a traceback."""
+
+    command, words = line
+    write_hostile(rows)
+    event(outcome([command, *words])[:50])
+
+
+def outcome(argv) -> str:
+    """Run ``main`` with the JAX stage stubbed; check the error contract; say what came."""
     import io
     from contextlib import redirect_stderr, redirect_stdout
 
     with pytest.MonkeyPatch.context() as mp:
         stop_before_jax(mp)
-        write_hostile(rows)
-        err, out = io.StringIO(), io.StringIO()
+        err = io.StringIO()
         try:
-            with redirect_stderr(err), redirect_stdout(out):
-                rc = main([command, *words])
+            with redirect_stderr(err), redirect_stdout(io.StringIO()):
+                rc = main(argv)
         except Reached:
-            return
+            return "reached the JAX stage"
     lines = err.getvalue().strip().splitlines()
     if rc == 0:
         assert not any("error:" in x for x in lines)
-        return
-    assert rc == 2, (command, words, err.getvalue())
+        return "done"
+    assert rc == 2, (argv, err.getvalue())
     errors = [x for x in lines if "error:" in x]
     assert len(errors) == 1 and lines[-1] == errors[0], lines
-    assert errors[0].startswith("llt-jax"), errors[0]
+    assert errors[0].startswith(f"llt-jax {argv[0]}: error: "), errors[0]
+    return "error: " + errors[0].split(": error: ", 1)[1]
+
+
+@settings(suppress_health_check=[HealthCheck.function_scoped_fixture], max_examples=40)
+@given(rows=hostile_rows(), name=st.sampled_from(TRACES[:3]),
+       command=st.sampled_from([["intervals", "--range", "500", "--out", "l.csv"],
+                                ["stats", "--range", "500", "--json"],
+                                ["study", "--range", "500", "--flows", "2"],
+                                ["convert", "out.movements"]]))
+def test_hostile_trace_files_through_the_cli(rows, name, command):
+    """Good flags, hostile trace files (garbage lines, NaN / huge tokens, shuffled times,
+    missing fields) in every format: one error line naming the file, or a run that
+    passes every check."""
+    write_hostile(rows)
+    said = outcome([command[0], name, *command[1:]])
+    event(said if said.startswith("reached") else "error")
+    if said.startswith("error"):
+        assert name in said or "--" in said, said
 
 
 def test_error_timing_in_process():
