@@ -388,6 +388,10 @@ def test_library_messages_name_flags(in_tmp):
     ("pass format='bonnmotion', 'ns2' or 'csv'", "convert",
      "pass --in-format / --out-format bonnmotion, ns2 or csv"),
     ("comm_range: UAV 3\nsecond line", None, "--range: UAV 3 second line"),
+    ("area: (0.0, 0.0, 4.85, 4.85) must be wider and taller than 4 * min_radius = 200.0 m",
+     "study", "--range, --smooth-turn: the swarm's square (sized for 10 neighbours in range) "
+              "would be 4.85 m wide; the smooth-turn model needs more than 200.0 m: raise "
+              "--range or --smooth-turn"),
 ])
 def test_cli_message_mapping(text, command, want):
     assert cli_message(text, command) == want

@@ -45,6 +45,12 @@ _COMMAND_FLAGS = {"study": {"t_end": "--duration"},
 _PHRASES = ((re.compile(r"\b(?:lifetime_matrix|lifetime_links|lifetime_pairs|link_intervals"
                         r"|route_study): "), ""),
             (re.compile(r" \(LinkIntervals\.failed lists them\)"), ""),
+            # study --smooth-turn: the square is sized from --range and N
+            (re.compile(r"area: \(\S+, \S+, (\S+), \S+\) must be wider and taller than "
+                        r"4 \* min_radius = (\S+) m"),
+             r"--range, --smooth-turn: the swarm's square (sized for 10 neighbours in range) "
+             r"would be \1 m wide; the smooth-turn model needs more than \2 m: raise --range "
+             r"or --smooth-turn"),
             # the CLI always sizes buffers by counting: an overflow is a bug, not a knob
             (re.compile(r"the buffer capacity=\S+; raise capacity \(or leave it None so that "
                         r"it is sized by counting\)"), "an internal buffer (please report "
