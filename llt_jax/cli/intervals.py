@@ -10,6 +10,11 @@ trace file (BonnMotion: line order from 0; ns-2: the ``$node_(id)`` numbers; CSV
 ``id`` column), i before j in the trace's node order, times in s (shortest text that
 reads back the same float64), censoring flags 1 / 0 (a link already up at the window
 start / still up at its end). The output is written atomically.
+
+The window [--start, --end] must lie within the trace's span (its first time to its
+end): outside it is an error, nothing is extrapolated; a trace of zero duration (one
+fix per UAV) is an error too. ``--max-steps`` / ``--on-failure`` apply to arcs (CSV
+``--arcs`` traces converted, smooth-turn plans); straight pieces are exact.
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ mobility trace or on the study's smooth-turn swarm
 (:func:`llt_jax.routing.study_report.study_plan`) and prints the per-policy summary
 table, or with ``--json`` the :func:`llt_jax.study_summary` object (NaN as ``null``).
 ``--png`` draws the lifetime CDF and predicted-vs-actual figure. Outputs are written
-atomically.
+atomically. With a trace, ``--duration`` must fit in it (nothing is extrapolated);
+``--max-steps`` sets the step limit of the link-interval solve (there is no
+``--on-failure``: a study cannot be made from links whose timeline is unknown).
 """
 
 from __future__ import annotations
