@@ -13,8 +13,9 @@ start / still up at its end). The output is written atomically.
 
 The window [--start, --end] must lie within the trace's span (its first time to its
 end): outside it is an error, nothing is extrapolated; a trace of zero duration (one
-fix per UAV) is an error too. ``--max-steps`` / ``--on-failure`` apply to arcs (CSV
-``--arcs`` traces converted, smooth-turn plans); straight pieces are exact.
+fix per UAV) is an error too. ``--max-steps`` / ``--on-failure`` bound the certified
+solve on arcs; the traces read here are straight pieces between waypoints, solved in
+closed form, so they seldom matter.
 """
 
 from __future__ import annotations
