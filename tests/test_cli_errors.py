@@ -259,6 +259,8 @@ NO_JAX_CASES = [
     ["routes", "typo.csv", "--src", "0"],
     ["estimate", "order.csv", "--sigma", "1", "--out", "s.csv"],
     ["demo", "--png", "nofolder/x.png"],
+    ["stats", "pass.movements", "--range", "500", "--out", "nofolder/x.json"],
+    ["intervals", "pass.movements", "--range", "500", "--out", "nofolder/l.csv"],
 ]
 
 

@@ -128,6 +128,13 @@ def main(argv=None) -> int:
         except (ValueError, OSError, SolveError) as e:   # one line, exit 2: never a traceback
             print(f"{prefix}: error: {cli_message(str(e), args.command)}", file=sys.stderr)
             status = 2
+        except MemoryError:
+            print(f"{prefix}: error: out of memory; try fewer UAVs, a shorter window or a "
+                  "pair-list output (.pairs.csv, .npz)", file=sys.stderr)
+            status = 2
+        except KeyboardInterrupt:
+            print(f"{prefix}: interrupted", file=sys.stderr)
+            status = 130
     for w in caught:
         print(f"{prefix}: warning: {cli_message(str(w.message), args.command)}",
               file=sys.stderr)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 
-from .common import emit
+from .common import emit, output_path
 from .intervals import add_trace_options, trace_intervals
 
 __all__ = ["add_parser", "run", "statistics_json"]
@@ -25,7 +25,7 @@ def add_parser(subparsers):
                                           "connectivity exact at every link event).")
     add_trace_options(q)
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    q.add_argument("--out", default=None, help="write the output to this file")
+    q.add_argument("--out", default=None, help="write the output to this file (.json or .txt)")
     q.set_defaults(func=run)
     return q
 
@@ -53,9 +53,10 @@ def run(args) -> int:
     """Run ``llt-jax stats``; returns the exit status (0)."""
     from ..link_stats import format_link_statistics, link_statistics
 
+    out = None if args.out is None else output_path(args.out, "--out", (".json", ".txt"))
     trace, li, _ = trace_intervals(args)
     stats = link_statistics(li, len(trace.ids))
     text = (json.dumps(statistics_json(stats)) if args.json
             else format_link_statistics(stats)) + "\n"
-    emit(text, args.out)
+    emit(text, out)
     return 0
