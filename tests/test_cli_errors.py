@@ -50,7 +50,8 @@ def one_error(capsys, argv, command=None) -> str:
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1, captured.err
-    prefix = f"llt-jax {argv[0] if command is None else command}".strip() + ": error: "
+    name = argv[0] if command is None else command
+    prefix = f"llt-jax {name}".strip() + ": error: "
     assert lines[0].startswith(prefix), lines[0]
     assert "Traceback" not in captured.err and "usage:" not in captured.err
     return lines[0][len(prefix):]
@@ -103,6 +104,12 @@ def test_unknown_command_and_leftovers(capsys):
                  "required", "--range")
     assert_words(one_error(capsys, ["stats", "pass.movements", "--range", "5",
                                     "--on-failure", "wrn"]), "--on-failure", "'wrn'", "warn")
+
+
+def test_no_command(capsys):
+    assert_words(one_error(capsys, [], command=""), "expected a command", "intervals")
+    assert_words(one_error(capsys, ["--range", "5", "intervals"], command=""),
+                 "unknown option --range", "expected a command first")
 
 
 def test_help_still_shows_usage(capsys):

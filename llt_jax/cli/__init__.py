@@ -87,6 +87,9 @@ def _check_words(parser: _Parser, argv: list) -> list:
         out.append(token)
         if token.startswith("-") and token != "-" and not _NEGATIVE_NUMBER.match(token):
             name = token.split("=", 1)[0]
+            if name not in known and current is parser:
+                raise UsageError(f"llt-jax: error: unknown option {name}; expected a command "
+                                 f"first ({', '.join(sub.choices)}), then its options")
             if name not in known:
                 options = sorted(o for o in known if o.startswith("--"))
                 raise UsageError(f"{current.prog}: error: unknown option {name}"
@@ -99,6 +102,9 @@ def _check_words(parser: _Parser, argv: list) -> list:
                                  f"{', '.join(sub.choices)})")
             current = sub.choices[token]
             known = current._option_string_actions
+    if current is parser and not {"-h", "--help", "--version"} & set(out):
+        raise UsageError(f"llt-jax: error: expected a command: {', '.join(sub.choices)} "
+                         "(llt-jax COMMAND --help for its options)")
     return out
 
 

@@ -92,6 +92,7 @@ def trace_file(parsed: ParsedTrace) -> TraceFile:
         plan = plan_from_segments(uav, start, Swarm(*fields), parsed.end, n=len(parsed.ids))
     return TraceFile(plan, parsed.ids, parsed.format, parsed.params, parsed.spans)
 
+
 def read_text(path, kind: str) -> str:
     """The text of a file (gunzipped when its name ends in .gz).
 
