@@ -187,3 +187,52 @@ def test_hostile_trace_text(tmp_path, data, fmt):
             assert np.all(np.diff(t) > 0)
     plan = trace_file(p).plan
     assert np.all(np.isfinite(np.asarray(plan.segments.speed)))
+
+
+# --------------------------------------------------------------------------- swarm and fixes
+
+SWARM_ROWS = [["id", "x", "y", "z", "state", "cx", "cy", "radius", "speed", "heading_deg"],
+              ["1", "0", "0", "100", "straight", "", "", "", "20", "45"],
+              ["2", "100", "0", "100", "ccw", "100", "50", "50", "20", ""],
+              ["3", "-40", "30", "120", "cw", "0", "0", "50", "15", ""]]
+
+
+@HOSTILE
+@given(data=st.data())
+def test_hostile_swarm_and_fixes_csv(tmp_path, data):
+    """Swarm and fixes CSVs with hostile cells: a one-line ValueError naming the file, or
+    finite values within 1e15 (fixes: three or more per UAV, times increasing)."""
+    from llt_jax.io.swarm_csv import parse_swarm_csv
+
+    rows = [list(r) for r in SWARM_ROWS]
+    for _ in range(data.draw(st.integers(0, 3))):
+        r, c = data.draw(st.integers(0, 3)), data.draw(st.integers(0, 9))
+        rows[r][c] = data.draw(TOKENS)
+    path = tmp_path / "s.csv"
+    path.write_text("\n".join(",".join(r) for r in rows) + "\n", encoding="utf-8")
+    try:
+        parsed = parse_swarm_csv(path)
+    except ValueError as e:
+        assert "s.csv" in str(e) and "\n" not in str(e), str(e)
+    else:
+        for field in ("position", "heading", "speed", "curvature", "climb_rate"):
+            value = np.asarray(getattr(parsed.swarm, field))
+            assert np.all(np.isfinite(value)) and np.all(np.abs(value) <= MAX_MAGNITUDE)
+
+    lines = ["id,t,x,y,z"] + [f"u{k % 2},{t},{t * 3},{k},0" for k in range(2) for t in range(4)]
+    for _ in range(data.draw(st.integers(0, 3))):
+        k = data.draw(st.integers(1, len(lines) - 1))
+        cells = lines[k].split(",")
+        cells[data.draw(st.integers(0, 4))] = data.draw(TOKENS)
+        lines[k] = ",".join(cells)
+    path = tmp_path / "f.csv"
+    body = data.draw(st.permutations(lines[1:])) if data.draw(st.booleans()) else lines[1:]
+    path.write_text("\n".join([lines[0], *body]) + "\n", encoding="utf-8")   # any row order
+    try:
+        fixes = read_fixes(path)
+    except ValueError as e:
+        assert "f.csv" in str(e) and "\n" not in str(e), str(e)
+        return
+    for t, p in zip(fixes.times, fixes.positions):
+        assert t.size >= 3 and np.all(np.diff(t) > 0)
+        assert np.all(np.abs(t) <= MAX_MAGNITUDE) and np.all(np.abs(p) <= MAX_MAGNITUDE)
