@@ -104,7 +104,6 @@ def run(args) -> int:
     """Run ``llt-jax convert``; returns the exit status (0)."""
     from ..io.trace_write import CLI_NAMES
     from ..io.traces import read_trace_file, trace_format, write_trace
-    from ..plans import segment_counts
 
     out_fmt = trace_format(args.output, args.out_format)
     _check(args, out_fmt)
@@ -113,6 +112,8 @@ def run(args) -> int:
         trace = read_trace_file(args.input, format=args.in_format, arcs=args.arcs or None)
     except ValueError as e:
         raise ValueError(str(e).replace("arcs: not an option", "--arcs: not an option")) from None
+    from ..plans import segment_counts   # after the NumPy checks: imports JAX
+
     plan = trace.plan
     given = args.area if args.area is not None else _input_area(trace)
     two_d = None

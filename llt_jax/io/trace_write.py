@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..plans import Plan
 from .trace_common import trace_waypoints
+
+if TYPE_CHECKING:     # the readers import this module and must not import JAX
+    from ..plans import Plan
 
 __all__ = ["WrittenTrace", "written_waypoints", "resolve_area", "native_ids", "note_text",
            "PYTHON_NAMES", "CLI_NAMES", "varying_altitude"]
