@@ -30,7 +30,8 @@ import numpy as np
 from .connectivity import MERGE, SPLIT, component_events
 from .status import SolveError, Status
 
-__all__ = ["LinkStatistics", "link_statistics", "format_link_statistics", "SCALARS"]
+__all__ = ["LinkStatistics", "link_statistics", "format_link_statistics", "SCALARS",
+           "check_intervals"]
 
 #: The scalar fields of :class:`LinkStatistics`, in table order.
 SCALARS = ("n_uavs", "duration", "links", "total_link_time", "mean_link_duration",
@@ -78,7 +79,16 @@ def _ratio(num, den) -> float:
     return float(num) / float(den) if den else math.nan
 
 
-def _check(intervals, n_uavs):
+def check_intervals(intervals, n_uavs):
+    """Validated arrays of a :class:`~llt_jax.intervals.LinkIntervals` (or any object with
+    its fields): (i, j, up, down, t_start, t_end), i and j int64, up and down float64.
+
+    Raises:
+      ValueError: n_uavs not an integer >= 1, missing fields, indices outside [0, N) or
+        i >= j, intervals outside the window, empty or overlapping intervals of one
+        pair, naming the interval.
+      SolveError: the intervals list failed pairs (``LinkIntervals.failed``).
+    """
     if isinstance(n_uavs, (bool, np.bool_)) or not isinstance(n_uavs, (int, np.integer)) \
             or n_uavs < 1:
         raise ValueError(f"n_uavs: expected an integer >= 1, got {n_uavs!r}")
@@ -144,7 +154,7 @@ def link_statistics(intervals, n_uavs: int) -> LinkStatistics:
         or overlapping intervals of one pair, naming the interval.
       SolveError: the intervals list failed pairs (``LinkIntervals.failed``).
     """
-    i, j, up, down, t_s, t_e = _check(intervals, n_uavs)
+    i, j, up, down, t_s, t_e = check_intervals(intervals, n_uavs)
     n = int(n_uavs)
     big_t = t_e - t_s
     m = i.shape[0]
