@@ -31,7 +31,7 @@ from .connectivity import MERGE, SPLIT, component_events
 from .status import SolveError, Status
 
 __all__ = ["LinkStatistics", "link_statistics", "format_link_statistics", "SCALARS",
-           "check_intervals"]
+           "FIELDS", "check_intervals"]
 
 #: The scalar fields of :class:`LinkStatistics`, in table order.
 SCALARS = ("n_uavs", "duration", "links", "total_link_time", "mean_link_duration",
@@ -202,12 +202,47 @@ def link_statistics(intervals, n_uavs: int) -> LinkStatistics:
         times=times, degree=2.0 * edges / n, components=components)
 
 
-def format_link_statistics(stats: LinkStatistics) -> str:
-    """The scalar statistics as an aligned two-column text table."""
-    width = max(len(name) for name in SCALARS)
-    rows = []
-    for name in SCALARS:
-        value = getattr(stats, name)
+#: name -> (unit, BonnMotion Statistics' name or "", "*" where BonnMotion computes it
+#: differently: README "Link statistics and BonnMotion"). Units: "1" dimensionless,
+#: "s" seconds, "m/s".
+FIELDS = {
+    "n_uavs": ("1", "", ""),
+    "duration": ("s", "", ""),
+    "links": ("1", "total links", ""),
+    "total_link_time": ("s", "", ""),
+    "mean_link_duration": ("s", "avg. link duration", ""),
+    "link_breaks": ("1", "link breaks", ""),
+    "mean_time_to_break": ("s", "avg. time to link break", ""),
+    "std_time_to_break": ("s", "std. deviation of time to link break", ""),
+    "mean_degree": ("1", "avg. degree", ""),
+    "linked_pairs": ("1", "", ""),
+    "link_changes": ("1", "avg. number of link changes", ""),
+    "mean_partitions": ("1", "avg. num. of partitions", "*"),
+    "partitioning_degree": ("1", "partitioning degree", "*"),
+    "connected_pairs": ("1", "", ""),
+    "path_availability": ("1", "avg. path availability", "*"),
+}
+
+
+def format_link_statistics(stats: LinkStatistics, mobility=None) -> str:
+    """The scalar statistics as an aligned text table: name, value, unit and
+    BonnMotion's name for it ("*": BonnMotion computes it differently, see the README);
+    the mobility metrics of :func:`llt_jax.mobility_stats.mobility_statistics` follow
+    the link ones when given."""
+    from .mobility_stats import FIELDS as MOBILITY_FIELDS
+
+    rows = [(name, getattr(stats, name)) + FIELDS[name] for name in SCALARS]
+    if mobility is not None:
+        rows += [(name, getattr(mobility, name)) + MOBILITY_FIELDS[name]
+                 for name in MOBILITY_FIELDS]
+    cells = [("metric", "value", "unit", "BonnMotion Statistics")]
+    for name, value, unit, bonn, mark in rows:
         text = f"{value:d}" if isinstance(value, (int, np.integer)) else f"{value:.6g}"
-        rows.append(f"{name:<{width}}  {text}")
-    return "\n".join(rows)
+        cells.append((name, text, unit, (bonn + (" *" if mark else "")) or "-"))
+    width = [max(len(c[k]) for c in cells) for k in range(3)]
+    lines = [f"{a:<{width[0]}}  {b:>{width[1]}}  {c:<{width[2]}}  {d}".rstrip()
+             for a, b, c, d in cells]
+    if any(r[4] for r in rows):
+        lines.append("* BonnMotion computes this one differently (README: link statistics "
+                     "and BonnMotion)")
+    return "\n".join(lines)

@@ -37,8 +37,12 @@ waypoint changes, every piece counting once whatever its length, instead of over
 it tests the distance cut at the piece start only; its "relative speed" adds up
 |displacement_i - displacement_j| per piece (metres, not divided by the piece duration);
 its relative mobility sums |change of distance| / piece duration over pieces, divides by
-P T twice, and takes the new distance with the old z difference. We follow the
-definitions; on the same trace only ``average_speed`` agrees with BonnMotion's number.
+P T twice, and takes the new distance with the old z difference; its average node speed
+divides each node's path by the span of that node's own waypoints, so a node that stops
+before the end (its last waypoint earlier) counts faster than it flew over the window.
+We follow the definitions: ``average_speed`` equals BonnMotion's when every node's
+waypoints span the window, the other three differ from BonnMotion's numbers by
+construction.
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["MobilityStatistics", "mobility_statistics", "ZERO_DEPENDENCE", "ZERO_SPEED",
-           "DEFAULT_ARC_STEP", "DEFAULT_DEPENDENCE_FACTOR"]
+           "DEFAULT_ARC_STEP", "DEFAULT_DEPENDENCE_FACTOR", "FIELDS"]
 
 #: |RD * SR| at or below this counts as 0 (rounding of perpendicular headings).
 ZERO_DEPENDENCE = 1e-9
@@ -59,6 +63,16 @@ ZERO_SPEED = 1e-9
 DEFAULT_ARC_STEP = 0.05
 #: BonnMotion's distance cut for the dependence averages, in transmission ranges.
 DEFAULT_DEPENDENCE_FACTOR = 2.0
+
+
+#: The metrics in table order: name -> (unit, BonnMotion Statistics' name, "*": BonnMotion
+#: computes it differently (module doc)).
+FIELDS = {
+    "average_speed": ("m/s", "average node speed", "*"),
+    "relative_mobility": ("m/s", "relative mobility", "*"),
+    "spatial_dependence": ("1", "avg. degree of spatial dependence", "*"),
+    "relative_speed": ("m/s", "avg. relative speed", "*"),
+}
 
 
 class MobilityStatistics(NamedTuple):

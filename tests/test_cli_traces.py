@@ -77,7 +77,7 @@ def test_intervals_keep_sparse_ns2_ids_and_censor_the_window(tmp_path, capsys):
 
 def test_stats_json_and_table(tmp_path, capsys):
     path = bonnmotion(tmp_path)
-    assert main(["stats", str(path), "--range", "500", "--json"]) == 0
+    assert main(["stats", str(path), "--range", "500", "--json", "--timeline"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert set(SCALARS) <= set(got) and {"times", "degree", "components"} <= set(got)
     assert got["n_uavs"] == 3 and got["links"] == 1 and got["link_breaks"] == 1

@@ -150,3 +150,29 @@ def test_without_networkx_the_error_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "networkx", None)
     with pytest.raises(ImportError, match="pip install networkx"):
         graph_at(li, 2, 0.5)
+
+
+def test_intervals_command_writes_an_ion_plan(tmp_path, capsys, monkeypatch):
+    from llt_jax.cli import main
+
+    monkeypatch.setenv("LLT_JAX_CACHE", "")
+    # node 0 hovers at (0, 0), node 1 passes at 20 m/s 300 m off: within 500 m on [30, 70]
+    (tmp_path / "p.params").write_text("model=Hand\nduration=100\nnn=2\nx=3000\ny=3000\n")
+    (tmp_path / "p.movements").write_text("0 0 0 100 0 0\n0 -1000 300 100 1000 300\n")
+    out, nodes = tmp_path / "p.ionrc", tmp_path / "nodes.csv"
+    assert main(["intervals", str(tmp_path / "p.movements"), "--range", "500", "--out",
+                 str(out), "--rate", "1000", "--epoch", "-10", "--node-map", str(nodes)]) == 0
+    contacts, ranges, names = parse_ion(out.read_text())
+    # up 30 and down 70 (float64 roots, within 1e-9 s) after the epoch -10: +40, +80 rounded
+    # inward: a root a hair past 30 gives +41, one a hair before 70 gives +79
+    (s0, s1, a, b, rate), back = sorted(contacts)
+    assert s0 in (40, 41) and s1 in (79, 80) and (a, b, rate) == (1, 2, 1000)
+    assert back == (s0, s1, 2, 1, 1000)
+    assert {r[4] for r in ranges} == {1} and names == {1: "0", 2: "1"}
+    assert nodes.read_text() == "node,id\n1,0\n2,1\n"
+    for extra, message in ((["--rate", "2.5"], "--rate: expected a whole number"),
+                           ([], "--rate: required"), (["--rate", "5", "--owlt", "0.5"], "--owlt")):
+        bad = tmp_path / "bad.ionrc"
+        assert main(["intervals", str(tmp_path / "p.movements"), "--range", "500", "--out",
+                     str(bad)] + extra) == 2
+        assert message in capsys.readouterr().err and not bad.exists()

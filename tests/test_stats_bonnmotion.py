@@ -231,3 +231,48 @@ def test_bonnmotion_keeps_a_component_whose_initial_link_broke():
     bm = bonnmotion_rule(li, 4, False)[0]
     assert bm == pytest.approx((3 * 2 + 2 * 2 + 2 * 4 + 3 * 2) / 10)
     assert bm < st.mean_partitions
+
+
+# ----------------------------------------------------------------- the stats command
+
+def head_on_trace(tmp_path):
+    """The head-on case above as a BonnMotion file: 0 and 1 meet head-on, 2 flies beside 0."""
+    (tmp_path / "ho.params").write_text("model=Hand\nduration=40\nnn=3\nx=500\ny=500\n")
+    (tmp_path / "ho.movements").write_text("0 0 0 40 400 0\n0 400 0 40 0 0\n0 0 50 40 400 50\n")
+    return tmp_path / "ho.movements"
+
+
+def test_stats_command_json_fields_units_and_timeline(tmp_path, capsys, monkeypatch):
+    import json
+
+    from llt_jax.cli import main
+    from llt_jax.link_stats import SCALARS
+
+    monkeypatch.setenv("LLT_JAX_CACHE", "")
+    path = head_on_trace(tmp_path)
+    assert main(["stats", str(path), "--range", "100", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert not {"times", "degree", "components"} & set(got)          # no per-event arrays
+    assert set(SCALARS) <= set(got) and got["range"] == 100.0
+    assert got["units"]["relative_speed"] == "m/s" and got["units"]["mean_partitions"] == "1"
+    assert got["bonnmotion"]["spatial_dependence"] == "avg. degree of spatial dependence"
+    assert got["relative_speed"] == pytest.approx(20.0, rel=1e-9)
+    assert got["average_speed"] == pytest.approx(10.0, rel=1e-9)
+    assert got["relative_mobility"] == pytest.approx(
+        (800.0 + 2 * (math.hypot(400.0, 50.0) - 50.0)) / 120.0, rel=1e-9)
+    assert main(["stats", str(path), "--range", "100", "--json", "--timeline"]) == 0
+    timed = json.loads(capsys.readouterr().out)
+    # 2 is linked to 0 throughout (50 m); (0,1) within 100 m on (15, 25), (1,2) while
+    # |400 - 20 t| < sqrt(100^2 - 50^2)
+    w = math.sqrt(100.0 ** 2 - 50.0 ** 2) / 20.0
+    assert timed["components"] == [2, 1, 1, 1, 2]
+    np.testing.assert_allclose(timed["times"], [0, 15, 20 - w, 20 + w, 25], atol=1e-9)
+    assert main(["stats", str(path), "--range", "100", "--json", "--no-mobility"]) == 0
+    assert "relative_speed" not in json.loads(capsys.readouterr().out)
+    assert main(["stats", str(path), "--range", "100"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[0].split()[:3] == ["metric", "value", "unit"]
+    row = next(x for x in table if x.startswith("relative_speed "))
+    assert row.split()[1:4] == ["20", "m/s", "avg."] and row.endswith("relative speed *")
+    assert main(["stats", str(path), "--range", "100", "--timeline"]) == 2
+    assert "--timeline: only with --json" in capsys.readouterr().err

@@ -10,6 +10,15 @@ trace file (BonnMotion: line order from 0; ns-2: the ``$node_(id)`` numbers; CSV
 ``id`` column), i before j in the trace's node order, times in s (shortest text that
 reads back the same float64), censoring flags 1 / 0 (a link already up at the window
 start / still up at its end). The output is written atomically.
+
+An ``--out`` ending in ``.ionrc`` writes an ION contact plan instead
+(:mod:`llt_jax.io.contacts`: ``a contact`` and ``a range`` lines in both directions,
+whole seconds after ``--epoch``, rounded inward; ``--rate`` bytes/s is required,
+``--owlt`` s defaults to the light time of the range rounded up; ION node numbers are
+1 + the trace's row, listed in the file's header and, with ``--node-map FILE.csv``, as
+CSV)::
+
+    llt-jax intervals scenario.movements.gz --range 250 --out plan.ionrc --rate 125000
 """
 
 from __future__ import annotations
@@ -71,7 +80,18 @@ def add_parser(subparsers):
                               description="Every [up, down] on which a pair of nodes is "
                                           "within range, across all trajectory changes.")
     add_trace_options(q)
-    q.add_argument("--out", required=True, help="output CSV (" + HEADER + ")")
+    q.add_argument("--out", required=True, help="output CSV (" + HEADER + "), or an ION "
+                                                "contact plan NAME.ionrc")
+    q.add_argument("--rate", type=positive, default=None,
+                   help=".ionrc: transmission rate, bytes/s (a whole number)")
+    q.add_argument("--owlt", type=float, default=None,
+                   help=".ionrc: one-way light time, whole s (default: the range's light "
+                        "time rounded up, 1 s)")
+    q.add_argument("--epoch", type=float, default=None,
+                   help=".ionrc: trace time written as +0, s (default: the window start)")
+    q.add_argument("--node-map", default=None,
+                   help=".ionrc: also write the ION node number of every id to this CSV "
+                        "(node,id)")
     q.set_defaults(func=run)
     return q
 
@@ -92,13 +112,47 @@ def _csv(trace, li) -> bytes:
     return buf.getvalue().encode()
 
 
+def _contact_plan(args, out: Path) -> int:
+    from ..io.atomic import atomic_write, check_folder
+    from ..io.contacts import node_map_csv, write_ion_contact_plan
+
+    if args.rate is None:
+        raise ValueError("--rate: required for an ION contact plan (.ionrc), bytes/s")
+    if args.node_map is not None:
+        check_folder(args.node_map)
+    trace, li, seconds = trace_intervals(args)
+    names = {"rate": "--rate", "owlt": "--owlt", "epoch": "--epoch"}
+    try:
+        cp = write_ion_contact_plan(out, li, len(trace.ids), args.rate, ids=trace.ids,
+                                    owlt=args.owlt, comm_range=args.range, epoch=args.epoch)
+    except ValueError as e:
+        message = str(e)
+        for name, option in names.items():
+            if message.startswith(name + ":"):
+                message = option + message[len(name):]
+        raise ValueError(message) from None
+    if args.node_map is not None:
+        atomic_write(Path(args.node_map), node_map_csv(trace.ids).encode())
+    print(f"nodes: {len(trace.ids)}  contacts: {cp.contacts} (x2 directions)  under 1 s "
+          f"left out: {cp.dropped}  owlt: {cp.owlt} s  window: [{li.t_start:g}, "
+          f"{li.t_end:g}] s  time: {seconds:.3f} s")
+    print(f"wrote {out}" + (f" and {args.node_map}" if args.node_map else ""))
+    return 0
+
+
 def run(args) -> int:
     """Run ``llt-jax intervals``; returns the exit status (0)."""
     from ..io.atomic import atomic_write
 
     out = Path(args.out)
+    if out.suffix.lower() == ".ionrc":
+        return _contact_plan(args, out)
     if out.suffix.lower() != ".csv":
-        raise ValueError(f"--out: expected a .csv path, got {args.out!r}")
+        raise ValueError(f"--out: expected a .csv or .ionrc path, got {args.out!r}")
+    for option in ("rate", "owlt", "epoch", "node_map"):
+        if getattr(args, option) is not None:
+            raise ValueError(f"--{option.replace('_', '-')}: only for an ION contact plan "
+                             "(--out NAME.ionrc)")
     trace, li, seconds = trace_intervals(args)
     atomic_write(out, _csv(trace, li))
     pairs = len(set(zip(li.i.tolist(), li.j.tolist())))
