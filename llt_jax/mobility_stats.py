@@ -144,6 +144,25 @@ def _pair_pieces(seg: _Segments, i: int, js: np.ndarray, t_s: float, t_e: float)
     return js[row[keep]], a[keep], b[keep], ki[keep], kj[keep]
 
 
+def _arc_steps(seg: _Segments, i: int, j, a, b, ki, kj, arc_step: float):
+    """Pieces where a UAV turns, cut into sub-steps of at most ``arc_step`` s: (d0, d1, w,
+    h, vi, vj) with the exact relative positions at both ends, the chord velocity w
+    between them, and both velocities at the sub-step middle."""
+    steps = np.maximum(1, np.ceil((b - a) / arc_step)).astype(np.int64)
+    rep = np.repeat(np.arange(a.shape[0]), steps)
+    q = np.arange(rep.shape[0]) - (np.cumsum(steps) - steps)[rep]
+    h = (b - a)[rep] / steps[rep]
+    lo = a[rep] + q * h
+    hi = np.where(q == steps[rep] - 1, b[rep], lo + h)
+    j, ki, kj = j[rep], ki[rep], kj[rep]
+    h = hi - lo
+    d0 = _state(seg, i, ki, lo)[0] - _state(seg, j, kj, lo)[0]
+    d1 = _state(seg, i, ki, hi)[0] - _state(seg, j, kj, hi)[0]
+    mid = 0.5 * (lo + hi)
+    return d0, d1, (d1 - d0) / h[:, None], h, _state(seg, i, ki, mid)[1], \
+        _state(seg, j, kj, mid)[1]
+
+
 def _quadratic_time(d0, w, h, radius):
     """Measure of {tau in [0, h]: |d0 + w tau| < radius}, rows of (.., 3) d0 and w."""
     aa = np.einsum("...k,...k", w, w)
@@ -225,30 +244,25 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     average_speed = float(np.sum(speed3 * span) / (n * big_t))
 
     variation = dep_sum = dep_time = rs_sum = rs_time = 0.0
+    # a straight segment's velocity, constant: positions on it need no trigonometry
+    velocity = np.stack([seg.speed * np.cos(seg.heading), seg.speed * np.sin(seg.heading),
+                         seg.climb], -1)
     for i in range(n - 1):
-        js = np.arange(i + 1, n)
-        j, a, b, ki, kj = _pair_pieces(seg, i, js, t_s, t_e)
+        j, a, b, ki, kj = _pair_pieces(seg, i, np.arange(i + 1, n), t_s, t_e)
         turning = ((seg.curvature[i, ki] != 0) & (seg.speed[i, ki] > 0)) | \
                   ((seg.curvature[j, kj] != 0) & (seg.speed[j, kj] > 0))
-        steps = np.where(turning, np.maximum(1, np.ceil((b - a) / arc_step)), 1).astype(np.int64)
-        if np.any(steps > 1):
-            rep = np.repeat(np.arange(a.shape[0]), steps)
-            first = np.cumsum(steps) - steps
-            q = np.arange(rep.shape[0]) - first[rep]
-            h_all = (b - a)[rep] / steps[rep]
-            a = a[rep] + q * h_all
-            b = np.where(q == steps[rep] - 1, b[rep], a + h_all)
-            j, ki, kj = j[rep], ki[rep], kj[rep]
-        h = b - a
-        pia, _ = _state(seg, i, ki, a)
-        pja, _ = _state(seg, j, kj, a)
-        pib, _ = _state(seg, i, ki, b)
-        pjb, _ = _state(seg, j, kj, b)
-        mid = 0.5 * (a + b)
-        _, vi = _state(seg, i, ki, mid)
-        _, vj = _state(seg, j, kj, mid)
-        d0, d1 = pia - pja, pib - pjb
-        w = (d1 - d0) / h[:, None]
+        line = ~turning
+        vi, vj = velocity[i, ki[line]], velocity[j, kj[line]]
+        d0 = (seg.position[i, ki[line]] + (a[line] - seg.start[i, ki[line]])[:, None] * vi
+              - seg.position[j, kj[line]] - (a[line] - seg.start[j, kj[line]])[:, None] * vj)
+        w = vi - vj
+        h = (b - a)[line]
+        d1 = d0 + h[:, None] * w
+        if turning.any():
+            arcs = _arc_steps(seg, i, j[turning], a[turning], b[turning], ki[turning],
+                              kj[turning], arc_step)
+            d0, d1, w, h, vi, vj = (np.concatenate([x, y]) for x, y in
+                                    zip((d0, d1, w, h, vi, vj), arcs))
         variation += float(np.sum(_distance_variation(d0, d1, w, h)))
         near = h if math.isinf(cut) else _quadratic_time(d0, w, h, cut)
         si, sj = np.linalg.norm(vi, axis=-1), np.linalg.norm(vj, axis=-1)
