@@ -252,9 +252,10 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
         turning = ((seg.curvature[i, ki] != 0) & (seg.speed[i, ki] > 0)) | \
                   ((seg.curvature[j, kj] != 0) & (seg.speed[j, kj] > 0))
         line = ~turning
-        vi, vj = velocity[i, ki[line]], velocity[j, kj[line]]
-        d0 = (seg.position[i, ki[line]] + (a[line] - seg.start[i, ki[line]])[:, None] * vi
-              - seg.position[j, kj[line]] - (a[line] - seg.start[j, kj[line]])[:, None] * vj)
+        li, lj, la = ki[line], kj[line], a[line]
+        vi, vj = velocity[i, li], velocity[j[line], lj]
+        d0 = (seg.position[i, li] + (la - seg.start[i, li])[:, None] * vi
+              - seg.position[j[line], lj] - (la - seg.start[j[line], lj])[:, None] * vj)
         w = vi - vj
         h = (b - a)[line]
         d1 = d0 + h[:, None] * w
