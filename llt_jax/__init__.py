@@ -83,6 +83,9 @@ _EXPORTS = {
     "cache": ["enable_compile_cache"],
     "intervals": ["LinkIntervals", "link_intervals"],
     "link_stats": ["LinkStatistics", "link_statistics", "format_link_statistics"],
+    "mobility_stats": ["MobilityStatistics", "mobility_statistics"],
+    "contacts": ["contact_multigraph", "graph_at"],
+    "io.contacts": ["ContactPlan", "ion_contact_plan", "write_ion_contact_plan"],
     "scenarios": ["standard_swarm"],
     "ellipse": ["Ellipse", "EllipseSeries", "ellipse_coefficients", "ellipse_terms",
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
@@ -122,6 +125,9 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .intervals import LinkIntervals, link_intervals  # noqa: F401
     from .io.traces import TraceFile, read_trace, read_trace_file, write_trace  # noqa: F401
     from .link_stats import LinkStatistics, format_link_statistics, link_statistics  # noqa: F401
+    from .mobility_stats import MobilityStatistics, mobility_statistics  # noqa: F401
+    from .contacts import contact_multigraph, graph_at  # noqa: F401
+    from .io.contacts import ContactPlan, ion_contact_plan, write_ion_contact_plan  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401

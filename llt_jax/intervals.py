@@ -132,6 +132,11 @@ def _check_plan(plan) -> None:
         raise ValueError(f"plan.end: expected a finite time, got {float(plan.end)}")
 
 
+#: The plan check of :func:`link_intervals`, for the other functions of a plan
+#: (:func:`llt_jax.mobility_stats.mobility_statistics`): ValueError naming the field.
+check_plan = _check_plan
+
+
 # --------------------------------------------------------------------------- kernels
 
 @jax.jit

@@ -221,9 +221,9 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     Raises:
       ValueError: a bad plan, range, window, factor or step, naming it.
     """
-    from .intervals import _check_plan
+    from .intervals import check_plan
 
-    _check_plan(plan)
+    check_plan(plan)
     r = _number("comm_range", comm_range, positive=True)
     arc_step = _number("arc_step", arc_step, positive=True)
     cut = math.inf if dependence_factor is None else \
