@@ -9,9 +9,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from llt_jax import link_intervals, plan_from_waypoints, plan_positions
+from llt_jax import link_intervals, plan_positions
 from llt_jax.contacts import contact_multigraph, graph_at
 from llt_jax.io.contacts import ion_contact_plan, node_map_csv, write_ion_contact_plan
+from waypoint_traces import random_waypoint_plan
 
 LINE = re.compile(r"^a (contact|range) \+(\d+) \+(\d+) (\d+) (\d+) (\d+)$")
 
@@ -34,18 +35,8 @@ def parse_ion(text):
     return contacts, ranges, nodes
 
 
-def waypoint_plan(seed, n=8, duration=300.0):
-    rng = np.random.default_rng(seed)
-    times, points = [], []
-    for _ in range(n):
-        t, p = [0.0], [rng.uniform([0, 0, 0], [900, 900, 80])]
-        while t[-1] < duration:
-            q = rng.uniform([0, 0, 0], [900, 900, 80])
-            t.append(t[-1] + np.linalg.norm(q - p[-1]) / rng.uniform(5, 30))
-            p.append(q)
-        times.append(np.array(t))
-        points.append(np.array(p))
-    return plan_from_waypoints(times, points, duration)
+def waypoint_plan(seed):
+    return random_waypoint_plan(seed, 8, 300.0, [900, 900, 80], (5, 30))
 
 
 def test_ion_file_has_every_interval_both_ways(tmp_path):

@@ -11,9 +11,9 @@ import pytest
 
 import llt_jax
 
-from llt_jax import (format_link_statistics, link_intervals, link_statistics,
-                     plan_from_waypoints)
+from llt_jax import format_link_statistics, link_intervals, link_statistics
 from llt_jax.connectivity import MERGE, SPLIT, component_events
+from waypoint_traces import random_waypoint_plan
 
 
 def intervals(rows, t_start, t_end):
@@ -125,18 +125,8 @@ def test_no_links():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_random_traces_against_brute_force(seed):
-    rng = np.random.default_rng(seed)
-    n, duration = 12, 300.0
-    times, points = [], []
-    for _ in range(n):
-        t, p = [0.0], [rng.uniform([0, 0, 0], [1800, 1800, 100])]
-        while t[-1] < duration:
-            q = rng.uniform([0, 0, 0], [1800, 1800, 100])
-            t.append(t[-1] + np.linalg.norm(q - p[-1]) / rng.uniform(10, 40))
-            p.append(q)
-        times.append(np.array(t))
-        points.append(np.array(p))
-    plan = plan_from_waypoints(times, points, duration)
+    n = 12
+    plan = random_waypoint_plan(seed, n, 300.0, [1800, 1800, 100], (10, 40))
     li = link_intervals(plan, 450.0, 20.0, 280.0)
     assert li.i.size > 20
     st = link_statistics(li, n)

@@ -13,6 +13,7 @@ import pytest
 from llt_jax import (Swarm, advance_swarm, link_intervals, link_statistics, plan_from_segments,
                      plan_from_waypoints, plan_positions)
 from llt_jax.mobility_stats import mobility_statistics
+from waypoint_traces import random_waypoint_plan
 
 
 def dense_reference(plan, r, t_s, t_e, factor=2.0, dt=2e-3):
@@ -52,18 +53,7 @@ def dense_reference(plan, r, t_s, t_e, factor=2.0, dt=2e-3):
 
 
 def random_waypoints(seed, n, duration):
-    rng = np.random.default_rng(seed)
-    times, points = [], []
-    for _ in range(n):
-        t, p = [0.0], [rng.uniform([0, 0, 0], [600, 600, 60])]
-        while t[-1] < duration:
-            q = rng.uniform([0, 0, 0], [600, 600, 60]) if rng.random() < 0.8 else p[-1]
-            t.append(t[-1] + (np.linalg.norm(q - p[-1]) / rng.uniform(5, 25)
-                              if q is not p[-1] else rng.uniform(2, 10)))
-            p.append(q)
-        times.append(np.array(t))
-        points.append(np.array(p))
-    return plan_from_waypoints(times, points, duration)
+    return random_waypoint_plan(seed, n, duration, [600, 600, 60], (5, 25), pause=0.2)
 
 
 def test_hand_worked_head_on_and_parallel():
