@@ -13,7 +13,11 @@ and velocities v_i(t) (3-D) of the plan:
   min(|v_i|, |v_j|) / max(|v_i|, |v_j|) (IMPORTANT, Bai et al. 2003; BonnMotion's
   *avg. degree of spatial dependence*);
 * ``relative_speed`` (m/s) = time average of |v_i - v_j| over the (pair, time) tuples
-  with |p_i - p_j| < c r and |v_i - v_j| != 0 (BonnMotion's *avg. relative speed*).
+  with |p_i - p_j| < c r and |v_i - v_j| != 0 (BonnMotion's *avg. relative speed*);
+* ``temporal_dependence`` (1) = average of RD(v_i(t), v_i(t')) * SR(v_i(t), v_i(t'))
+  over the (UAV, t, t') tuples with 0 < t' - t <= c_t (``temporal_window``, default
+  100 s, BonnMotion's ``-c``) and a value != 0, with the area measure dt dt' (IMPORTANT;
+  BonnMotion's *average degree of temporal dependence*).
 
 The cut ``c r`` (``dependence_factor`` c, default 2: BonnMotion's) keeps far pairs, whose
 motions cannot depend on each other, out of the two dependence averages; r is the
@@ -29,7 +33,11 @@ the distance is |d(b) - d(a)|, or the two legs to the distance minimum when it f
 inside the piece: all closed forms. **Arcs** are cut into sub-steps of at most
 ``arc_step`` s (default 0.05 s) on which the relative motion is taken as the chord
 between the exact end positions and the velocities are the exact ones at the sub-step
-middle: O(arc_step^2) error per sub-step, about 1e-4 relative for the defaults.
+middle: O(arc_step^2) error per sub-step, about 1e-4 relative for the defaults. The
+temporal dependence is exact on straight segments too (a constant per pair of segments
+times the area of their rectangle inside the band 0 < t' - t <= c_t, a closed form); on
+arcs the velocity is taken at the middle of sub-steps of at most ``temporal_step`` s
+(default 0.5 s).
 
 **Where BonnMotion's code differs from these definitions** (its ``Statistics`` app,
 ``MobileNode.pairStatistics``, read in the 3.0 source): it averages per piece between
@@ -37,7 +45,12 @@ waypoint changes, every piece counting once whatever its length, instead of over
 it tests the distance cut at the piece start only; its "relative speed" adds up
 |displacement_i - displacement_j| per piece (metres, not divided by the piece duration);
 its relative mobility sums |change of distance| / piece duration over pieces, divides by
-P T twice, and takes the new distance with the old z difference; its average node speed
+P T twice, and takes the new distance with the old z difference; its interpolation
+p_a (1 - w) + p_b w leaves rounding residue in a coordinate that stays constant, so
+perpendicular moves (Manhattan grids) enter its spatial dependence count as tiny
+non-zero terms; its temporal dependence pairs only waypoint-change times, each pair
+once, and only those *more* than c apart (``abs(t - t') > c``, the opposite of the
+definition's window); its average node speed
 divides each node's path by the span of that node's own waypoints, so a node that stops
 before the end (its last waypoint earlier) counts faster than it flew over the window.
 We follow the definitions: ``average_speed`` equals BonnMotion's when every node's
@@ -53,7 +66,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["MobilityStatistics", "mobility_statistics", "ZERO_DEPENDENCE", "ZERO_SPEED",
-           "DEFAULT_ARC_STEP", "DEFAULT_DEPENDENCE_FACTOR", "FIELDS"]
+           "DEFAULT_ARC_STEP", "DEFAULT_DEPENDENCE_FACTOR", "DEFAULT_TEMPORAL_WINDOW",
+           "DEFAULT_TEMPORAL_STEP", "FIELDS"]
 
 #: |RD * SR| at or below this counts as 0 (rounding of perpendicular headings).
 ZERO_DEPENDENCE = 1e-9
@@ -63,6 +77,10 @@ ZERO_SPEED = 1e-9
 DEFAULT_ARC_STEP = 0.05
 #: BonnMotion's distance cut for the dependence averages, in transmission ranges.
 DEFAULT_DEPENDENCE_FACTOR = 2.0
+#: s, the temporal dependence's window c_t (BonnMotion's default ``-c 100``).
+DEFAULT_TEMPORAL_WINDOW = 100.0
+#: s, the longest sub-step on arcs for the temporal dependence.
+DEFAULT_TEMPORAL_STEP = 0.5
 
 
 #: The metrics in table order: name -> (unit, BonnMotion Statistics' name, "*": BonnMotion
@@ -72,6 +90,7 @@ FIELDS = {
     "relative_mobility": ("m/s", "relative mobility", "*"),
     "spatial_dependence": ("1", "avg. degree of spatial dependence", "*"),
     "relative_speed": ("m/s", "avg. relative speed", "*"),
+    "temporal_dependence": ("1", "average degree of temporal dependence", "*"),
 }
 
 
@@ -81,6 +100,7 @@ class MobilityStatistics(NamedTuple):
     Attributes:
       average_speed: m/s. relative_mobility: m/s. spatial_dependence: dimensionless in
         [-1, 1], NaN when no tuple qualifies. relative_speed: m/s, NaN likewise.
+      temporal_dependence: dimensionless in [-1, 1], NaN when no UAV ever moves.
       dependence_time: pair-seconds within the cut with RD * SR != 0 (the denominator
         of ``spatial_dependence``); relative_speed_time: likewise for ``relative_speed``.
     """
@@ -89,6 +109,7 @@ class MobilityStatistics(NamedTuple):
     relative_mobility: float
     spatial_dependence: float
     relative_speed: float
+    temporal_dependence: float
     dependence_time: float
     relative_speed_time: float
 
@@ -201,9 +222,61 @@ def _number(name, value, *, positive=False):
     return x
 
 
+def _band_area(a1, b1, a2, b2, c):
+    """Area of {(t, t') in [a1, b1] x [a2, b2]: 0 < t' - t <= c} (broadcast): F(c) - F(0)
+    with F(x) = integral over t of the length of {t' <= t + x}, through the
+    antiderivative of clip(u, 0, L)."""
+    length = b2 - a2
+
+    def antiderivative(u):
+        u = np.maximum(u, 0.0)
+        return np.where(u <= length, 0.5 * u * u, length * (u - 0.5 * length))
+
+    def below(x):
+        return antiderivative(b1 + x - a2) - antiderivative(a1 + x - a2)
+
+    return below(c) - below(0.0)
+
+
+def _temporal_dependence(seg: _Segments, lo, hi, window: float, step: float, block=512):
+    """(sum of D * area, area) of the temporal dependence over every UAV: pieces of
+    constant velocity (a straight segment whole, an arc cut into sub-steps of at most
+    ``step`` s at their middle velocity), all ordered piece pairs, weighted by the area of
+    their rectangle within the band 0 < t' - t <= window."""
+    total = weight = 0.0
+    for u in range(seg.start.shape[0]):
+        k = np.flatnonzero(hi[u] > lo[u])
+        a, b = lo[u, k], hi[u, k]
+        turning = (seg.curvature[u, k] != 0) & (seg.speed[u, k] > 0)
+        steps = np.where(turning, np.maximum(1, np.ceil((b - a) / step)), 1).astype(np.int64)
+        rep = np.repeat(np.arange(k.shape[0]), steps)
+        q = np.arange(rep.shape[0]) - (np.cumsum(steps) - steps)[rep]
+        h = (b - a)[rep] / steps[rep]
+        pa = a[rep] + q * h
+        pb = np.where(q == steps[rep] - 1, b[rep], pa + h)
+        v = _state(seg, u, k[rep], 0.5 * (pa + pb))[1]
+        speed = np.linalg.norm(v, axis=-1)
+        moving = speed > 0
+        v, speed, pa, pb = v[moving], speed[moving], pa[moving], pb[moving]
+        for r0 in range(0, pa.shape[0], block):
+            r1 = min(pa.shape[0], r0 + block)
+            rd = (v[r0:r1] @ v.T) / (speed[r0:r1, None] * speed[None, :])
+            sr = np.minimum(speed[r0:r1, None], speed[None, :]) / \
+                np.maximum(speed[r0:r1, None], speed[None, :])
+            dep = rd * sr
+            area = _band_area(pa[r0:r1, None], pb[r0:r1, None], pa[None, :], pb[None, :],
+                              window)
+            area = np.where(np.abs(dep) > ZERO_DEPENDENCE, area, 0.0)
+            total += float(np.sum(dep * area))
+            weight += float(np.sum(area))
+    return total, weight
+
+
 def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
                         dependence_factor: float | None = DEFAULT_DEPENDENCE_FACTOR,
-                        arc_step: float = DEFAULT_ARC_STEP) -> MobilityStatistics:
+                        arc_step: float = DEFAULT_ARC_STEP,
+                        temporal_window: float = DEFAULT_TEMPORAL_WINDOW,
+                        temporal_step: float = DEFAULT_TEMPORAL_STEP) -> MobilityStatistics:
     """BonnMotion's mobility metrics of a plan over a window (module doc).
 
     Args:
@@ -214,6 +287,8 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
       dependence_factor: c; None averages spatial dependence and relative speed over
         every pair, near or far.
       arc_step: s, the longest sub-step on arcs (straight pieces are exact).
+      temporal_window: c_t, s: the temporal dependence pairs times at most c_t apart.
+      temporal_step: s, the longest sub-step on arcs for the temporal dependence.
 
     Returns:
       :class:`MobilityStatistics`.
@@ -226,6 +301,8 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     check_plan(plan)
     r = _number("comm_range", comm_range, positive=True)
     arc_step = _number("arc_step", arc_step, positive=True)
+    temporal_window = _number("temporal_window", temporal_window, positive=True)
+    temporal_step = _number("temporal_step", temporal_step, positive=True)
     cut = math.inf if dependence_factor is None else \
         r * _number("dependence_factor", dependence_factor, positive=True)
     seg = _segments(plan)
@@ -238,10 +315,13 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
 
     # path length: 3-D speed is constant on a segment, arcs included
     ends = np.concatenate([seg.start[:, 1:], np.full((n, 1), np.inf)], axis=1)
-    span = np.clip(np.minimum(ends, t_e) - np.maximum(seg.start, t_s), 0.0, None)
-    span[:, 0] += np.clip(np.minimum(seg.start[:, 0], t_e) - t_s, 0.0, None)  # held before
+    lo = np.minimum(np.maximum(seg.start, t_s), t_e)   # padding (+inf) and later: empty
+    lo[:, 0] = t_s                                    # segment 0 also holds before it
+    hi = np.maximum(np.minimum(ends, t_e), lo)
     speed3 = np.hypot(seg.speed, seg.climb)
-    average_speed = float(np.sum(speed3 * span) / (n * big_t))
+    average_speed = float(np.sum(speed3 * (hi - lo)) / (n * big_t))
+    temporal_sum, temporal_area = _temporal_dependence(seg, lo, hi, temporal_window,
+                                                       temporal_step)
 
     variation = dep_sum = dep_time = rs_sum = rs_time = 0.0
     # a straight segment's velocity, constant: positions on it need no trigonometry
@@ -284,4 +364,5 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
         relative_mobility=variation / (pairs * big_t) if pairs else math.nan,
         spatial_dependence=dep_sum / dep_time if dep_time > 0 else math.nan,
         relative_speed=rs_sum / rs_time if rs_time > 0 else math.nan,
+        temporal_dependence=temporal_sum / temporal_area if temporal_area > 0 else math.nan,
         dependence_time=dep_time, relative_speed_time=rs_time)

@@ -16,6 +16,31 @@ from llt_jax.mobility_stats import mobility_statistics
 from waypoint_traces import random_waypoint_plan
 
 
+def temporal_reference(plan, t_s, t_e, window, dt=0.05):
+    """The temporal dependence on a midpoint grid of step dt: every pair of grid times
+    with 0 <= t' - t <= window, those on the band's two edges (t' = t and t' - t =
+    window, a multiple of dt) at half weight (trapezoid rule across the band), velocities
+    by central differences of plan_positions."""
+    k = int(round((t_e - t_s) / dt))
+    t = t_s + (np.arange(k) + 0.5) * (t_e - t_s) / k
+    h = 1e-5
+    v = (np.asarray(plan_positions(plan, t + h)) - np.asarray(plan_positions(plan, t - h))) \
+        / (2 * h)
+    lag = np.round((t[None, :] - t[:, None]) / dt)
+    steps = round(window / dt)
+    weight = np.where((lag > 0) & (lag < steps), 1.0, 0.0) + 0.5 * ((lag == 0) | (lag == steps))
+    total = count = 0.0
+    for u in range(v.shape[1]):
+        s = np.linalg.norm(v[:, u], axis=1)
+        ok = s > 1e-9
+        vu, su = v[ok, u], s[ok]
+        d = (vu @ vu.T) / np.outer(su, su) * np.minimum.outer(su, su) / np.maximum.outer(su, su)
+        w = weight[np.ix_(ok, ok)] * (np.abs(d) > 1e-6)
+        total += (w * d).sum()
+        count += w.sum()
+    return total / count
+
+
 def dense_reference(plan, r, t_s, t_e, factor=2.0, dt=2e-3):
     """Every metric from its definition on a midpoint grid of step dt: positions from
     plan_positions, velocities by central differences of those positions."""
@@ -65,6 +90,7 @@ def test_hand_worked_head_on_and_parallel():
     plan = plan_from_waypoints(times, points, 40.0)
     st = mobility_statistics(plan, 100.0)
     assert st.average_speed == pytest.approx(10.0, rel=1e-12)
+    assert st.temporal_dependence == pytest.approx(1.0, rel=1e-12)     # straight lines
     # (0,1): d = |400 - 20 t|, within 200 m on t in (10, 30), D = -1, RS = 20 m/s;
     # (1,2): d = sqrt((400 - 20 t)^2 + 50^2) < 200 on |400 - 20 t| < sqrt(37500);
     # (0,2): D = 1 but RS = 0, always 50 m apart
@@ -81,6 +107,18 @@ def test_hand_worked_head_on_and_parallel():
     wide = mobility_statistics(plan, 100.0, dependence_factor=None)
     assert wide.spatial_dependence == pytest.approx(-1 / 3, rel=1e-12)
     assert wide.relative_speed == pytest.approx(20.0, rel=1e-12)
+
+
+def test_temporal_dependence_hand_worked():
+    # +x at 10 m/s for 10 s, then back at 5 m/s for 10 s: D = 1 within a leg, -0.5 across
+    plan = plan_from_waypoints([np.array([0.0, 10.0, 20.0])],
+                               [np.array([[0, 0, 0], [100, 0, 0], [50, 0, 0]])], 20.0)
+    # window 5 s: within each leg the band area is 10 * 5 - 5^2 / 2, across them 5^2 / 2
+    st = mobility_statistics(plan, 1.0, temporal_window=5.0)
+    assert st.temporal_dependence == pytest.approx((2 * 37.5 - 0.5 * 12.5) / 87.5, rel=1e-12)
+    # a window beyond the whole span: 2 * 10^2 / 2 with D = 1, 10 * 10 with D = -0.5
+    st = mobility_statistics(plan, 1.0, temporal_window=100.0)
+    assert st.temporal_dependence == pytest.approx((100.0 - 50.0) / 200.0, rel=1e-12)
 
 
 def test_pauses_and_window():
@@ -101,8 +139,9 @@ def test_pauses_and_window():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_waypoint_traces_against_dense_sampling(seed):
     plan = random_waypoints(seed, 5, 90.0)
-    st = mobility_statistics(plan, 150.0, 3.0, 87.0)
+    st = mobility_statistics(plan, 150.0, 3.0, 87.0, temporal_window=30.0)
     want = dense_reference(plan, 150.0, 3.0, 87.0)
+    want["temporal_dependence"] = temporal_reference(plan, 3.0, 87.0, 30.0)
     for name, value in want.items():
         # spatial dependence averages terms of both signs in [-1, 1]: absolute error
         assert getattr(st, name) == pytest.approx(value, rel=2e-3, abs=1e-4), name
@@ -124,8 +163,9 @@ def test_arcs_against_dense_sampling():
     seg = Swarm(*(np.stack([np.asarray(getattr(first, f)), np.asarray(getattr(second, f))],
                            1).reshape((8,) + np.shape(getattr(first, f))[1:]) for f in fields))
     plan = plan_from_segments(uav, start, seg, 50.0)
-    st = mobility_statistics(plan, 120.0)
+    st = mobility_statistics(plan, 120.0, temporal_window=20.0)
     want = dense_reference(plan, 120.0, 0.0, 50.0)
+    want["temporal_dependence"] = temporal_reference(plan, 0.0, 50.0, 20.0)
     for name, value in want.items():
         # spatial dependence averages terms of both signs in [-1, 1]: absolute error
         assert getattr(st, name) == pytest.approx(value, rel=2e-3, abs=1e-4), name

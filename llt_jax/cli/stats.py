@@ -32,8 +32,9 @@ JSON fields (--json):
   linked_pairs, link_changes, mean_partitions, partitioning_degree,
   connected_pairs, path_availability: link statistics (llt_jax.link_statistics);
   average_speed (m/s), relative_mobility (m/s), spatial_dependence,
-  relative_speed (m/s), dependence_time and relative_speed_time (pair-seconds
-  in the two averages): mobility statistics (absent with --no-mobility);
+  relative_speed (m/s), temporal_dependence, dependence_time and
+  relative_speed_time (pair-seconds in the spatial dependence and relative speed
+  averages): mobility statistics (absent with --no-mobility);
   range: m; units: name -> unit ("1" dimensionless); bonnmotion: name ->
   BonnMotion Statistics' name; NaN is written null.
   With --timeline only: times (s, t_start then every distinct link-event time),
@@ -56,7 +57,7 @@ def add_parser(subparsers):
                    help="with --json: add the per-event arrays times, degree, components")
     q.add_argument("--no-mobility", action="store_true",
                    help="skip the mobility metrics (speed, relative mobility, spatial "
-                        "dependence, relative speed)")
+                        "and temporal dependence, relative speed)")
     q.add_argument("--out", default=None, help="write the output to this file")
     q.set_defaults(func=run)
     return q
