@@ -1,4 +1,4 @@
-"""Mobility metrics of a plan: BonnMotion's range-independent and motion metrics.
+"""Mobility metrics of a plan: BonnMotion's speed, mobility and dependence metrics.
 
 For a window [t_s, t_e] of length T, N UAVs, P = N (N - 1) / 2 pairs, positions p_i(t)
 and velocities v_i(t) (3-D) of the plan:
@@ -50,12 +50,11 @@ p_a (1 - w) + p_b w leaves rounding residue in a coordinate that stays constant,
 perpendicular moves (Manhattan grids) enter its spatial dependence count as tiny
 non-zero terms; its temporal dependence pairs only waypoint-change times, each pair
 once, and only those *more* than c apart (``abs(t - t') > c``, the opposite of the
-definition's window); its average node speed
-divides each node's path by the span of that node's own waypoints, so a node that stops
-before the end (its last waypoint earlier) counts faster than it flew over the window.
-We follow the definitions: ``average_speed`` equals BonnMotion's when every node's
-waypoints span the window, the other three differ from BonnMotion's numbers by
-construction.
+definition's window); its average node speed divides each node's path by the span of
+that node's own waypoints, so a node that stops before the end (its last waypoint
+earlier) counts faster than it flew over the window. We follow the definitions:
+``average_speed`` equals BonnMotion's when every node's waypoints span the window, the
+other four differ from BonnMotion's numbers by construction.
 """
 
 from __future__ import annotations
