@@ -8,6 +8,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from llt_jax import link_intervals, plan_positions
 from llt_jax.contacts import contact_multigraph, graph_at
@@ -167,3 +169,30 @@ def test_intervals_command_writes_an_ion_plan(tmp_path, capsys, monkeypatch):
         assert main(["intervals", str(tmp_path / "p.movements"), "--range", "500", "--out",
                      str(bad)] + extra) == 2
         assert message in capsys.readouterr().err and not bad.exists()
+
+
+@given(st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4), st.floats(0, 50),
+                          st.floats(0.0, 20.0)), max_size=12),
+       st.floats(0, 30), st.integers(1, 10 ** 9), st.integers(1, 5))
+def test_ion_rounding_property(rows, back, rate, first):
+    # random intervals of distinct pairs, an epoch before them all: every written contact
+    # lies inside its interval, and every interval of at least 2 s is written
+    seen, clean = set(), []
+    for a, b, up, length in rows:
+        if a != b and (min(a, b), max(a, b)) not in seen:
+            seen.add((min(a, b), max(a, b)))
+            clean.append((min(a, b), max(a, b), up, up + length + 1e-3))
+    arr = np.array(clean, float).reshape(-1, 4)
+    li = SimpleNamespace(i=arr[:, 0].astype(int), j=arr[:, 1].astype(int), up=arr[:, 2],
+                         down=arr[:, 3], t_start=0.0, t_end=80.0)
+    epoch = -back
+    cp = ion_contact_plan(li, 5, rate, owlt=0, epoch=epoch, first_node=first)
+    contacts, ranges, nodes = parse_ion(cp.text)
+    assert len(contacts) == len(ranges) == 2 * cp.contacts
+    assert cp.contacts + cp.dropped == len(clean) and sorted(nodes) == list(range(first,
+                                                                                 first + 5))
+    spans = {(a, b): (u - epoch, d - epoch) for a, b, u, d in clean}
+    for s0, s1, x, y, r in contacts:
+        u, d = spans[(min(x, y) - first, max(x, y) - first)]
+        assert u <= s0 < s1 <= d and r == rate
+    assert sum(1 for u, d in spans.values() if d - u >= 2) <= cp.contacts

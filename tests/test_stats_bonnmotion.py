@@ -9,6 +9,8 @@ from types import SimpleNamespace
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from llt_jax import (Swarm, advance_swarm, link_intervals, link_statistics, plan_from_segments,
                      plan_from_waypoints, plan_positions)
@@ -306,3 +308,21 @@ def test_stats_command_json_fields_units_and_timeline(tmp_path, capsys, monkeypa
     assert row.split()[1:4] == ["20", "m/s", "avg."] and row.endswith("relative speed *")
     assert main(["stats", str(path), "--range", "100", "--timeline"]) == 2
     assert "--timeline: only with --json" in capsys.readouterr().err
+
+
+@given(st.floats(-math.pi, math.pi), st.tuples(*[st.floats(-1e4, 1e4)] * 3),
+       st.floats(-1e3, 1e3))
+def test_rigid_motion_and_time_shift_invariance(angle, shift, dt):
+    # every metric is a function of relative geometry and of time differences only
+    plan = random_waypoints(5, 4, 60.0)
+    base = mobility_statistics(plan, 150.0, 2.0, 58.0, temporal_window=20.0)
+    c, s = math.cos(angle), math.sin(angle)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    times = [np.asarray(plan.start[u][np.isfinite(plan.start[u])]) for u in range(4)]
+    points = [np.asarray(plan_positions(plan, t))[:, u] for u, t in enumerate(times)]
+    moved = plan_from_waypoints([t + dt for t in times],
+                                [p @ rot.T + np.array(shift) for p in points], 60.0 + dt)
+    got = mobility_statistics(moved, 150.0, 2.0 + dt, 58.0 + dt, temporal_window=20.0)
+    for name in base._fields:
+        assert getattr(got, name) == pytest.approx(getattr(base, name), rel=1e-6, abs=1e-9), \
+            name
