@@ -3,6 +3,7 @@ relative mobility) against hand-worked cases and a dense-sampling NumPy referenc
 the partition difference: BonnMotion's rule for splitting components, emulated, against
 ours."""
 
+import functools
 import math
 from types import SimpleNamespace
 
@@ -310,16 +311,25 @@ def test_stats_command_json_fields_units_and_timeline(tmp_path, capsys, monkeypa
     assert "--timeline: only with --json" in capsys.readouterr().err
 
 
+@functools.lru_cache(maxsize=1)
+def invariance_case():
+    """A 4-UAV waypoint plan, its statistics and its waypoints (computed once)."""
+    plan = random_waypoints(5, 4, 60.0)
+    base = mobility_statistics(plan, 150.0, 2.0, 58.0, temporal_window=20.0)
+    real = np.isfinite(np.asarray(plan.start))
+    # the plan's segments start at its waypoints
+    times = [np.asarray(plan.start)[u, real[u]] for u in range(4)]
+    points = [np.asarray(plan.segments.position)[u, real[u]] for u in range(4)]
+    return base, times, points
+
+
 @given(st.floats(-math.pi, math.pi), st.tuples(*[st.floats(-1e4, 1e4)] * 3),
        st.floats(-1e3, 1e3))
 def test_rigid_motion_and_time_shift_invariance(angle, shift, dt):
     # every metric is a function of relative geometry and of time differences only
-    plan = random_waypoints(5, 4, 60.0)
-    base = mobility_statistics(plan, 150.0, 2.0, 58.0, temporal_window=20.0)
+    base, times, points = invariance_case()
     c, s = math.cos(angle), math.sin(angle)
     rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    times = [np.asarray(plan.start[u][np.isfinite(plan.start[u])]) for u in range(4)]
-    points = [np.asarray(plan_positions(plan, t))[:, u] for u, t in enumerate(times)]
     moved = plan_from_waypoints([t + dt for t in times],
                                 [p @ rot.T + np.array(shift) for p in points], 60.0 + dt)
     got = mobility_statistics(moved, 150.0, 2.0 + dt, 58.0 + dt, temporal_window=20.0)
