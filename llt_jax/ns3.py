@@ -90,7 +90,8 @@ def import_ns():
         raise ImportError(f"llt_jax.ns3 needs ns-3's Python bindings (the ns3 package, "
                           f"ns-3 3.44 through cppyy): {_INSTALL}") from e
     if not _compiled:
-        ns.cppyy.cppdef(_HELPERS)
+        if not hasattr(ns.cppyy.gbl, "llt_jax_ns3"):    # not defined by an earlier import
+            ns.cppyy.cppdef(_HELPERS)
         _compiled.append(ns.cppyy.gbl.llt_jax_ns3)
     return ns
 
