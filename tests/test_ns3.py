@@ -206,6 +206,10 @@ def test_ids_map_to_nodes(sim, tmp_path):
     others = ns.NodeContainer()
     others.Create(3)                                         # ns-3 ids 0-2 are taken
     others.Get(0).AggregateObject(ns.CreateObject[ns.ConstantPositionMobilityModel]())
+    with pytest.raises(ValueError, match="node 0 .* already has a mobility model"):
+        lns.install_plan(plan, others)
+    with pytest.raises(ValueError, match="expected a NodeContainer of 3 nodes"):
+        lns.install_plan(plan, ns.NodeContainer(others.Get(1)))
     placed = lns.install_plan(trace)
     assert placed.ids == (2, 4, 9)
     assert placed.node_ids.tolist() == [3, 4, 5]
@@ -217,10 +221,8 @@ def test_ids_map_to_nodes(sim, tmp_path):
         assert node.GetId() == placed.node_ids[placed.row_of[node_id]]
         want = [lerp_reference(tracks[u][0], flat[u], s) for s in times]
         np.testing.assert_allclose(got[:, placed.row_of[node_id]], want, atol=STRAIGHT_TOL)
-    with pytest.raises(ValueError, match="node 0 .* already has a mobility model"):
-        lns.install_plan(plan, ns.NodeContainer(others.Get(0), others.Get(1), others.Get(2)))
-    with pytest.raises(ValueError, match="expected a NodeContainer of 3 nodes"):
-        lns.install_plan(plan, ns.NodeContainer(others.Get(1)))
+    with pytest.raises(ValueError, match="before now"):
+        lns.install_plan(plan)                               # the simulator has run
 
 
 def crossings(d, times, r):
