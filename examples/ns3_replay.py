@@ -2,26 +2,29 @@
 route study of the same flows.
 
 Two swarms of ``--uavs`` UAVs over ``--duration`` s: our smooth-turn model in 3-D (arcs,
-some climbing), and a 3-D random-waypoint trace written as a BonnMotion file and read back
-(:func:`llt_jax.read_trace_file`). Each is flown in ns-3 (:func:`llt_jax.ns3.install_plan`:
-one WaypointMobilityModel per UAV, arcs within 0.1 m); the Wi-Fi channel is a disk of
-radius ``--range`` (RangePropagationLossModel, 3-D distance), the link model llt_jax
-solves exactly. ``--flows`` UDP flows (source, destination) send ``--rate`` packets/s of
-512 bytes; FlowMonitor counts what arrives and what the IP layer dropped for want of a
-route. The exact link timeline (:func:`llt_jax.link_intervals`) is scheduled into ns-3
-as link-up / link-down events (:func:`llt_jax.ns3.schedule_link_events`); here the hook
-only counts them.
+half the segments climbing), and a 3-D random-waypoint trace written as a BonnMotion file
+and read back (:func:`llt_jax.read_trace_file`). Each is flown in ns-3
+(:func:`llt_jax.ns3.install_plan`: one WaypointMobilityModel per UAV, arcs within 0.1 m).
+The radio: 802.11a at 6 Mbit/s, ad hoc, on a channel that is a disk of radius ``--range``
+(RangePropagationLossModel on the 3-D distance), the link model llt_jax solves exactly.
+``--flows`` UDP flows (source, destination) send ``--rate`` packets/s of 512 bytes from
+1 s on; FlowMonitor counts what arrives and what the IP layer dropped for want of a route.
+The exact link timeline (:func:`llt_jax.link_intervals`) runs in ns-3 as link-up /
+link-down events (:func:`llt_jax.ns3.schedule_link_events`); the hook here counts them
+and checks that ns-3's nodes are at range then (to twice the chord error).
 
 Beside ns-3's numbers, per flow, llt_jax's exact predictions for the same (source,
-destination) (:func:`llt_jax.route_study`, Hello every 1 s): the fraction of time a
-route exists at all ("oracle": an upper bound on what any routing protocol delivers),
-how often fewest-hop routes (what AODV finds) and max-min LLT routes break, and the
-oracle's mean hops.
+destination) over the same window (:func:`llt_jax.route_study`, Hello every 1 s): the
+share of time a route exists at all ("oracle"; a protocol delivering a packet needs one,
+though AODV may buffer a packet until one appears), the oracle's mean hops, and how often
+fewest-hop routes (what AODV looks for) and max-min LLT routes break.
 
-    python examples/ns3_replay.py [--uavs 50] [--duration 300] [--flows 6] [--rate 4]
+    python examples/ns3_replay.py [--uavs 50] [--duration 300] [--flows 4] [--rate 2]
                                   [--routing aodv|olsr] [--scenario both|smooth|trace]
                                   [--range 500] [--neighbours 6] [--seed 0]
 
+About 45 s for the defaults on 2 cores (ns-3's import about 10-25 s of it); ns-3's
+random streams follow its defaults, so a run is reproducible as a whole (one process).
 Needs ns-3's Python bindings: pip install "llt_jax[ns3]".
 """
 
@@ -112,11 +115,14 @@ def simulate(ns, trace_or_plan, li, flows, args):
         apps.Start(ns.Seconds(APP_START + 0.001 * f))
         apps.Stop(ns.Seconds(args.duration))
 
-    fired = {"up": 0, "down": 0}
+    fired = {"up": 0, "down": 0, "off": 0.0}
+    models = [nodes.Get(k).GetObject[ns.MobilityModel]() for k in range(nodes.GetN())]
 
     def hook(event):            # every link change of the exact timeline, at its instant
         if not event.censored:
             fired["up" if event.up else "down"] += 1
+            d = models[event.i].GetDistanceFrom(models[event.j])
+            fired["off"] = max(fired["off"], abs(d - args.range))
     schedule_link_events(li, hook)
 
     monitor_helper = ns.FlowMonitorHelper()
@@ -157,7 +163,8 @@ def flow_predictions(study, n_flows, duration):
 
 def report(name, flows, counts, rows, fired, seconds, cpu):
     print(f"\n{name}: {fired['up']} link-ups and {fired['down']} link-downs fired in ns-3 "
-          f"at llt_jax's instants; ns-3 run {seconds:.1f} s ({cpu:.1f} s CPU)")
+          f"at llt_jax's instants, ns-3's distance then within {fired['off']:.3f} m of the "
+          f"range; ns-3 run {seconds:.1f} s ({cpu:.1f} s CPU)")
     print(f"{'':>14} | {'ns-3':<33} | llt_jax (exact)")
     print(f"{'flow':>4} {'src':>4} {'dst':>4} | {'sent':>6} {'recv':>6} {'PDR':>6} "
           f"{'no-route':>11} | {'route exists':>12} {'hops':>5} {'b.fewest':>8} "
@@ -170,7 +177,7 @@ def report(name, flows, counts, rows, fired, seconds, cpu):
     tx, rx = counts[:, 0].sum(), counts[:, 1].sum()
     connected = np.mean([r["connected"] for r in rows])
     print(f"all: delivered {rx}/{tx} = {rx / max(tx, 1):.3f} of packets; a route existed "
-          f"{connected:.3f} of the time (the oracle's bound)")
+          f"{connected:.3f} of the time")
     pdr = counts[:, 1] / np.maximum(counts[:, 0], 1)
     if len(rows) > 2 and np.std(pdr) > 0:
         c = np.corrcoef(pdr, [r["connected"] for r in rows])[0, 1]
