@@ -23,7 +23,8 @@ fewest-hop routes (what AODV looks for) and max-min LLT routes break.
                                   [--routing aodv|olsr] [--scenario both|smooth|trace]
                                   [--range 500] [--neighbours 6] [--seed 0]
 
-About 45 s for the defaults on 2 cores (ns-3's import about 10-25 s of it); ns-3's
+About 55 s for the defaults on 2 shared cores with llt_jax's compile cache warm, about 100 s
+cold (ns-3's import 10-20 s of it, the trace's ns-3 run 26-32 s CPU); ns-3's
 random streams follow its defaults, so a run is reproducible as a whole (one process).
 Needs ns-3's Python bindings: pip install "llt_jax[ns3]".
 """
