@@ -3,9 +3,11 @@
 The snippets are taken from the README itself (```python blocks), so a snippet that
 loses an import or names a function that moved fails here. The trace snippet reads
 ``scenario.movements.gz``: the test writes one (a small smooth-turn plan as BonnMotion)
-in the snippet's working folder first.
+in the snippet's working folder first. The ns-3 snippet runs only where the ``ns3`` extra
+is installed.
 """
 
+import importlib.util
 import os
 import re
 import subprocess
@@ -28,6 +30,8 @@ def test_readme_has_python_snippets():
 @pytest.mark.parametrize("k", range(len(SNIPPETS)))
 def test_readme_snippet_runs(k, tmp_path):
     code = SNIPPETS[k]
+    if "from ns import ns" in code and importlib.util.find_spec("ns") is None:
+        pytest.skip("the ns-3 snippet needs the ns3 extra")
     if "scenario.movements.gz" in code:
         plan = llt_jax.smooth_turn_plan(0, 8, 120.0, llt_jax.SmoothTurn(area=(0, 0, 800, 800)))
         llt_jax.write_trace(plan, tmp_path / "scenario.movements.gz")
