@@ -17,6 +17,7 @@ from llt_jax.routing.let import expiration_time, let_matrix, let_pairs
 from llt_jax.scenarios import area_side
 
 R = 800.0
+ALL = ("llt", "let", "hops", "oracle", "oracle_instant")
 
 
 def _smooth_plan(n, duration, seed):
@@ -29,7 +30,8 @@ def _smooth_plan(n, duration, seed):
 def smooth():
     plan = _smooth_plan(24, 150.0, 3)
     li = link_intervals(plan, R)
-    studies = {rr: llt_jax.route_study(plan, R, 8, key=5, reroute=rr, intervals=li)
+    studies = {rr: llt_jax.route_study(plan, R, 8, key=5, reroute=rr, intervals=li,
+                                       policies=ALL)
                for rr in ("on_break", "on_change")}
     return plan, li, studies
 
@@ -130,21 +132,28 @@ def _true_best(li, s, d, t):
 
 @pytest.mark.parametrize("reroute", ["on_break", "on_change"])
 def test_oracle_is_the_max_min_on_the_truth_and_beats_every_policy(smooth, reroute):
+    # the oracles' records are the networkx max-min at their instants; every record's
+    # paired bound is that max-min (censored at t_end) and no record outlives it
     _, li, studies = smooth
     st = studies[reroute]
+    ticks = np.arange(st.t_start, st.t_end, st.hello_interval)
     for q in range(st.policy.size):
         s, d = st.flows[st.flow[q]]
-        best = _true_best(li, s, d, st.time[q])
-        if st.policy[q] == "oracle":
+        best = min(_true_best(li, s, d, st.time[q]), st.t_end - st.time[q])
+        assert st.bound[q] == pytest.approx(best, abs=1e-9)
+        if st.policy[q].startswith("oracle"):
             assert best > 0
             assert st.actual[q] == pytest.approx(best, abs=1e-9)
-            assert st.predicted[q] == pytest.approx(best, abs=1e-9)
+            assert st.predicted[q] == pytest.approx(best, abs=1e-9) or st.censored[q]
         else:
             assert st.actual[q] <= best + 1e-9
-    # the oracle is down only while no route truly exists, and reconnects at once
+        if reroute == "on_break" and st.policy[q] != "oracle_instant":
+            assert np.min(np.abs(ticks - st.time[q])) < 1e-9    # decisions at Hello ticks
     gaps = 0
     for f in range(len(st.flows)):
-        rec = np.flatnonzero((st.policy == "oracle") & (st.flow == f))
+        # the instant oracle is down only while no route truly exists and reconnects at
+        # once: its outage is the flow's no-route time
+        rec = np.flatnonzero((st.policy == "oracle_instant") & (st.flow == f))
         ends = np.r_[st.t_start, st.time[rec] + st.used[rec]]
         starts = np.r_[st.time[rec], st.t_end]
         for a, b in zip(ends, starts):
@@ -156,14 +165,103 @@ def test_oracle_is_the_max_min_on_the_truth_and_beats_every_policy(smooth, rerou
                 if b < st.t_end:
                     assert _true_best(li, *st.flows[f], b) > 0
                     assert _true_best(li, *st.flows[f], b - 1e-6) == 0.0
+        assert st.no_route[f] == pytest.approx(np.sum(np.maximum(starts - ends, 0)), abs=1e-9)
+        # the oracle, down, tries at every tick: none has a route until the one it takes
+        rec = np.flatnonzero((st.policy == "oracle") & (st.flow == f))
+        ends = np.r_[st.t_start, st.time[rec] + st.used[rec]]
+        for a, b in zip(ends, np.r_[st.time[rec], st.t_end]):
+            for tau in ticks[(ticks >= a - 1e-9) & (ticks < b - 1e-9)]:
+                assert _true_best(li, *st.flows[f], tau) == 0.0
     assert gaps > 0
-    # at the start every policy picks at once: same instant, oracle at least as long
-    first = {p: st.actual[(st.policy == p) & (st.time == st.t_start)] for p in st.policies}
-    for p in ("llt", "let", "hops"):
-        assert first[p].size == first["oracle"].size == len(st.flows)
-        assert np.all(first["oracle"] >= first[p] - 1e-9)
+    # at the same decision instant of one flow, the oracle's route outlives every other's
+    oracle = {(st.flow[q], st.time[q]): st.actual[q] for q in np.flatnonzero(st.policy == "oracle")}
+    shared = 0
+    for q in np.flatnonzero(st.policy != "oracle"):
+        if (st.flow[q], st.time[q]) in oracle:
+            shared += 1
+            assert st.actual[q] <= oracle[st.flow[q], st.time[q]] + 1e-9
+    assert shared >= 4 * len(st.flows)            # t_start at least, for every policy
+    summary = llt_jax.study_summary(st)["policies"]
+    assert summary["oracle"]["paired_ratio"] == pytest.approx(1.0)
+    assert summary["oracle_instant"]["outage_policy"] == pytest.approx(0.0, abs=1e-12)
+    for p in st.policies:
+        s = summary[p]
+        assert s["connected_fraction"] + s["outage_no_route"] + s["outage_policy"] == \
+            pytest.approx(1.0)
+        assert s["paired_ratio"] <= 1.0 + 1e-12
 
 
+def test_no_route_time_against_sampling(smooth):
+    # the flows' no-route time against networkx connectivity on a 0.05 s grid: each
+    # change of connectivity costs at most one grid step
+    _, li, studies = smooth
+    st = studies["on_break"]
+    grid = np.arange(st.t_start, st.t_end, 0.05) + 0.025
+    off = np.zeros((grid.size, len(st.flows)), bool)
+    for k, t in enumerate(grid):
+        up = (li.up <= t) & (li.down > t)
+        g = nx.Graph()
+        g.add_nodes_from(range(24))
+        g.add_edges_from(zip(li.i[up], li.j[up]))
+        comp = {v: c for c, part in enumerate(nx.connected_components(g)) for v in part}
+        off[k] = [comp[s] != comp[d] for s, d in st.flows]
+    changes = np.sum(off[1:] != off[:-1], axis=0) + 1
+    np.testing.assert_array_less(np.abs(off.sum(0) * 0.05 - st.no_route), changes * 0.05)
+    assert st.no_route.max() > 1.0 and st.no_route.min() == 0.0
+
+
+def _break_times(li, s, d, ticks, t_end, rng):
+    """Break instants of a reference policy deciding at Hello ticks that takes a random
+    live route whenever one exists (networkx: a shortest path under random weights over
+    the links up at the tick); the next decision at the first tick at or after a break."""
+    out, t = [], ticks[0]
+    while t < t_end:
+        up = (li.up <= t) & (li.down > t)
+        g = nx.Graph()
+        for a, b, down in zip(li.i[up], li.j[up], li.down[up]):
+            g.add_edge(a, b, down=down, w=rng.uniform(0.1, 1.0))
+        if s in g and d in g and nx.has_path(g, s, d):
+            path = nx.shortest_path(g, s, d, weight="w")
+            death = min(g[a][b]["down"] for a, b in zip(path[:-1], path[1:]))
+            if death >= t_end:
+                break
+            out.append(death)
+            later = ticks[ticks >= death]
+        else:
+            later = ticks[ticks > t]
+        if not later.size:
+            break
+        t = later[0]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("scenario", ["smooth-1", "smooth-2", "waypoints"])
+def test_oracle_breaks_least_interval_cover(scenario):
+    # the oracle's k-th break comes no earlier than the k-th of any policy that takes a
+    # live route whenever one exists at its Hello ticks: random-route references, and
+    # "hops" (its known links are the links up at the tick), so none breaks less
+    kind, _, seed = scenario.partition("-")
+    rng = np.random.default_rng(int(seed or 7))
+    plan = (_smooth_plan(16, 120.0, int(seed)) if kind == "smooth"
+            else _waypoint_plan(14, 120.0, 7))
+    hello = float(rng.choice([1.0, 2.5]))
+    li = link_intervals(plan, R)
+    st = llt_jax.route_study(plan, R, 6, key=int(seed or 7), hello_interval=hello,
+                             intervals=li, policies=("hops", "oracle"))
+    ticks = np.arange(st.t_start, st.t_end, hello)
+    compared = 0
+    for f, (s, d) in enumerate(st.flows):
+        def broke(p):
+            m = (st.policy == p) & (st.flow == f) & ~st.censored
+            return np.sort(st.time[m] + st.actual[m])
+        oracle = broke("oracle")
+        others = [broke("hops")] + [_break_times(li, s, d, ticks, st.t_end, rng)
+                                    for _ in range(3)]
+        for other in others:
+            assert oracle.size <= other.size
+            assert np.all(oracle >= other[:oracle.size] - 1e-9)
+            compared += other.size
+    assert compared > 10
 def test_hand_made_turn_away():
     # S=0 and D=3 1600 m apart (range 1000 m), all flying east at 20 m/s; relay 1 drifts
     # north slowly (LET = LLT = 740 s), relay 2 flies momentarily parallel but on an arc
@@ -190,7 +288,8 @@ def test_hand_made_turn_away():
                                                         r=1000.0),
                                           abs=1e-6)
     assert st.actual[q0] < 60.0
-    assert st.time[q1] == st.actual[q0] and st.routes[q1, :3].tolist() == [0, 1, 3]
+    # a policy decides at Hello ticks: the first tick at or after the break (1 s apart)
+    assert st.time[q1] == math.ceil(st.actual[q0]) and st.routes[q1, :3].tolist() == [0, 1, 3]
     assert st.censored[q1]
     # hops: a tie of two 2-hop routes, to the lowest ids
     (q,) = rec["hops"]
@@ -198,7 +297,12 @@ def test_hand_made_turn_away():
     summary = llt_jax.study_summary(st)["policies"]
     assert summary["let"]["breaks"] == 1 and summary["llt"]["breaks"] == 0
     assert summary["llt"]["connected_fraction"] == pytest.approx(1.0)
-    assert summary["let"]["mean_lifetime"] == pytest.approx(60.0)     # (q0 + q1) / 2
+    gap = math.ceil(st.actual[q0]) - st.actual[q0]     # "let" waits for the next tick
+    assert summary["let"]["mean_lifetime"] == pytest.approx((120.0 - gap) / 2)
+    assert summary["let"]["connected_fraction"] == pytest.approx(1.0 - gap / 120.0)
+    assert summary["let"]["outage_policy"] == pytest.approx(gap / 120.0)   # S-1-D stayed up
+    assert summary["let"]["outage_no_route"] == 0.0
+    assert summary["let"]["searches"] == 2 and summary["llt"]["searches"] == 1
     assert summary["let"]["breaks_per_flow_hour"] == pytest.approx(30.0)  # 1 per 2 min
 
 
@@ -226,7 +330,7 @@ def test_llt_equals_let_on_straight_flight():
 
 def test_reproducible_with_one_key(smooth):
     plan, li, studies = smooth
-    again = llt_jax.route_study(plan, R, 8, key=5, intervals=li)
+    again = llt_jax.route_study(plan, R, 8, key=5, intervals=li, policies=ALL)
     st = studies["on_break"]
     for name in ("policy", "flow", "time", "routes", "predicted", "actual", "flows"):
         np.testing.assert_array_equal(getattr(again, name), getattr(st, name))
@@ -249,6 +353,9 @@ def test_reproducible_with_one_key(smooth):
     (dict(hello_interval=math.nan), "hello_interval"),
     (dict(hello_interval=-1.0), "hello_interval"),
     (dict(hello_interval=0.0), "hello_interval"),
+    (dict(hello_interval=1e-6), "hello_interval: 1e-06 s gives 1.5e\\+08 Hello ticks"),
+    (dict(flows=200_000, key=1), "flows: 200000 flows exceed the limit"),
+    (dict(flows=np.zeros((200_000, 2), np.int64)), "flows: 200000 flows exceed"),
     (dict(t_start=50.0, t_end=50.0), "t_end"),
     (dict(t_start=60.0, t_end=20.0), "t_end"),
 ])
@@ -379,6 +486,12 @@ def test_forest_routes_equal_forest_route(smooth, weights):
     (["--range", "800", "--flows", "3"], "TRACE or --smooth-turn"),
     (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--policies", "x"], "policies"),
     (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--png", "a.jpg"], "--png"),
+    (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--records", "a.txt"],
+     "--records"),
+    (["--smooth-turn", "20", "--range", "800", "--flows", "3", "--hello", "1e-6",
+      "--duration", "900"], "--hello: 1e-06 s gives 9e+08 Hello ticks"),
+    (["--smooth-turn", "20", "--range", "800", "--flows", "2000000"],
+     "--flows: 2000000 flows exceed the limit"),
 ])
 def test_cli_study_usage_errors_come_before_jax(tmp_path, argv, words):
     from test_cli import subprocess_cli
@@ -386,6 +499,7 @@ def test_cli_study_usage_errors_come_before_jax(tmp_path, argv, words):
     r = subprocess_cli(["study"] + argv, tmp_path)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and words in lines[0] and lines[-1] == "NO-JAX", r.stderr
+    assert len(lines) == 2                       # one line, then the test's own marker
 
 
 def test_cli_study_on_a_trace(tmp_path, capsys):
@@ -438,3 +552,60 @@ def test_intervals_with_failed_pairs_or_other_uavs_are_refused(smooth):
     j[-1] = 24                                   # the plan has UAVs 0..23
     with pytest.raises(ValueError, match="intervals: UAV 24"):
         llt_jax.route_study(plan, R, 8, key=5, intervals=li._replace(j=j))
+
+
+def test_records_table_csv_and_json(smooth, tmp_path):
+    # the files hold every record field for field (CSV read back with the csv module,
+    # JSON with json), and the per-flow no-route time and searches
+    import csv
+    import json
+
+    from llt_jax.routing.study_records import RECORD_FIELDS, write_records
+
+    st = smooth[2]["on_change"]
+    write_records(st, tmp_path / "r.csv")
+    write_records(st, tmp_path / "r.json")
+    with open(tmp_path / "r.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    body = json.loads((tmp_path / "r.json").read_text())
+    assert list(rows[0]) == [name for name, _, _ in RECORD_FIELDS] == list(body["fields"])
+    assert len(rows) == len(body["records"]) == st.policy.size
+    for q, (row, rec) in enumerate(zip(rows, body["records"])):
+        route = st.routes[q, :st.hops[q] + 1].tolist()
+        assert row["route"] == "-".join(map(str, route)) and rec["route"] == route
+        assert row["policy"] == rec["policy"] == st.policy[q]
+        assert int(row["flow"]) == rec["flow"] == st.flow[q]
+        assert [int(row["source"]), int(row["destination"])] == st.flows[st.flow[q]].tolist()
+        for name in ("time", "actual", "used", "bound", "predicted"):
+            want = float(getattr(st, name)[q])
+            assert float(row[name]) == want or (math.isnan(want) and row[name] == "nan")
+            got = rec[name]
+            assert (got == want or (got is None and math.isnan(want))
+                    or (got == "inf" and want == math.inf))
+        for name in ("censored", "switched"):
+            assert int(row[name]) == int(rec[name]) == int(getattr(st, name)[q])
+        assert int(row["hops"]) == rec["hops"] == len(route) - 1
+    assert any(r["predicted"] == "inf" for r in body["records"])
+    assert any(r["predicted"] is None for r in body["records"])
+    for f, flow in enumerate(body["flows"]):
+        assert flow["no_route"] == st.no_route[f]
+        assert flow["searches"] == {p: int(st.searches[k, f]) for k, p in enumerate(st.policies)}
+    with pytest.raises(ValueError, match="r.txt: expected a records file"):
+        write_records(st, tmp_path / "r.txt")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["r.csv", "r.json"]   # no temp left
+
+
+def test_cli_study_records(tmp_path, capsys):
+    from llt_jax.cli import main
+    from llt_jax.routing.study_report import study_plan
+
+    out = tmp_path / "routes.csv"
+    assert main(["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
+                 "--duration", "60", "--seed", "4", "--policies", "hops,oracle",
+                 "--records", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    st = llt_jax.route_study(study_plan(4, 20, 60.0, 800.0), 800.0, 3, key=4,
+                             policies=("hops", "oracle"))
+    lines = out.read_text().splitlines()
+    assert len(lines) == 1 + st.policy.size
+    assert [x.split(",")[6] for x in lines[1:]] == [str(h) for h in st.hops]

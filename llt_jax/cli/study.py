@@ -4,36 +4,61 @@
 
     llt-jax study --smooth-turn 300 --range 800 --flows 100 --duration 3600
     llt-jax study scenario.movements.gz --range 250 --flows 50 --json --out study.json
+    llt-jax study --smooth-turn 100 --range 800 --flows 30 --records routes.csv
 
 Runs :func:`llt_jax.route_study` (policies llt, let, hops, oracle by default) on a
 mobility trace or on the study's smooth-turn swarm
 (:func:`llt_jax.routing.study_report.study_plan`) and prints the per-policy summary
 table, or with ``--json`` the :func:`llt_jax.study_summary` object (NaN as ``null``).
-``--png`` draws the lifetime CDF and predicted-vs-actual figure. Outputs are written
-atomically.
+``--png`` draws the lifetime CDF and predicted-vs-actual figure; ``--records`` writes
+every route used as a table (:mod:`llt_jax.routing.study_records`, CSV or JSON).
+Outputs are written atomically.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import time
 
 from .common import add_precision, at_least, emit, output_path, positive, setup_jax
 
-__all__ = ["add_parser", "run", "summary_json"]
+__all__ = ["add_parser", "run", "summary_json", "METRICS_HELP"]
+
+#: What the summary's columns mean (the --help epilog).
+METRICS_HELP = """\
+policies: llt / let = max-min on LLT / straight-line predictions from the latest Hello;
+  hops = fewest hops; oracle = perfect knowledge at the same decision instants (Hello
+  ticks): the route reaching farthest, a bound (no policy taking a live route whenever
+  one exists at its ticks breaks less); oracle_instant = perfect knowledge reconnecting
+  at any instant (what the Hello delay costs; not a bound).
+metrics, per policy:
+  route lifetime distribution: mean / median / p10 / p90 actual lifetime, s (a route up
+    at the window end counts with its censored lifetime);
+  breaks/flow-h: routes broken per hour of flow time; breaks/conn-h: per hour with a
+    route in use;
+  connected: share of flow time with a route in use; outage in two parts: no-route
+    (no route existed at all) and policy (a route existed but the policy had none);
+  searches/flow-h: route searches (decisions without a route in use: a control-overhead
+    proxy); switches: routes replaced before they broke (--reroute on_change);
+  paired: mean actual / bound over the routes used, the bound being the oracle's route
+    lifetime at the same decision instant (1 for the oracle);
+  mean / median err: |predicted - actual| over routes that broke; hops: mean hops."""
 
 
 
 def add_parser(subparsers):
     """Add the ``study`` subcommand; returns its parser."""
-    from ..routing.study_options import POLICIES, REROUTE
+    from ..routing.study_options import KNOWN_POLICIES, POLICIES, REROUTE
 
     q = subparsers.add_parser("study", help="route maintenance: how long routes last under "
                                             "llt / let / hops / oracle routing",
                               description="Replay a trace or a smooth-turn swarm with flows "
                                           "and compare routing policies against the exact "
-                                          "link timeline.")
+                                          "link timeline.",
+                              epilog=METRICS_HELP,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("trace", nargs="?", default=None,
                    help="mobility trace (BonnMotion, ns-2 or CSV); or use --smooth-turn")
     q.add_argument("--smooth-turn", type=at_least(1), default=None, metavar="N",
@@ -47,13 +72,17 @@ def add_parser(subparsers):
     q.add_argument("--seed", type=int, default=0, help="random seed (swarm and flows)")
     q.add_argument("--hello", type=positive, default=1.0, help="Hello interval, s")
     q.add_argument("--policies", default=",".join(POLICIES),
-                   help=f"comma-separated, some of {','.join(POLICIES)}")
+                   help=f"comma-separated, some of {','.join(KNOWN_POLICIES)} (default "
+                        f"{','.join(POLICIES)})")
     q.add_argument("--reroute", choices=REROUTE, default="on_break")
     q.add_argument("--format", choices=("bonnmotion", "ns2", "csv"), default=None,
                    help="trace format (default: from the file name)")
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
     q.add_argument("--out", default=None, help="write the table / JSON to this file")
     q.add_argument("--png", default=None, help="also draw the figure to this PNG")
+    q.add_argument("--records", default=None, metavar="FILE.csv|FILE.json",
+                   help="also write every route used (one row per route: policy, flow, "
+                        "time, route, predicted, actual, censored, used, switched, bound)")
     add_precision(q)
     q.set_defaults(func=run)
     return q
@@ -86,6 +115,21 @@ def _checked(args):
         args.png = output_path(args.png, "--png", (".png",))
     if args.out is not None:
         args.out = output_path(args.out, "--out", (".json", ".txt"))
+    if args.records is not None:
+        from ..routing.study_records import RECORD_SUFFIXES
+
+        args.records = output_path(args.records, "--records", RECORD_SUFFIXES)
+    from ..routing.study_options import check_flow_count, check_ticks
+
+    try:
+        check_flow_count(args.flows)
+    except ValueError as e:
+        raise ValueError(f"--{e}") from None
+    if args.trace is None or args.duration is not None:
+        try:
+            check_ticks(args.hello, args.duration or 3600.0)
+        except ValueError as e:
+            raise ValueError(f"--hello: {str(e).partition(': ')[2]}") from None
     return policies
 
 
@@ -121,6 +165,10 @@ def run(args) -> int:
     if args.png is not None:
         plot_study(study, args.png)
         print(f"wrote {args.png}")
+    if args.records is not None:
+        from ..routing.study_records import write_records
+
+        print(f"wrote {write_records(study, args.records)}")
     if not args.json:
         print(f"{len(study.policy)} routes in {time.perf_counter() - begin:.1f} s")
     return 0

@@ -19,12 +19,26 @@ believed gone.
 * ``"let"``: E = t_k + the straight-line link expiration time (Su, Lee and Gerla, 3-D
   vectors: :mod:`llt_jax.routing.let`); max-min as above.
 * ``"hops"``: fewest hops over the known links; it predicts nothing (predicted NaN).
-* ``"oracle"``: the links truly up at t (no Hello lag) weighed by their true residual
-  lifetimes; its prediction is its actual lifetime. A bound no protocol reaches. (One
-  forest per Hello window serves it too: every link up at some instant of the window,
-  weighed by its down time, is a superset of the truth at t; when the route it gives
-  is truly up at t with the same value it is the truth's route, else the forest of the
-  links up at t is built.)
+* ``"oracle"``: perfect knowledge at the same decision instants as the Hello policies:
+  at a Hello tick it takes the route that reaches farthest, the max-min over the links
+  truly up then weighed by their true residual lifetimes (its prediction is its actual
+  lifetime). It is the bound: a route alive at t is alive at every later instant until
+  it breaks, so within a connected period the farthest reach never decreases, and by
+  induction the oracle's k-th break comes no earlier than the k-th break of any policy
+  that takes a live route whenever one exists at its decision ticks (interval cover: no
+  such policy breaks less); at every decision instant no route outlives the oracle's
+  choice then (``RouteStudy.bound``, the paired metric). A policy can break less only
+  by idling while a route exists, which the outage split shows (``study_summary``).
+  With ``reroute="on_change"`` the oracle re-decides at every trajectory change of any
+  UAV (a superset of every policy's switch instants, so the bound still holds),
+  switching when a route reaches farther than its own.
+* ``"oracle_instant"`` (on request, not a bound): perfect knowledge reconnecting at any
+  instant, at the break itself or at the first instant a route exists (exact, from the
+  flow's connected periods); it measures what the Hello delay costs. (One forest per
+  Hello window serves it: every link up at some instant of the window, weighed by its
+  down time, is a superset of the truth at t; when the route it gives is truly up at t
+  with the same value it is the truth's route, else the forest of the links up at t is
+  built.)
 
 Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
 fewest hops among those routes, ties to the lowest node ids). Subtracting the same t
@@ -33,18 +47,21 @@ every decision in that Hello interval.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 
-* it picks a route at t_start and whenever the route in use breaks (the first true
-  link-down on it, exact from the intervals);
-* a picked route with a link already truly down (it broke after the last Hello) is
-  used and breaks at once: actual lifetime 0, counted as a break; the flow then waits
-  for the next Hello tick;
-* a Hello policy whose knowledge gives, right after a break, the very route that just
-  broke (nothing it knows has changed) waits for the next tick without a new record;
-* while a Hello policy knows no route (or believes every route expired) the flow is
-  down until the next tick; while no route truly exists the oracle waits for the first
-  link coming up that connects source and destination (found exactly: link-up instants
-  tried in order, a Hello window whose links taken together do not connect skipped);
+* it picks a route at t_start and, after the route in use breaks (the first true
+  link-down on it, exact from the intervals), at the first Hello tick at or after the
+  break: the policies decide at Hello ticks, with the knowledge of that tick (the
+  instant oracle excepted);
+* a link known at a tick is truly up then, so a route picked at a tick is alive; a
+  route picked at a trajectory change (``"on_change"``) may hold a link that went down
+  since the tick: it is used and breaks at once (actual lifetime 0, counted as a
+  break), and the flow waits for the next tick;
+* while a policy knows no route (or believes every route expired) the flow is down
+  until the next tick;
 * a route still up at t_end is censored there.
+
+**Connectivity** (:func:`llt_jax.routing.study_views.flow_connectivity`): when each
+flow's source and destination are truly connected, exact at every link event; it
+gives each flow's no-route time and the instant oracle's reconnection instants.
 
 **reroute="on_change"**: every UAV also announces its state at each trajectory change
 (a triggered Hello, its neighbours answering), so a link's prediction is the one made
@@ -54,12 +71,20 @@ the route's predicted lifetime and the best available one, and switches when the
 in use is predicted to live shorter. ``"hops"`` has no lifetimes and never switches;
 the oracle compares true residual lifetimes.
 
-**Records** (:class:`RouteStudy`): one per route used, with the selection time, the
-route, the predicted and the actual lifetime (first true break, censored at t_end), how
-long it was used (shorter only after an ``"on_change"`` switch) and its hops.
-:func:`study_summary` gives per policy: route breaks per flow-hour, mean and median
-actual route lifetime, mean |predicted - actual|, the fraction of time connected, mean
-hops.
+**Records** (:class:`RouteStudy`, as a table: :mod:`llt_jax.routing.study_records`):
+one per route used, with the selection time, the route, the predicted and the actual
+lifetime (first true break, censored at t_end), how long it was used (shorter only
+after an ``"on_change"`` switch), its hops and the paired bound (the oracle's route
+lifetime at that instant); per policy and flow the route searches; per flow the time
+no route existed.
+
+**Metrics** (:func:`study_summary`, per policy): the route lifetime distribution (mean,
+median, 10th and 90th percentiles); breaks per flow-hour and per connected flow-hour
+(per hour with a route in use); the connected fraction and the outage in two parts (no
+route existed / a route existed but the policy had none); route searches per flow-hour
+(a control-overhead proxy: each would be a route discovery) and switches; the paired
+metric (mean actual / bound and mean bound - actual over the records, 1 and 0 for the
+oracle); prediction errors; hops.
 """
 
 from __future__ import annotations
@@ -73,12 +98,12 @@ from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from ..status import SolveError, Status
 from . import study_views as views
-from .forest import forest_route, route_forest, route_lifetime_between
-from .study_options import (POLICIES, REROUTE, check_flows, check_policies, check_reroute,
-                            positive_number)
+from .forest import forest_route, route_forest
+from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
+                            check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
 
-__all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "REROUTE",
+__all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "KNOWN_POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
 
 #: Hello ticks whose known links are predicted together (one batch of LLT solves).
@@ -107,6 +132,14 @@ class RouteStudy(NamedTuple):
       censored: (R,) bool, the route was still up at t_end.
       used: (R,) s, how long the flow used it (= actual unless ``switched``).
       switched: (R,) bool, replaced before it broke (``reroute="on_change"``).
+      bound: (R,) s, the paired bound: the true max-min residual route lifetime at the
+        record's ``time`` (the oracle's choice had it decided then; censored at t_end).
+        ``actual <= bound`` always; the oracle's own records have ``actual == bound``.
+      searches: (P, F) int64, route searches of each policy and flow: the decisions made
+        without a route in use (t_start, each Hello tick until one is found, right after
+        a switch; the instant oracle's at breaks and reconnections).
+      no_route: (F,) s, the time no route truly existed for each flow (the same for
+        every policy).
       flows: (F, 2) int64 (source, destination) rows.
       policies: the policies, in order.
       t_start, t_end, hello_interval: s. reroute: the rule. n_uavs: N.
@@ -122,6 +155,9 @@ class RouteStudy(NamedTuple):
     censored: np.ndarray
     used: np.ndarray
     switched: np.ndarray
+    bound: np.ndarray
+    searches: np.ndarray
+    no_route: np.ndarray
     flows: np.ndarray
     policies: tuple
     t_start: float
@@ -147,6 +183,7 @@ class _Sim(NamedTuple):
     change_t: np.ndarray      # every trajectory change in the window, sorted, s
     change_u: np.ndarray      # ... and its UAV
     changes: list             # per UAV, its sorted change times
+    conn: views.Connectivity  # when each flow is truly connected
 
 
 class _Tick:
@@ -187,7 +224,7 @@ class _Tick:
     def announcements(self, sim: _Sim, policy: str, t: float):
         """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
         uses (none unless on_change; "hops" uses no predictions)."""
-        if not sim.on_change or policy in ("hops", "oracle"):
+        if not sim.on_change or policy in ("hops", "oracle", "oracle_instant"):
             return 0, 0
         lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
         return int(lo), int(hi)
@@ -219,6 +256,8 @@ class _Tick:
 
     def route(self, sim: _Sim, policy: str, f: int, t: float):
         """(route, forest value) of flow f deciding at t (from the cache when there)."""
+        if policy == "oracle" and t != self.t:      # a trajectory change (on_change)
+            return forest_route(self.forest(sim, policy, t)[0], *(int(x) for x in sim.flows[f]))
         key = (policy, self.announcements(sim, policy, t)[1], f)
         if key not in self.cache:
             forest, _ = self.forest(sim, policy, t)
@@ -227,17 +266,27 @@ class _Tick:
 
     def forest(self, sim: _Sim, policy: str, t: float):
         """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
-        alive at t iff its forest value exceeds t - t_k. The oracle's: every link truly
-        up at some instant of the Hello window, weighed by its absolute down time (a
-        pair's latest interval), a superset of the truth at any t in the window."""
+        alive at t iff its forest value exceeds t - t_k. The oracle's at the tick: the
+        links up then (the ones known), weighed by their true residual lifetimes (at a
+        trajectory change t, ``reroute="on_change"``: the links up at t). The instant
+        oracle's: every link truly up at some instant of the Hello window, weighed by its
+        absolute down time (a pair's latest interval), a superset of the truth at any t
+        in the window."""
         if policy == "oracle":
-            if "oracle" not in self.forests:
+            if ("oracle", t) not in self.forests:
+                self.forests["oracle", t] = (
+                    route_forest(np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]],
+                                 sim.truth.down[self.iv] - t, sim.truth.n)
+                    if t == self.t else _up_forest(sim, t), None)
+            return self.forests["oracle", t]
+        if policy == "oracle_instant":
+            if policy not in self.forests:
                 tr = sim.truth
                 idx = np.flatnonzero((tr.up < self.next) & (tr.down > self.t))[::-1]
                 idx = idx[np.unique(tr.key[idx], return_index=True)[1]]
-                self.forests["oracle"] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
-                                                       tr.down[idx], tr.n), None)
-            return self.forests["oracle"]
+                self.forests[policy] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
+                                                     tr.down[idx], tr.n), None)
+            return self.forests[policy]
         lo, hi = self.announcements(sim, policy, t)
         key = 0 if hi == lo else hi      # the tick's own predictions until an announcement
         if (policy, key) not in self.forests:   # re-predicting costs an engine solve
@@ -264,73 +313,22 @@ def _up_forest(sim: _Sim, t: float):
     return route_forest(np.c_[tr.i[m], tr.j[m]], tr.down[m] - t, tr.n)
 
 
-def _connected(sim: _Sim, mask, s: int, d: int) -> bool:
-    """Whether the links of the intervals in ``mask`` connect s and d."""
-    n = sim.truth.n
-    key = np.unique(sim.truth.key[mask])        # a pair may have several intervals
-    f = route_forest(np.c_[key // n, key % n], np.ones(key.size), n)
-    return route_lifetime_between(f, s, d) > 0
-
-
-def _earliest_route(sim: _Sim, s: int, d: int, a: float, b: float):
-    """The earliest instant in [a, b) at which s and d may be connected, and whether it
-    is certain: the links up at some instant of the window, weighed by the rank of how
-    early they are up (max(up, a), exact integer ranks); the max-min route's latest
-    link-up tau is the earliest instant any route can exist; certain when every link of
-    that route is still up at tau. None when the window's links never connect s and d."""
-    tr = sim.truth
-    n = tr.n
-    idx = np.flatnonzero((tr.up < b) & (tr.down > a))
-    _, first = np.unique(tr.key[idx], return_index=True)  # the earliest interval per pair
-    idx = idx[first]
-    early = np.maximum(tr.up[idx], a)
-    rank = np.unique(early, return_inverse=True)[1]
-    forest = route_forest(np.c_[tr.i[idx], tr.j[idx]], rank.max(initial=0) + 1.0 - rank, n)
-    route, value = forest_route(forest, s, d)
-    if not value > 0:
-        return None
-    lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
-    on = idx[np.searchsorted(tr.key[idx], lo * n + hi)]
-    tau = float(np.maximum(tr.up[on], a).max())
-    return tau, bool(np.all(tr.down[on] > tau))
-
-
-def _next_connect(sim: _Sim, s: int, d: int, t: float) -> float:
-    """First time after t at which the links truly up connect s and d (t_end if none).
-
-    Connectivity only begins at a link-up instant. Per Hello window: the earliest
-    possible instant (:func:`_earliest_route`); when not certain (a link of that route
-    went down first), the window's link-up instants are tried in order."""
-    tr, ticks = sim.truth, sim.ticks
-    k = int(views.tick_of(ticks, t))
-    a = t
-    while a < tr.t_end:
-        b = float(ticks[k + 1]) if k + 1 < ticks.size else tr.t_end
-        found = _earliest_route(sim, s, d, a, b)
-        if found is not None and found[1]:
-            return found[0]
-        if found is not None:
-            ups = tr.up[(tr.up >= found[0]) & (tr.up > t) & (tr.up < b)]
-            for tau in np.unique(ups):
-                if _connected(sim, (tr.up <= tau) & (tr.down > tau), s, d):
-                    return float(tau)
-        a, k = b, k + 1
-    return tr.t_end
-
-
 def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
     """The policy's route for flow f at t: (route, predicted lifetime) or (None, retry
     time): max-min on what it knows (module doc)."""
     s, d = (int(x) for x in sim.flows[f])
-    if policy == "oracle":
+    if policy == "oracle_instant":
         # the max-min route on the window's superset is the truth's when it is up at t
         # with that value (fewest hops and ids too: the truth's candidates are a subset)
         route, b = tick.route(sim, policy, f, t)
         life = tick.life(sim, policy, f, route, t) if b > t else 0.0
         if b > t and life != b - t:
             route, life = forest_route(_up_forest(sim, t), s, d)
-        return (route, life) if life > 0 else (None, _next_connect(sim, s, d, t))
+        return ((route, life) if life > 0
+                else (None, views.next_connected(sim.conn, f, t, sim.truth.t_end)))
     route, b = tick.route(sim, policy, f, t)
+    if policy == "oracle":           # the forest of the links up at t: b is the truth
+        return (route, b) if b > 0 else (None, tick.next)
     if policy == "hops":
         return (route, math.nan) if b > 0 else (None, tick.next)
     b -= t - tick.t
@@ -338,8 +336,8 @@ def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
 
 
 def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
-    """Predicted residual lifetime at t of the route in use (oracle: the true one)."""
-    if policy == "oracle":
+    """Predicted residual lifetime at t of the route in use (oracles: the true one)."""
+    if policy in ("oracle", "oracle_instant"):
         return flow.death - t
     _, e = tick.forest(sim, policy, t)
     rows = tick.rows(sim, flow.route)
@@ -349,31 +347,44 @@ def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float
 class _Flow:
     """Simulation state of one flow under one policy: with ``route`` None it decides at
     ``t``; otherwise the route in use was last evaluated at ``t`` and breaks at
-    ``death``."""
+    ``death``. ``searches``: decisions made without a route in use."""
 
-    __slots__ = ("t", "route", "death", "prev", "row")
+    __slots__ = ("t", "route", "death", "row", "searches")
 
     def __init__(self, t):
-        self.t, self.route, self.death, self.prev, self.row = t, None, math.inf, None, -1
+        self.t, self.route, self.death, self.row, self.searches = t, None, math.inf, -1, 0
 
 
-def _next_change(sim: _Sim, route, t: float) -> float:
+def _next_change(sim: _Sim, policy: str, route, t: float) -> float:
+    """The next trajectory change after t that the policy re-evaluates at: of a UAV on its
+    route; the oracles, any UAV's (their bound covers every decision instant)."""
+    if policy in ("oracle", "oracle_instant"):
+        k = int(np.searchsorted(sim.change_t, t, side="right"))
+        return float(sim.change_t[k]) if k < sim.change_t.size else math.inf
     times = [c[np.searchsorted(c, t, side="right")] for c in (sim.changes[u] for u in route)
              if c.size and c[-1] > t]
     return min(times, default=math.inf)
+
+
+def _tick_at_or_after(sim: _Sim, t: float) -> float:
+    """The first Hello tick at or after t (t_end when none is left)."""
+    k = int(np.searchsorted(sim.ticks, t, side="left"))
+    return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
 
 
 def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list):
     """Run flow f under a policy through the Hello window of ``tick`` (module doc)."""
     t_end = sim.truth.t_end
     switching = sim.on_change and policy != "hops"
+    instant = policy == "oracle_instant"
     while True:
         if fl.route is None:
             if fl.t >= tick.next:
                 return
+            fl.searches += 1
             route, predicted = _best(sim, tick, policy, f, fl.t)
-            if route is None or (fl.prev is not None and np.array_equal(route, fl.prev)):
-                fl.t, fl.prev = (predicted if route is None else tick.next), None
+            if route is None:
+                fl.t = predicted                    # the retry time
                 continue
             life = tick.life(sim, policy, f, route, fl.t)
             censored = life > 0 and fl.t + life >= t_end
@@ -382,13 +393,14 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             if life > 0:
                 fl.route, fl.death, fl.row = route, fl.t + life, len(rows) - 1
             else:                                   # dead on arrival: wait for news
-                fl.t, fl.prev = tick.next, None
+                fl.t = tick.next
             continue
-        change = _next_change(sim, fl.route, fl.t) if switching else math.inf
+        change = _next_change(sim, policy, fl.route, fl.t) if switching else math.inf
         if min(fl.death, change) >= tick.next:
             return
         if fl.death <= change:                      # the route breaks
-            fl.t, fl.prev, fl.route = fl.death, fl.route, None
+            fl.t = fl.death if instant else _tick_at_or_after(sim, fl.death)
+            fl.route = None
             continue
         fl.t = change
         other, best = _best(sim, tick, policy, f, change)
@@ -396,11 +408,13 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             # switch: decide again at once
             rec = rows[fl.row]
             rec[6], rec[7] = change - rec[1], True
-            fl.route, fl.prev = None, None
+            fl.route = None
 
 
-def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n) -> RouteStudy:
-    """RouteStudy from the record rows of each policy (sorted by flow, then time)."""
+def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
+              searches, no_route) -> RouteStudy:
+    """RouteStudy from the record rows of each policy (sorted by flow, then time), with
+    the paired bound of every record (the true max-min at its instant)."""
     allrows = [(p, r) for p in policies for r in sorted(rows[p], key=lambda r: (r[0], r[1]))]
     width = max([len(r[2]) for _, r in allrows], default=1)
     routes = np.full((len(allrows), width), -1, np.int32)
@@ -410,10 +424,14 @@ def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n) ->
     def col(c, dtype):
         return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
 
-    return RouteStudy(np.asarray([p for p, _ in allrows], "<U6"), col(0, np.int64),
-                      col(1, np.float64), routes,
+    flow, time = col(0, np.int64), col(1, np.float64)
+    bound = np.minimum(views.max_min_at(truth, flows[flow, 0], flows[flow, 1], time),
+                       t_end - time)
+    return RouteStudy(np.asarray([p for p, _ in allrows], f"<U{max(map(len, policies))}"),
+                      flow, time, routes,
                       (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
                       col(4, np.float64), col(5, bool), col(6, np.float64), col(7, bool),
+                      bound, searches, np.asarray(no_route, np.float64),
                       flows, tuple(policies), t_start, t_end, hello, reroute, n)
 
 
@@ -472,6 +490,15 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     flows = check_flows(flows, n, key)
     # the precision of the plan, as link_intervals uses, so truth and predictions agree
     ranges = np.asarray(uav_ranges(comm_range, n, np.asarray(plan.start).dtype), np.float64)
+    # the window as link_intervals takes it, to refuse an unbounded tick count first
+    t_lo = float(np.min(np.asarray(plan.start)[:, 0])) if t_start is None else t_start
+    t_hi = float(plan.end) if t_end is None else t_end
+    try:
+        span = float(t_hi) - float(t_lo)
+    except (TypeError, ValueError):
+        span = math.nan               # link_intervals names the bad window argument
+    if span > 0:
+        check_ticks(hello, span)
     if intervals is None:
         intervals = link_intervals(plan, comm_range, t_start, t_end, tol=tol)
     elif (t_start is not None and float(t_start) != intervals.t_start) or (
@@ -489,8 +516,9 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                                                               minlength=len(Status)))
     t_s, t_e = float(intervals.t_start), float(intervals.t_end)
     ticks = views.hello_ticks(t_s, t_e, hello)
-    sim = _Sim(plan, views.prepare_truth(intervals, n, ticks), ranges, ticks, flows,
-               reroute == "on_change", horizon, float(tol), *_change_times(plan, t_s, t_e))
+    truth = views.prepare_truth(intervals, n, ticks)
+    sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
+               *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
     rows = {p: [] for p in policies}
     state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
@@ -501,15 +529,19 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
         for k in range(k0, k1):
             tick = _Tick(sim, links, k)
             for p in policies:
-                # flows deciding in this window: now, or when their route breaks
+                # flows deciding in this window: the tick policies at the tick, the
+                # instant oracle also when a route breaks in the window
+                due = (tick.next if p == "oracle_instant" else math.nextafter(tick.t, math.inf))
                 waiting = [(f, fl.t if fl.route is None else fl.death)
                            for f, fl in enumerate(state[p])
-                           if (fl.t if fl.route is None else fl.death) < tick.next]
+                           if (fl.t if fl.route is None else fl.death) < due]
                 if waiting:
                     tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])
-    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n)
+    searches = np.array([[fl.searches for fl in state[p]] for p in policies], np.int64)
+    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
+                     sim.conn.no_route)
 
 
 # --------------------------------------------------------------------------- summary
@@ -521,41 +553,72 @@ def _stat(fn, x) -> float:
 def study_summary(study: RouteStudy) -> dict:
     """Per-policy summary of a :class:`RouteStudy`, JSON-ready (NaN for an empty mean).
 
-    For each policy: ``routes`` (records), ``breaks`` (routes that broke while in use,
-    dead-on-arrival ones included) and ``breaks_per_flow_hour``; ``dead_on_arrival``
-    (a link already down when picked); ``switches`` (``"on_change"``); ``mean_lifetime``
-    and ``median_lifetime``, s, of the actual lifetimes of all routes used (a route alive
-    at t_end counts with its censored lifetime, a lower bound); ``mean_abs_error`` and
-    ``median_abs_error``, s, of |predicted - actual| over routes with a finite
-    prediction that were not censored (NaN for "hops"; the mean is dominated by the few
-    routes predicted to outlive a trajectory change by far); ``unbounded_predictions``
-    (predicted +inf);
-    ``connected_fraction``, the share of flow time with a route in use; ``mean_hops``.
+    For each policy (F flows over a window of T s; flow time F T):
+
+    * ``routes``: records (routes used); ``breaks``: routes that broke while in use
+      (dead-on-arrival ones included; not censored, not switched);
+      ``breaks_per_flow_hour``: breaks per hour of flow time (F T);
+      ``breaks_per_connected_flow_hour``: breaks per hour of time with a route in use
+      (route quality, apart from how long the policy was connected);
+    * route lifetime distribution, s, of the actual lifetimes of all routes used (a
+      route alive at t_end counts with its censored lifetime, a lower bound):
+      ``mean_lifetime``, ``median_lifetime``, ``p10_lifetime``, ``p90_lifetime``;
+    * ``connected_fraction``: share of flow time with a route in use; the rest is
+      outage in two parts, ``outage_no_route`` (no route truly existed: the same for
+      every policy) and ``outage_policy`` (a route existed but the policy had none:
+      waiting for the next Hello tick, or believing every known route expired); the
+      three add up to 1;
+    * ``searches`` and ``searches_per_flow_hour``: route searches (decisions made
+      without a route in use: a control-overhead proxy, each would be a route
+      discovery); ``switches``: routes replaced before they broke (``"on_change"``);
+    * paired metric: ``paired_ratio``, the mean over records of actual / bound, and
+      ``paired_shortfall``, s, the mean of bound - actual, where the bound is the
+      oracle's route lifetime at the same decision instant (``RouteStudy.bound``;
+      records with no route at all then are left out): 1 and 0 for the oracle;
+    * ``dead_on_arrival`` (a link already down when picked); ``mean_abs_error`` and
+      ``median_abs_error``, s, of |predicted - actual| over routes with a finite
+      prediction that were not censored (NaN for "hops"; the mean is dominated by the few
+      routes predicted to outlive a trajectory change by far); ``unbounded_predictions``
+      (predicted +inf); ``mean_hops``.
+
     Also ``flows``, ``flow_hours``, the window and the options.
     """
     duration = study.t_end - study.t_start
     f = len(study.flows)
     flow_hours = f * duration / 3600.0
+    no_route = float(np.sum(study.no_route)) / (f * duration)
     out = {"flows": f, "flow_hours": flow_hours, "t_start": study.t_start,
            "t_end": study.t_end, "hello_interval": study.hello_interval,
            "reroute": study.reroute, "n_uavs": study.n_uavs, "policies": {}}
-    for p in study.policies:
+    for q, p in enumerate(study.policies):
         m = study.policy == p
         actual, pred = study.actual[m], study.predicted[m]
-        cens, sw = study.censored[m], study.switched[m]
+        cens, sw, bound = study.censored[m], study.switched[m], study.bound[m]
         breaks = int(np.count_nonzero(~cens & ~sw))
         finite = np.isfinite(pred) & ~cens
+        connected = float(study.used[m].sum() / (f * duration))
+        paired = bound > 0
+        searches = int(study.searches[q].sum())
         out["policies"][p] = {
             "routes": int(m.sum()), "breaks": breaks,
             "breaks_per_flow_hour": breaks / flow_hours,
-            "dead_on_arrival": int(np.count_nonzero(actual == 0)),
-            "switches": int(np.count_nonzero(sw)),
+            "breaks_per_connected_flow_hour": (breaks / (flow_hours * connected)
+                                               if connected > 0 else math.nan),
             "mean_lifetime": _stat(np.mean, actual),
             "median_lifetime": _stat(np.median, actual),
+            "p10_lifetime": _stat(lambda x: np.quantile(x, 0.1), actual),
+            "p90_lifetime": _stat(lambda x: np.quantile(x, 0.9), actual),
+            "connected_fraction": connected,
+            "outage_no_route": no_route,
+            "outage_policy": max(1.0 - connected - no_route, 0.0),
+            "searches": searches, "searches_per_flow_hour": searches / flow_hours,
+            "switches": int(np.count_nonzero(sw)),
+            "paired_ratio": _stat(np.mean, actual[paired] / bound[paired]),
+            "paired_shortfall": _stat(np.mean, bound[paired] - actual[paired]),
+            "dead_on_arrival": int(np.count_nonzero(actual == 0)),
             "mean_abs_error": _stat(np.mean, np.abs(pred[finite] - actual[finite])),
             "median_abs_error": _stat(np.median, np.abs(pred[finite] - actual[finite])),
             "unbounded_predictions": int(np.count_nonzero(np.isinf(pred))),
-            "connected_fraction": float(study.used[m].sum() / (f * duration)),
             "mean_hops": _stat(np.mean, study.hops[m].astype(float)),
         }
     return out

@@ -41,10 +41,12 @@ from ..ground_truth import solve_states
 from ..motion import advance_swarm
 from ..plans import Plan, states_at, take_segments
 from ..swarm import Swarm
+from .forest import route_forest, route_lifetime_between
 from .let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
-           "predict_at", "route_truths", "route_truth", "STATE_CALL"]
+           "predict_at", "route_truths", "route_truth", "STATE_CALL", "Connectivity",
+           "flow_connectivity", "next_connected", "max_min_at"]
 
 STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
 
@@ -261,3 +263,96 @@ def route_truths(truth: Truth, routes, t) -> np.ndarray:
 def route_truth(truth: Truth, route: np.ndarray, t: float) -> float:
     """:func:`route_truths` of one route at one time, s."""
     return float(route_truths(truth, [route], [t])[0])
+
+
+# --------------------------------------------------------------------------- connectivity
+
+class Connectivity(NamedTuple):
+    """When each flow's source and destination are truly connected (a route of links up
+    exists), exact at every link event.
+
+    Attributes:
+      start, end: (C,) s, the connected periods [start, end), flow by flow in time order
+        (consecutive periods of one flow are separated by a disconnected stretch);
+      offset: (F + 1,) the periods of flow f are rows offset[f]:offset[f + 1];
+      no_route: (F,) s, the time in the window with no route at all.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    offset: np.ndarray
+    no_route: np.ndarray
+
+
+def _up_at(truth: Truth, t: float) -> np.ndarray:
+    """Rows of the intervals up at t (up <= t < down)."""
+    return np.flatnonzero((truth.up <= t) & (truth.down > t))
+
+
+def flow_connectivity(truth: Truth, flows: np.ndarray) -> Connectivity:
+    """The connected periods of every flow (:class:`Connectivity`).
+
+    Connectivity changes only at an instant where a link event merges or splits
+    components (:func:`llt_jax.connectivity.component_events`, removals first at an
+    instant); at the window start and at each such instant the components of the links
+    up then are recomputed (one forest of unit weights, all flows queried at once)."""
+    from ..connectivity import MERGE, SPLIT, component_events
+
+    t_s, t_e, m = truth.t_start, truth.t_end, truth.up.size
+    t = np.r_[truth.up, truth.down]
+    insert = np.r_[np.ones(m, bool), np.zeros(m, bool)]
+    order = np.lexsort((insert, t))
+    ev = component_events(truth.n, insert[order], np.tile(truth.i, 2)[order],
+                          np.tile(truth.j, 2)[order])
+    moved = t[order][(ev.change == MERGE) | (ev.change == SPLIT)]
+    instants = np.unique(np.r_[t_s, moved[(moved > t_s) & (moved < t_e)]])
+    src, dst = flows[:, 0], flows[:, 1]
+    prev = np.zeros(len(flows), bool)
+    flips_f, flips_t = [], []                 # (flow, instant) where connectivity flips
+    for x in instants:
+        up = _up_at(truth, x)
+        on = np.zeros(len(flows), bool)
+        if up.size:
+            forest = route_forest(np.c_[truth.i[up], truth.j[up]], np.ones(up.size), truth.n)
+            on = np.asarray(route_lifetime_between(forest, src, dst)).reshape(-1) > 0
+        flip = np.flatnonzero(on != prev)
+        flips_f.append(flip)
+        flips_t.append(np.full(flip.size, x))
+        prev = on
+    last = np.flatnonzero(prev)                # still connected at t_end: close there
+    f = np.concatenate(flips_f + [last]).astype(np.int64)
+    t = np.concatenate(flips_t + [np.full(last.size, t_e)])
+    order = np.lexsort((t, f))
+    f, t = f[order], t[order]                  # per flow: rise, fall, rise, fall, ...
+    start, end = t[0::2], t[1::2]
+    counts = np.bincount(f[0::2], minlength=len(flows))
+    offset = np.r_[0, np.cumsum(counts)].astype(np.int64)
+    connected = np.bincount(f[0::2], weights=end - start, minlength=len(flows))
+    return Connectivity(start, end, offset, (t_e - t_s) - connected)
+
+
+def next_connected(conn: Connectivity, f: int, t: float, t_end: float) -> float:
+    """The first instant >= t at which flow f is connected (t_end when never again)."""
+    lo, hi = conn.offset[f], conn.offset[f + 1]
+    k = lo + int(np.searchsorted(conn.end[lo:hi], t, side="right"))
+    if k >= hi:
+        return t_end
+    return max(float(conn.start[k]), t)
+
+
+def max_min_at(truth: Truth, src, dst, t) -> np.ndarray:
+    """The true max-min residual route lifetime from src to dst at t, s, over the links up
+    at t (0 when none connects them; +inf never: lifetimes end at t_end at the latest).
+    One forest per distinct t; ``src``, ``dst``, ``t``: (Q,)."""
+    src, dst = np.asarray(src, np.int64), np.asarray(dst, np.int64)
+    t = np.asarray(t, np.float64)
+    out = np.zeros(t.shape)
+    times, inverse = np.unique(t, return_inverse=True)
+    for q, x in enumerate(times):
+        up = _up_at(truth, x)
+        if not up.size:
+            continue
+        rows = np.flatnonzero(inverse == q)
+        forest = route_forest(np.c_[truth.i[up], truth.j[up]], truth.down[up] - x, truth.n)
+        out[rows] = np.asarray(route_lifetime_between(forest, src[rows], dst[rows])).reshape(-1)
+    return out
