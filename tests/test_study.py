@@ -609,3 +609,67 @@ def test_cli_study_records(tmp_path, capsys):
     lines = out.read_text().splitlines()
     assert len(lines) == 1 + st.policy.size
     assert [x.split(",")[6] for x in lines[1:]] == [str(h) for h in st.hops]
+
+
+def test_t_interval_against_scipy():
+    from scipy import stats
+
+    from llt_jax.routing.study_replicates import mean_interval, t_quantile
+
+    rng = np.random.default_rng(3)
+    for dof in (1, 2, 3, 4, 7, 10, 31, 120):
+        assert t_quantile(0.975, dof) == pytest.approx(stats.t.ppf(0.975, dof), rel=1e-11)
+        assert t_quantile(0.9, dof) == pytest.approx(stats.t.ppf(0.9, dof), rel=1e-11)
+    for n in (2, 3, 5, 10, 40):
+        x = rng.gamma(2.0, 10.0, n)
+        got = mean_interval(list(x) + [math.nan, None])       # undefined values left out
+        low, high = stats.t.interval(0.95, n - 1, loc=x.mean(), scale=stats.sem(x))
+        assert got["n"] == n and got["mean"] == pytest.approx(x.mean(), rel=1e-13)
+        assert got["low"] == pytest.approx(low, rel=1e-11)
+        assert got["high"] == pytest.approx(high, rel=1e-11)
+        assert got["std"] == pytest.approx(x.std(ddof=1), rel=1e-12)
+    one = mean_interval([4.0])
+    assert one["mean"] == 4.0 and math.isnan(one["low"]) and one["n"] == 1
+    assert mean_interval([math.nan])["n"] == 0
+    with pytest.raises(ValueError, match="t_quantile"):
+        t_quantile(0.975, 0)
+
+
+def test_cli_study_replicates(tmp_path, capsys):
+    # three seeds of the smooth-turn model: the table's means and intervals are numpy's
+    # and scipy's over the three studies run one by one
+    import csv
+    import json
+
+    from scipy import stats
+
+    from llt_jax.cli import main
+    from llt_jax.routing.study_replicates import format_replicates, replicate_summary
+    from llt_jax.routing.study_report import study_plan
+
+    out = tmp_path / "ci.json"
+    argv = ["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
+            "--duration", "60", "--seed", "4", "--policies", "hops,oracle", "--replicates", "3"]
+    assert main(argv + ["--out", str(out)]) == 0
+    got = json.loads(out.read_text())
+    sums = [llt_jax.study_summary(llt_jax.route_study(study_plan(s, 20, 60.0, 800.0), 800.0,
+                                                      3, key=s, policies=("hops", "oracle")))
+            for s in (4, 5, 6)]
+    assert got["replicates"] == 3
+    for p in ("hops", "oracle"):
+        for m in ("breaks_per_flow_hour", "mean_lifetime", "connected_fraction"):
+            x = np.array([s["policies"][p][m] for s in sums])
+            c = got["policies"][p][m]
+            assert c["mean"] == pytest.approx(x.mean(), rel=1e-12) and c["n"] == 3
+            if x.std() > 0:
+                lo, hi = stats.t.interval(0.95, 2, loc=x.mean(), scale=stats.sem(x))
+                assert (c["low"], c["high"]) == (pytest.approx(lo), pytest.approx(hi))
+    rep = replicate_summary(sums)
+    rows = list(csv.DictReader(format_replicates(rep, "csv").splitlines()))
+    assert {(r["policy"], r["metric"]) for r in rows} == {
+        (p, m) for p in ("hops", "oracle") for m in got["policies"][p]}
+    md = format_replicates(rep, "markdown").splitlines()
+    assert md[2].startswith("| policy | breaks_per_flow_hour") and len(md) == 6
+    capsys.readouterr()
+    assert main(argv + ["--records", str(tmp_path / "r.csv")]) == 2
+    assert "--records" in capsys.readouterr().err

@@ -5,6 +5,7 @@
     llt-jax study --smooth-turn 300 --range 800 --flows 100 --duration 3600
     llt-jax study scenario.movements.gz --range 250 --flows 50 --json --out study.json
     llt-jax study --smooth-turn 100 --range 800 --flows 30 --records routes.csv
+    llt-jax study --smooth-turn 100 --range 800 --flows 30 --replicates 10 --out ci.md
 
 Runs :func:`llt_jax.route_study` (policies llt, let, hops, oracle by default) on a
 mobility trace or on the study's smooth-turn swarm
@@ -12,6 +13,8 @@ mobility trace or on the study's smooth-turn swarm
 table, or with ``--json`` the :func:`llt_jax.study_summary` object (NaN as ``null``).
 ``--png`` draws the lifetime CDF and predicted-vs-actual figure; ``--records`` writes
 every route used as a table (:mod:`llt_jax.routing.study_records`, CSV or JSON).
+``--replicates K`` runs K studies (seeds SEED .. SEED+K-1) and prints the mean and 95 %
+t interval per metric and policy (:mod:`llt_jax.routing.study_replicates`).
 Outputs are written atomically.
 """
 
@@ -39,7 +42,7 @@ metrics, per policy:
   breaks/flow-h: routes broken per hour of flow time; breaks/conn-h: per hour with a
     route in use;
   connected: share of flow time with a route in use; outage in two parts: no-route
-    (no route existed at all) and policy (a route existed but the policy had none);
+    (no route existed at all) and policy out (a route existed but the policy had none);
   searches/flow-h: route searches (decisions without a route in use: a control-overhead
     proxy); switches: routes replaced before they broke (--reroute on_change);
   paired: mean actual / bound over the routes used, the bound being the oracle's route
@@ -83,6 +86,11 @@ def add_parser(subparsers):
     q.add_argument("--records", default=None, metavar="FILE.csv|FILE.json",
                    help="also write every route used (one row per route: policy, flow, "
                         "time, route, predicted, actual, censored, used, switched, bound)")
+    q.add_argument("--replicates", type=at_least(1), default=1, metavar="K",
+                   help="K replicates: seeds SEED .. SEED+K-1 of the smooth-turn model "
+                        "(swarm and flows), or of the flows on a trace; prints the mean and "
+                        "95%% t interval per metric and policy (Markdown; --json, or --out "
+                        "FILE.md|.csv|.json)")
     add_precision(q)
     q.set_defaults(func=run)
     return q
@@ -113,8 +121,14 @@ def _checked(args):
         raise ValueError(f"--{e}") from None
     if args.png is not None:
         args.png = output_path(args.png, "--png", (".png",))
+    if args.replicates > 1:
+        for name in ("png", "records"):
+            if getattr(args, name) is not None:
+                raise ValueError(f"--{name}: one study's output; not with --replicates "
+                                 f"{args.replicates}")
     if args.out is not None:
-        args.out = output_path(args.out, "--out", (".json", ".txt"))
+        args.out = output_path(args.out, "--out", (".json", ".txt") if args.replicates == 1
+                               else (".json", ".txt", ".md", ".csv"))
     if args.records is not None:
         from ..routing.study_records import RECORD_SUFFIXES
 
@@ -137,27 +151,43 @@ def run(args) -> int:
     """Run ``llt-jax study``; returns the exit status (0)."""
     policies = _checked(args)
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
-    from ..routing.study import route_study, study_summary
+    from ..routing.study import study_summary
+    from ..routing.study_replicates import format_replicates, replicate_studies, replicate_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan
 
     begin = time.perf_counter()
+    seeds = [args.seed + k for k in range(args.replicates)]
     if args.trace is None:
-        plan = study_plan(args.seed, args.smooth_turn, args.duration or 3600.0, args.range)
+        plans = [study_plan(s, args.smooth_turn, args.duration or 3600.0, args.range)
+                 for s in seeds]
         t_end = None
     else:
         from ..io.traces import read_trace_file
 
         plan = read_trace_file(args.trace, format=args.format).plan
+        plans = [plan] * args.replicates
         t_end = None if args.duration is None else float(plan.start[:, 0].min()) + args.duration
     try:
-        study = route_study(plan, args.range, args.flows, policies=policies, t_end=t_end,
-                            hello_interval=args.hello, reroute=args.reroute, key=args.seed)
+        studies = replicate_studies(plans, args.range, args.flows, seeds=seeds,
+                                    policies=policies, t_end=t_end, hello_interval=args.hello,
+                                    reroute=args.reroute)
     except ValueError as e:
         message = str(e)
         for name, option in (("flows", "--flows"), ("hello_interval", "--hello"),
                              ("comm_range", "--range"), ("t_end", "--duration")):
             message = message.replace(f"{name}:", f"{option}:")
         raise ValueError(message) from None
+    if args.replicates > 1:
+        rep = replicate_summary([study_summary(st) for st in studies])
+        suffix = "" if args.out is None else args.out.suffix.lower()
+        fmt = ("json" if args.json or suffix == ".json" else
+               "csv" if suffix == ".csv" else "markdown")
+        emit(format_replicates(rep, fmt) + ("\n" if fmt == "json" else ""), args.out)
+        if fmt != "json":
+            print(f"{sum(len(st.policy) for st in studies)} routes in "
+                  f"{time.perf_counter() - begin:.1f} s")
+        return 0
+    study = studies[0]
     summary = study_summary(study)
     text = (json.dumps(summary_json(summary)) if args.json
             else format_study_table(summary)) + "\n"

@@ -22,7 +22,7 @@ import json
 import math
 
 __all__ = ["REPLICATE_METRICS", "t_quantile", "mean_interval", "replicate_summary",
-           "format_replicates", "REPLICATE_FORMATS"]
+           "replicate_studies", "format_replicates", "REPLICATE_FORMATS"]
 
 #: Per-policy metrics of :func:`llt_jax.study_summary` that replicates summarise.
 REPLICATE_METRICS = ("breaks_per_flow_hour", "breaks_per_connected_flow_hour",
@@ -117,6 +117,34 @@ def replicate_summary(summaries) -> dict:
     return {"replicates": len(summaries),
             "policies": {p: {m: mean_interval([s["policies"][p][m] for s in summaries])
                              for m in REPLICATE_METRICS} for p in policies}}
+
+
+def replicate_studies(plans, comm_range, flows, *, seeds, **kwargs) -> list:
+    """One :func:`llt_jax.route_study` per replicate.
+
+    Args:
+      plans: one :class:`~llt_jax.Plan` per replicate (e.g. K seeds of the smooth-turn
+        model, several traces, or one trace K times to vary only the flows).
+      comm_range, flows: as for :func:`llt_jax.route_study` (a count F draws each
+        replicate's flows from its seed).
+      seeds: one int seed per replicate, the ``key`` of its flows.
+      kwargs: the other :func:`llt_jax.route_study` arguments, the same for every
+        replicate.
+
+    Returns:
+      The list of :class:`~llt_jax.RouteStudy` (summaries: :func:`llt_jax.study_summary`,
+      then :func:`replicate_summary`).
+
+    Raises:
+      ValueError: as many seeds as plans expected, or a bad study argument.
+    """
+    from .study import route_study
+
+    plans, seeds = list(plans), list(seeds)
+    if not plans or len(plans) != len(seeds):
+        raise ValueError(f"seeds: expected one per plan, got {len(seeds)} seeds for "
+                         f"{len(plans)} plans")
+    return [route_study(p, comm_range, flows, key=s, **kwargs) for p, s in zip(plans, seeds)]
 
 
 def _num(x: float) -> str:

@@ -18,11 +18,16 @@ __all__ = ["study_plan", "format_study_table", "plot_study", "STUDY_COLUMNS"]
 
 #: (summary key, column title, format) of the table.
 STUDY_COLUMNS = (("breaks_per_flow_hour", "breaks/flow-h", "{:.1f}"),
+                 ("breaks_per_connected_flow_hour", "breaks/conn-h", "{:.1f}"),
                  ("mean_lifetime", "mean life s", "{:.1f}"),
                  ("median_lifetime", "median s", "{:.1f}"),
                  ("mean_abs_error", "mean err s", "{:.2f}"),
                  ("median_abs_error", "median err s", "{:.2f}"),
                  ("connected_fraction", "connected", "{:.3f}"),
+                 ("outage_no_route", "no-route", "{:.3f}"),
+                 ("outage_policy", "policy out", "{:.3f}"),
+                 ("searches_per_flow_hour", "searches/flow-h", "{:.1f}"),
+                 ("paired_ratio", "paired", "{:.3f}"),
                  ("mean_hops", "hops", "{:.2f}"),
                  ("routes", "routes", "{:d}"),
                  ("switches", "switches", "{:d}"))
