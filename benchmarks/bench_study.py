@@ -4,9 +4,12 @@
 waits 30-90 s, 10-40 m/s, a square for 10 mean neighbours at 800 m) over 1 h, 100
 random flows, the four policies (llt, let, hops, oracle), Hello every 1 s, re-route on
 break. Reported: the warm wall and CPU time of ``llt_jax.route_study`` end to end (link
-intervals, Hello predictions, routes; after a first call on a 60 s window that
-compiles the kernels), the link-interval part alone, and the summary table. Target:
-<= 60 s on 2 cores. The machine may be shared with other jobs: times are noisy.
+intervals, Hello predictions, routes; after a first call over the same window with one
+flow and the predicting policies, which compiles every kernel size the timed call
+needs), the link-interval part alone, and the summary table. Target: <= 60 s on 2
+cores. The machine may be shared with other jobs: times are noisy. The script uses
+only ``route_study``, ``link_intervals`` and ``study_summary``, so a copy of it run
+in a checkout of an older commit measures that commit the same way.
 
     python benchmarks/bench_study.py [--uavs 300] [--duration 3600] [--flows 100]
                                      [--reroute on_break] [--profile] [--save]
@@ -59,8 +62,9 @@ def main(argv=None) -> int:
         return llt_jax.route_study(plan, RANGE, args.flows, key=args.seed,
                                    reroute=args.reroute)
 
-    first, _, _ = timed(lambda: llt_jax.route_study(plan, RANGE, args.flows, key=args.seed,
-                                                    t_end=60.0, reroute=args.reroute))
+    first, _, _ = timed(lambda: llt_jax.route_study(plan, RANGE, 1, key=args.seed,
+                                                    policies=("llt", "let"),
+                                                    reroute=args.reroute))
     t_iv, c_iv, li = timed(lambda: llt_jax.link_intervals(plan, RANGE))
     if args.profile:
         prof = cProfile.Profile()
@@ -74,10 +78,10 @@ def main(argv=None) -> int:
     print(format_study_table(summary))
     print(f"route_study warm: {t_all:.1f} s wall, {c_all:.1f} s CPU (target <= "
           f"{TARGET_S:g} s; {'met' if t_all <= TARGET_S else 'NOT met'}); of which link "
-          f"intervals {t_iv:.1f} s wall; first call (60 s window, compiles) {first:.1f} s; "
+          f"intervals {t_iv:.1f} s wall; first call (1 flow, compiles) {first:.1f} s; "
           f"shared machine, {os.cpu_count()} CPUs")
     if args.profile:
-        pstats.Stats(prof).sort_stats("cumulative").print_stats(20)
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(30)
     if args.save:
         info = environment("shared machine: one warm run, noisy wall times")
         body = dict(uavs=args.uavs, duration=args.duration, flows=args.flows, range=RANGE,

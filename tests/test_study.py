@@ -673,3 +673,17 @@ def test_cli_study_replicates(tmp_path, capsys):
     capsys.readouterr()
     assert main(argv + ["--records", str(tmp_path / "r.csv")]) == 2
     assert "--records" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n, m", [(1, 0), (7, 3), (40, 30), (120, 400), (300, 250)])
+def test_component_labels_against_networkx(n, m):
+    from llt_jax.routing.study_views import component_labels
+
+    rng = np.random.default_rng(n + m)
+    i, j = rng.integers(0, n, m), rng.integers(0, n, m)
+    lab = component_labels(i, j, n)
+    g = nx.Graph()
+    g.add_nodes_from(range(n))
+    g.add_edges_from(zip(i.tolist(), j.tolist()))
+    for part in nx.connected_components(g):
+        assert {int(lab[x]) for x in part} == {min(part)}

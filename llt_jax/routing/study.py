@@ -98,7 +98,7 @@ from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from ..status import SolveError, Status
 from . import study_views as views
-from .forest import forest_route, route_forest
+from .forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
@@ -389,7 +389,7 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             life = tick.life(sim, policy, f, route, fl.t)
             censored = life > 0 and fl.t + life >= t_end
             actual = t_end - fl.t if censored else life
-            rows.append([f, fl.t, route, predicted, actual, censored, actual, False])
+            rows.append([f, fl.t, route, predicted, actual, censored, actual, False, None])
             if life > 0:
                 fl.route, fl.death, fl.row = route, fl.t + life, len(rows) - 1
             else:                                   # dead on arrival: wait for news
@@ -411,6 +411,19 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             fl.route = None
 
 
+def _tick_bounds(sim: _Sim, tick: _Tick, rows: list) -> None:
+    """The paired bound (true max-min at the instant) of the records picked at the tick,
+    from the oracle's forest of the tick (the same forest the oracle decides on)."""
+    at = [r for r in rows if r[1] == tick.t]
+    if not at:
+        return
+    forest, _ = tick.forest(sim, "oracle", tick.t)
+    f = np.array([r[0] for r in at], np.int64)
+    b = np.asarray(route_lifetime_between(forest, sim.flows[f, 0], sim.flows[f, 1]))
+    for r, x in zip(at, b.reshape(-1)):
+        r[8] = float(x)
+
+
 def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
               searches, no_route) -> RouteStudy:
     """RouteStudy from the record rows of each policy (sorted by flow, then time), with
@@ -425,8 +438,11 @@ def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n, tr
         return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
 
     flow, time = col(0, np.int64), col(1, np.float64)
-    bound = np.minimum(views.max_min_at(truth, flows[flow, 0], flows[flow, 1], time),
-                       t_end - time)
+    bound = np.array([np.nan if r[8] is None else r[8] for _, r in allrows], np.float64)
+    late = np.flatnonzero(np.isnan(bound))      # decided off the Hello ticks
+    bound[late] = views.max_min_at(truth, flows[flow[late], 0], flows[flow[late], 1],
+                                   time[late])
+    bound = np.minimum(bound, t_end - time)
     return RouteStudy(np.asarray([p for p, _ in allrows], f"<U{max(map(len, policies))}"),
                       flow, time, routes,
                       (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
@@ -528,6 +544,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                                   horizon=horizon, tol=float(tol))
         for k in range(k0, k1):
             tick = _Tick(sim, links, k)
+            before = {p: len(rows[p]) for p in policies}
             for p in policies:
                 # flows deciding in this window: the tick policies at the tick, the
                 # instant oracle also when a route breaks in the window
@@ -539,6 +556,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                     tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])
+            _tick_bounds(sim, tick, [r for p in policies for r in rows[p][before[p]:]])
     searches = np.array([[fl.searches for fl in state[p]] for p in policies], np.int64)
     return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
                      sim.conn.no_route)

@@ -46,7 +46,7 @@ from .let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
            "predict_at", "route_truths", "route_truth", "STATE_CALL", "Connectivity",
-           "flow_connectivity", "next_connected", "max_min_at"]
+           "flow_connectivity", "next_connected", "max_min_at", "component_labels"]
 
 STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
 
@@ -284,6 +284,23 @@ class Connectivity(NamedTuple):
     no_route: np.ndarray
 
 
+def component_labels(i, j, n: int) -> np.ndarray:
+    """(N,) connected-component label of every node of the graph with links (i, j): the
+    lowest node id of its component. Min-label hooking with pointer jumping: every
+    round each label takes the lowest label across its links, then jumps once; stable
+    only when each component is one star, O(log N) rounds on typical graphs."""
+    lab = np.arange(n)
+    while True:
+        li, lj = lab[i], lab[j]
+        new = lab.copy()
+        np.minimum.at(new, li, lj)
+        np.minimum.at(new, lj, li)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
+
+
 def _up_at(truth: Truth, t: float) -> np.ndarray:
     """Rows of the intervals up at t (up <= t < down)."""
     return np.flatnonzero((truth.up <= t) & (truth.down > t))
@@ -311,10 +328,8 @@ def flow_connectivity(truth: Truth, flows: np.ndarray) -> Connectivity:
     flips_f, flips_t = [], []                 # (flow, instant) where connectivity flips
     for x in instants:
         up = _up_at(truth, x)
-        on = np.zeros(len(flows), bool)
-        if up.size:
-            forest = route_forest(np.c_[truth.i[up], truth.j[up]], np.ones(up.size), truth.n)
-            on = np.asarray(route_lifetime_between(forest, src, dst)).reshape(-1) > 0
+        lab = component_labels(truth.i[up], truth.j[up], truth.n)
+        on = lab[src] == lab[dst]
         flip = np.flatnonzero(on != prev)
         flips_f.append(flip)
         flips_t.append(np.full(flip.size, x))
