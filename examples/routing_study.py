@@ -5,8 +5,11 @@ neighbours at 800 m) fly for 1 h; 100 random flows keep a route from source to
 destination, re-routing when it breaks. Four policies pick routes from what the UAVs
 know (Hello every 1 s): max-min on exact LLTs ("llt"), max-min on straight-line link
 expiration times ("let", Su-Lee-Gerla), fewest hops ("hops"), and the "oracle" that
-knows the true link lifetimes. Printed: the summary table; drawn: the CDF of actual
-route lifetimes and predicted against actual lifetime.
+knows the true link lifetimes and decides at the same Hello ticks (the bound: no policy
+that takes a live route whenever one exists at its ticks breaks less). Printed: the
+summary table (with the outage split into no route / the policy had none, route
+searches and the paired ratio to the oracle); drawn: the CDF of actual route lifetimes
+and predicted against actual lifetime.
 
 The control: the same trajectories flown along chords (straight segments within 20 m
 of the arcs), where an LLT prediction *is* the straight-line expiration time, so "llt"
