@@ -461,21 +461,23 @@ def test_cli_study(tmp_path, capsys):
         assert message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("weights", ["lifetimes", "ones"])
+@pytest.mark.parametrize("weights", ["lifetimes", "ones", "hops"])
 def test_forest_routes_equal_forest_route(smooth, weights):
+    # "hops": fewest_hops on the lifetime forest gives the routes of the unit forest
     from llt_jax.routing.study_routes import forest_routes
 
     _, li, _ = smooth
     up = (li.up <= 70.0) & (li.down > 70.0)
-    w = li.down[up] - 70.0 if weights == "lifetimes" else np.ones(int(up.sum()))
+    w = li.down[up] - 70.0 if weights != "ones" else np.ones(int(up.sum()))
     forest = llt_jax.route_forest(np.c_[li.i[up], li.j[up]], w, 24)
+    ones = llt_jax.route_forest(np.c_[li.i[up], li.j[up]], np.ones(int(up.sum())), 24)
     rng = np.random.default_rng(1)
     src, dst = rng.integers(0, 24, 300), rng.integers(0, 24, 300)
     keep = src != dst
-    routes, b = forest_routes(forest, src[keep], dst[keep])
+    routes, b = forest_routes(forest, src[keep], dst[keep], fewest_hops=weights == "hops")
     none = 0
     for r, v, s, d in zip(routes, b, src[keep], dst[keep]):
-        want, value = llt_jax.forest_route(forest, int(s), int(d))
+        want, value = llt_jax.forest_route(ones if weights == "hops" else forest, int(s), int(d))
         np.testing.assert_array_equal(r, want)
         assert v == value
         none += not want.size

@@ -239,7 +239,8 @@ class _Tick:
             group = np.flatnonzero(hi == h)
             forest, _ = self.forest(sim, policy, t[group[0]])
             flows = sim.flows[np.asarray(fs)[group]]
-            routes, b = forest_routes(forest, flows[:, 0], flows[:, 1])
+            routes, b = forest_routes(forest, flows[:, 0], flows[:, 1],
+                                      fewest_hops=policy == "hops")
             some = [q for q, r in enumerate(routes) if r.size]
             lives = views.route_truths(sim.truth, [routes[q] for q in some], t[group[some]])
             for q, life in zip(some, lives):
@@ -261,18 +262,21 @@ class _Tick:
         key = (policy, self.announcements(sim, policy, t)[1], f)
         if key not in self.cache:
             forest, _ = self.forest(sim, policy, t)
-            self.cache[key] = forest_route(forest, *(int(x) for x in sim.flows[f]))
+            routes, b = forest_routes(forest, sim.flows[f:f + 1, 0], sim.flows[f:f + 1, 1],
+                                      fewest_hops=policy == "hops")
+            self.cache[key] = (routes[0], float(b[0]))
         return self.cache[key]
 
     def forest(self, sim: _Sim, policy: str, t: float):
-        """(forest, expiries): weights E - t_k (all 1 for "hops"); a route is believed
-        alive at t iff its forest value exceeds t - t_k. The oracle's at the tick: the
+        """(forest, expiries): weights E - t_k; a route is believed alive at t iff its
+        forest value exceeds t - t_k. "hops" reads the oracle's forest of the tick (the
+        known links) ignoring its weights (``fewest_hops``). The oracle's at the tick: the
         links up then (the ones known), weighed by their true residual lifetimes (at a
         trajectory change t, ``reroute="on_change"``: the links up at t). The instant
         oracle's: every link truly up at some instant of the Hello window, weighed by its
         absolute down time (a pair's latest interval), a superset of the truth at any t
         in the window."""
-        if policy == "oracle":
+        if policy in ("oracle", "hops"):
             if ("oracle", t) not in self.forests:
                 self.forests["oracle", t] = (
                     route_forest(np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]],
@@ -290,8 +294,8 @@ class _Tick:
         lo, hi = self.announcements(sim, policy, t)
         key = 0 if hi == lo else hi      # the tick's own predictions until an announcement
         if (policy, key) not in self.forests:   # re-predicting costs an engine solve
-            e = None if policy == "hops" else self.expiries(sim, policy, t)
-            w = np.ones(self.iv.size) if e is None else np.maximum(e - self.t, 0.0)
+            e = self.expiries(sim, policy, t)
+            w = np.maximum(e - self.t, 0.0)
             pairs = np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]]
             self.forests[policy, key] = (route_forest(pairs, w, sim.truth.n), e)
         return self.forests[policy, key]

@@ -19,16 +19,20 @@ from .forest import RouteForest, route_lifetime_between
 __all__ = ["forest_routes"]
 
 
-def forest_routes(forest: RouteForest, src, dst) -> tuple[list, np.ndarray]:
+def forest_routes(forest: RouteForest, src, dst, *,
+                  fewest_hops: bool = False) -> tuple[list, np.ndarray]:
     """Max-min routes (fewest hops among those) for Q pairs on one forest.
 
     Args:
-      forest: from :func:`llt_jax.routing.forest.route_forest`.
+      forest: from :func:`llt_jax.routing.forest.route_forest` (lifetimes > 0).
       src, dst: (Q,) integer node ids in [0, N), src != dst.
+      fewest_hops: ignore the lifetimes: the fewest-hop route over every link (the
+        routes of the same links weighed 1, from a forest built for other weights).
 
     Returns:
       ``(routes, values)``: a list of Q int64 arrays of node ids from source to
-      destination (empty where no route) and (Q,) route values B, s (0 where none).
+      destination (empty where no route) and (Q,) route values B, s (0 where none; 1
+      where connected with ``fewest_hops``).
     """
     src = np.asarray(src, np.int64)
     dst = np.asarray(dst, np.int64)
@@ -36,6 +40,8 @@ def forest_routes(forest: RouteForest, src, dst) -> tuple[list, np.ndarray]:
     n = links.indptr.shape[0] - 1
     q = src.shape[0]
     b = np.asarray(route_lifetime_between(forest, src, dst)).reshape(q)
+    if fewest_hops:             # every link's lifetime is >= the least positive float
+        b = np.where(b > 0, np.nextafter(0.0, 1.0), 0.0)
     pred = np.full(q * n, n, np.int64)                 # (query, node) flat; n: not reached
     pred[np.arange(q) * n + src] = src
     fq = np.flatnonzero(b > 0)
@@ -62,4 +68,4 @@ def forest_routes(forest: RouteForest, src, dst) -> tuple[list, np.ndarray]:
         while r[-1] != src[k]:
             r.append(int(pred[k * n + r[-1]]))
         routes.append(np.array(r[::-1], np.int64))
-    return routes, b
+    return routes, (np.where(b > 0, 1.0, 0.0) if fewest_hops else b)
