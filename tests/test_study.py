@@ -689,3 +689,31 @@ def test_component_labels_against_networkx(n, m):
     g.add_edges_from(zip(i.tolist(), j.tolist()))
     for part in nx.connected_components(g):
         assert {int(lab[x]) for x in part} == {min(part)}
+
+
+def test_replicate_studies_are_the_single_studies(smooth):
+    from llt_jax.routing.study_replicates import replicate_studies
+
+    plan, li, _ = smooth
+    got = replicate_studies([plan, plan], R, 3, seeds=[1, 2], policies=("hops",),
+                            intervals=li)
+    for st, seed in zip(got, (1, 2)):
+        want = llt_jax.route_study(plan, R, 3, key=seed, policies=("hops",), intervals=li)
+        np.testing.assert_array_equal(st.flows, want.flows)
+        np.testing.assert_array_equal(st.actual, want.actual)
+    assert not np.array_equal(got[0].flows, got[1].flows)
+    with pytest.raises(ValueError, match="seeds: expected one per plan"):
+        replicate_studies([plan], R, 3, seeds=[1, 2])
+
+
+def test_cli_study_hello_on_a_trace_refused_before_jax(tmp_path):
+    # the trace is parsed with NumPy: its window gives the tick count before JAX
+    from test_cli import subprocess_cli
+
+    trace = tmp_path / "run.csv"
+    llt_jax.write_trace(_waypoint_plan(6, 80.0, 3), trace)
+    r = subprocess_cli(["study", str(trace), "--range", "800", "--flows", "2", "--hello",
+                        "1e-6"], tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and lines[-1] == "NO-JAX" and len(lines) == 2, r.stderr
+    assert "--hello: 1e-06 s gives 8e+07 Hello ticks in the 80 s window" in lines[0]

@@ -10,6 +10,21 @@ trace file (BonnMotion: line order from 0; ns-2: the ``$node_(id)`` numbers; CSV
 ``id`` column), i before j in the trace's node order, times in s (shortest text that
 reads back the same float64), censoring flags 1 / 0 (a link already up at the window
 start / still up at its end). The output is written atomically.
+
+The window [--start, --end] must lie within the trace's span (its first time to its
+end): outside it is an error, nothing is extrapolated; a trace of zero duration (one
+fix per UAV) is an error too. ``--max-steps`` / ``--on-failure`` bound the certified
+solve on arcs; the traces read here are straight pieces between waypoints, solved in
+closed form, so they seldom matter.
+
+An ``--out`` ending in ``.ionrc`` writes an ION contact plan instead
+(:mod:`llt_jax.io.contacts`: ``a contact`` and ``a range`` lines in both directions,
+whole seconds after ``--epoch``, rounded inward; ``--rate`` bytes/s is required,
+``--owlt`` s defaults to the light time of the range rounded up; ION node numbers are
+1 + the trace's row, listed in the file's header and, with ``--node-map FILE.csv``, as
+CSV)::
+
+    llt-jax intervals scenario.movements.gz --range 250 --out plan.ionrc --rate 125000
 """
 
 from __future__ import annotations
@@ -17,7 +32,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .common import add_precision, positive, setup_jax
+from .common import (add_precision, add_solver_options, finite, output_path, positive,
+                     setup_jax, solver_options, trace_input, trace_window)
 
 __all__ = ["add_parser", "run", "add_trace_options", "trace_intervals", "HEADER"]
 
@@ -25,43 +41,36 @@ HEADER = "i,j,up,down,up_censored,down_censored"
 
 
 def add_trace_options(q) -> None:
-    """The trace and window options the ``intervals`` and ``stats`` subcommands share."""
+    """The trace, window and solver options the ``intervals`` and ``stats`` subcommands
+    share."""
     q.add_argument("trace", help="mobility trace: BonnMotion NAME.movements[.gz] (with "
                                  "NAME.params), ns-2 movements, or timestamped CSV")
     q.add_argument("--range", type=positive, required=True, help="transmission range, m")
-    q.add_argument("--start", type=float, default=None,
+    q.add_argument("--start", type=finite, default=None,
                    help="window start, s (default: the trace's first time)")
-    q.add_argument("--end", type=float, default=None,
+    q.add_argument("--end", type=finite, default=None,
                    help="window end, s (default: the trace's end)")
     q.add_argument("--format", choices=("bonnmotion", "ns2", "csv"), default=None,
                    help="trace format (default: from the file name)")
     q.add_argument("--tol", type=positive, default=0.01,
                    help="m, certification depth on arcs (default 0.01)")
-    q.add_argument("--max-steps", type=int, default=1 << 16,
-                   help="distance evaluations per arc epoch before a pair fails")
+    add_solver_options(q)
     add_precision(q)
 
 
 def trace_intervals(args):
-    """(TraceFile, LinkIntervals, seconds) for the trace and window named by ``args``."""
-    from ..intervals import link_intervals
-    from ..io.traces import read_trace_file
-    from ..status import SolveError
-
+    """(TraceFile, LinkIntervals, seconds) for the trace and window named by ``args``; the
+    file and window are checked with NumPy before JAX is imported."""
+    parsed = trace_input(args.trace, args.format)
+    trace_window(parsed, args.trace, args.start, args.end)
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
-    trace = read_trace_file(args.trace, format=args.format)
+    from ..intervals import link_intervals
+    from ..io.trace_common import trace_file
+
+    trace = trace_file(parsed)
     begin = time.perf_counter()
-    try:
-        li = link_intervals(trace.plan, args.range, args.start, args.end, tol=args.tol,
-                            max_steps=args.max_steps)
-    except SolveError as e:
-        raise ValueError(f"--max-steps: {e}") from None
-    except ValueError as e:
-        message = str(e)
-        for name, option in (("t_start", "--start"), ("t_end", "--end"), ("tol", "--tol"),
-                             ("max_steps", "--max-steps"), ("comm_range", "--range")):
-            message = message.replace(name, option)
-        raise ValueError(message) from None
+    li = link_intervals(trace.plan, args.range, args.start, args.end, tol=args.tol,
+                        **solver_options(args))
     return trace, li, time.perf_counter() - begin
 
 
@@ -71,7 +80,18 @@ def add_parser(subparsers):
                               description="Every [up, down] on which a pair of nodes is "
                                           "within range, across all trajectory changes.")
     add_trace_options(q)
-    q.add_argument("--out", required=True, help="output CSV (" + HEADER + ")")
+    q.add_argument("--out", required=True, help="output CSV (" + HEADER + "), or an ION "
+                                                "contact plan NAME.ionrc")
+    q.add_argument("--rate", type=positive, default=None,
+                   help=".ionrc: transmission rate, bytes/s (a whole number)")
+    q.add_argument("--owlt", type=finite, default=None,
+                   help=".ionrc: one-way light time, whole s (default: the range's light "
+                        "time rounded up, 1 s)")
+    q.add_argument("--epoch", type=finite, default=None,
+                   help=".ionrc: trace time written as +0, s (default: the window start)")
+    q.add_argument("--node-map", default=None,
+                   help=".ionrc: also write the ION node number of every id to this CSV "
+                        "(node,id)")
     q.set_defaults(func=run)
     return q
 
@@ -92,13 +112,45 @@ def _csv(trace, li) -> bytes:
     return buf.getvalue().encode()
 
 
+def _contact_plan(args, out: Path) -> int:
+    from ..io.atomic import atomic_write, check_folder
+    from ..io.contacts import node_map_csv, write_ion_contact_plan
+
+    if args.rate is None:
+        raise ValueError("--rate: required for an ION contact plan (.ionrc), bytes/s")
+    if args.node_map is not None:
+        check_folder(args.node_map)
+    trace, li, seconds = trace_intervals(args)
+    names = {"rate": "--rate", "owlt": "--owlt", "epoch": "--epoch"}
+    try:
+        cp = write_ion_contact_plan(out, li, len(trace.ids), args.rate, ids=trace.ids,
+                                    owlt=args.owlt, comm_range=args.range, epoch=args.epoch)
+    except ValueError as e:
+        message = str(e)
+        for name, option in names.items():
+            if message.startswith(name + ":"):
+                message = option + message[len(name):]
+        raise ValueError(message) from None
+    if args.node_map is not None:
+        atomic_write(Path(args.node_map), node_map_csv(trace.ids).encode())
+    print(f"nodes: {len(trace.ids)}  contacts: {cp.contacts} (x2 directions)  under 1 s "
+          f"left out: {cp.dropped}  owlt: {cp.owlt} s  window: [{li.t_start:g}, "
+          f"{li.t_end:g}] s  time: {seconds:.3f} s")
+    print(f"wrote {out}" + (f" and {args.node_map}" if args.node_map else ""))
+    return 0
+
+
 def run(args) -> int:
     """Run ``llt-jax intervals``; returns the exit status (0)."""
     from ..io.atomic import atomic_write
 
-    out = Path(args.out)
-    if out.suffix.lower() != ".csv":
-        raise ValueError(f"--out: expected a .csv path, got {args.out!r}")
+    out = output_path(args.out, "--out", (".csv", ".ionrc"))
+    if out.suffix.lower() == ".ionrc":
+        return _contact_plan(args, out)
+    for option in ("rate", "owlt", "epoch", "node_map"):
+        if getattr(args, option) is not None:
+            raise ValueError(f"--{option.replace('_', '-')}: only for an ION contact plan "
+                             "(--out NAME.ionrc)")
     trace, li, seconds = trace_intervals(args)
     atomic_write(out, _csv(trace, li))
     pairs = len(set(zip(li.i.tolist(), li.j.tolist())))

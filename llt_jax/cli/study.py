@@ -15,7 +15,9 @@ table, or with ``--json`` the :func:`llt_jax.study_summary` object (NaN as ``nul
 every route used as a table (:mod:`llt_jax.routing.study_records`, CSV or JSON).
 ``--replicates K`` runs K studies (seeds SEED .. SEED+K-1) and prints the mean and 95 %
 t interval per metric and policy (:mod:`llt_jax.routing.study_replicates`).
-Outputs are written atomically.
+Outputs are written atomically. With a trace, ``--duration`` must fit in it (nothing is
+extrapolated); ``--max-steps`` sets the step limit of the link-interval solve (there is
+no ``--on-failure``: a study cannot be made from links whose timeline is unknown).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ import json
 import math
 import time
 
-from .common import add_precision, at_least, emit, output_path, positive, setup_jax
+from .common import (add_precision, add_solver_options, at_least, emit, output_path, positive,
+                     setup_jax, trace_input, trace_window)
 
 __all__ = ["add_parser", "run", "summary_json", "METRICS_HELP"]
 
@@ -48,7 +51,6 @@ metrics, per policy:
   paired: mean actual / bound over the routes used, the bound being the oracle's route
     lifetime at the same decision instant (1 for the oracle);
   mean / median err: |predicted - actual| over routes that broke; hops: mean hops."""
-
 
 
 def add_parser(subparsers):
@@ -91,6 +93,8 @@ def add_parser(subparsers):
                         "(swarm and flows), or of the flows on a trace; prints the mean and "
                         "95%% t interval per metric and policy (Markdown; --json, or --out "
                         "FILE.md|.csv|.json)")
+    # no --on-failure: a study cannot be made from links whose timeline is unknown
+    add_solver_options(q, on_failure=False)
     add_precision(q)
     q.set_defaults(func=run)
     return q
@@ -133,50 +137,61 @@ def _checked(args):
         from ..routing.study_records import RECORD_SUFFIXES
 
         args.records = output_path(args.records, "--records", RECORD_SUFFIXES)
-    from ..routing.study_options import check_flow_count, check_ticks
+    from ..routing.study_options import check_flow_count
 
     try:
         check_flow_count(args.flows)
     except ValueError as e:
         raise ValueError(f"--{e}") from None
     if args.trace is None or args.duration is not None:
-        try:
-            check_ticks(args.hello, args.duration or 3600.0)
-        except ValueError as e:
-            raise ValueError(f"--hello: {str(e).partition(': ')[2]}") from None
+        _check_hello(args.hello, args.duration or 3600.0)
     return policies
+
+
+def _check_hello(hello: float, duration: float) -> None:
+    """--hello against the window's tick limit, before any work."""
+    from ..routing.study_options import check_ticks
+
+    try:
+        check_ticks(hello, float(duration))
+    except ValueError as e:
+        raise ValueError(f"--hello: {str(e).partition(': ')[2]}") from None
 
 
 def run(args) -> int:
     """Run ``llt-jax study``; returns the exit status (0)."""
     policies = _checked(args)
+    parsed = t_end = None
+    if args.trace is not None:
+        parsed = trace_input(args.trace, args.format)
+        t_end = None if args.duration is None else float(parsed.start) + args.duration
+        trace_window(parsed, args.trace, None, t_end, end_flag="--duration")
+        _check_hello(args.hello, (parsed.end if t_end is None else t_end) - parsed.start)
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
-    from ..routing.study import study_summary
-    from ..routing.study_replicates import format_replicates, replicate_studies, replicate_summary
+    from ..intervals import link_intervals
+    from ..io.trace_common import trace_file
+    from ..lifetimes import DEFAULT_TOL
+    from ..routing.study import route_study, study_summary
+    from ..routing.study_replicates import format_replicates, replicate_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan
 
     begin = time.perf_counter()
     seeds = [args.seed + k for k in range(args.replicates)]
-    if args.trace is None:
-        plans = [study_plan(s, args.smooth_turn, args.duration or 3600.0, args.range)
-                 for s in seeds]
-        t_end = None
-    else:
-        from ..io.traces import read_trace_file
-
-        plan = read_trace_file(args.trace, format=args.format).plan
-        plans = [plan] * args.replicates
-        t_end = None if args.duration is None else float(plan.start[:, 0].min()) + args.duration
-    try:
-        studies = replicate_studies(plans, args.range, args.flows, seeds=seeds,
-                                    policies=policies, t_end=t_end, hello_interval=args.hello,
-                                    reroute=args.reroute)
-    except ValueError as e:
-        message = str(e)
-        for name, option in (("flows", "--flows"), ("hello_interval", "--hello"),
-                             ("comm_range", "--range"), ("t_end", "--duration")):
-            message = message.replace(f"{name}:", f"{option}:")
-        raise ValueError(message) from None
+    plan = None if parsed is None else trace_file(parsed).plan
+    # the study's own link timeline, with the step limit the flag sets (a trace's is
+    # shared by its replicates: only their flows differ)
+    intervals = None if args.max_steps is None or plan is None else link_intervals(
+        plan, args.range, None, t_end, tol=DEFAULT_TOL, max_steps=args.max_steps)
+    studies = []
+    for s in seeds:
+        p = plan
+        if p is None:
+            p = study_plan(s, args.smooth_turn, args.duration or 3600.0, args.range)
+        li = intervals if plan is not None or args.max_steps is None else link_intervals(
+            p, args.range, None, t_end, tol=DEFAULT_TOL, max_steps=args.max_steps)
+        studies.append(route_study(p, args.range, args.flows, policies=policies, t_end=t_end,
+                                   hello_interval=args.hello, reroute=args.reroute, key=s,
+                                   intervals=li))
     if args.replicates > 1:
         rep = replicate_summary([study_summary(st) for st in studies])
         suffix = "" if args.out is None else args.out.suffix.lower()
