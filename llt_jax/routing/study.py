@@ -340,9 +340,7 @@ def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
 
 
 def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
-    """Predicted residual lifetime at t of the route in use (oracles: the true one)."""
-    if policy in ("oracle", "oracle_instant"):
-        return flow.death - t
+    """Predicted residual lifetime at t of the route in use (the Hello policies)."""
     _, e = tick.forest(sim, policy, t)
     rows = tick.rows(sim, flow.route)
     return float(np.min(np.where(rows >= 0, e[rows], t))) - t
@@ -407,8 +405,16 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             fl.route = None
             continue
         fl.t = change
-        other, best = _best(sim, tick, policy, f, change)
-        if other is not None and _predicted_now(sim, tick, policy, fl, change) < best:
+        if policy in ("oracle", "oracle_instant"):
+            # the true max-min value first (no route search): a switch is rare
+            forest, _ = tick.forest(sim, "oracle", change)
+            s, d = sim.flows[f]
+            better = float(np.asarray(route_lifetime_between(forest, s, d))) > fl.death - change
+        else:
+            other, best = _best(sim, tick, policy, f, change)
+            better = (other is not None
+                      and _predicted_now(sim, tick, policy, fl, change) < best)
+        if better:
             # switch: decide again at once
             rec = rows[fl.row]
             rec[6], rec[7] = change - rec[1], True
