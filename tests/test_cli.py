@@ -135,6 +135,7 @@ def test_cli_errors_exit_2_and_write_nothing(swarm_csv, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "swarm.csv"]
 
 
+@pytest.mark.slow
 def test_cli_float32(swarm_csv, tmp_path):
     import jax
     out = tmp_path / "llt32.npy"
@@ -394,6 +395,7 @@ def test_compile_cache_settings(tmp_path, over, want):
 
 # --------------------------------------------------------------------------- demo
 
+@pytest.mark.slow
 def test_cli_demo(tmp_path, capsys):
     png = tmp_path / "demo.png"
     assert main(["demo", "--n", "40", "--png", str(png)]) == 0

@@ -94,6 +94,7 @@ def test_stats_json_and_table(tmp_path, capsys):
     assert json.loads(out.read_text())["links"] == 1
 
 
+@pytest.mark.slow
 def test_convert_between_formats_keeps_the_intervals(tmp_path, capsys):
     model = llt_jax.SmoothTurn(area=(0, 0, 2000, 2000))
     plan = llt_jax.smooth_turn_plan(3, 5, 120.0, model)

@@ -160,6 +160,7 @@ def test_circle_equals_the_constant_curvature_arc():
     assert np.allclose(np.asarray(state.curvature), d / r, rtol=1e-12, atol=0)
 
 
+@pytest.mark.slow
 def test_cw_is_the_mirror_of_ccw():
     ccw = orbit((300.0, -100.0), 900.0, 350.0, 0.7, 1, 22.0, 1.2, 100.0, 0.3)
     cw = dict(ccw, direction=-1, phase=-ccw["phase"])
@@ -237,6 +238,7 @@ def test_phase_of_points_on_the_ellipse():
     assert np.abs(start[:, :2] - p[round_]).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_nearest_point_distance_against_brute_force():
     # the distance the on-ellipse check uses
     from llt_jax.ellipse_points import nearest_point as _nearest_point
@@ -323,6 +325,7 @@ def test_bad_fields_rejected_by_the_engine_entry_points():
 
 # --------------------------------------------------------------------------- gradients
 
+@pytest.mark.slow
 @pytest.mark.parametrize("wrt", ["semi_major", "semi_minor", "speed", "t"])
 def test_gradients_match_finite_differences_of_the_reference(wrt):
     o = orbit((30.0, -40.0), 900.0, 420.0, 0.6, -1, 21.0, 0.9, 110.0, 0.0)

@@ -364,6 +364,7 @@ def test_time_shift(mixed, terms):
 
 # --------------------------------------------------------------------------- 5. front ends
 
+@pytest.mark.slow
 def test_front_ends_agree(mixed, terms):
     uavs, swarm, m, crossings = mixed
     assert np.array_equal(m, m.T) and np.all(np.isinf(np.diag(m)))
@@ -438,6 +439,7 @@ def reference_uav(swarm, k):
     return ref.from_engine_fields(*(f[name][k:k + 1] for name in f))[0]
 
 
+@pytest.mark.slow
 def test_gradients_match_finite_differences(mixed, terms):
     uavs, swarm, m, crossings = mixed
     chosen = picks(mixed)
@@ -487,6 +489,7 @@ def test_gradients_match_finite_differences(mixed, terms):
 
 # --------------------------------------------------------------------------- 7. jit
 
+@pytest.mark.slow
 def test_jit_matches_eager_and_flags_bad_axes(mixed, terms):
     uavs, swarm, m, _ = mixed
     run = jax.jit(lambda s: lifetime_matrix(s, R, H, ellipse_terms=terms, return_status=True))
@@ -585,6 +588,7 @@ def test_arc_only_functions_refuse_ellipses(call, request):
 
 # --------------------------------------------------------------------------- 9. positions
 
+@pytest.mark.slow
 def test_positions_follow_the_reference(mixed):
     uavs, swarm, _, _ = mixed
     t = np.concatenate([np.linspace(0.0, H, 61), [1234.5, 5e3]])
@@ -623,6 +627,7 @@ def test_too_few_terms_are_refused_and_too_thin_names_the_uav(mixed, terms):
         lifetime_matrix(thin, R, H, capacity=CAP)
 
 
+@pytest.mark.slow
 def test_positions_under_jit_and_a_mixed_pair(mixed, terms):
     uavs, swarm, m, _ = mixed
     t = jnp.asarray([0.0, 77.7, 300.0])

@@ -85,6 +85,7 @@ def test_noise_matches_first_order_propagation():
     assert sd(np.asarray(s.speed) - v) == pytest.approx(sigma / math.sqrt(2), rel=0.05)
 
 
+@pytest.mark.slow
 def test_llt_degrades_with_gps_noise():
     rng = np.random.default_rng(1)
     uavs = random_uavs(rng, 150, 3500)
@@ -287,6 +288,7 @@ def test_straight_flights_stay_straight_at_1cm():
     assert np.median(err_fit) < np.median(np.abs(got3[keep] - want[keep])) / 5
 
 
+@pytest.mark.slow
 def test_arc_test_error_rates():
     """chi^2 tests at their stated level: about 0.1 % false arcs on straight flights,
     and residual checks that pass about 99.9 % of consistent UAVs."""

@@ -66,6 +66,7 @@ def test_circles_that_can_never_separate_are_inf(climb_b):
     assert int(evals[0]) <= 5, int(evals[0])
 
 
+@pytest.mark.slow
 def test_step_limit_is_loud_nan_and_has_no_gradient():
     a = ref.uav((0.0, 0.0, 100.0), 1, 30.0, center=(0.0, 200.0), radius=200.0)
     b = ref.uav((300.0, 0.0, 120.0), 0, 25.0, heading=0.5)
@@ -114,6 +115,7 @@ def test_crossing_inside_the_last_step_is_found(d0, rate, horizons):
     assert math.isinf(float(lifetime_pairs(s, [[0, 1]], R, want - 1e-6)[0]))
 
 
+@pytest.mark.slow
 def test_horizon_just_past_every_break_of_a_swarm():
     swarm = llt_jax.standard_swarm(300, key=5)
     m = np.asarray(lifetime_matrix(swarm, R, 600.0))
@@ -176,6 +178,7 @@ def test_swarm_built_directly_is_checked():
         lifetime_matrix(tuple(s), R)
 
 
+@pytest.mark.slow
 def test_bad_values_under_jit_are_nan_with_status():
     swarm = llt_jax.standard_swarm(40, key=3)
     good = np.asarray(lifetime_matrix(swarm, R))
@@ -212,6 +215,7 @@ def test_bad_options_rejected(kwargs, words):
         lifetime_matrix(s, R, **kwargs)
 
 
+@pytest.mark.slow
 def test_one_step_limit_never_returns_a_lower_bound():
     a, b = straight_pair(100.0, 10.0)
     c = ref.uav((0.0, 300.0, 100.0), 1, 30.0, center=(0.0, 200.0), radius=100.0)
@@ -225,6 +229,7 @@ def test_one_step_limit_never_returns_a_lower_bound():
     assert np.allclose(llt[ok], want[ok], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_small_api_edges():
     s = llt_jax.standard_swarm(6)
     assert lifetime_pairs(s, np.zeros((0, 2), int), R).shape == (0,)

@@ -121,6 +121,7 @@ def test_queries_match_floyd_warshall_and_dense(sizes, seed):
             assert isinstance(got, float) and got == ref[s, d]
 
 
+@pytest.mark.slow
 def test_geometric_swarm_against_dijkstra_and_prim():
     rng = np.random.default_rng(3)
     n = 2000
@@ -168,6 +169,7 @@ def _bfs_hops_links(n, pairs, life, s, d, t):
 
 # --------------------------------------------------------------------------- routes
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sizes,seed", [((1, 2, 4), 4), ((7,), 5)])
 def test_routes_match_dense_routes_and_bfs(sizes, seed):
     for rng, w in graphs(seed, sizes, reps=2):

@@ -125,6 +125,7 @@ GRAD = jax.grad(lifetime_fn, argnums=(0, 1, 2))
 
 # --------------------------------------------------------------------------- pair form
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["reverse", "forward"])
 @pytest.mark.parametrize("case", list(CASES))
 def test_pair_gradient_every_field_against_reference(case, mode):
@@ -154,6 +155,7 @@ def scaled(case):
     return f, (zero, zero, jnp.asarray(0.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_check_grads(case):
     f, args = scaled(case)
@@ -161,6 +163,7 @@ def test_check_grads(case):
                               atol=1e-6, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_vmap_jit_and_jvp_agree():
     a = [single(CASES[c][0]) for c in CASES]
     b = [single(CASES[c][1]) for c in CASES]
@@ -277,6 +280,7 @@ def special_reference():
     return _SPECIAL
 
 
+@pytest.mark.slow
 def test_matrix_gradients_forward_reverse_and_special_pairs():
     """Directional derivatives of the whole matrix (jvp) and of a weighted sum (grad)
     against the reference; finite everywhere and exactly 0 on 0 / +inf / diagonal."""
@@ -354,6 +358,7 @@ def mc_swarm():
     return special_swarm()   # same pairs as the matrix test: shares its compiled kernels
 
 
+@pytest.mark.slow
 def test_linearised_and_monte_carlo_agree_at_small_noise():
     uavs, swarm = mc_swarm()
     n = MC_SAMPLES

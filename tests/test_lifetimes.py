@@ -163,6 +163,7 @@ def test_invariances():
     assert np.allclose(later[keep], m[keep] - s, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_i_j_swap_and_pairs_api():
     swarm = llt_jax.scenarios.standard_swarm(80, key=9)
     m = np.asarray(lifetime_matrix(swarm, R))
@@ -184,6 +185,7 @@ def test_random_swarm_against_reference_sample():
     assert check_against_reference(uavs, m, limit=25) >= 25
 
 
+@pytest.mark.slow
 def test_float32_accuracy(float32):
     rng = np.random.default_rng(8)
     uavs = random_uavs(rng, 24, 2000)
@@ -208,6 +210,7 @@ def test_float32_accuracy(float32):
     assert n_checked >= 15
 
 
+@pytest.mark.slow
 def test_buffer_overflow_is_loud_and_nan_not_wrong():
     swarm = llt_jax.scenarios.standard_swarm(60, key=2)
     full = np.asarray(lifetime_matrix(swarm, R))
@@ -234,6 +237,7 @@ def test_buffer_overflow_is_loud_and_nan_not_wrong():
     assert same(some[solved], full[pairs[solved, 0], pairs[solved, 1]])
 
 
+@pytest.mark.slow
 def test_links_coo_matches_dense():
     swarm = llt_jax.scenarios.standard_swarm(400, key=12, climb_rate=1.0)
     ranges = np.random.default_rng(0).uniform(600, 900, 400)
@@ -246,6 +250,7 @@ def test_links_coo_matches_dense():
     assert same(llt, m[pairs[:, 0], pairs[:, 1]])
 
 
+@pytest.mark.slow
 def test_under_jit_and_bucketing():
     swarm = llt_jax.scenarios.standard_swarm(50, key=1)
     eager = np.asarray(lifetime_matrix(swarm, R))
@@ -270,6 +275,7 @@ def test_evaluation_counts_are_few():
     assert np.median(e[linked]) <= 8
 
 
+@pytest.mark.slow
 def test_per_pair_horizon():
     swarm = llt_jax.scenarios.standard_swarm(60, key=6)
     m = np.asarray(lifetime_matrix(swarm, R))
@@ -302,6 +308,7 @@ def test_grazing_pairs_with_both_uavs_on_arcs():
         assert abs(m[2 * k, 2 * k + 1] - p["t_exit"]) < 1e-6, p
 
 
+@pytest.mark.slow
 def test_circling_pairs_long_horizon_against_reference():
     """Arc/arc pairs that stay linked for minutes (the slow tail of the solver)."""
     rng = np.random.default_rng(17)
@@ -314,6 +321,7 @@ def test_circling_pairs_long_horizon_against_reference():
         assert abs(m[i, j] - want) < 1e-6, (i, j, m[i, j], want)
 
 
+@pytest.mark.slow
 def test_nearly_straight_equal_turn_rates(float32):
     """Two UAVs with the same tiny curvature (radius 1e12 m) behave as straight ones,
     in float32 too: the circle bound must not lose them to cancellation."""

@@ -188,6 +188,7 @@ def brute_force_links(plan, r, dt, end):
     return sorted(out)
 
 
+@pytest.mark.slow
 def test_links_against_brute_force(plan):
     links = plan_links(plan, 600.0, 2.0, t_end=150.0)
     want = brute_force_links(plan, 600.0, 2.0, 150.0)
@@ -199,6 +200,7 @@ def test_links_against_brute_force(plan):
         assert (math.isinf(g[3]) and math.isinf(w[3])) or abs(g[3] - w[3]) < 1e-6
 
 
+@pytest.mark.slow
 def test_recomputation_with_no_later_change_is_the_ground_truth(plan):
     run = plan
     links = plan_links(run, R)

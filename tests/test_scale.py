@@ -171,10 +171,12 @@ def standard():
     return SWARM["s"]
 
 
+@pytest.mark.slow
 def test_links_equal_matrix_random_and_climbing():
     links_equal_matrix(standard())
 
 
+@pytest.mark.slow
 def test_links_equal_matrix_clump_within_one_range(monkeypatch):
     """2000 UAVs within one range of each other (every pair linked), flying in formation
     (same heading and speed, half of them on the same turn) or not (a few strays)."""
@@ -194,6 +196,7 @@ def test_links_equal_matrix_clump_within_one_range(monkeypatch):
     assert np.any(np.isfinite(m[np.triu_indices(n, 1)]))
 
 
+@pytest.mark.slow
 def test_links_equal_matrix_collinear_and_huge_coordinates():
     rng = np.random.default_rng(6)
     # collinear along x, 1e8 m from the origin (ulp 1.5e-8 m)
@@ -202,6 +205,7 @@ def test_links_equal_matrix_collinear_and_huge_coordinates():
     links_equal_matrix(swarm_at(line, rng))
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_pool_size_or_loop_layout(monkeypatch):
     """Each pair's evaluations depend on the pair alone: any pool, one loop or two."""
     swarm = standard()
@@ -225,6 +229,7 @@ def test_results_do_not_depend_on_pool_size_or_loop_layout(monkeypatch):
 
 # --------------------------------------------------------------------------- spatial split
 
+@pytest.mark.slow
 def test_spatial_split_solves_every_pair_exactly_once():
     swarm = standard()
     pos = np.asarray(swarm.position)
