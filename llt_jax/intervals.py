@@ -25,7 +25,9 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    out of range deeper than ``tol`` is missed).
 4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
    in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
-   window edge or a segment change, the same float) are one interval; one that reaches
+   window edge or a segment change, the same float, with d < r there) are one interval;
+   a pair that only reaches d = r at that instant is down then, and its two pieces stay
+   two intervals (linked means d < r, as for the lifetimes); one that reaches
    the last edge of a chunk stays open for the next. An interval that begins at the
    window start was up there (``up_censored``); one that ends at the window end was
    still up (``down_censored``).
@@ -69,7 +71,8 @@ class LinkIntervals(NamedTuple):
       i, j: (L,) int64 UAV rows, i < j.
       up, down: (L,) s, the interval [up, down] on which d_ij < r_ij; sorted by
         (i, j, up).
-      up_censored: (L,) bool, up == t_start: the link was already up at the window start.
+      up_censored: (L,) bool, up == t_start and d < r there: the link was already up at
+        the window start (a pair at exactly d = r then comes up at t_start, uncensored).
       down_censored: (L,) bool, down == t_end: still up at the window end.
       t_start, t_end: the window, s.
       failed: (F, 2) int64 pairs whose solve failed on some epoch (step limit); their
@@ -158,8 +161,9 @@ def _states_at(plan: Plan, uav, seg, t):
 
 
 def _straight(D0, W, r, t0, t1):
-    """In-range pieces (up, down, has) of straight/straight epochs with relative state
-    (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`).
+    """In-range pieces (up, down, has, open) of straight/straight epochs with relative
+    state (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`);
+    ``open``: d < r at t0 (the piece continues one that ends there).
 
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
@@ -172,7 +176,7 @@ def _straight(D0, W, r, t0, t1):
             dst[lo:lo + c] = np.asarray(src)[:c]
         lo += c
     a, b, has, at_start, at_end = out
-    return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has
+    return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has, at_start
 
 
 # --------------------------------------------------------------------------- steps
@@ -215,47 +219,56 @@ class _Merger:
     """Touching pieces as intervals, chunk after chunk of windows in time order.
 
     A chunk's pieces are grouped by pair and merged where one ends where the next
-    begins; an interval that ends exactly at the chunk's last edge stays *open* and
-    is continued by the same pair's interval that begins exactly at the next chunk's
-    first edge (the same float). Intervals of one pair are emitted in time order."""
+    begins *in range* (the later piece is open: d < r at its start; a pair that only
+    reaches d = r there is down at that instant, so the two stay two intervals); an
+    interval that ends exactly at the chunk's last edge stays *pending* and is continued
+    by the same pair's open interval that begins exactly at the next chunk's first edge
+    (the same float). Intervals of one pair are emitted in time order, each with the
+    open flag of its first piece (in range at its up time: censored at the window start)."""
 
     def __init__(self, n: int):
         self.n = n
         self.open_key = np.zeros(0, np.int64)
         self.open_up = np.zeros(0)
-        self.keys, self.ups, self.downs = [], [], []
+        self.open_flag = np.zeros(0, bool)
+        self.keys, self.ups, self.downs, self.flags = [], [], [], []
 
-    def _emit(self, key, up, down):
+    def _emit(self, key, up, down, flag):
         self.keys.append(key)
         self.ups.append(up)
         self.downs.append(down)
+        self.flags.append(flag)
 
-    def add(self, key, up, down, t_first: float, t_last: float) -> None:
+    def add(self, key, up, down, opened, t_first: float, t_last: float) -> None:
         """Pieces of one chunk, sorted by (key, up); the chunk covers [t_first, t_last]."""
         if key.size:
             new = np.ones(key.shape[0], bool)
-            new[1:] = (key[1:] != key[:-1]) | (up[1:] != down[:-1])
+            new[1:] = (key[1:] != key[:-1]) | (up[1:] != down[:-1]) | ~opened[1:]
             starts = np.flatnonzero(new)
             ends = np.r_[starts[1:] - 1, key.shape[0] - 1]
-            key, up, down = key[starts], up[starts], down[ends]
+            key, up, down, opened = key[starts], up[starts], down[ends], opened[starts]
         cont = np.zeros(self.open_key.shape[0], bool)
         if self.open_key.size and key.size:
             at = np.minimum(np.searchsorted(self.open_key, key), self.open_key.size - 1)
-            hit = (up == t_first) & (self.open_key[at] == key)
+            hit = (up == t_first) & opened & (self.open_key[at] == key)
             up = np.where(hit, self.open_up[at], up)
+            opened = np.where(hit, self.open_flag[at], opened)
             cont[at[hit]] = True
         self._emit(self.open_key[~cont], self.open_up[~cont], np.full(int((~cont).sum()),
-                                                                       t_first))
+                                                                       t_first),
+                   self.open_flag[~cont])
         still = down == t_last
-        self._emit(key[~still], up[~still], down[~still])
-        self.open_key, self.open_up = key[still], up[still]
+        self._emit(key[~still], up[~still], down[~still], opened[~still])
+        self.open_key, self.open_up, self.open_flag = key[still], up[still], opened[still]
 
     def finish(self, t_end: float):
-        """(key, up, down) of every interval, sorted by (key, up)."""
-        self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end))
+        """(key, up, down, open) of every interval, sorted by (key, up)."""
+        self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end),
+                   self.open_flag)
         key = np.concatenate(self.keys)
         order = np.argsort(key, kind="stable")
-        return key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order]
+        return (key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order],
+                np.concatenate(self.flags)[order])
 
 
 def _default_window(ranges, fields, length) -> float:
@@ -303,9 +316,10 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
     def at(u, g):
         return f["position"][u, g] + f["vel"][u, g] * (ep.t0[line] - f["start"][u, g])[:, None]
     ui, gi, uj, gj = ep.i[line], ep.si[line], ep.j[line], ep.sj[line]
-    up, down, has = _straight(at(ui, gi) - at(uj, gj), f["vel"][ui, gi] - f["vel"][uj, gj],
-                              r[line], ep.t0[line], ep.t1[line])
-    epoch, ups, downs = [line[has]], [up[has]], [down[has]]
+    up, down, has, opened = _straight(at(ui, gi) - at(uj, gj),
+                                      f["vel"][ui, gi] - f["vel"][uj, gj], r[line],
+                                      ep.t0[line], ep.t1[line])
+    epoch, ups, downs, opens = [line[has]], [up[has]], [down[has]], [opened[has]]
     failed = np.zeros(0, np.int64)
     arc = np.flatnonzero(curved)
     if arc.size:
@@ -317,6 +331,7 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         epoch.append(arc[e])
         ups.append(np.where(res.at_start, t0[e], t0[e] + res.a))
         downs.append(np.where(res.at_end, t1[e], t0[e] + res.b))
+        opens.append(res.at_start)
         bad = arc[res.status != Status.OK]
         failed = ep.i[bad] * n + ep.j[bad]
     epoch = np.concatenate(epoch)
@@ -324,12 +339,13 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
     epoch = epoch[order]
     owner = ep.owner[epoch]
     rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
-    return owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order], failed
+    return (owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order],
+            np.concatenate(opens)[order], failed)
 
 
 def _chunk_pieces(ctx: _Context, kk, pi, pj):
-    """In-range pieces of one chunk's candidates: (key, up, down) sorted by (key, up),
-    and the keys of pairs whose arc solve failed.
+    """In-range pieces of one chunk's candidates: (key, up, down, open) sorted by (key,
+    up), and the keys of pairs whose arc solve failed.
 
     Candidates whose two UAVs each fly one straight piece through the window (most of
     them) are solved at once from the window-start states; the others are cut into
@@ -338,22 +354,23 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
     one = ctx.single[kk, pi] & ctx.single[kk, pj]
     s1 = np.flatnonzero(one)
     ga, gb = kk[s1] * n + pi[s1], kk[s1] * n + pj[s1]
-    up1, down1, has1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
+    up1, down1, has1, open1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
                                  np.minimum(ctx.ranges[pi[s1]], ctx.ranges[pj[s1]]),
                                  ctx.edges[kk[s1]], ctx.edges[kk[s1] + 1])
     g = np.flatnonzero(~one)
-    owner, rank, up2, down2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    owner, rank, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
     cand = np.concatenate([s1[has1], g[owner]])
     rank = np.concatenate([np.zeros(int(has1.sum()), np.int64), rank])
     up = np.concatenate([up1[has1], up2])
     down = np.concatenate([down1[has1], down2])
+    opened = np.concatenate([open1[has1], open2])
     key = pi[cand] * n + pj[cand]
     # a candidate's pieces are in time order: sort by (pair, window, rank)
     window = kk[cand] - (int(kk.min()) if kk.size else 0)
     width = int(rank.max(initial=0)) + 1
     span = int(window.max(initial=0)) + 1
     order = np.argsort((key * span + window) * width + rank)
-    return key[order], up[order], down[order], failed
+    return key[order], up[order], down[order], opened[order], failed
 
 
 # --------------------------------------------------------------------------- public API
@@ -433,14 +450,14 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     for k0 in range(0, k, per_chunk):
         k1 = min(k, k0 + per_chunk)
         kk, pi, pj = sphere_pairs(centers[k0:k1], radii[k0:k1], ctx.ranges, slack)
-        key, up, down, bad = _chunk_pieces(ctx, kk + k0, pi, pj)
-        merger.add(key, up, down, edges[k0], edges[k1])
+        key, up, down, opened, bad = _chunk_pieces(ctx, kk + k0, pi, pj)
+        merger.add(key, up, down, opened, edges[k0], edges[k1])
         failed.append(bad)
-    key, up, down = merger.finish(t_e)
+    key, up, down, opened = merger.finish(t_e)
     failed_keys = np.unique(np.concatenate(failed))
     if failed_keys.size:
         ok = ~np.isin(key, failed_keys)
-        key, up, down = key[ok], up[ok], down[ok]
+        key, up, down, opened = key[ok], up[ok], down[ok], opened[ok]
         if on_failure != "ignore":
             msg = (f"link_intervals: {failed_keys.size} pair(s) hit the step limit "
                    f"max_steps={max_steps} on some epoch; raise max_steps. Their intervals "
@@ -452,5 +469,5 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                                  counts)
             warnings.warn(msg + ".", RuntimeWarning, stacklevel=2)
     failed = np.stack([failed_keys // n, failed_keys % n], -1).astype(np.int64)
-    return LinkIntervals(key // n, key % n, up, down, up == t_s, down == t_e, t_s, t_e,
+    return LinkIntervals(key // n, key % n, up, down, (up == t_s) & opened, down == t_e, t_s, t_e,
                          failed, np.full(failed.shape[0], Status.MAX_STEPS, np.int8))

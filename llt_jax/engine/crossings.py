@@ -95,19 +95,24 @@ def straight_pieces(D0, W, r, length):
       D0: (E, 3) relative positions at the epoch starts, m. W: (E, 3) relative
         velocities, m/s. r: (E,) ranges, m. length: (E,) s, > 0.
 
+    Linked means d < r (:func:`~llt_jax.numerics.in_range`): a pair held at exactly
+    d = r (W = 0) has no piece, nor has one that touches r from outside (a tangency: the
+    piece would be one instant).
+
     Returns:
       (a, b, has, at_start, at_end): (E,) piece [a, b] relative to the epoch start;
-      ``has`` is False where the pair is never in range on the epoch (and at a
-      tangency, where the piece is one instant); ``at_start`` / ``at_end``: the piece
-      begins at the epoch's start (in range there) / ends at its end (then a = 0 /
-      b = length exactly).
+      ``has`` is False where d < r nowhere on the epoch; ``at_start``: d < r at the
+      epoch's start (then a = 0 exactly); ``at_end``: the piece reaches the epoch's end
+      (then b = length exactly; d(length) may equal r, where the next epoch is not in
+      range at its start).
     """
-    h_in, h_out = quadratic_interval(jnp.sum(W * W, -1), jnp.sum(D0 * W, -1),
-                                     jnp.sum(D0 * D0, -1) - r * r)
-    at_start, at_end = h_in <= 0, h_out >= length
-    a = jnp.where(at_start, 0.0, h_in)
+    c2, c0 = jnp.sum(W * W, -1), jnp.sum(D0 * D0, -1) - r * r
+    h_in, h_out = quadratic_interval(c2, jnp.sum(D0 * W, -1), c0)
+    at_start, at_end = c0 < 0, h_out >= length
+    a = jnp.where(at_start, 0.0, jnp.maximum(h_in, 0.0))
     b = jnp.where(at_end, length, h_out)
-    return a, b, a < b, at_start, at_end
+    # W = 0: the distance is constant, in range only where it is already below r
+    return a, b, (a < b) & ((c2 > 0) | at_start), at_start, at_end
 
 
 class _Lane(NamedTuple):
