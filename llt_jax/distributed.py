@@ -25,6 +25,7 @@ import numpy as np
 from .batching import padded
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                         ellipse_terms_of, owned_links, uav_ranges)
+from .limits import require_concrete
 from .swarm import Swarm, check_swarm
 
 __all__ = ["spatial_split", "lifetime_links_distributed"]
@@ -73,9 +74,15 @@ def lifetime_links_distributed(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON
 
     Returns:
       (pairs (K, 2) int64 NumPy, i < j, rows sorted; lifetimes (K,) s), then status.
+
+    Raises:
+      TypeError: under ``jit`` (a host function; there use :func:`~llt_jax.lifetime_pairs`).
     """
     import jax
 
+    require_concrete("lifetime_links_distributed", "it splits the swarm over the processes "
+                     "on the host and its output size depends on the data", "lifetime_pairs "
+                     "with a static pair list", swarm, comm_range, horizon, tol)
     swarm = check_swarm(swarm)
     terms = ellipse_terms_of(swarm, None, tol)[0]   # one K for every process's part
     n = swarm.position.shape[0]

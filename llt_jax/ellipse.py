@@ -472,7 +472,8 @@ def _eta_and_q(a: np.ndarray, b: np.ndarray):
     v = lam[:, None] * np.arange(1, _RIEMANN + 1) / _RIEMANN           # right end points
     sh = np.sinh(v)
     g = np.sqrt(np.maximum(b[:, None] ** 2 - ((a - b) * (a + b))[:, None] * sh * sh, 0.0))
-    wbar = np.asarray(ellipse_perimeter(a, b), float) / TWO_PI
+    with jax.ensure_compile_time_eval():   # host numbers, also while a jit is tracing
+        wbar = np.asarray(ellipse_perimeter(a, b), float) / TWO_PI
     eta = np.where(b < a, g.sum(1) * lam / _RIEMANN / wbar, np.inf)
     return eta, q
 

@@ -31,7 +31,7 @@ import numpy as np
 from .batching import bucket, chunks, padded
 from .lifetimes import DEFAULT_MAX_STEPS, DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
 from .motion import advance_swarm
-from .plans import Plan, plan_state, segment_index, take_segments
+from .plans import Plan, check_in_span, check_plan, plan_state, segment_index, take_segments
 from .status import check_status, status_counts
 from .swarm import Swarm
 
@@ -221,8 +221,8 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
       comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
       t0: s, the time lifetimes are measured from: a scalar, or one per pair
         with ``pairs``.
-      horizon: s, > 0, scalar or per pair; default: up to the plan's end.
-        Lifetimes beyond it are +inf.
+      horizon: s, > 0, scalar or per pair, with t0 + horizon <= the plan's end;
+        default: up to the plan's end. Lifetimes beyond it are +inf.
       pairs: optional (P, 2) UAV indices; default every pair (dense matrix).
       tol: m; no excursion beyond the range deeper than this is skipped.
       capacity: pairs per compiled solver call (tuning, not semantics).
@@ -235,14 +235,18 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
       within the horizon. NumPy arrays of the plan's dtype.
 
     Raises:
-      ValueError: bad ranges, times, horizon or pairs, naming the argument.
+      ValueError: a bad plan (:func:`~llt_jax.plans.check_plan`), ranges, times, horizon or
+        pairs, naming the argument; t0 or t0 + horizon outside the plan's span
+        (:func:`~llt_jax.plans.plan_span`: nothing is extrapolated).
     """
+    check_plan(plan)
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     end = float(plan.end)
     if pairs is None:
         t = float(_check_times("t0", t0, (), dtype))
+        check_in_span("t0", t, plan)
         # candidates from the strip sweep on the states at t0 (no N^2 pass); pairs out
         # of range at t0 are 0 in the matrix either way
         linked = linked_pairs(plan_state(plan, t), ranges)
@@ -261,16 +265,26 @@ def plan_lifetimes(plan: Plan, comm_range, t0=0.0, horizon=None, *, pairs=None,
         pi, pj = pairs[:, 0], pairs[:, 1]
         t0_p = _check_times("t0", t0, pi.shape, dtype)
         h_p = None if horizon is None else _check_times("horizon", horizon, pi.shape, dtype)
+    check_in_span("t0", t0_p, plan)
     if h_p is None:
         h_p = end - t0_p
         bad = np.flatnonzero(h_p <= 0)
         if bad.size:
             raise ValueError(f"t0: {t0_p[bad[0]]} s is not before the plan's end {end} s; "
-                             "give a horizon to extrapolate")
+                             "expected t0 < end")
     else:
         bad = np.flatnonzero(~(h_p > 0))
         if bad.size:
             raise ValueError(f"horizon: expected numbers > 0, got {h_p[bad[0]]}")
+        # a horizon of end - t0 may come back a few ulps long from the caller's rounding
+        over = np.flatnonzero(t0_p + h_p > end + 4 * np.finfo(dtype).eps * max(abs(end), 1.0))
+        if over.size:
+            k = over[0]
+            raise ValueError(f"horizon: t0 + horizon = {float(t0_p[k] + h_p[k])!r} s"
+                             f"{f' (entry {k})' if np.ndim(horizon) else ''} reaches past the "
+                             f"plan's end {end!r} s; a plan is not extrapolated, expected "
+                             f"horizon <= {float(end - t0_p[k])!r} (or leave it None)")
+        h_p = np.minimum(h_p, end - t0_p)
     same = pi == pj
     run = np.flatnonzero(~same)
     llt = np.full(pi.shape, np.inf, dtype)

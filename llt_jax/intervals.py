@@ -54,8 +54,9 @@ from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, arc_pieces, straight_pieces
 from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
 from .lifetimes import DEFAULT_TOL, uav_ranges
+from .limits import check_magnitude
 from .motion import advance_swarm, kinematics
-from .plans import Plan, positions_at, take_segments
+from .plans import Plan, check_in_span, check_plan, plan_span, positions_at, take_segments
 from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
@@ -103,36 +104,8 @@ def _number(name, value, *, positive: bool = False) -> float:
         raise ValueError(f"{name}: expected {want}, got {value!r}") from None
     if not (math.isfinite(x) and (x > 0 or not positive)):
         raise ValueError(f"{name}: expected {want}, got {value!r}")
+    check_magnitude(name, x, unit="m" if name == "tol" else "s")
     return x
-
-
-def _check_plan(plan) -> None:
-    if not isinstance(plan, Plan):
-        raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
-    start = np.asarray(plan.start)
-    if start.ndim != 2 or start.shape[0] == 0 or start.shape[1] == 0:
-        raise ValueError(f"plan.start: expected shape (N, S) with N, S >= 1, got {start.shape}")
-    real = np.isfinite(start)
-    if not real[:, 0].all():
-        bad = int(np.flatnonzero(~real[:, 0])[0])
-        raise ValueError(f"plan.start: UAV {bad}: first segment start {start[bad, 0]} is not "
-                         "finite")
-    for name in ("position", "heading", "speed", "curvature", "climb_rate"):
-        a = np.asarray(getattr(plan.segments, name))
-        ok = np.isfinite(a) if a.ndim == 2 else np.all(np.isfinite(a), -1)
-        bad = np.argwhere(real & ~ok)
-        if bad.size:
-            u, k = (int(x) for x in bad[0])
-            raise ValueError(f"plan.segments.{name}: UAV {u} segment {k}: expected finite "
-                             f"numbers, got {a[u, k].tolist()}")
-    speed = np.asarray(plan.segments.speed)
-    bad = np.argwhere(real & (speed < 0))
-    if bad.size:
-        u, k = (int(x) for x in bad[0])
-        raise ValueError(f"plan.segments.speed: UAV {u} segment {k}: expected >= 0, got "
-                         f"{speed[u, k]}")
-    if not np.isfinite(float(plan.end)):
-        raise ValueError(f"plan.end: expected a finite time, got {float(plan.end)}")
 
 
 # --------------------------------------------------------------------------- kernels
@@ -383,8 +356,10 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     Args:
       plan: the :class:`~llt_jax.Plan` (positions as :func:`llt_jax.plan_positions`).
       comm_range: m, a scalar or one per UAV (r_ij = min(r_i, r_j)).
-      t_start, t_end: s, the window (default: the plan's, from its first segment
-        start to ``plan.end``); t_start < t_end.
+      t_start, t_end: s, the window (default: the plan's span, from its first segment
+        start to ``plan.end``, :func:`~llt_jax.plans.plan_span`); t_start < t_end, both
+        inside the span: a window reaching outside it is a ValueError (nothing is
+        extrapolated, neither before the trace starts nor after it ends).
       tol: m; on arcs no excursion into or out of range deeper than ``tol`` is missed
         (straight segments are exact).
       window: s, the prefilter's time-window length (tuning, not semantics; default
@@ -401,7 +376,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
       SolveError: some pairs failed (``on_failure="raise"``); their intervals would be
         incomplete.
     """
-    _check_plan(plan)
+    check_plan(plan)
     if on_failure not in ON_FAILURE:
         raise ValueError(f"on_failure: expected one of {ON_FAILURE}, got {on_failure!r}")
     if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
@@ -412,8 +387,11 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     n, s = start.shape
     dtype = start.dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
-    t_s = float(np.min(start[:, 0])) if t_start is None else _number("t_start", t_start)
-    t_e = float(plan.end) if t_end is None else _number("t_end", t_end)
+    first, last = plan_span(plan)
+    t_s = first if t_start is None else _number("t_start", t_start)
+    t_e = last if t_end is None else _number("t_end", t_end)
+    check_in_span("t_start", t_s, plan)
+    check_in_span("t_end", t_e, plan)
     if not t_s < t_e:
         raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
     fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)

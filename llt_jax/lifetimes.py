@@ -44,6 +44,7 @@ from .engine.pair import uav_table
 from .engine.prefix import compact
 from .engine.queue import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .ellipse import check_terms, orbit_rows, swarm_terms
+from .limits import check_magnitude, require_concrete
 from .motion import kinematics
 from .numerics import in_range
 from .status import ON_FAILURE, Status, check_status, concrete, status_counts
@@ -62,7 +63,7 @@ DEFAULT_HORIZON = 3600.0  # s
 
 def uav_ranges(comm_range, n, dtype):
     """One range per UAV, m, from a scalar or an (N,) array; ValueError if not finite > 0
-    (checked when concrete)."""
+    or above :func:`~llt_jax.limits.max_magnitude` of ``dtype`` (checked when concrete)."""
     r = _range_arg(comm_range, n, dtype)
     return jnp.full((n,), r) if r.ndim == 0 else r
 
@@ -76,6 +77,7 @@ def _range_arg(comm_range, n, dtype):
                          f"got shape {r.shape}")
     c = concrete(r)
     if c is not None:
+        check_magnitude("comm_range", c, dtype)
         c = np.broadcast_to(c, (n,))
         bad = np.flatnonzero(~(np.isfinite(c) & (c > 0)))
         if bad.size:
@@ -98,7 +100,7 @@ def check_options(horizon, tol, *, lanes=DEFAULT_LANES, max_steps=DEFAULT_MAX_ST
     """Check the options every lifetime front end shares; ValueError names the argument.
 
     ``horizon`` must be a scalar, or have ``horizon_shape`` when one is given; values are
-    checked (finite > 0) when concrete.
+    checked (finite > 0, at most :func:`~llt_jax.limits.max_magnitude`) when concrete.
     """
     for name, v in (("horizon", horizon), ("tol", tol)):
         shape = np.shape(v)
@@ -118,6 +120,8 @@ def check_options(horizon, tol, *, lanes=DEFAULT_LANES, max_steps=DEFAULT_MAX_ST
                 where = f" (entry {bad[0]})" if np.ndim(c) else ""
                 raise ValueError(f"{name}: expected finite numbers > 0, got "
                                  f"{float(a[bad[0]])}{where}")
+            check_magnitude(name, c, jnp.result_type(float), unit="s" if name == "horizon"
+                            else "m", row="entry")
     _positive_int("lanes", lanes)
     _positive_int("max_steps", max_steps)
     _positive_int("capacity", capacity, allow_none=True)
@@ -166,6 +170,18 @@ def _uav_ok(swarm: Swarm, ranges):
     axes = (jnp.isfinite(a) & jnp.isfinite(b) & jnp.isfinite(psi) & (a >= 0)
             & (~on | ((b > 0) & (b <= a) & (swarm.curvature != 0))))
     return ok & axes
+
+
+def _neutral(swarm: Swarm, ranges, ok):
+    """The swarm and ranges with the rows that fail :func:`_uav_ok` replaced by a still,
+    straight UAV at the origin with range 1 m (finite, no ellipse): the first ``where`` of
+    the double-``where`` guard. Their pairs are masked out anyway (NaN, BAD_INPUT), but
+    the solver's table is built from every row, and a NaN or a negative semi-minor axis
+    there has NaN partial derivatives that would turn the zero cotangents of those pairs
+    into NaN gradients under ``jit``; behind the ``where`` they get exactly 0."""
+    def clean(a):
+        return jnp.where(ok.reshape((-1,) + (1,) * (a.ndim - 1)), a, jnp.zeros((), a.dtype))
+    return jax.tree_util.tree_map(clean, swarm), jnp.where(ok, ranges, 1.0)
 
 
 def _table(swarm: Swarm, ranges, terms, rows=None):
@@ -218,6 +234,7 @@ def pairs_solve(swarm, ranges, pi, pj, horizon, tol, size, lanes, max_steps, ter
     (static) and rows (:func:`ellipse_terms_of`)."""
     horizon = jnp.broadcast_to(horizon, pi.shape)
     ok = _uav_ok(swarm, ranges)
+    swarm, ranges = _neutral(swarm, ranges, ok)
     ok = ok[pi] & ok[pj] & _options_ok(horizon, tol)
     linked = _linked(swarm.position, ranges, pi, pj) & ok
     order, count, ranks = compact(linked, size)
@@ -268,8 +285,9 @@ def _grid_kernel(swarm, comm_range, horizon, tol, n_pad, own=None, terms=None, r
     n = swarm.position.shape[0]
     swarm, ranges, valid = _padded(swarm, jnp.broadcast_to(comm_range, (n,)), n_pad)
     horizon, tol = jnp.asarray(horizon, dtype), jnp.asarray(tol, dtype)
-    kin = kinematics(swarm)
     ok_uav = _uav_ok(swarm, ranges) & valid
+    swarm, ranges = _neutral(swarm, ranges, ok_uav)
+    kin = kinematics(swarm)
     ok = ok_uav & _options_ok(horizon, tol)
     g = grid(kin.position, _sweep_width(ranges, ok), ok, grid_budget(n_pad))
     own = None if own is None else jnp.pad(own, (0, n_pad - n))[g.order]
@@ -442,6 +460,9 @@ def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
     """:func:`lifetime_links` restricted to the linked pairs with at least one UAV in
     ``own`` ((N,) bool, or None for all): the pairs a process of a spatial split solves
     (:mod:`llt_jax.distributed`); pairs of two other UAVs are never solved."""
+    require_concrete(what, "its output size depends on the data", "lifetime_pairs with a "
+                     "static pair list (or lifetime_matrix)", swarm, comm_range, horizon, tol,
+                     own)
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, on_failure=on_failure)
     if own is not None:
         own = jnp.asarray(own)
@@ -461,6 +482,9 @@ def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
 def linked_pairs(swarm: Swarm, comm_range) -> np.ndarray:
     """(K, 2) int64 NumPy pairs i < j within range at t0, found by the cell grid (no
     N^2 pass). Host function (the output length is data dependent); not jittable."""
+    require_concrete("linked_pairs", "its output size depends on the data",
+                     "lifetime_pairs with a static pair list (0 where not linked)", swarm,
+                     comm_range)
     swarm = check_swarm(swarm)
     n = swarm.position.shape[0]
     if n == 0:

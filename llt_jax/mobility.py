@@ -47,6 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .keys import as_key
+from .limits import check_magnitude
 from .motion import advance_swarm
 from .numerics import TWO_PI
 from .plans import Plan
@@ -111,6 +112,7 @@ def _check_model(model: SmoothTurn) -> None:
             raise ValueError(f"{name}: expected finite low <= high, got {v!r}")
         if lo_ok is not None and not lo_ok(lo):
             raise ValueError(f"{name}: low end {lo} out of range")
+        check_magnitude(name, (lo, hi), row="end")
         return lo, hi
 
     try:
@@ -120,12 +122,14 @@ def _check_model(model: SmoothTurn) -> None:
             from None
     if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
         raise ValueError(f"area: expected finite numbers, got {model.area!r}")
+    check_magnitude("area", (x0, y0, x1, y1), row="entry")
     pair("altitude")
     pair("speed", lambda v: v > 0)
     for name in ("min_radius", "min_straight"):
         v = getattr(model, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name}: expected a finite number > 0, got {v!r}")
+        check_magnitude(name, v)
     rho = float(model.min_radius)
     if x1 - x0 <= 4 * rho or y1 - y0 <= 4 * rho:
         raise ValueError(f"area: {model.area!r} must be wider and taller than "

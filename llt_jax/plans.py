@@ -19,7 +19,8 @@ from .motion import advance_swarm, kinematics, mean_velocity_and_velocity
 from .swarm import Swarm
 
 __all__ = ["Plan", "plan_positions", "plan_state", "segment_counts", "segment_index",
-           "take_segments", "positions_at", "states_at"]
+           "take_segments", "positions_at", "states_at", "check_plan", "plan_span",
+           "check_in_span"]
 
 
 class Plan(NamedTuple):
@@ -31,16 +32,131 @@ class Plan(NamedTuple):
       segments: a :class:`Swarm` whose leaves have shape (N, S) (position
         (N, S, 3)): each segment's state at its start time. Padding repeats the
         last segment.
-      end: () s; the plan was generated up to this time. Positions later are
-        the last segment extrapolated.
+      end: () s; the plan was generated up to this time.
 
-    Segment k of UAV i holds on [start[i, k], start[i, k+1]).
+    Segment k of UAV i holds on [start[i, k], start[i, k+1]). The plan covers
+    [first start, end] (:func:`plan_span`): every public function taking times on a plan
+    (:func:`plan_positions`, :func:`plan_state`, :func:`llt_jax.link_intervals`,
+    :func:`llt_jax.plan_lifetimes`) raises a ValueError for a time or window outside it;
+    nothing is extrapolated. :func:`check_plan` validates every field.
     """
 
     start: jnp.ndarray
     segments: Swarm
     end: jnp.ndarray
 
+
+
+# --------------------------------------------------------------------------- checks
+
+_SEGMENT_UNITS = {"position": "m", "heading": "rad", "speed": "m/s", "curvature": "1/m",
+                  "climb_rate": "m/s"}
+
+
+def check_plan(plan, name: str = "plan") -> None:
+    """Validate every field of a :class:`Plan`; ValueError names the field, UAV, segment.
+
+    Shapes always; values when concrete (skipped for traced plans): ``start`` finite in
+    column 0, each row non-decreasing real start times followed only by +inf padding (no
+    NaN, no -inf, no time after a padding entry); every real segment's fields finite,
+    speed >= 0; ``end`` finite and >= every UAV's first start; magnitudes within
+    :func:`llt_jax.limits.max_magnitude` of the plan's dtype (times, coordinates, speeds,
+    curvatures, headings). Plans are arcs and straights (no ``segments.ellipse``).
+    """
+    from .limits import check_magnitude, is_traced
+
+    if not isinstance(plan, Plan):
+        raise ValueError(f"{name}: expected a llt_jax.Plan, got {type(plan).__name__}")
+    shape = np.shape(plan.start)
+    if len(shape) != 2 or shape[0] == 0 or shape[1] == 0:
+        raise ValueError(f"{name}.start: expected shape (N, S) with N, S >= 1, got {shape}")
+    if not isinstance(plan.segments, Swarm):
+        raise ValueError(f"{name}.segments: expected a llt_jax.Swarm, got "
+                         f"{type(plan.segments).__name__}")
+    if plan.segments.ellipse is not None:
+        raise ValueError(f"{name}.segments.ellipse: plans are arcs and straights only, not "
+                         "elliptical orbits")
+    for field in _SEGMENT_UNITS:
+        want = shape + ((3,) if field == "position" else ())
+        got = np.shape(getattr(plan.segments, field))
+        if got != want:
+            raise ValueError(f"{name}.segments.{field}: expected shape {want} (like "
+                             f"{name}.start), got {got}")
+    if np.shape(plan.end) != ():
+        raise ValueError(f"{name}.end: expected a scalar time, got shape {np.shape(plan.end)}")
+    if is_traced(plan):
+        return
+    dtype = np.asarray(plan.start).dtype
+    start = np.asarray(plan.start, dtype=np.float64)
+    first = start[:, 0]
+    bad = np.flatnonzero(~np.isfinite(first))
+    if bad.size:
+        raise ValueError(f"{name}.start: UAV {bad[0]} segment 0: expected a finite first "
+                         f"start time, got {first[bad[0]]}")
+    pad = start == np.inf
+    bad = np.argwhere(np.isnan(start) | (start == -np.inf)
+                      | ((np.cumsum(pad, axis=1) > 0) & ~pad))
+    if bad.size:
+        u, k = (int(x) for x in bad[0])
+        raise ValueError(f"{name}.start: UAV {u} segment {k}: expected a finite start time "
+                         f"(or +inf padding after the last real segment), got {start[u, k]}")
+    real = ~pad
+    with np.errstate(invalid="ignore"):
+        back = np.argwhere((np.diff(start, axis=1) < 0) & real[:, 1:])
+    if back.size:
+        u, k = (int(x) for x in back[0])
+        raise ValueError(f"{name}.start: UAV {u} segment {k + 1}: expected start times in "
+                         f"non-decreasing order, got {start[u, k + 1]} after {start[u, k]}")
+    check_magnitude(f"{name}.start", np.where(real, start, 0.0), dtype, unit="s",
+                    columns="segment", hint="shift the time origin")
+    for field, unit in _SEGMENT_UNITS.items():
+        a = np.asarray(getattr(plan.segments, field), dtype=np.float64)
+        ok = np.isfinite(a) if a.ndim == 2 else np.all(np.isfinite(a), -1)
+        bad = np.argwhere(real & ~ok)
+        if bad.size:
+            u, k = (int(x) for x in bad[0])
+            raise ValueError(f"{name}.segments.{field}: UAV {u} segment {k}: expected finite "
+                             f"numbers, got {a[u, k].tolist()}")
+        mask = real if a.ndim == 2 else real[..., None]
+        check_magnitude(f"{name}.segments.{field}", np.where(mask, a, 0.0), dtype, unit=unit,
+                        columns="segment",
+                        hint="shift the origin" if field == "position" else None)
+    speed = np.asarray(plan.segments.speed, dtype=np.float64)
+    bad = np.argwhere(real & (speed < 0))
+    if bad.size:
+        u, k = (int(x) for x in bad[0])
+        raise ValueError(f"{name}.segments.speed: UAV {u} segment {k}: expected a speed >= 0 "
+                         f"m/s, got {speed[u, k]}")
+    end = float(plan.end)
+    if not np.isfinite(end):
+        raise ValueError(f"{name}.end: expected a finite time, got {end}")
+    check_magnitude(f"{name}.end", end, dtype, unit="s")
+    late = np.flatnonzero(first > end)
+    if late.size:
+        raise ValueError(f"{name}.end: expected end >= every UAV's first start time, got "
+                         f"end = {end} before UAV {late[0]}'s first start {first[late[0]]}")
+
+
+def plan_span(plan: Plan) -> tuple[float, float]:
+    """(first, end), s: the times a plan covers. ``first`` is the latest first segment
+    start of its UAVs (from then on every UAV has a segment; plans built here start all
+    UAVs together) and ``end`` is ``plan.end``. Nothing is extrapolated outside it."""
+    return float(np.max(np.asarray(plan.start)[:, 0])), float(plan.end)
+
+
+def check_in_span(name: str, t, plan: Plan) -> None:
+    """ValueError unless every (concrete, finite) time in ``t`` lies in
+    :func:`plan_span` (no time on a plan is extrapolated: before its start the first
+    segment would run backwards, after its end the last one would go on)."""
+    first, end = plan_span(plan)
+    a = np.asarray(t, dtype=np.float64).reshape(-1)
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(~((a >= first) & (a <= end)))
+    if bad.size:
+        where = f" (entry {bad[0]})" if np.ndim(t) else ""
+        raise ValueError(f"{name}: {float(a[bad[0]])!r} s{where} lies outside the plan's span "
+                         f"[{first!r}, {end!r}] s; a plan is not extrapolated, expected "
+                         f"{first!r} <= {name} <= {end!r}")
 
 
 def take_segments(plan: Plan, uav, seg) -> Swarm:
@@ -77,13 +193,34 @@ def plan_positions(plan: Plan, t) -> jnp.ndarray:
       (N, 3) for a scalar t, else (T, N, 3) positions, m: in the segment k with
       start[k] <= t < start[k+1], p_k + (t - start[k]) * (mean velocity), the
       chord formula of :mod:`llt_jax.motion`.
+
+    Raises:
+      ValueError: a bad plan (:func:`check_plan`), or a time outside the plan's span
+        (:func:`plan_span`; nothing is extrapolated). Under ``jit`` (times traced) such
+        times give NaN positions instead.
     """
+    check_plan(plan)
     dtype = plan.start.dtype
     t = jnp.asarray(t, dtype)
     if t.ndim > 1:
         raise ValueError(f"t: expected a scalar or a 1-D array of times, got shape {t.shape}")
-    out = positions_at(plan, jnp.atleast_1d(t))
+    _check_span_if_concrete("t", t, plan)
+    tt = jnp.atleast_1d(t)
+    out = jnp.where(_in_span(plan, tt)[:, None, None], positions_at(plan, tt), jnp.nan)
     return out[0] if t.ndim == 0 else out
+
+
+def _in_span(plan: Plan, t):
+    """Traceable mask of the times inside :func:`plan_span`."""
+    return (t >= jnp.max(plan.start[:, 0])) & (t <= plan.end)
+
+
+def _check_span_if_concrete(name: str, t, plan: Plan) -> None:
+    from .status import concrete
+
+    c = concrete(t)
+    if c is not None:
+        check_in_span(name, c, plan)
 
 
 @jax.jit
@@ -105,7 +242,12 @@ def plan_state(plan: Plan, t, uavs=None) -> Swarm:
       A :class:`Swarm` with one row per requested UAV: position and heading at
       t along the active segment (a change at exactly t counts as made), and
       that segment's speed, curvature and climb rate.
+
+    Raises:
+      ValueError: a bad plan or ``uavs``, or a time outside the plan's span (nothing is
+        extrapolated; under ``jit`` such rows come back NaN).
     """
+    check_plan(plan)
     n = plan.start.shape[0]
     uav = jnp.arange(n) if uavs is None else jnp.asarray(uavs)
     if uav.ndim != 1 or not jnp.issubdtype(uav.dtype, jnp.integer):
@@ -118,7 +260,12 @@ def plan_state(plan: Plan, t, uavs=None) -> Swarm:
     if t.ndim > 1 or (t.ndim == 1 and t.shape[0] != uav.shape[0]):
         raise ValueError(f"t: expected a scalar or one time per UAV ({uav.shape[0]},), "
                          f"got shape {t.shape}")
-    return states_at(plan, uav, jnp.broadcast_to(t, uav.shape))
+    _check_span_if_concrete("t", t, plan)
+    t = jnp.broadcast_to(t, uav.shape)
+    inside = _in_span(plan, t)
+    return jax.tree_util.tree_map(
+        lambda a: jnp.where(inside.reshape((-1,) + (1,) * (a.ndim - 1)), a, jnp.nan),
+        states_at(plan, uav, t))
 
 
 def segment_counts(plan: Plan) -> np.ndarray:
@@ -353,6 +500,7 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
       ValueError: a bad bound, a non-finite end or end < t0, too many waypoints,
         or a non-finite position.
     """
+    check_plan(plan)
     e = float(max_chord_error)
     if not (np.isfinite(e) and e > 0):
         raise ValueError(f"max_chord_error: expected a finite number > 0 m, got "

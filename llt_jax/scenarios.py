@@ -8,6 +8,7 @@ import numpy as np
 
 from .ellipse_points import curvature_at_heading
 from .keys import as_key, uniforms
+from .limits import check_bounds, check_number
 from .swarm import EllipseAxes, Swarm
 
 __all__ = ["standard_swarm", "area_side"]
@@ -36,7 +37,23 @@ def standard_swarm(n: int, key=0, comm_range: float = 800.0,
     heading put it (the swarm is otherwise the same as with ``ellipse_fraction`` = 0).
     ``key``: a ``jax.random`` key or an int seed; the same key gives the same swarm in
     float32 and float64 (only the final arrays take the session's precision).
+
+    Raises:
+      ValueError: naming the argument: n not an integer >= 0; comm_range, neighbours or
+        the radii not finite > 0; a fraction outside [0, 1] (or NaN); speeds or
+        climb_rate < 0; axis_ratio outside (0, 1]; a (low, high) pair with low > high.
     """
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ValueError(f"n: expected an integer >= 0 (the number of UAVs), got {n!r}")
+    comm_range = check_number("comm_range", comm_range, low=0, low_open=True, unit="m")
+    neighbours = check_number("neighbours", neighbours, low=0, low_open=True)
+    straight_fraction = check_number("straight_fraction", straight_fraction, low=0, high=1)
+    ellipse_fraction = check_number("ellipse_fraction", ellipse_fraction, low=0, high=1)
+    speed = check_bounds("speed", speed, low=0, unit="m/s")
+    radius = check_bounds("radius", radius, low=0, low_open=True, unit="m")
+    altitude = check_bounds("altitude", altitude, unit="m")
+    climb_rate = check_number("climb_rate", climb_rate, low=0, unit="m/s")
+    axis_ratio = check_bounds("axis_ratio", axis_ratio, low=0, high=1, low_open=True)
     u = uniforms(key, (9, n))
     side = area_side(n, comm_range, neighbours)
 

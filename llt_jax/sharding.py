@@ -24,6 +24,7 @@ from jax.sharding import Mesh, PartitionSpec
 from .batching import padded
 from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                         check_options, check_pairs, ellipse_terms_of, pairs_solve, uav_ranges)
+from .limits import require_concrete
 from .status import check_status, status_counts
 from .swarm import Swarm, check_swarm
 
@@ -62,7 +63,14 @@ def lifetime_pairs_sharded(swarm: Swarm, pairs, comm_range, horizon=DEFAULT_HORI
 
     Returns:
       (P,) lifetimes, s, identical to :func:`~llt_jax.lifetime_pairs` on one device.
+
+    Raises:
+      TypeError: under ``jit`` (a host function; there use :func:`~llt_jax.lifetime_pairs`).
     """
+    require_concrete("lifetime_pairs_sharded", "it deals the pairs to the devices on the "
+                     "host and calls its own jitted solver", "lifetime_pairs (jit places it "
+                     "on devices by the inputs' shardings)", swarm, pairs, comm_range,
+                     horizon, tol)
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, on_failure=on_failure)
     swarm = check_swarm(swarm)
     terms, rows = ellipse_terms_of(swarm, ellipse_terms, tol)

@@ -121,7 +121,7 @@ class Swarm(NamedTuple):
             _check_axes_tuple(ellipse)
             fields["ellipse"] = EllipseAxes(*[_float_array(f"ellipse.{k}", v)
                                               for k, v in zip(AXES, ellipse)])
-        validate_swarm(fields)
+        validate_swarm(fields, jnp.result_type(float))
         axes = fields.pop("ellipse", None)
         return cls(**{k: jnp.asarray(v) for k, v in fields.items()},
                    ellipse=None if axes is None else EllipseAxes(*map(jnp.asarray, axes)))
@@ -287,24 +287,38 @@ def parse_state(value, row: int | None = None) -> int:
     raise bad
 
 
-def validate_swarm(fields) -> None:
+#: Units of the fields, for the magnitude checks' messages.
+UNITS = {"position": "m", "heading": "rad", "speed": "m/s", "curvature": "1/m",
+         "climb_rate": "m/s", "semi_major": "m", "semi_minor": "m", "orientation": "rad"}
+
+
+def validate_swarm(fields, dtype=np.float64) -> None:
     """Check shapes and values of engine-form fields; ValueError names the field and row.
+
+    Every field finite and at most :func:`~llt_jax.limits.max_magnitude` of ``dtype``
+    (the float type the swarm is computed in: 1e15 in float64, 1e6 in float32), speeds
+    >= 0, ellipse axes 0 < b <= a with a non-zero curvature where a > 0.
 
     Accepts a :class:`Swarm` or a dict of NumPy-convertible fields (concrete values).
     """
+    from .limits import check_magnitude
+
     get = fields._asdict() if isinstance(fields, Swarm) else fields
     position = _float_array("position", get["position"])
     if position.ndim != 2 or position.shape[1] != 3:
         raise ValueError(f"position: expected shape (N, 3), got {position.shape}")
     n = position.shape[0]
+    check_magnitude("position", position, dtype, hint="shift the origin")
     for name in FIELDS[1:]:
-        _float_array(name, get[name], (n,))
+        check_magnitude(name, _float_array(name, get[name], (n,)), dtype, unit=UNITS[name])
     speed = np.asarray(get["speed"], dtype=float)
     bad = np.flatnonzero(speed < 0)
     if bad.size:
         raise ValueError(f"speed: UAV {bad[0]}: expected a speed >= 0, got {float(speed[bad[0]])}")
     if get.get("ellipse") is not None:
         _validate_axes(get["ellipse"], np.asarray(get["curvature"], dtype=float), n)
+        for name, value in zip(AXES, get["ellipse"]):
+            check_magnitude(f"ellipse.{name}", value, dtype, unit=UNITS[name])
 
 
 def _check_axes_tuple(axes, name: str = "ellipse") -> None:
@@ -332,9 +346,10 @@ def _validate_axes(axes, curvature, n) -> None:
 def check_swarm(swarm, name: str = "swarm", *, ellipses: str | None = None) -> Swarm:
     """The engine's input check: a :class:`Swarm` of one float dtype, shapes right.
 
-    Shapes are always checked (static, also under ``jit``); values (finite, speed >= 0,
-    ellipse axes) only when concrete. Fields are cast to :func:`float_dtype` so that
-    mixed float32 / float64 inputs compute in one precision.
+    Shapes are always checked (static, also under ``jit``); values (finite, magnitudes
+    the dtype holds, speed >= 0, ellipse axes: :func:`validate_swarm`) only when
+    concrete. Fields are cast to :func:`float_dtype` so that mixed float32 / float64
+    inputs compute in one precision.
 
     Args:
       ellipses: None if the caller solves elliptical orbits; else the caller's name, and
@@ -383,7 +398,7 @@ def check_swarm(swarm, name: str = "swarm", *, ellipses: str | None = None) -> S
                 ellipse=None if axes is None else EllipseAxes(*[a.astype(dtype) for a in axes]))
     if not any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(out)):
         try:
-            validate_swarm(jax.tree_util.tree_map(np.asarray, out))
+            validate_swarm(jax.tree_util.tree_map(np.asarray, out), dtype)
         except ValueError as e:
             raise ValueError(f"{name}.{e}") from None
     return out

@@ -180,9 +180,9 @@ def test_window_edges_censor_and_clip():
     part = link_intervals(plan, r, 12.5, 60.0)
     assert (part.t_start, part.t_end) == (12.5, 60.0)
     assert_same_intervals(pair_intervals(part, 0, 1), np.array([[12.5, 60.0]]), 0)
-    # beyond the plan's end the last segment goes on (plan_positions' extrapolation)
-    late = link_intervals(plan, r, 90.0, 130.0)
-    assert_same_intervals(pair_intervals(late, 0, 1), np.array([[90.0, 130.0]]), 0)
+    # a window reaching past the plan's end is refused: nothing is extrapolated
+    with pytest.raises(ValueError, match=r"t_end: 130.0 s lies outside the plan's span"):
+        link_intervals(plan, r, 90.0, 130.0)
 
 
 # --------------------------------------------------------------------------- random traces
