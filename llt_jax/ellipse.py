@@ -512,6 +512,16 @@ def ellipse_error_bound(ellipse: Ellipse, terms: int, *, grid: int | None = None
     return _bound(a, eta, q, terms, grid)
 
 
+def _terms_estimate(a, b, tol):
+    """(eta, q, eta made finite, upper): ``upper`` the K the truncation alone needs (without
+    its 1/(K+1)), an upper estimate of the K each orbit needs for position error tol."""
+    eta, q = _eta_and_q(a, b)
+    finite = np.isfinite(eta)
+    safe = np.where(finite, eta, 1.0)
+    upper = np.where(finite, np.log(a / (tol * -np.expm1(-2.0 * safe))) / (2.0 * safe), 0.0)
+    return eta, q, safe, upper
+
+
 def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
                   max_terms: int = DEFAULT_MAX_TERMS) -> int:
     """Smallest K whose proven position error bound is <= ``tol`` for every UAV.
@@ -536,11 +546,7 @@ def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
     b = np.asarray(ellipse.semi_minor, float)
     if a.size == 0:
         return 0
-    eta, q = _eta_and_q(a, b)
-    finite = np.isfinite(eta)
-    safe = np.where(finite, eta, 1.0)
-    # truncation alone, without its 1/(K+1): an upper estimate of the K it needs
-    upper = np.where(finite, np.log(a / (tol * -np.expm1(-2.0 * safe))) / (2.0 * safe), 0.0)
+    eta, q, safe, upper = _terms_estimate(a, b, tol)
     worst = int(np.argmax(upper))
     if upper[worst] - 1 > max_terms:
         raise ValueError(
@@ -746,16 +752,29 @@ def swarm_terms(swarm: Swarm, tol: float | None = None, *,
     rows, orbits = _swarm_axes(swarm, "swarm_terms")
     if rows.size == 0:
         return 1
-    try:
-        k = ellipse_terms(orbits, position_tol(swarm, tol), max_terms=max_terms)
-    except ValueError as e:   # name the swarm's UAV, not the ellipse subset's
-        msg = str(e)
-        for sub, row in enumerate(rows):
-            msg = msg.replace(f"UAV {sub}:", f"UAV {row}:", 1) if f"UAV {sub}:" in msg else msg
-        raise ValueError(msg.replace("use a rounder ellipse, a larger tol or a larger "
-                                     "max_terms", "use a rounder ellipse or a larger tol")
-                         ) from None
-    return max(1, -(-k // 8) * 8)
+    allowed = position_tol(swarm, tol)
+    a, b = np.asarray(orbits.semi_major, float), np.asarray(orbits.semi_minor, float)
+    upper = _terms_estimate(a, b, allowed)[3]
+    worst = int(np.argmax(upper))
+    if upper[worst] - 1 > max_terms:
+        raise ValueError(_too_thin(int(rows[worst]), a[worst], b[worst], allowed,
+                                   int(upper[worst]), max_terms))
+    return max(1, -(-ellipse_terms(orbits, allowed, max_terms=max_terms) // 8) * 8)
+
+
+def _too_thin(row: int, a: float, b: float, error: float, needed: int, max_terms: int) -> str:
+    """The message for an ellipse whose series needs more than ``max_terms`` terms: what
+    helps is a thicker ellipse (the b/a that fits, from K ~ (4/pi^2) (a/b)^2 ln(a/error)),
+    more terms given explicitly, or arcs; the solver's tol does not (the series' own error
+    is capped at SWARM_POSITION_TOL)."""
+    limit = math.sqrt(4.0 / math.pi ** 2 * math.log(a / error) / max_terms)
+    return (f"ellipse.semi_minor: UAV {row}: b/a = {b / a:.4g} needs about {needed} Fourier "
+            f"terms for a series position error <= {error:g} m, more than max_terms = "
+            f"{max_terms}; the solver's tol does not change this (the series error is capped "
+            f"at {SWARM_POSITION_TOL:g} m): use a thicker ellipse (b/a >= about {limit:.3g} "
+            f"fits {max_terms} terms), pass ellipse_terms=K with K >= {needed} (compile time "
+            "and memory grow with K), or fly the orbit as arcs and straights (a Plan, "
+            "llt_jax.loiter)")
 
 
 def check_terms(swarm: Swarm, terms: int, tol=None) -> None:

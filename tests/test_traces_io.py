@@ -492,7 +492,8 @@ def test_writer_refusals_leave_nothing(tmp_path):
         write_trace(plan, tmp_path / "m.csv", two_d=True)
     broken = plan._replace(segments=plan.segments._replace(
         speed=plan.segments.speed.at[0, 0].set(np.nan)))
-    with pytest.raises(ValueError, match=r"plan: UAV 0: position at t = -5.0 s is not finite"):
+    with pytest.raises(ValueError, match=r"plan.segments.speed: UAV 0 segment 0: expected "
+                                         r"finite numbers, got nan"):
         write_trace(broken, tmp_path / "m.csv")
     assert sorted(os.listdir(tmp_path)) == ["n.csv"]          # no temporary files left
 
@@ -511,7 +512,9 @@ def test_read_options_checked(tmp_path):
     with pytest.raises(ValueError, match=r"altitude: expected a finite number"):
         read_trace(ns, altitude=math.nan)
     one = read_trace(path)                                   # one fix: a hover at t = 0
-    assert float(one.end) == 0.0 and np.allclose(at(one, 5.0), [[0, 0, 0]])
+    assert float(one.end) == 0.0 and np.allclose(at(one, 0.0), [[0, 0, 0]])
+    with pytest.raises(ValueError, match=r"t: 5.0 s lies outside the plan's span \[0.0, 0.0\]"):
+        at(one, 5.0)                                         # not extrapolated
 
 
 def test_float32_plans(tmp_path, float32):
