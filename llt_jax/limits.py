@@ -61,10 +61,10 @@ def check_magnitude(name: str, value, dtype=np.float64, *, unit: str = "m",
     a = np.asarray(value, dtype=np.float64)
     bound = max_magnitude(dtype)
     with np.errstate(invalid="ignore"):
-        bad = np.argwhere(np.isfinite(a) & (np.abs(a) > bound))
-    if not bad.size:
+        over = np.isfinite(a) & (np.abs(a) > bound)
+    if not over.any():
         return
-    idx = tuple(int(k) for k in bad[0])
+    idx = tuple(int(k) for k in np.argwhere(over)[0]) if a.ndim else ()
     where = ""
     if idx:
         where = f"{row} {idx[0]}: "

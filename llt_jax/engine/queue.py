@@ -14,16 +14,17 @@ round ends. W is sized to the work: about 1/64 of the queue, a power of two betw
 eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
-the pool size or on which pairs share a device, so results are bit-identical however
-the work is split. Each pair is also oriented by its UAVs' data (:func:`_oriented`), not
+the pool size or on which pairs share a device, so results are bit-identical however the
+work is split. Each pair is also oriented by its UAVs' data (:func:`_oriented`), not
 their indices, and with ellipses each kind of pair (no, one, two ellipse UAVs) runs in
 its own loop with its own compiled form, so a pair's bits depend neither on the other
-lanes nor on how the swarm is ordered, relabelled or cut. The fast pass gives each pair up to :data:`FAST_STEPS` evaluations
-with the cheap bounds; a pair that is not done by then (a slow circling pair, about 1 %)
-is deferred and solved again from t = 0 in the slow pass, which adds the arc/disc bound
-(two atan2 and two acos more per step) in a pool an eighth the size. A pair that still
-has not finished after ``max_steps`` evaluations of the slow pass is reported as
-:data:`~llt_jax.status.Status.MAX_STEPS` with a NaN lifetime.
+lanes nor on how the swarm is ordered, relabelled or cut. The fast pass gives each pair
+up to :data:`FAST_STEPS` evaluations with the cheap bounds; a pair that is not done by
+then (a slow circling pair, about 1 %) is deferred and solved again from t = 0 in the
+slow pass, which adds the arc/disc bound (two atan2 and two acos more per step) in a
+pool an eighth the size. A pair that still has not finished after ``max_steps``
+evaluations of the slow pass is reported as :data:`~llt_jax.status.Status.MAX_STEPS`
+with a NaN lifetime.
 """
 
 from __future__ import annotations
