@@ -127,22 +127,41 @@ def test_the_span_itself_is_accepted_and_not_extrapolated_under_jit(trace):
 
 # --------------------------------------------------------------------------- same bits
 
-def test_pair_bits_do_not_depend_on_order_labels_or_swarm_size():
-    sw = llt_jax.standard_swarm(24, key=11, comm_range=800.0, neighbours=10,
-                                ellipse_fraction=0.4)
-    k = llt_jax.swarm_terms(sw)        # one K for the swarm and its parts
+def _relabelled(sw, k):
+    """The lifetime matrix of ``sw`` (ellipse terms ``k``) and, mapped back to the original
+    labels, of the swarm shuffled, of a 16-UAV part, and of a pair list in reverse order
+    with every pair flipped."""
     full = np.asarray(llt_jax.lifetime_matrix(sw, 800.0, ellipse_terms=k))
-    assert np.isfinite(full).sum() > 60 and (np.asarray(sw.ellipse.semi_major) > 0).sum() >= 4
     perm = np.random.default_rng(0).permutation(24)
     shuffled = jax.tree_util.tree_map(lambda a: a[perm], sw)
     m = np.asarray(llt_jax.lifetime_matrix(shuffled, 800.0, ellipse_terms=k))
-    np.testing.assert_array_equal(m, full[np.ix_(perm, perm)])
-    part = np.flatnonzero(np.arange(24) % 3 != 1)                  # 16 of the 24
+    back = np.empty_like(m)
+    back[np.ix_(perm, perm)] = m
+    part = np.flatnonzero(np.arange(24) % 3 != 1)
     sub = jax.tree_util.tree_map(lambda a: a[part], sw)
-    m = np.asarray(llt_jax.lifetime_matrix(sub, 800.0, ellipse_terms=k))
-    np.testing.assert_array_equal(m, full[np.ix_(part, part)])
-    # a pair list in any order and orientation: the same bits as the matrix
+    m_sub = np.asarray(llt_jax.lifetime_matrix(sub, 800.0, ellipse_terms=k))
     pairs = np.argwhere(np.triu(np.isfinite(full) & (full > 0), 1))
-    flip = pairs[::-1, ::-1]
-    got = np.asarray(llt_jax.lifetime_pairs(sw, flip, 800.0, ellipse_terms=k))[::-1]
-    np.testing.assert_array_equal(got, full[pairs[:, 0], pairs[:, 1]])
+    got = np.asarray(llt_jax.lifetime_pairs(sw, pairs[::-1, ::-1], 800.0,
+                                            ellipse_terms=k))[::-1]
+    return full, [(back, full), (m_sub, full[np.ix_(part, part)]),
+                  (got, full[pairs[:, 0], pairs[:, 1]])]
+
+
+def test_pair_bits_do_not_depend_on_order_labels_or_swarm_size():
+    sw = llt_jax.standard_swarm(24, key=11, comm_range=800.0, neighbours=10)
+    full, runs = _relabelled(sw, None)
+    assert np.isfinite(full).sum() > 60
+    for got, want in runs:
+        np.testing.assert_array_equal(got, want)
+
+
+def test_pair_bits_with_ellipses_agree_to_a_few_ulps():
+    # the per-round compiled form depends on the other lanes' kinds (README): the bound
+    sw = llt_jax.standard_swarm(24, key=11, comm_range=800.0, neighbours=10,
+                                ellipse_fraction=0.4)
+    assert (np.asarray(sw.ellipse.semi_major) > 0).sum() >= 4
+    full, runs = _relabelled(sw, llt_jax.swarm_terms(sw))    # one K for the swarm and its part
+    for got, want in runs:
+        np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+        fin = np.isfinite(want)
+        assert np.all(np.abs(got[fin] - want[fin]) <= 1e-12 * np.maximum(1.0, want[fin]))

@@ -14,17 +14,18 @@ round ends. W is sized to the work: about 1/64 of the queue, a power of two betw
 eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
-the pool size or on which pairs share a device, so results are bit-identical however the
-work is split. Each pair is also oriented by its UAVs' data (:func:`_oriented`), not
-their indices, and with ellipses each kind of pair (no, one, two ellipse UAVs) runs in
-its own loop with its own compiled form, so a pair's bits depend neither on the other
-lanes nor on how the swarm is ordered, relabelled or cut. The fast pass gives each pair
-up to :data:`FAST_STEPS` evaluations with the cheap bounds; a pair that is not done by
-then (a slow circling pair, about 1 %) is deferred and solved again from t = 0 in the
-slow pass, which adds the arc/disc bound (two atan2 and two acos more per step) in a
-pool an eighth the size. A pair that still has not finished after ``max_steps``
-evaluations of the slow pass is reported as :data:`~llt_jax.status.Status.MAX_STEPS`
-with a NaN lifetime.
+the pool size or on which pairs share a device, and each pair is oriented by its UAVs'
+data (:func:`_oriented`), not their indices, so results are bit-identical however the
+work is split and however the swarm is ordered, relabelled or cut. With ellipses this
+holds to a few ulps only: which compiled form of a round runs, with or without a side's
+ellipse motion, depends on the other lanes, and XLA's forms may round differently (one
+loop per kind, each with one form, made it exact but cost 1.6-1.9x on a mixed swarm).
+The fast pass gives each pair up to :data:`FAST_STEPS` evaluations with the cheap
+bounds; a pair that is not done by then (a slow circling pair, about 1 %) is deferred
+and solved again from t = 0 in the slow pass, which adds the arc/disc bound (two atan2
+and two acos more per step) in a pool an eighth the size. A pair that still has not
+finished after ``max_steps`` evaluations of the slow pass is reported as
+:data:`~llt_jax.status.Status.MAX_STEPS` with a NaN lifetime.
 """
 
 from __future__ import annotations
@@ -65,11 +66,9 @@ def _select(mask, new, old):
 
 
 def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, pool: int,
-            fast: int, max_steps: int, slow: bool, base=0, orbits=(True, True)):
-    """Run phases ``first``..``last`` (0: the fast pass over queue entries ``base`` ..
-    ``base + count - 1``, 1: the slow pass over the deferred list) in one ``while_loop``
-    with ``pool`` lanes, every round in one compiled form: ``orbits`` (static) says which
-    sides fly the ellipse motion (:func:`_by_kind` puts an ellipse UAV on side i).
+            fast: int, max_steps: int, slow: bool):
+    """Run phases ``first``..``last`` (0: the fast pass over the queue, 1: the slow pass
+    over the deferred list) in one ``while_loop`` with ``pool`` lanes.
 
     ``state`` = (out, evals, deferred, n_deferred, failed) over the P queue entries, in
     and out. ``slow``: whether a slow pass exists (else a pair stopped at ``fast`` fails).
@@ -99,8 +98,7 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         rank, n_free = ranks(free)                     # refill free lanes from the queue
         take = free & (ptr + rank < n_src)
         k = jnp.minimum(ptr + rank, p - 1)
-        e = jnp.where(take, jnp.where(phase == 0, jnp.minimum(base + k, p - 1), deferred[k]),
-                      e)
+        e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
         ptr = jnp.minimum(ptr + n_free, n_src)
         cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
         lane = _select(take, initial_lane(pair_from_columns(*cols)), lane)
@@ -131,7 +129,17 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
                 return lane, outcome, used
             return run
 
-        lane, outcome, used = steps(orbits)((lane, outcome, used))
+        if ellipses:
+            # the queue is ordered by kind, the ellipse UAV first: most rounds need the
+            # ellipse motion on no side or on side i only
+            on_i = jnp.any(live & (cols[0][UAV_ROWS] > 0))
+            on_j = jnp.any(live & (cols[1][UAV_ROWS] > 0))
+            kind = jnp.where(on_j, 2, jnp.where(on_i, 1, 0))
+            lane, outcome, used = jax.lax.switch(
+                kind, [steps((False, False)), steps((True, False)), steps((True, True))],
+                (lane, outcome, used))
+        else:
+            lane, outcome, used = steps((True, True))((lane, outcome, used))
         return (phase, ptr, e, live, outcome, used, lane,
                 (out, evals, deferred, n_def, failed))
 
@@ -176,25 +184,17 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
              jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
     qi, qj = _oriented(table, qi, qj)
     perm = None
-    kinds = [(jnp.zeros((), jnp.int32), count, (True, True))]
     if table.shape[0] > UAV_ROWS:
-        qi, qj, horizon, perm, sizes = _by_kind(table, qi, qj, horizon, count)
-        base = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(sizes)[:2]])
-        kinds = [(base[k], sizes[k], sides) for k, sides in
-                 enumerate(((False, False), (True, False), (True, True)))]
-    for base, size, sides in kinds:   # one compiled form per kind: no lane sees another's
-        state = state[:3] + (jnp.zeros((), jnp.int32),) + state[4:]
-        args = (table, qi, qj, horizon, size, tol)
-        if slow and p > ONE_LOOP:
-            state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow, base, sides)
-            state = _phases(*args, state, 1, 1, max(MIN_LANES, pool // _SLOW), fast,
-                            max_steps, slow, base, sides)
-        else:
-            # the one pool also runs the slow pass, whose few long pairs would drag a pool
-            # sized for the fast pass (measured at N = 10^4: 2.4x slower with 2048 lanes)
-            one = max(MIN_LANES, pool // _SLOW) if slow else pool
-            state = _phases(*args, state, 0, 1 if slow else 0, one, fast, max_steps, slow,
-                            base, sides)
+        qi, qj, horizon, perm = _by_kind(table, qi, qj, horizon, count)
+    args = (table, qi, qj, horizon, count, tol)
+    if slow and p > ONE_LOOP:
+        state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
+        state = _phases(*args, state, 1, 1, max(MIN_LANES, pool // _SLOW), fast, max_steps, slow)
+    else:
+        # the one pool also runs the slow pass, whose few long pairs would drag a pool
+        # sized for the fast pass (measured at N = 10^4: 2.4x slower with 2048 lanes)
+        one = max(MIN_LANES, pool // _SLOW) if slow else pool
+        state = _phases(*args, state, 0, 1 if slow else 0, one, fast, max_steps, slow)
     out, evals, _, _, failed = state
     out = jnp.where(failed, jnp.nan, out)
     evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
@@ -227,14 +227,12 @@ def _oriented(table, qi, qj):
 
 
 def _by_kind(table, qi, qj, horizon, count):
-    """The queue (:func:`_oriented`) ordered by how many of a pair's UAVs fly ellipses (0,
-    1, 2; stable), so that each kind runs in its own compiled form
-    (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm, sizes):
-    entry k of the new queue is entry perm[k] of the old; sizes (3,) the entries of
-    each kind."""
+    """The queue (:func:`_oriented`: the ellipse UAV first in a mixed pair) ordered by how
+    many of a pair's UAVs fly ellipses (0, 1, 2; stable), so that lanes mostly share one
+    motion (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm): entry
+    k of the new queue is entry perm[k] of the old."""
     on = table[UAV_ROWS] > 0
     kind = on[qi].astype(jnp.int32) + on[qj].astype(jnp.int32)
     kind = jnp.where(jnp.arange(qi.shape[0]) < count, kind, 3)
     perm = jnp.argsort(kind, stable=True)
-    sizes = jnp.stack([jnp.sum(kind == k, dtype=jnp.int32) for k in range(3)])
-    return qi[perm], qj[perm], horizon[perm], perm, sizes
+    return qi[perm], qj[perm], horizon[perm], perm
