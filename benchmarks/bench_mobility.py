@@ -62,7 +62,7 @@ def dense_check(plan, links, comm_range, sample: int, seed: int, chunk: int = 1 
                    plan.end)
         step = 0.01 / (vmax[i] + vmax[j])
         steps.append(step)
-        t = np.arange(te, tb + 0.5, step)
+        t = np.arange(te, min(tb + 0.5, float(two.end)), step)   # plans are not extrapolated
         first = None
         for a in range(0, t.size, chunk):
             tt = np.full(chunk, t[-1])

@@ -94,7 +94,7 @@ def plot(plan, links, preds, comm_range, png: Path) -> None:
     ax = axes[2]
     k = example_link(links, preds)
     (i, j), te, tb = links.pairs[k], float(links.established[k]), float(links.terminated[k])
-    t = np.linspace(te, tb + 0.3 * (tb - te) + 5, 800)
+    t = np.linspace(te, min(tb + 0.3 * (tb - te) + 5, float(plan.end)), 800)  # not past the plan
     p = np.asarray(plan_positions(plan, t))
     ax.plot(t - te, np.linalg.norm(p[:, i] - p[:, j], axis=1), "k", lw=2, label="true distance")
     mine = np.flatnonzero(preds.link == k)
