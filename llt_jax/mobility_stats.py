@@ -281,8 +281,9 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     Args:
       plan: a :class:`~llt_jax.Plan`.
       comm_range: m, the transmission range r (one number), for the distance cut c r.
-      t_start, t_end: s, the window (default: the plan's first segment start to
-        ``plan.end``, as :func:`~llt_jax.link_intervals`).
+      t_start, t_end: s, the window (default: the plan's span,
+        :func:`~llt_jax.plans.plan_span`); outside the span a ValueError, as in
+        :func:`~llt_jax.link_intervals` (nothing is extrapolated).
       dependence_factor: c; None averages spatial dependence and relative speed over
         every pair, near or far.
       arc_step: s, the longest sub-step on arcs (straight pieces are exact).
@@ -295,7 +296,7 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     Raises:
       ValueError: a bad plan, range, window, factor or step, naming it.
     """
-    from .intervals import check_plan
+    from .plans import check_in_span, check_plan, plan_span
 
     check_plan(plan)
     r = _number("comm_range", comm_range, positive=True)
@@ -306,8 +307,11 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
         r * _number("dependence_factor", dependence_factor, positive=True)
     seg = _segments(plan)
     n = seg.start.shape[0]
-    t_s = float(np.min(seg.start[:, 0])) if t_start is None else _number("t_start", t_start)
-    t_e = float(plan.end) if t_end is None else _number("t_end", t_end)
+    first, end = plan_span(plan)
+    t_s = first if t_start is None else _number("t_start", t_start)
+    t_e = end if t_end is None else _number("t_end", t_end)
+    check_in_span("t_start", t_s, plan)   # the window rule of link_intervals: no extrapolation
+    check_in_span("t_end", t_e, plan)
     if not t_s < t_e:
         raise ValueError(f"t_start, t_end: expected t_start < t_end, got {t_s} and {t_e}")
     big_t = t_e - t_s
@@ -315,7 +319,7 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     # path length: 3-D speed is constant on a segment, arcs included
     ends = np.concatenate([seg.start[:, 1:], np.full((n, 1), np.inf)], axis=1)
     lo = np.minimum(np.maximum(seg.start, t_s), t_e)   # padding (+inf) and later: empty
-    lo[:, 0] = t_s                                    # segment 0 also holds before it
+    lo[:, 0] = t_s                                    # t_s is inside every UAV's span
     hi = np.maximum(np.minimum(ends, t_e), lo)
     speed3 = np.hypot(seg.speed, seg.climb)
     average_speed = float(np.sum(speed3 * (hi - lo)) / (n * big_t))

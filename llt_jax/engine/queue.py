@@ -14,14 +14,17 @@ round ends. W is sized to the work: about 1/64 of the queue, a power of two betw
 eighth of that where one pool also runs the slow pass (:func:`solve_queue`).
 
 Two passes make every pair's sequence of evaluations depend on that pair alone, not on
-the pool size or on which pairs share a device, so results are bit-identical however
-the work is split (with ellipses, to about an ulp: which compiled form of a round runs,
-with or without a side's ellipse motion, depends on the other lanes, and XLA's forms
-may round differently). The fast pass gives each pair up to :data:`FAST_STEPS` evaluations
-with the cheap bounds; a pair that is not done by then (a slow circling pair, about 1 %)
-is deferred and solved again from t = 0 in the slow pass, which adds the arc/disc bound
-(two atan2 and two acos more per step) in a pool an eighth the size. A pair that still
-has not finished after ``max_steps`` evaluations of the slow pass is reported as
+the pool size or on which pairs share a device, and each pair is oriented by its UAVs'
+data (:func:`_oriented`), not their indices, so results are bit-identical however the
+work is split and however the swarm is ordered, relabelled or cut. With ellipses this
+holds to a few ulps only: which compiled form of a round runs, with or without a side's
+ellipse motion, depends on the other lanes, and XLA's forms may round differently (one
+loop per kind, each with one form, made it exact but cost 1.6-1.9x on a mixed swarm).
+The fast pass gives each pair up to :data:`FAST_STEPS` evaluations with the cheap
+bounds; a pair that is not done by then (a slow circling pair, about 1 %) is deferred
+and solved again from t = 0 in the slow pass, which adds the arc/disc bound (two atan2
+and two acos more per step) in a pool an eighth the size. A pair that still has not
+finished after ``max_steps`` evaluations of the slow pass is reported as
 :data:`~llt_jax.status.Status.MAX_STEPS` with a NaN lifetime.
 """
 
@@ -179,6 +182,7 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     slow = max_steps > FAST_STEPS
     state = (jnp.zeros(p, dtype), jnp.zeros(p, jnp.int32), jnp.zeros(p, jnp.int32),
              jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
+    qi, qj = _oriented(table, qi, qj)
     perm = None
     if table.shape[0] > UAV_ROWS:
         qi, qj, horizon, perm = _by_kind(table, qi, qj, horizon, count)
@@ -207,16 +211,28 @@ def _drop_anchors(state, orbits):
                           **({} if keep_j else dict(ojx=None, ojy=None)))
 
 
+def _oriented(table, qi, qj):
+    """Each pair as (side i, side j) by the two UAVs' data, not by their indices: an
+    ellipse UAV on side i in a mixed pair, else the UAV with the smaller (x, y, z) first
+    (ties, UAVs at one position: the smaller index). A pair's arithmetic, and so its
+    bits, then do not change when the swarm is relabelled, shuffled or cut."""
+    x, y, z = table[0], table[1], table[2]
+    xi, xj, yi, yj, zi, zj = x[qi], x[qj], y[qi], y[qj], z[qi], z[qj]
+    swap = (xi > xj) | ((xi == xj) & ((yi > yj) | ((yi == yj) & (zi > zj))))
+    if table.shape[0] > UAV_ROWS:
+        on = table[UAV_ROWS] > 0
+        oi, oj = on[qi], on[qj]
+        swap = (oj & ~oi) | ((oi == oj) & swap)
+    return jnp.where(swap, qj, qi), jnp.where(swap, qi, qj)
+
+
 def _by_kind(table, qi, qj, horizon, count):
-    """The queue ordered by how many of a pair's UAVs fly ellipses (0, 1, 2; stable), the
-    ellipse UAV first in a mixed pair, so that lanes mostly share one motion
-    (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm): entry k of
-    the new queue is entry perm[k] of the old."""
+    """The queue (:func:`_oriented`: the ellipse UAV first in a mixed pair) ordered by how
+    many of a pair's UAVs fly ellipses (0, 1, 2; stable), so that lanes mostly share one
+    motion (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm): entry
+    k of the new queue is entry perm[k] of the old."""
     on = table[UAV_ROWS] > 0
-    oi, oj = on[qi], on[qj]
-    kind = oi.astype(jnp.int32) + oj.astype(jnp.int32)
+    kind = on[qi].astype(jnp.int32) + on[qj].astype(jnp.int32)
     kind = jnp.where(jnp.arange(qi.shape[0]) < count, kind, 3)
     perm = jnp.argsort(kind, stable=True)
-    swap = oj & ~oi
-    qi, qj = jnp.where(swap, qj, qi), jnp.where(swap, qi, qj)
     return qi[perm], qj[perm], horizon[perm], perm
