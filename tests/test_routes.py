@@ -537,7 +537,11 @@ def test_numpy_integer_nodes_accepted():
 
 # --------------------------------------------------------------------------- CLI
 
-def _cli(argv):
+def _cli(argv, rows=True):
+    """``llt-jax routes`` in-process; ``rows``: the id-less matrices here name UAVs by
+    0-based row (``--rows``)."""
+    if rows and "--range" not in argv and any(a in argv for a in ("--src", "--dst")):
+        argv = [*argv, "--rows"]
     parser = argparse.ArgumentParser(prog="llt-jax")
     sub = parser.add_subparsers(dest="command", required=True)
     routes_cli.add_parser(sub)
@@ -559,9 +563,9 @@ def test_cli_pair_json(llt_file, capsys):
     path, w = llt_file
     assert _cli([str(path), "--src", "0", "--dst", "4"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out == {"route": [0, 2, 3, 4], "lifetime": 10.0, "hops": 3}
+    assert out == {"route": ["0", "2", "3", "4"], "lifetime": 10.0, "hops": 3}   # ids: text
     assert _cli([str(path), "--src", "2", "--dst", "2"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"route": [2], "lifetime": None, "hops": 0}
+    assert json.loads(capsys.readouterr().out) == {"route": ["2"], "lifetime": None, "hops": 0}
 
 
 def test_cli_no_route_json(tmp_path, capsys):
@@ -575,10 +579,11 @@ def test_cli_single_source_json(llt_file, capsys):
     path, w = llt_file
     assert _cli([str(path), "--src", "0"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["src"] == 0
+    assert out["src"] == "0"
     by_dst = {r["dst"]: r for r in out["routes"]}
-    assert by_dst[1] == {"dst": 1, "route": [0, 2, 3, 1], "lifetime": 10.0, "hops": 3}
-    assert by_dst[0] == {"dst": 0, "route": [0], "lifetime": None, "hops": 0}
+    assert by_dst["1"] == {"dst": "1", "route": ["0", "2", "3", "1"], "lifetime": 10.0,
+                         "hops": 3}
+    assert by_dst["0"] == {"dst": "0", "route": ["0"], "lifetime": None, "hops": 0}
 
 
 @pytest.mark.parametrize("suffix", [".npy", ".csv"])
@@ -606,7 +611,7 @@ def test_cli_matrix_csv_input(llt_file, tmp_path, capsys):
     path = tmp_path / "llt.csv"
     np.savetxt(path, w, delimiter=",")
     assert _cli([str(path), "--src", "0", "--dst", "1"]) == 0
-    assert json.loads(capsys.readouterr().out)["route"] == [0, 2, 3, 1]
+    assert json.loads(capsys.readouterr().out)["route"] == ["0", "2", "3", "1"]
 
 
 def test_cli_swarm_csv_input(tmp_path, capsys):
