@@ -67,7 +67,7 @@ import numpy as np
 from .swarm import Swarm
 
 __all__ = ["estimate_swarm", "fit_swarm", "TrackFit", "chi2_quantile", "DEFAULT_WINDOW",
-           "ARC_TEST_LEVEL", "DEFAULT_COLLINEAR_TOL"]
+           "ARC_TEST_LEVEL", "DEFAULT_COLLINEAR_TOL", "three_fix_state"]
 
 #: Fixes per UAV the least-squares fit uses (the newest ones).
 DEFAULT_WINDOW = 10
@@ -140,8 +140,9 @@ def _angle(u, v):
     return np.arctan2(cross, dot)
 
 
-def _three_fix(a, b, c, span, collinear_tol):
-    """Engine-form fields at c from three fixes (N, 3) over ``span`` = t_c - t_a (N,)."""
+def three_fix_state(a, b, c, span, collinear_tol):
+    """Engine-form fields at c from three fixes (N, 3) over ``span`` = t_c - t_a (N,), with
+    NumPy alone (the trace readers use it before JAX is imported)."""
     B, C, A = (b - a)[:, :2], (c - b)[:, :2], (c - a)[:, :2]
     chord = np.hypot(A[:, 0], A[:, 1])
     safe = np.where(chord > 0, chord, 1.0)
@@ -219,7 +220,7 @@ def estimate_swarm(fix_a, fix_b, fix_c, dt, *, collinear_tol=DEFAULT_COLLINEAR_T
         raise ValueError(f"fix_a, fix_c: UAV {loop[0]}: the first and last fixes coincide but "
                          "the middle one differs (a full circle between fixes); use fixes "
                          "closer in time")
-    return Swarm.create(**_three_fix(a, b, c, dt_ab + dt_bc, collinear_tol))
+    return Swarm.create(**three_fix_state(a, b, c, dt_ab + dt_bc, collinear_tol))
 
 
 # --------------------------------------------------------------------------- least squares
@@ -372,7 +373,7 @@ def fit_swarm(times, fixes, sigma, *, at=None, window: int = DEFAULT_WINDOW) -> 
     best, rss_arc = _levenberg_marquardt(line, tau, obs, w)
     for picks in ((used - 3, used - 2, used - 1), (0 * used, (used - 1) // 2, used - 1)):
         a, b, c = (xyz[rows, k] for k in picks)
-        f = _three_fix(a, b, c, t[rows, picks[2]] - t[rows, picks[0]], 0.0)
+        f = three_fix_state(a, b, c, t[rows, picks[2]] - t[rows, picks[0]], 0.0)
         start = np.stack([c[:, 0], c[:, 1], f["heading"], f["speed"], f["curvature"]], -1)
         theta, rss = _levenberg_marquardt(start, tau, obs, w)
         better = rss < rss_arc

@@ -29,8 +29,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MAX_MAGNITUDE", "max_magnitude", "check_magnitude", "is_traced",
+__all__ = ["DEFAULT_CHORD_ERROR", "MAX_MAGNITUDE", "max_magnitude", "check_magnitude", "is_traced",
            "require_concrete", "check_number", "check_bounds"]
+
+#: m, the default bound on the distance between a plan and the waypoints written for it
+#: (trace writers, ns-3), here so that the JAX-free trace readers share it.
+DEFAULT_CHORD_ERROR = 0.1
 
 #: Largest accepted |value| per float width (bits), in the input's own unit.
 MAX_MAGNITUDE = {64: 1e15, 32: 1e6, 16: 1e2}

@@ -439,8 +439,7 @@ def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
 
 # --------------------------------------------------------------------------- plans as waypoints
 
-# defined beside the trace readers, which must import without JAX
-from .io.trace_common import DEFAULT_CHORD_ERROR  # noqa: E402
+from .limits import DEFAULT_CHORD_ERROR  # noqa: E402  (JAX-free: the trace readers use it)
 
 
 def _pieces(theta, kappa, budget):

@@ -8,15 +8,19 @@ import io
 import math
 from pathlib import Path
 
-__all__ = ["csv_table", "csv_number", "MAX_MAGNITUDE", "check_magnitude"]
+import numpy as np
 
-#: The largest |number| a file or option may hold (m, s, m/s): float64 keeps 0.125 m of
-#: resolution at 1e15 m, and squared distances (1e30) stay far from overflow; beyond it
-#: a trace's positions and times lose the precision its intervals need.
-MAX_MAGNITUDE = 1e15
+from ..limits import max_magnitude
+
+__all__ = ["csv_table", "csv_number", "MAX_MAGNITUDE", "bounded_number"]
+
+#: The largest |number| a file or option may hold (m, s, m/s): the float64 bound of
+#: :mod:`llt_jax.limits` (0.125 m of resolution at 1e15 m, squared distances far from
+#: overflow); beyond it a trace's positions and times lose the precision its intervals need.
+MAX_MAGNITUDE = max_magnitude(np.float64)
 
 
-def check_magnitude(value: float, where: str, text=None) -> float:
+def bounded_number(value: float, where: str, text=None) -> float:
     """``value`` when finite with |value| <= :data:`MAX_MAGNITUDE`; else ValueError
     starting with ``where`` (the file and line, or the option) and quoting ``text``."""
     shown = repr(text) if text is not None else repr(value)
@@ -97,7 +101,7 @@ def csv_number(path, line_no: int, name: str, cell: str, required: bool = True,
     except ValueError:
         raise ValueError(f"{path}: line {line_no}: column {name}: {cell!r} is not a "
                          "number") from None
-    return check_magnitude(value, f"{path}: line {line_no}: column {name}", cell)
+    return bounded_number(value, f"{path}: line {line_no}: column {name}", cell)
 
 
 def _closest(name: str, columns, missing) -> str:

@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .tables import MAX_MAGNITUDE, check_magnitude
+from ..limits import DEFAULT_CHORD_ERROR
+from .tables import MAX_MAGNITUDE, bounded_number
 
 if TYPE_CHECKING:
     from ..plans import Plan
@@ -25,8 +26,6 @@ __all__ = ["TraceFile", "ParsedTrace", "trace_file", "read_text", "number", "fmt
            "fmt_rows", "trace_waypoints", "check_altitude", "resolve_end", "check_speeds",
            "DEFAULT_CHORD_ERROR"]
 
-#: m, the default bound on the distance between a plan and the waypoints written for it.
-DEFAULT_CHORD_ERROR = 0.1
 
 
 class TraceFile(NamedTuple):
@@ -130,7 +129,7 @@ def number(path, line: int, what: str, token: str) -> float:
         value = float(token)
     except ValueError:
         raise ValueError(f"{path}: line {line}: {what}: {token!r} is not a number") from None
-    return check_magnitude(value, f"{path}: line {line}: {what}", token)
+    return bounded_number(value, f"{path}: line {line}: {what}", token)
 
 
 def check_speeds(t: np.ndarray, xyz: np.ndarray, where) -> None:
@@ -198,7 +197,7 @@ def check_altitude(altitude) -> float:
         z = float(altitude)
     except (TypeError, ValueError):
         raise ValueError(f"altitude: expected a number (m), got {altitude!r}") from None
-    return check_magnitude(z, "altitude")
+    return bounded_number(z, "altitude")
 
 
 def resolve_end(end, default: float, start: float) -> float:

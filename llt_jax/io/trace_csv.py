@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-# _three_fix: estimate_swarm's NumPy core (estimate_swarm itself returns JAX arrays)
-from ..estimation import DEFAULT_COLLINEAR_TOL, _three_fix
+# three_fix_state: estimate_swarm's NumPy core (estimate_swarm itself returns JAX arrays)
+from ..estimation import DEFAULT_COLLINEAR_TOL, three_fix_state
 from .atomic import atomic_write
 from .sidecars import check_text_ids
 from .tables import MAX_MAGNITUDE, csv_number, csv_table
@@ -118,7 +118,7 @@ def _arc_segments(path, ids, fixes, t0, collinear_tol) -> tuple:
     psi_end = np.zeros(j.shape[0])
     straight = np.ones(j.shape[0], bool)
     if mid.size:
-        est = _three_fix(a, b, c, t[mid + 1] - t[mid - 1], collinear_tol)
+        est = three_fix_state(a, b, c, t[mid + 1] - t[mid - 1], collinear_tol)
         at = np.searchsorted(j, mid)
         psi_end[at] = np.asarray(est["heading"], dtype=float)
         straight[at] = np.asarray(est["curvature"]) == 0
