@@ -147,6 +147,7 @@ def _relabelled(sw, k):
                   (got, full[pairs[:, 0], pairs[:, 1]])]
 
 
+@pytest.mark.slow
 def test_pair_bits_do_not_depend_on_order_labels_or_swarm_size():
     sw = llt_jax.standard_swarm(24, key=11, comm_range=800.0, neighbours=10)
     full, runs = _relabelled(sw, None)
@@ -155,6 +156,7 @@ def test_pair_bits_do_not_depend_on_order_labels_or_swarm_size():
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_pair_bits_with_ellipses_agree_to_a_few_ulps():
     # the per-round compiled form depends on the other lanes' kinds (README): the bound
     sw = llt_jax.standard_swarm(24, key=11, comm_range=800.0, neighbours=10,

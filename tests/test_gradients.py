@@ -381,6 +381,7 @@ def test_linearised_and_monte_carlo_agree_at_small_noise():
     assert np.all(u.linear_std[~finite] == 0)
 
 
+@pytest.mark.slow
 def test_uncertainty_without_noise_and_bad_input():
     _, swarm = mc_swarm()
     u = lifetime_uncertainty(swarm, R, HS, position_sigma=0.0, n_samples=MC_SAMPLES,
@@ -460,6 +461,7 @@ def max_min(m):
     return b
 
 
+@pytest.mark.slow
 def test_route_gradient_against_reference():
     sp = special_reference()
     swarm, v, vr, h = sp["swarm"], sp["v"], sp["vr"], sp["h"]

@@ -119,6 +119,7 @@ def ellipse_swarm():
     return sw, llt_jax.swarm_terms(sw)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["semi_minor", "heading"])
 def test_bad_row_gradients_are_zero_under_jit(ellipse_swarm, which):
     sw, k = ellipse_swarm
@@ -168,6 +169,7 @@ def test_host_front_ends_say_so_under_jit(ellipse_swarm):
             jax.jit(f)(sw)
 
 
+@pytest.mark.slow
 def test_jit_over_a_closure_holding_a_swarm_with_ellipses(ellipse_swarm):
     sw, _ = ellipse_swarm
     eager = np.asarray(llt_jax.lifetime_matrix(sw, 800.0))
