@@ -31,7 +31,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["ComponentEvents", "component_events", "NOTHING", "MERGE", "SPLIT"]
+__all__ = ["ComponentEvents", "component_events", "component_labels", "NOTHING", "MERGE",
+           "SPLIT"]
 
 NOTHING, MERGE, SPLIT = 0, 1, 2
 
@@ -167,3 +168,20 @@ def _pairs_ever(ever, n: int, block: int = 1024) -> int:
         above = np.arange(n)[None, :] > np.arange(x0, x1)[:, None]
         total += int(np.count_nonzero(both & above))
     return total
+
+
+def component_labels(i, j, n: int) -> np.ndarray:
+    """(N,) connected-component label of every node of the graph with links (i, j): the
+    lowest node id of its component. Min-label hooking with pointer jumping: every
+    round each label takes the lowest label across its links, then jumps once; stable
+    only when each component is one star, O(log N) rounds on typical graphs."""
+    lab = np.arange(n)
+    while True:
+        li, lj = lab[i], lab[j]
+        new = lab.copy()
+        np.minimum.at(new, li, lj)
+        np.minimum.at(new, lj, li)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return lab
+        lab = new

@@ -64,6 +64,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .limits import check_number
+
 __all__ = ["MobilityStatistics", "mobility_statistics", "ZERO_DEPENDENCE", "ZERO_SPEED",
            "DEFAULT_ARC_STEP", "DEFAULT_DEPENDENCE_FACTOR", "DEFAULT_TEMPORAL_WINDOW",
            "DEFAULT_TEMPORAL_STEP", "FIELDS"]
@@ -210,17 +212,6 @@ def _distance_variation(d0, d1, w, h):
     return np.where(interior, (r0 - rm) + (r1 - rm), np.abs(r1 - r0))
 
 
-def _number(name, value, *, positive=False):
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}") from None
-    if not math.isfinite(x) or (positive and x <= 0):
-        raise ValueError(f"{name}: expected a finite number{' > 0' if positive else ''}, "
-                         f"got {value!r}")
-    return x
-
-
 def _band_area(a1, b1, a2, b2, c):
     """Area of {(t, t') in [a1, b1] x [a2, b2]: 0 < t' - t <= c} (broadcast): F(c) - F(0)
     with F(x) = integral over t of the length of {t' <= t + x}, through the
@@ -299,17 +290,20 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     from .plans import check_in_span, check_plan, plan_span
 
     check_plan(plan)
-    r = _number("comm_range", comm_range, positive=True)
-    arc_step = _number("arc_step", arc_step, positive=True)
-    temporal_window = _number("temporal_window", temporal_window, positive=True)
-    temporal_step = _number("temporal_step", temporal_step, positive=True)
+    def positive(name, value, unit=""):
+        return check_number(name, value, low=0.0, low_open=True, unit=unit)
+
+    r = positive("comm_range", comm_range, "m")
+    arc_step = positive("arc_step", arc_step, "s")
+    temporal_window = positive("temporal_window", temporal_window, "s")
+    temporal_step = positive("temporal_step", temporal_step, "s")
     cut = math.inf if dependence_factor is None else \
-        r * _number("dependence_factor", dependence_factor, positive=True)
+        r * positive("dependence_factor", dependence_factor)
     seg = _segments(plan)
     n = seg.start.shape[0]
     first, end = plan_span(plan)
-    t_s = first if t_start is None else _number("t_start", t_start)
-    t_e = end if t_end is None else _number("t_end", t_end)
+    t_s = first if t_start is None else check_number("t_start", t_start, unit="s")
+    t_e = end if t_end is None else check_number("t_end", t_end, unit="s")
     check_in_span("t_start", t_s, plan)   # the window rule of link_intervals: no extrapolation
     check_in_span("t_end", t_e, plan)
     if not t_s < t_e:

@@ -679,7 +679,7 @@ def test_cli_study_replicates(tmp_path, capsys):
 
 @pytest.mark.parametrize("n, m", [(1, 0), (7, 3), (40, 30), (120, 400), (300, 250)])
 def test_component_labels_against_networkx(n, m):
-    from llt_jax.routing.study_views import component_labels
+    from llt_jax.connectivity import component_labels
 
     rng = np.random.default_rng(n + m)
     i, j = rng.integers(0, n, m), rng.integers(0, n, m)

@@ -40,7 +40,8 @@ _FLAGS = {"t_start": "--start", "t_end": "--end", "max_steps": "--max-steps",
           "at": "--at", "arcs": "--arcs", "format": "--format", "policies": "--policies",
           "reroute": "--reroute"}
 _COMMAND_FLAGS = {"study": {"t_end": "--duration"},
-                  "convert": {"format": "--in-format / --out-format"}}
+                  "convert": {"format": "--in-format / --out-format"},
+                  "intervals": {"rate": "--rate", "owlt": "--owlt", "epoch": "--epoch"}}
 #: Python names in library messages with no flag behind them, and their CLI wording.
 _PHRASES = ((re.compile(r"\b(?:lifetime_matrix|lifetime_links|lifetime_pairs|link_intervals"
                         r"|route_study): "), ""),

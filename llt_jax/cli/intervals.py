@@ -121,16 +121,9 @@ def _contact_plan(args, out: Path) -> int:
     if args.node_map is not None:
         check_folder(args.node_map)
     trace, li, seconds = trace_intervals(args)
-    names = {"rate": "--rate", "owlt": "--owlt", "epoch": "--epoch"}
-    try:
-        cp = write_ion_contact_plan(out, li, len(trace.ids), args.rate, ids=trace.ids,
-                                    owlt=args.owlt, comm_range=args.range, epoch=args.epoch)
-    except ValueError as e:
-        message = str(e)
-        for name, option in names.items():
-            if message.startswith(name + ":"):
-                message = option + message[len(name):]
-        raise ValueError(message) from None
+    # rate:, owlt:, epoch: in its messages become the flags in cli_message
+    cp = write_ion_contact_plan(out, li, len(trace.ids), args.rate, ids=trace.ids,
+                                owlt=args.owlt, comm_range=args.range, epoch=args.epoch)
     if args.node_map is not None:
         atomic_write(Path(args.node_map), node_map_csv(trace.ids).encode())
     print(f"nodes: {len(trace.ids)}  contacts: {cp.contacts} (x2 directions)  under 1 s "

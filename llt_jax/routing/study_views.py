@@ -46,7 +46,7 @@ from .let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
            "predict_at", "route_truths", "route_truth", "STATE_CALL", "Connectivity",
-           "flow_connectivity", "next_connected", "max_min_at", "component_labels"]
+           "flow_connectivity", "next_connected", "max_min_at"]
 
 STATE_CALL = 4096   # rows per plan-state evaluation (padded: one compile for every size)
 
@@ -284,23 +284,6 @@ class Connectivity(NamedTuple):
     no_route: np.ndarray
 
 
-def component_labels(i, j, n: int) -> np.ndarray:
-    """(N,) connected-component label of every node of the graph with links (i, j): the
-    lowest node id of its component. Min-label hooking with pointer jumping: every
-    round each label takes the lowest label across its links, then jumps once; stable
-    only when each component is one star, O(log N) rounds on typical graphs."""
-    lab = np.arange(n)
-    while True:
-        li, lj = lab[i], lab[j]
-        new = lab.copy()
-        np.minimum.at(new, li, lj)
-        np.minimum.at(new, lj, li)
-        new = new[new]
-        if np.array_equal(new, lab):
-            return lab
-        lab = new
-
-
 def _up_at(truth: Truth, t: float) -> np.ndarray:
     """Rows of the intervals up at t (up <= t < down)."""
     return np.flatnonzero((truth.up <= t) & (truth.down > t))
@@ -312,8 +295,9 @@ def flow_connectivity(truth: Truth, flows: np.ndarray) -> Connectivity:
     Connectivity changes only at an instant where a link event merges or splits
     components (:func:`llt_jax.connectivity.component_events`, removals first at an
     instant); at the window start and at each such instant the components of the links
-    up then are recomputed (one forest of unit weights, all flows queried at once)."""
-    from ..connectivity import MERGE, SPLIT, component_events
+    up then are recomputed (:func:`llt_jax.connectivity.component_labels`, all flows
+    queried at once)."""
+    from ..connectivity import MERGE, SPLIT, component_events, component_labels
 
     t_s, t_e, m = truth.t_start, truth.t_end, truth.up.size
     t = np.r_[truth.up, truth.down]
