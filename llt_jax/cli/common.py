@@ -21,7 +21,7 @@ import numpy as np
 
 from ..cache import enable_compile_cache
 from ..io.atomic import check_folder
-from ..io.tables import MAX_MAGNITUDE
+from ..io.tables import bounded_number
 
 __all__ = ["setup_jax", "summary_line", "positive", "finite", "at_least", "add_precision",
            "output_path", "Clock", "progress", "swarm_input", "solve_links", "emit",
@@ -114,12 +114,10 @@ def _number(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    if abs(value) > MAX_MAGNITUDE:
-        raise argparse.ArgumentTypeError(f"{text!r} is too large; expected at most "
-                                         f"{MAX_MAGNITUDE:g} in magnitude (m, s)")
-    return value
+    try:
+        return bounded_number(value, "", text)   # argparse names the flag
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def finite(text: str) -> float:

@@ -22,12 +22,14 @@ MAX_MAGNITUDE = max_magnitude(np.float64)
 
 def bounded_number(value: float, where: str, text=None) -> float:
     """``value`` when finite with |value| <= :data:`MAX_MAGNITUDE`; else ValueError
-    starting with ``where`` (the file and line, or the option) and quoting ``text``."""
+    starting with ``where`` (the file and line, or the option; "" when the caller names
+    it, as argparse does) and quoting ``text``."""
     shown = repr(text) if text is not None else repr(value)
+    lead = f"{where}: " if where else ""
     if not math.isfinite(value):
-        raise ValueError(f"{where}: expected a finite number, got {shown}")
+        raise ValueError(f"{lead}expected a finite number, got {shown}")
     if abs(value) > MAX_MAGNITUDE:
-        raise ValueError(f"{where}: {shown} is too large; expected |value| <= "
+        raise ValueError(f"{lead}{shown} is too large; expected |value| <= "
                          f"{MAX_MAGNITUDE:g} (float64 loses the precision positions and "
                          "times need beyond it)")
     return value
