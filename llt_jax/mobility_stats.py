@@ -313,7 +313,6 @@ def mobility_statistics(plan, comm_range, t_start=None, t_end=None, *,
     # path length: 3-D speed is constant on a segment, arcs included
     ends = np.concatenate([seg.start[:, 1:], np.full((n, 1), np.inf)], axis=1)
     lo = np.minimum(np.maximum(seg.start, t_s), t_e)   # padding (+inf) and later: empty
-    lo[:, 0] = t_s                                    # t_s is inside every UAV's span
     hi = np.maximum(np.minimum(ends, t_e), lo)
     speed3 = np.hypot(seg.speed, seg.climb)
     average_speed = float(np.sum(speed3 * (hi - lo)) / (n * big_t))

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from ..plans import Plan
 
 __all__ = ["TraceFile", "ParsedTrace", "trace_file", "read_text", "number", "fmt",
-           "fmt_rows", "trace_waypoints", "check_altitude", "resolve_end", "check_speeds",
+           "fmt_rows", "check_altitude", "resolve_end", "check_speeds",
            "DEFAULT_CHORD_ERROR"]
 
 
@@ -155,40 +155,6 @@ def fmt(x) -> str:
 def fmt_rows(rows) -> list[list[str]]:
     """:func:`fmt` of every entry of a 2-D array, as lists of strings per row."""
     return [list(map(repr, r)) for r in np.asarray(rows, dtype=float).tolist()]
-
-
-def trace_waypoints(plan: "Plan", fmt_name: str, max_chord_error: float = DEFAULT_CHORD_ERROR,
-                    *, jumps: bool = False, from_zero: bool = False):
-    """Waypoints for a writer (:func:`~llt_jax.plans.plan_waypoints`) with its limits.
-
-    Args:
-      plan: the plan.
-      fmt_name: the format, for messages.
-      max_chord_error: m, the bound on the distance from the plan.
-      jumps: whether the format can say that a node jumps.
-      from_zero: whether the format's times start at 0 (then the plan must too, or later).
-
-    Returns:
-      (times, positions) per UAV.
-
-    Raises:
-      ValueError: a jump the format cannot hold, or a plan starting before 0.
-    """
-    from ..plans import plan_waypoints
-
-    times, positions = plan_waypoints(plan, max_chord_error=max_chord_error)
-    if from_zero and times[0][0] < 0:
-        raise ValueError(f"plan: starts at t = {times[0][0]} s; {fmt_name} times start at 0: "
-                         "shift the plan's times first")
-    if not jumps:
-        for i, t in enumerate(times):
-            same = np.flatnonzero(np.diff(t) == 0)
-            if same.size:
-                k = same[0]
-                gap = float(np.linalg.norm(positions[i][k + 1] - positions[i][k]))
-                raise ValueError(f"plan: UAV {i} jumps {gap:.6g} m at t = {t[k]} s; {fmt_name} "
-                                 "waypoints cannot hold a jump (ns-2 can: format='ns2')")
-    return times, positions
 
 
 def check_altitude(altitude) -> float:

@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .trace_common import trace_waypoints
 
 if TYPE_CHECKING:     # the readers import this module and must not import JAX
     from ..plans import Plan
@@ -89,12 +88,15 @@ def written_waypoints(plan: Plan, fmt_name: str, max_chord_error: float, *,
       (times, positions) per UAV, float64.
 
     Raises:
-      ValueError: as :func:`~llt_jax.io.trace_common.trace_waypoints`: a plan starting
-        before 0 where times start at 0, or a jump (also one at the plan's very end) in
-        a format without jumps.
+      ValueError: a plan starting before 0 where times start at 0, or a jump (also one
+        at the plan's very end) in a format without jumps.
     """
-    times, positions = trace_waypoints(plan, fmt_name, max_chord_error, jumps=True,
-                                       from_zero=from_zero)
+    from ..plans import plan_waypoints   # JAX: only when writing
+
+    times, positions = plan_waypoints(plan, max_chord_error=max_chord_error)
+    if from_zero and times[0][0] < 0:
+        raise ValueError(f"plan: starts at t = {times[0][0]} s; {fmt_name} times start at 0: "
+                         "shift the plan's times first")
 
     def no_jump(i, gap, t):
         return ValueError(f"plan: UAV {i} jumps {gap:.6g} m at t = {t} s; {fmt_name} "
