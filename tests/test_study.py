@@ -611,6 +611,25 @@ def test_cli_study_records(tmp_path, capsys):
     lines = out.read_text().splitlines()
     assert len(lines) == 1 + st.policy.size
     assert [x.split(",")[6] for x in lines[1:]] == [str(h) for h in st.hops]
+    assert not (tmp_path / "routes.csv.ids.csv").exists()   # rows 0..N-1 are the ids
+
+
+def test_cli_study_records_keep_a_traces_ids(tmp_path, capsys):
+    """Records name UAVs by plan row; a trace's own ids travel in the ids sidecar."""
+    from llt_jax.cli import main
+    from llt_jax.io.sidecars import read_ids
+    from llt_jax.routing.study_report import study_plan
+
+    ids = [f"uav-{k}" for k in (7, 3, 11, 0, 5, 9, 2, 8)]
+    trace = tmp_path / "fleet.csv"
+    llt_jax.write_trace(study_plan(2, 8, 60.0, 800.0), trace, ids=ids)
+    out = tmp_path / "routes.json"
+    assert main(["study", str(trace), "--range", "800", "--flows", "3", "--seed", "1",
+                 "--policies", "hops", "--records", str(out)]) == 0
+    capsys.readouterr()
+    rows = llt_jax.read_trace_file(trace).ids
+    assert list(read_ids(out, range(len(rows)))) == [str(x) for x in rows]
+    assert sorted(rows) == sorted(ids)
 
 
 def test_t_interval_against_scipy():

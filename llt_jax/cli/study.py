@@ -177,7 +177,8 @@ def run(args) -> int:
 
     begin = time.perf_counter()
     seeds = [args.seed + k for k in range(args.replicates)]
-    plan = None if parsed is None else trace_file(parsed).plan
+    trace = None if parsed is None else trace_file(parsed)
+    plan = None if trace is None else trace.plan
     # the study's own link timeline, with the step limit the flag sets (a trace's is
     # shared by its replicates: only their flows differ)
     intervals = None if args.max_steps is None or plan is None else link_intervals(
@@ -213,7 +214,8 @@ def run(args) -> int:
     if args.records is not None:
         from ..routing.study_records import write_records
 
-        print(f"wrote {write_records(study, args.records)}")
+        ids = None if trace is None else [str(x) for x in trace.ids]
+        print(f"wrote {write_records(study, args.records, ids=ids)}")
     if not args.json:
         print(f"{len(study.policy)} routes in {time.perf_counter() - begin:.1f} s")
     return 0

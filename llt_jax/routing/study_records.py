@@ -7,8 +7,10 @@ The CSV has that header and one line per record (``route`` as UAV ids joined by 
 ``fields`` (name: meaning), ``records`` (a list of row objects, +inf predictions as the
 string ``"inf"``, NaN as null), ``flows`` (per flow: source, destination, the time no
 route existed, the route searches of each policy) and the study's window and options.
-Node ids are the plan's UAV rows (the trace's ids map to rows in the order
-:func:`llt_jax.read_trace_file` reports them).
+Nodes (``source``, ``destination``, ``route``) are the plan's UAV rows; with ``ids`` (a
+trace's, :func:`llt_jax.read_trace_file`) other than 0..N-1, the ids sidecar
+``<file>.ids.csv`` (``node,id``, :mod:`llt_jax.io.sidecars`) maps every row to its id, as
+for every other file llt_jax writes.
 """
 
 from __future__ import annotations
@@ -121,20 +123,31 @@ def _json_text(study, cols: dict) -> str:
     return json.dumps(body, allow_nan=False)
 
 
-def write_records(study, path) -> Path:
+def write_records(study, path, *, ids=None) -> Path:
     """Write the records of a :class:`llt_jax.RouteStudy` to ``path`` (``.csv`` or
     ``.json``, module doc) atomically; returns the path.
 
+    Args:
+      study: the study.
+      path: the output.
+      ids: (N,) the UAV ids of the plan's rows (a trace's); other than 0..N-1 they go to
+        the ids sidecar of ``path`` (module doc).
+
     Raises:
-      ValueError: another suffix, or a folder that does not exist, naming the path.
+      ValueError: another suffix, a folder that does not exist, bad ids, or an ids
+        sidecar that is not this file's own, naming the path.
     """
     from ..io.atomic import atomic_write
+    from ..io.sidecars import claim_ids_sidecar
+    from ..io.trace_write import native_ids
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in RECORD_SUFFIXES:
         raise ValueError(f"{path}: expected a records file ending {' or '.join(RECORD_SUFFIXES)}")
+    write_side = claim_ids_sidecar(path, native_ids(ids, study.n_uavs, "records")[1])
     cols = study_records(study)
     text = _csv_text(cols) if suffix == ".csv" else _json_text(study, cols)
+    write_side()     # the rows' ids first: a records file never stands without its map
     atomic_write(path, text.encode())
     return path
