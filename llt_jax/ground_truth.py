@@ -30,10 +30,11 @@ import numpy as np
 
 from .batching import bucket, chunks, padded
 from .lifetimes import DEFAULT_MAX_STEPS, DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
-from .motion import advance_swarm
-from .plans import Plan, check_in_span, check_plan, plan_state, segment_index, take_segments
+from .plans import (Plan, check_in_span, check_plan, plan_state, plan_terms, segment_index,
+                    segment_states)
 from .status import check_status, status_counts
-from .swarm import Swarm
+from .ellipse import swarm_terms
+from .swarm import EllipseAxes, Swarm
 
 __all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CAPACITY"]
 
@@ -42,8 +43,8 @@ DEFAULT_CAPACITY = 1 << 14   # pairs per solver call: one compiled kernel for ev
 
 # --------------------------------------------------------------------------- kernels
 
-@functools.partial(jax.jit, static_argnames=("tol",))
-def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol):
+@functools.partial(jax.jit, static_argnames=("tol", "terms"))
+def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol, terms=None):
     """LLT and :class:`~llt_jax.Status` of C pairs of single states (row q of si with row q
     of sj), horizon per pair. Invalid rows are paired with themselves (+inf, never solved).
     Nothing can be raised under ``jit``: callers check the status with :func:`_raise_failed`."""
@@ -54,7 +55,7 @@ def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol):
     ranges = jnp.concatenate([ri, rj])
     h = jnp.where(valid & (horizon > 0), horizon, 1.0)
     return lifetime_pairs(both, pairs, ranges, h, tol=tol, capacity=c, return_status=True,
-                          on_failure="ignore")
+                          on_failure="ignore", ellipse_terms=terms)
 
 
 def _raise_failed(status, what: str) -> None:
@@ -62,13 +63,13 @@ def _raise_failed(status, what: str) -> None:
     check_status(status_counts(status), "raise", what, max_steps=DEFAULT_MAX_STEPS)
 
 
-@jax.jit
-def _chunk_states(plan: Plan, pi, pj, ki, kj, t):
+@functools.partial(jax.jit, static_argnames=("terms",))
+def _chunk_states(plan: Plan, pi, pj, ki, kj, t, terms=None):
     """States of both UAVs of each pair at t (segments ki, kj) and each UAV's next change."""
     s = plan.start.shape[1]
 
     def side(p, k):
-        state = advance_swarm(take_segments(plan, p, k), t - plan.start[p, k])
+        state = segment_states(plan, p, k, t, terms)
         nxt = jnp.where(k + 1 < s, plan.start[p, jnp.minimum(k + 1, s - 1)], jnp.inf)
         return state, nxt
 
@@ -108,16 +109,31 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
     p = int(np.shape(ri)[0])
     capacity = _call_size(p, capacity)
     out = np.empty(p, np.asarray(si.position).dtype)
+    si, sj = _same_axes(si, sj)
+    terms = None if si.ellipse is None else max(swarm_terms(si), swarm_terms(sj))
     for a, b in chunks(p, capacity):
         n = b - a
         take = (lambda x: padded(np.asarray(x)[a:b], capacity, np.asarray(x)[a]))
         ci, cj = (jax.tree_util.tree_map(take, s) for s in (si, sj))
         valid = np.arange(capacity) < n
         llt, status = _solve_chunk(ci, cj, take(ri), take(rj), take(horizon), valid,
-                                   float(tol))
+                                   float(tol), terms)
         _raise_failed(status[:n], "solve_states")
         out[a:b] = np.asarray(llt)[:n]
     return out
+
+
+def _same_axes(si: Swarm, sj: Swarm):
+    """Both sides with ellipse axes when one has them (zero axes: arcs and straights),
+    so that their rows can share one swarm."""
+    if (si.ellipse is None) == (sj.ellipse is None):
+        return si, sj
+    def axes(s):
+        if s.ellipse is not None:
+            return s
+        zero = np.zeros(np.shape(s.speed), np.asarray(s.speed).dtype)
+        return s._replace(ellipse=EllipseAxes(zero, zero, zero))
+    return axes(si), axes(sj)
 
 
 def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
@@ -148,6 +164,7 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     t_end = np.asarray(t_end, dtype)
     p = pi.shape[0]
     capacity = _call_size(p, capacity)
+    terms = plan_terms(plan)
     out = np.full(p, np.inf, dtype)
     intervals = np.zeros(p, np.int64)
     ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)
@@ -170,14 +187,15 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
             si, sj, ni, nj = _chunk_states(
                 plan, padded(pi[sel], capacity, 0), padded(pj[sel], capacity, 0),
                 padded(ki[sel], capacity, 0), padded(kj[sel], capacity, 0),
-                padded(t[sel], capacity, 0))
+                padded(t[sel], capacity, 0), terms)
             ni, nj = np.asarray(ni)[:n], np.asarray(nj)[:n]
             bound = np.minimum(np.minimum(ni, nj), t_end[sel])
             horizon = bound - t[sel]
             valid = np.arange(capacity) < n
             res, status = _solve_chunk(si, sj, padded(ranges[pi[sel]], capacity, 1),
                                        padded(ranges[pj[sel]], capacity, 1),
-                                       padded(horizon, capacity, 1), valid, float(tol))
+                                       padded(horizon, capacity, 1), valid, float(tol),
+                                       terms)
             _raise_failed(status[:n], "plan_lifetimes")
             res = np.asarray(res)[:n]
             # a zero-length interval (two changes at one instant) only checks d < r

@@ -42,6 +42,7 @@ crossings to 1e-10 s relative, certified to ``tol``.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from typing import NamedTuple
@@ -51,12 +52,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
-from .engine.crossings import DEFAULT_MAX_STEPS, arc_pieces, straight_pieces
+from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
+from .engine.pair import swarm_table
 from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
 from .lifetimes import DEFAULT_TOL, uav_ranges
 from .limits import check_magnitude
-from .motion import advance_swarm, kinematics
-from .plans import Plan, check_in_span, check_plan, plan_span, positions_at, take_segments
+from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms, positions_at,
+                    segment_states)
 from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
@@ -110,13 +112,6 @@ def _number(name, value, *, positive: bool = False) -> float:
 
 # --------------------------------------------------------------------------- kernels
 
-@jax.jit
-def _segment_states(plan: Plan, uav, seg, t):
-    """State of UAV ``uav`` at time t along its segment ``seg`` (also outside the
-    segment's own span: the left limit at the next change, for example)."""
-    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
-
-
 def _calls(m: int, fill_from, *arrays):
     """Chunks of :data:`CALL` rows of host arrays, the last padded with the row
     ``fill_from``: (rows in the chunk, padded arrays) per call; one compile serves all."""
@@ -124,13 +119,27 @@ def _calls(m: int, fill_from, *arrays):
         yield hi - lo, [padded(x[lo:hi], CALL, x[fill_from]) for x in arrays]
 
 
-def _states_at(plan: Plan, uav, seg, t):
-    """:func:`_segment_states` on host arrays, NumPy out."""
-    outs = [jax.tree_util.tree_map(lambda a, c=c: np.asarray(a)[:c],
-                                   _segment_states(plan, *args))
-            for c, args in _calls(uav.shape[0], 0, uav, seg, t)]
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs) if outs else \
-        _segment_states(plan, uav, seg, t)
+def _chunked(fn, m: int, *arrays, axis: int = 0):
+    """``fn`` over host arrays of m >= 1 rows in padded :data:`CALL`-row calls, NumPy
+    out: its leaves cut to the real rows and joined along ``axis`` (-1 for (F, M)
+    tables)."""
+    outs = [jax.tree_util.tree_map(lambda a, c=c: np.take(np.asarray(a), np.arange(c), axis),
+                                   fn(*args))
+            for c, args in _calls(m, 0, *arrays)]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis), *outs)
+
+
+def _states_at(plan: Plan, uav, seg, t, terms):
+    """:func:`~llt_jax.plans.segment_states` on host arrays, NumPy out."""
+    return _chunked(lambda u, g, tt: segment_states(plan, u, g, tt, terms), uav.shape[0],
+                    uav, seg, t)
+
+
+@functools.partial(jax.jit, static_argnames=("terms",))
+def _epoch_tables(plan: Plan, uav, seg, t, r, terms):
+    """(F, M) UAV tables of UAVs ``uav`` on segments ``seg`` at times t (an epoch's
+    start, its time 0), range rows r."""
+    return swarm_table(segment_states(plan, uav, seg, t, terms), r, terms)
 
 
 def _straight(D0, W, r, t0, t1):
@@ -274,6 +283,7 @@ class _Context(NamedTuple):
     v0: np.ndarray         # (K * N, 3) velocity (where single)
     tol: float
     max_steps: int
+    terms: int | None      # Fourier terms of the plan's ellipse segments
 
 
 def _general_pieces(ctx: _Context, kk, pi, pj):
@@ -297,9 +307,13 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
     arc = np.flatnonzero(curved)
     if arc.size:
         t0, t1 = ep.t0[arc], ep.t1[arc]
-        ki = kinematics(_states_at(ctx.plan, ep.i[arc], ep.si[arc], t0))
-        kj = kinematics(_states_at(ctx.plan, ep.j[arc], ep.sj[arc], t0))
-        res = arc_pieces(ki, kj, r[arc], t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
+        dtype = ctx.plan.start.dtype
+
+        def table(u, g):
+            return _chunked(lambda *a: _epoch_tables(ctx.plan, *a, ctx.terms), arc.size,
+                            u, g, t0.astype(dtype), r[arc].astype(dtype), axis=-1)
+        res = curved_pieces(table(ep.i[arc], ep.si[arc]), table(ep.j[arc], ep.sj[arc]),
+                            t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
         epoch.append(arc[e])
         ups.append(np.where(res.at_start, t0[e], t0[e] + res.a))
@@ -410,8 +424,9 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     pieces = window_pieces(start.astype(np.float64), edges)
     mids = 0.5 * (edges[:-1] + edges[1:])
     centers = np.asarray(positions_at(plan, jnp.asarray(mids, dtype))).astype(np.float64)
-    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a).position
-    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b).position
+    terms = plan_terms(plan)
+    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a, terms).position
+    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b, terms).position
     radii = sphere_radii(pieces, centers, pa, pb, fields["curved"][pieces.uav, pieces.seg],
                          fields["vmag"][pieces.uav, pieces.seg])
     scale = float(np.max(np.abs(centers)) + np.max(radii))
@@ -421,7 +436,8 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                                                                 pieces.seg[first]]
     ctx = _Context(plan, fields, pieces, ranges.astype(np.float64), edges,
                    single.reshape(k, n), pa[first].astype(np.float64),
-                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps))
+                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps),
+                   terms)
     merger = _Merger(n)
     failed = []
     per_chunk = max(1, CHUNK_UAV_WINDOWS // n)

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
-from .ellipse import ellipse_coefficients, ellipse_position_velocity, swarm_orbits, swarm_terms
+from .ellipse import (ellipse_coefficients, ellipse_position_velocity, ellipse_state,
+                      swarm_orbits, swarm_terms)
 from .numerics import sinc_from_sin, wrap_angle
 from .swarm import Swarm, check_swarm
 from .trig import sincos
@@ -144,27 +146,37 @@ def turn_centers(swarm: Swarm) -> jnp.ndarray:
     return jnp.asarray(swarm.position)[:, :2] + inv[:, None] * left
 
 
-def advance_swarm(swarm: Swarm, dt) -> Swarm:
-    """Every UAV moved on by ``dt`` along its own constant-curvature motion.
+def advance_swarm(swarm: Swarm, dt, *, ellipse_terms: int | None = None) -> Swarm:
+    """Every UAV moved on by ``dt`` along its own motion (arc, straight or ellipse).
 
     Args:
-      swarm: the swarm (any leading shape, e.g. (N,)).
+      swarm: the swarm (any leading shape, e.g. (N,) or a plan's (N, S) segments).
       dt: s, a scalar or one per UAV (broadcast against ``swarm.speed``).
+      ellipse_terms: Fourier terms of the ellipses' series (static; default
+        :func:`llt_jax.swarm_terms`, which needs concrete axes: give it under ``jit``).
 
     Returns:
-      The swarm at time +dt: p + dt * (mean velocity over dt) (the chord of
-      :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
-      speed, curvature and climb rate unchanged.
-
-    Raises:
-      ValueError: a swarm with elliptical orbits (not supported here).
+      The swarm at time +dt. Arcs and straights: p + dt * (mean velocity over dt) (the
+      chord of :mod:`llt_jax.motion`), heading psi + kappa V dt wrapped to [-pi, pi),
+      speed, curvature and climb rate unchanged. Ellipse rows: the point and tangent
+      on the ellipse at +dt (:func:`llt_jax.ellipse_state`), the ellipse's own
+      curvature there (its sign the direction), the same axes.
     """
-    if swarm.ellipse is not None:
-        check_swarm(swarm, ellipses="advance_swarm")
     dt = jnp.broadcast_to(jnp.asarray(dt, jnp.asarray(swarm.speed).dtype),
                           jnp.shape(swarm.speed))
     mean, _ = mean_velocity_and_velocity(kinematics(swarm), dt)
-    return swarm._replace(
+    out = swarm._replace(
         position=jnp.asarray(swarm.position) + dt[..., None] * mean,
         heading=wrap_angle(jnp.asarray(swarm.heading) + swarm.curvature * swarm.speed * dt))
-
+    if swarm.ellipse is None:
+        return out
+    shape = jnp.shape(swarm.speed)
+    flat = jax.tree_util.tree_map(lambda a: jnp.reshape(a, (-1,) + jnp.shape(a)[len(shape):]),
+                                  swarm)
+    terms = swarm_terms(flat) if ellipse_terms is None else ellipse_terms
+    e = ellipse_state(ellipse_coefficients(swarm_orbits(flat), terms), dt.reshape(-1))
+    on = jnp.asarray(swarm.ellipse.semi_major) > 0
+    return jax.tree_util.tree_map(
+        lambda el, arc: jnp.where(on.reshape(on.shape + (1,) * (arc.ndim - on.ndim)),
+                                  el.reshape(arc.shape), arc),
+        e._replace(ellipse=swarm.ellipse), out)

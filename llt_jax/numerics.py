@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["safe_div", "sinc", "sinc_from_sin", "wrap_angle", "in_range", "TWO_PI"]
+__all__ = ["safe_div", "sinc", "sinc_from_sin", "wrap_angle", "in_range", "tree_select",
+           "TWO_PI"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -56,3 +57,12 @@ def in_range(d2, r):
     with d(t) >= r.
     """
     return d2 < r * r
+
+
+def tree_select(mask, new, old):
+    """``where(mask, new, old)`` over matching pytrees (``mask`` broadcast against each
+    leaf's trailing axes: lanes (W,) and table columns (F, W) alike)."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)

@@ -1,13 +1,17 @@
-"""Plans: piecewise constant-curvature trajectories of N UAVs, and their evaluation.
+"""Plans: piecewise trajectories of N UAVs (arcs, straights, ellipses) and their evaluation.
 
 A :class:`Plan` holds S padded segments per UAV; segment k of UAV i is the engine's
-constant-curvature motion (:mod:`llt_jax.motion`) from its start time until the next
-segment's. The smooth-turn model (:mod:`llt_jax.mobility`), ground truth
+constant-curvature motion (:mod:`llt_jax.motion`), or an elliptical orbit
+(:mod:`llt_jax.ellipse`), from its start time until the next segment's.
+:func:`segment_states` is the one evaluator (the state of given UAVs on given segments
+at given times) that positions, states, link intervals, ground truth, the route study
+and recomputation share. The smooth-turn model (:mod:`llt_jax.mobility`), ground truth
 (:mod:`llt_jax.ground_truth`), recomputation and traces all share this one form.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -15,23 +19,29 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import bucket, padded
-from .motion import advance_swarm, kinematics, mean_velocity_and_velocity
-from .swarm import Swarm
+from .ellipse import swarm_terms
+from .limits import is_traced
+from .motion import advance_swarm
+from .swarm import AXES, FIELDS, EllipseAxes, Swarm, axes_problem
 
 __all__ = ["Plan", "plan_positions", "plan_state", "segment_counts", "segment_index",
-           "take_segments", "positions_at", "states_at", "check_plan", "plan_span",
-           "check_in_span"]
+           "take_segments", "positions_at", "states_at", "segment_states", "plan_terms",
+           "check_plan", "plan_span", "check_in_span"]
 
 
 class Plan(NamedTuple):
-    """Piecewise constant-curvature trajectories of N UAVs, S segments each (a pytree).
+    """Piecewise trajectories of N UAVs, S segments each (a pytree): arcs, straights and
+    elliptical orbits.
 
     Attributes:
       start: (N, S) segment start times, s, ascending per row; ``start[:, 0]``
         is the plan's first time; unused (padding) entries are +inf.
       segments: a :class:`Swarm` whose leaves have shape (N, S) (position
         (N, S, 3)): each segment's state at its start time. Padding repeats the
-        last segment.
+        last segment. With ``segments.ellipse`` (:class:`~llt_jax.EllipseAxes` of
+        (N, S) leaves) a segment with semi_major > 0 flies its ellipse at constant
+        ground speed (:mod:`llt_jax.ellipse`; centre and phase from its position,
+        heading and curvature sign), the others their constant-curvature motion.
       end: () s; the plan was generated up to this time.
 
     Segment k of UAV i holds on [start[i, k], start[i, k+1]). The plan covers
@@ -50,7 +60,22 @@ class Plan(NamedTuple):
 # --------------------------------------------------------------------------- checks
 
 _SEGMENT_UNITS = {"position": "m", "heading": "rad", "speed": "m/s", "curvature": "1/m",
-                  "climb_rate": "m/s"}
+                  "climb_rate": "m/s", "semi_major": "m", "semi_minor": "m",
+                  "orientation": "rad"}
+
+
+def _fields(plan) -> list[str]:
+    """The segment fields a plan has (the ellipse axes as ``ellipse.NAME``)."""
+    out = list(FIELDS)
+    if plan.segments.ellipse is not None:
+        out += [f"ellipse.{k}" for k in AXES]
+    return out
+
+
+def _field(segments, field: str):
+    if field.startswith("ellipse."):
+        return getattr(segments.ellipse, field.split(".", 1)[1])
+    return getattr(segments, field)
 
 
 def check_plan(plan, name: str = "plan") -> None:
@@ -61,7 +86,9 @@ def check_plan(plan, name: str = "plan") -> None:
     NaN, no -inf, no time after a padding entry); every real segment's fields finite,
     speed >= 0; ``end`` finite and >= every UAV's first start; magnitudes within
     :func:`llt_jax.limits.max_magnitude` of the plan's dtype (times, coordinates, speeds,
-    curvatures, headings). Plans are arcs and straights (no ``segments.ellipse``).
+    curvatures, headings, axes); ellipse segments (``segments.ellipse``, as in
+    :class:`~llt_jax.Swarm`): a >= 0, and 0 < b <= a with a non-zero curvature where
+    a > 0.
     """
     from .limits import check_magnitude, is_traced
 
@@ -73,12 +100,9 @@ def check_plan(plan, name: str = "plan") -> None:
     if not isinstance(plan.segments, Swarm):
         raise ValueError(f"{name}.segments: expected a llt_jax.Swarm, got "
                          f"{type(plan.segments).__name__}")
-    if plan.segments.ellipse is not None:
-        raise ValueError(f"{name}.segments.ellipse: plans are arcs and straights only, not "
-                         "elliptical orbits")
-    for field in _SEGMENT_UNITS:
+    for field in _fields(plan):
         want = shape + ((3,) if field == "position" else ())
-        got = np.shape(getattr(plan.segments, field))
+        got = np.shape(_field(plan.segments, field))
         if got != want:
             raise ValueError(f"{name}.segments.{field}: expected shape {want} (like "
                              f"{name}.start), got {got}")
@@ -109,8 +133,9 @@ def check_plan(plan, name: str = "plan") -> None:
                          f"non-decreasing order, got {start[u, k + 1]} after {start[u, k]}")
     check_magnitude(f"{name}.start", np.where(real, start, 0.0), dtype, unit="s",
                     columns="segment", hint="shift the time origin")
-    for field, unit in _SEGMENT_UNITS.items():
-        a = np.asarray(getattr(plan.segments, field), dtype=np.float64)
+    for field in _fields(plan):
+        unit = _SEGMENT_UNITS[field.split(".")[-1]]
+        a = np.asarray(_field(plan.segments, field), dtype=np.float64)
         ok = np.isfinite(a) if a.ndim == 2 else np.all(np.isfinite(a), -1)
         bad = np.argwhere(real & ~ok)
         if bad.size:
@@ -127,6 +152,15 @@ def check_plan(plan, name: str = "plan") -> None:
         u, k = (int(x) for x in bad[0])
         raise ValueError(f"{name}.segments.speed: UAV {u} segment {k}: expected a speed >= 0 "
                          f"m/s, got {speed[u, k]}")
+    if plan.segments.ellipse is not None:
+        a, b = (np.where(real, np.asarray(x, dtype=np.float64), 0.0)
+                for x in plan.segments.ellipse[:2])
+        problem = axes_problem(a, b, np.asarray(plan.segments.curvature, dtype=np.float64))
+        if problem is not None:
+            (u, k), field, want, got = problem
+            field = field if field == "curvature" else f"ellipse.{field}"
+            raise ValueError(f"{name}.segments.{field}: UAV {u} segment {k}: expected {want}, "
+                             f"got {got}")
     end = float(plan.end)
     if not np.isfinite(end):
         raise ValueError(f"{name}.end: expected a finite time, got {end}")
@@ -163,6 +197,26 @@ def take_segments(plan: Plan, uav, seg) -> Swarm:
     return jax.tree_util.tree_map(lambda a: a[uav, seg], plan.segments)
 
 
+def plan_terms(plan: Plan) -> int | None:
+    """Fourier terms K of the plan's ellipse segments (:func:`llt_jax.swarm_terms` over
+    its real segments; static), None for a plan of arcs and straights. ValueError for
+    traced axes (under ``jit``: pass ``ellipse_terms``)."""
+    if plan.segments.ellipse is None:
+        return None
+    real = np.isfinite(np.asarray(plan.start)) if not is_traced(plan.start) else None
+    axes = plan.segments.ellipse
+    if real is not None and not is_traced(axes):
+        axes = EllipseAxes(*(np.asarray(a)[real] for a in axes))
+    n = np.shape(axes.semi_major)[0] if np.ndim(axes.semi_major) == 1 else -1
+    flat = Swarm(np.zeros((max(n, 0), 3)), *([np.zeros(max(n, 0))] * 4),
+                 ellipse=jax.tree_util.tree_map(lambda a: jnp.reshape(a, (-1,)), axes))
+    return swarm_terms(flat)
+
+
+def _terms(plan: Plan, ellipse_terms):
+    return plan_terms(plan) if ellipse_terms is None else int(ellipse_terms)
+
+
 @jax.jit
 def segment_index(start, t):
     """Index of the segment holding at t, per UAV row of ``start`` (0 before the plan)."""
@@ -170,16 +224,29 @@ def segment_index(start, t):
     return jnp.maximum(idx - 1, 0)
 
 
-@jax.jit
-def positions_at(plan: Plan, t):
+@functools.partial(jax.jit, static_argnames=("terms",))
+def segment_states(plan: Plan, uav, seg, t, terms=None) -> Swarm:
+    """The state of UAV ``uav`` at time t along its segment ``seg`` (any shape; also
+    outside the segment's own span, e.g. its left limit at the next change): the one plan
+    evaluator every module uses. ``terms``: :func:`plan_terms` (static)."""
+    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg],
+                         ellipse_terms=terms)
+
+
+def positions_at(plan: Plan, t, *, ellipse_terms=None):
+    """(T, N, 3) positions of every UAV at the (T,) times t (no span check)."""
     n = plan.start.shape[0]
-    tt = jnp.broadcast_to(t[:, None], (t.shape[0], n)).T            # (N, T)
-    k = segment_index(plan.start, tt)                               # (N, T)
-    uav = jnp.arange(n)[:, None]
-    seg = take_segments(plan, uav, k)
-    dt = tt - plan.start[uav, k]
-    mean, _ = mean_velocity_and_velocity(kinematics(seg), dt)
-    return jnp.swapaxes(seg.position + dt[..., None] * mean, 0, 1)   # (T, N, 3)
+    tt = jnp.broadcast_to(jnp.asarray(t)[:, None], (t.shape[0], n)).T   # (N, T)
+    k = segment_index(plan.start, tt)
+    seg = segment_states(plan, jnp.arange(n)[:, None], k, tt, _terms(plan, ellipse_terms))
+    return jnp.swapaxes(seg.position, 0, 1)
+
+
+def states_at(plan: Plan, uav, t, *, ellipse_terms=None) -> Swarm:
+    """The states of UAVs ``uav`` (M,) at times t (M,) along the segments holding then
+    (no span check)."""
+    k = segment_index(plan.start[uav], jnp.asarray(t)[:, None])[:, 0]
+    return segment_states(plan, uav, k, t, _terms(plan, ellipse_terms))
 
 
 def plan_positions(plan: Plan, t) -> jnp.ndarray:
@@ -221,13 +288,6 @@ def _check_span_if_concrete(name: str, t, plan: Plan) -> None:
     c = concrete(t)
     if c is not None:
         check_in_span(name, c, plan)
-
-
-@jax.jit
-def states_at(plan: Plan, uav, t):
-    k = segment_index(plan.start[uav], t[:, None])[:, 0]
-    seg = take_segments(plan, uav, k)
-    return advance_swarm(seg, t - plan.start[uav, k])
 
 
 def plan_state(plan: Plan, t, uavs=None) -> Swarm:
@@ -295,7 +355,9 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
       uav: (M,) integer row of every segment, non-decreasing (segments grouped by UAV).
       start: (M,) s, segment start times, non-decreasing within each UAV.
       segments: a :class:`Swarm` of (M,) leaves (position (M, 3)): each segment's
-        state at its start time.
+        state at its start time; with ``ellipse`` (:class:`~llt_jax.EllipseAxes`) the
+        segments with semi_major > 0 fly that ellipse (centre and phase from the
+        position, heading and curvature sign, as in a swarm).
       end: s, the plan's end time.
       n: number of UAVs (default ``max(uav) + 1``); every row needs a segment.
 
@@ -305,7 +367,8 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
 
     Raises:
       ValueError: bad shapes, non-finite values, a negative speed, rows out of
-        order or without a segment, or start times going backwards.
+        order or without a segment, start times going backwards, bad axes, or any
+        other :func:`check_plan` failure.
     """
     uav = np.asarray(uav)
     if uav.ndim != 1 or not (np.issubdtype(uav.dtype, np.integer) or uav.size == 0):
@@ -314,13 +377,13 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
     uav = uav.astype(np.int64)
     m = uav.shape[0]
     start = _finite("start", start)
-    if getattr(segments, "ellipse", None) is not None:
-        raise ValueError("segments.ellipse: plans are arcs and straights only, not elliptical "
-                         "orbits (their lifetimes: lifetime_matrix, lifetime_links, "
-                         "lifetime_pairs)")
     fields = {"position": _finite("segments.position", segments.position, (3,))}
     for name in ("heading", "speed", "curvature", "climb_rate"):
         fields[name] = _finite(f"segments.{name}", getattr(segments, name))
+    axes = getattr(segments, "ellipse", None)
+    if axes is not None:
+        for name, a in zip(AXES, axes):
+            fields[f"ellipse.{name}"] = _finite(f"segments.ellipse.{name}", a)
     for name, a in [("start", start)] + list(fields.items()):
         if a.shape[0] != m:
             raise ValueError(f"{name}: expected {m} entries (one per segment), got {a.shape[0]}")
@@ -350,9 +413,12 @@ def plan_from_segments(uav, start, segments: Swarm, end, *, n: int | None = None
     real = np.arange(s)[None, :] < counts[:, None]
     dtype = jnp.result_type(float)
     padded_start = np.where(real, start[gather], np.inf)
-    seg = Swarm(*(jnp.asarray(fields[k][gather], dtype) for k in
-                  ("position", "heading", "speed", "curvature", "climb_rate")))
-    return Plan(jnp.asarray(padded_start, dtype), seg, jnp.asarray(end, dtype))
+    seg = Swarm(*(jnp.asarray(fields[k][gather], dtype) for k in FIELDS),
+                ellipse=None if axes is None else
+                EllipseAxes(*(jnp.asarray(fields[f"ellipse.{k}"][gather], dtype) for k in AXES)))
+    plan = Plan(jnp.asarray(padded_start, dtype), seg, jnp.asarray(end, dtype))
+    check_plan(plan)
+    return plan
 
 
 def _ragged(name: str, rows, tail: tuple) -> list:

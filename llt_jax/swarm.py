@@ -327,20 +327,33 @@ def _check_axes_tuple(axes, name: str = "ellipse") -> None:
                          f"{type(axes).__name__} of {len(axes) if isinstance(axes, tuple) else 1}")
 
 
-def _validate_axes(axes, curvature, n) -> None:
-    _check_axes_tuple(axes)
-    a, b, psi = (_float_array(f"ellipse.{k}", v, (n,)) for k, v in zip(AXES, axes))
+def axes_problem(a, b, curvature):
+    """The first broken rule of ellipse axes (any shape, float arrays): (index, field,
+    expected, got) or None. Rules: a >= 0 (0: not an ellipse); where a > 0, 0 < b <= a
+    and a non-zero curvature (its sign is the direction)."""
     on = a > 0
-    checks = ((a < 0, "ellipse.semi_major", "a semi-major axis >= 0 m (0: not an ellipse)", a),
-              (on & ~(b > 0), "ellipse.semi_minor", "a semi-minor axis > 0 m", b),
-              (on & (b > a), "ellipse.semi_minor", "semi_minor <= semi_major (swap the axes "
+    checks = ((a < 0, "semi_major", "a semi-major axis >= 0 m (0: not an ellipse)", a),
+              (on & ~(b > 0), "semi_minor", "a semi-minor axis > 0 m", b),
+              (on & (b > a), "semi_minor", "semi_minor <= semi_major (swap the axes "
                "and turn the orientation by pi/2)", b),
               (on & (curvature == 0), "curvature", "a non-zero curvature on an ellipse (its "
                "sign is the direction: > 0 counter-clockwise)", curvature))
     for mask, name, want, got in checks:
-        bad = np.flatnonzero(mask)
+        bad = np.argwhere(mask)
         if bad.size:
-            raise ValueError(f"{name}: UAV {bad[0]}: expected {want}, got {float(got[bad[0]])}")
+            idx = tuple(int(x) for x in bad[0])
+            return idx, name, want, float(got[idx])
+    return None
+
+
+def _validate_axes(axes, curvature, n) -> None:
+    _check_axes_tuple(axes)
+    a, b, psi = (_float_array(f"ellipse.{k}", v, (n,)) for k, v in zip(AXES, axes))
+    problem = axes_problem(a, b, curvature)
+    if problem is not None:
+        (row,), name, want, got = problem
+        name = name if name == "curvature" else f"ellipse.{name}"
+        raise ValueError(f"{name}: UAV {row}: expected {want}, got {got}")
 
 
 def check_swarm(swarm, name: str = "swarm", *, ellipses: str | None = None) -> Swarm:

@@ -571,12 +571,11 @@ def test_create_bad_ellipse_rows(change, match):
 
 
 @pytest.mark.parametrize("call", [
-    lambda s: llt_jax.advance_swarm(s, 1.0),
     lambda s: llt_jax.turn_centers(s),
     lambda s: llt_jax.pair_gradients(s, R, H, pairs=np.array([[0, 1]])),
     lambda s: llt_jax.lifetime_uncertainty(s, R, H, position_sigma=1.0, n_samples=0),
     lambda s: llt_jax.best_route_lifetime(s, R, 0, 1, H),
-], ids=["advance_swarm", "turn_centers", "pair_gradients", "lifetime_uncertainty",
+], ids=["turn_centers", "pair_gradients", "lifetime_uncertainty",
         "best_route_lifetime"])
 def test_arc_only_functions_refuse_ellipses(call, request):
     swarm = Swarm.from_hello(**hello_args())
@@ -587,6 +586,21 @@ def test_arc_only_functions_refuse_ellipses(call, request):
 
 
 # --------------------------------------------------------------------------- 9. positions
+
+def test_advance_swarm_follows_the_reference(mixed):
+    """advance_swarm moves ellipse rows along their orbit (the plan evaluator's step):
+    positions against the arc-length reference, the state restarting the same orbit."""
+    uavs, swarm, _, _ = mixed
+    for dt in (0.0, 37.5, 400.0):
+        moved = llt_jax.advance_swarm(swarm, dt)
+        for k, u in enumerate(uavs):
+            np.testing.assert_allclose(np.asarray(moved.position[k]), er.positions(u, [dt])[0],
+                                       rtol=0, atol=1e-6, err_msg=f"{k} {kind(u)} {dt}")
+    again = llt_jax.advance_swarm(llt_jax.advance_swarm(swarm, 150.0), 250.0)
+    np.testing.assert_allclose(np.asarray(again.position),
+                               np.asarray(llt_jax.advance_swarm(swarm, 400.0).position),
+                               rtol=0, atol=1e-6)
+
 
 @pytest.mark.slow
 def test_positions_follow_the_reference(mixed):

@@ -29,9 +29,12 @@ and stays within a of its (fixed) centre: its anchor is the centre and its radiu
 the second-order, first-order, circle and split bounds hold as written; the same-rate
 forms and the arc/disc bound are for circles only and are not used for it.
 
-The solver calls :func:`step_bound` on scalar components (:mod:`llt_jax.engine.pair`);
-:func:`certified_step` is the same bound on (..., 3) vectors and
-:class:`~llt_jax.motion.Kinematics`.
+Outside the range the every-crossing mode needs the mirror, a lower bound
+(:func:`lower_bound`): with A >= |a_i - a_j| the relative acceleration bound,
+d'' = (|W|^2 - d'^2 + D.a) / d >= -A, so d(t+h) >= d + d' h - A h^2/2, and
+d(t+h) >= d - (|v_i| + |v_j|) h; the step keeps both above L = r - tol/2.
+
+The solver calls both on scalar components (:mod:`llt_jax.engine.pair`).
 """
 
 from __future__ import annotations
@@ -39,11 +42,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..motion import Kinematics
 from ..numerics import safe_div
-from .pair import Pair, State, circle_anchor, pair_from_kinematics
+from .pair import Pair, State, circle_anchor
 
-__all__ = ["certified_step", "step_bound", "arc_bound", "quadratic_interval"]
+__all__ = ["step_bound", "lower_bound", "arc_bound", "quadratic_interval", "anchors"]
 
 
 def quadratic_interval(c2, c1, c0):
@@ -150,6 +152,34 @@ def _circles(c: Pair):
     return out
 
 
+def _accel(s: State, c: Pair):
+    """(same_rate, |W_xy|, A): A >= |a_i - a_j|, V_i |omega_i| + V_j |omega_j| (an
+    ellipse's row holds V^2 a / b^2), or |omega| |W_xy| when two circles turn at one rate
+    omega (the relative velocity then rotates rigidly), m/s^2."""
+    ci, cj = c.i, c.j
+    wx, wy = s.vix - s.vjx, s.viy - s.vjy
+    same_rate = (ci.turn == cj.turn) & _circles(c)
+    w_xy = jnp.sqrt(wx * wx + wy * wy)
+    return same_rate, w_xy, jnp.where(same_rate, jnp.abs(ci.turn) * w_xy, ci.accel + cj.accel)
+
+
+def lower_bound(s: State, c: Pair, L):
+    """Largest h such that a rigorous lower bound keeps |D| > L on [t, t + h] (from d > L).
+
+    Args: as :func:`step_bound`; L, m, the level no step may cross from above
+    (r - tol/2). Returns h >= 0, s: the larger of the second-order step
+    (d + d' h - A h^2/2 >= L, d' = D.W/d) and the first-order step
+    (d - (|v_i| + |v_j|) h >= L); +inf when neither ever reaches L; 0 where d <= L.
+    """
+    d = jnp.sqrt(s.dx * s.dx + s.dy * s.dy + s.dz * s.dz)
+    dw = (s.dx * (s.vix - s.vjx) + s.dy * (s.viy - s.vjy) + s.dz * (c.i.climb - c.j.climb))
+    rate = safe_div(dw, d, 0.0)
+    # A h^2 - 2 d' h - 2 (d - L) <= 0 on [0, h2]
+    h2 = quadratic_interval(_accel(s, c)[2], -rate, -2.0 * (d - L))[1]
+    h1 = safe_div(d - L, c.i.speed3 + c.j.speed3, jnp.inf)
+    return jnp.where(d > L, jnp.maximum(jnp.maximum(h1, h2), 0.0), 0.0)
+
+
 def step_bound(s: State, c: Pair, L, arcs: bool = False):
     """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (module doc).
 
@@ -166,9 +196,7 @@ def step_bound(s: State, c: Pair, L, arcs: bool = False):
     wx, wy, wz = s.vix - s.vjx, s.viy - s.vjy, ci.climb - cj.climb     # W = v_i - v_j
     d2 = s.dx * s.dx + s.dy * s.dy + s.dz * s.dz
     d = jnp.sqrt(d2)
-    same_rate = (ci.turn == cj.turn) & _circles(c)
-    w_xy = jnp.sqrt(wx * wx + wy * wy)
-    accel = jnp.where(same_rate, jnp.abs(ci.turn) * w_xy, ci.accel + cj.accel)
+    same_rate, w_xy, accel = _accel(s, c)
     # second order (currently inside: its upper root) and first order
     h2 = quadratic_interval(w_xy * w_xy + wz * wz + L * accel,
                             s.dx * wx + s.dy * wy + s.dz * wz, d2 - L * L)[1]
@@ -240,12 +268,3 @@ def arc_bound(s: State, c: Pair, L):
     both = (turn_i & turn_j & (ci.climb == cj.climb) & (lxy2 > 0) & (ri < 10 * L)
             & (rj < 10 * L))
     return jnp.where(both, jnp.maximum(h_i, h_j), 0.0)
-
-
-def certified_step(D, vi, vj, ki: Kinematics, kj: Kinematics, L, arcs: bool = False):
-    """:func:`step_bound` on vectors: D (..., 3) relative position p_i - p_j at t, m;
-    vi, vj (..., 3) velocities at t, m/s; ki, kj the two UAVs' motion constants (speed,
-    curvature, climb are used); L, m. Returns h >= 0, s (+inf: never reaches L)."""
-    c = pair_from_kinematics(ki, kj, climb_i=vi[..., 2], climb_j=vj[..., 2])
-    s = State(D[..., 0], D[..., 1], D[..., 2], vi[..., 0], vi[..., 1], vj[..., 0], vj[..., 1])
-    return step_bound(s, c, L, arcs)

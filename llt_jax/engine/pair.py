@@ -23,12 +23,12 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ..ellipse import ORBIT_ROWS, orbit_point
-from ..motion import Kinematics, displacement_velocity
+from ..ellipse import ORBIT_ROWS, orbit_point, orbit_rows
+from ..motion import Kinematics, displacement_velocity, kinematics
 from ..numerics import safe_div
 
-__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
-           "pair_from_columns", "pair_from_kinematics",
+__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "swarm_table", "uav_rows", "Pair", "pair_of",
+           "pair_from_columns",
            "State", "state_at", "initial_state", "circle_anchor",
            "distance_rate"]
 
@@ -106,6 +106,15 @@ def uav_table(kin: Kinematics, ranges, orbits=None):
     return jnp.concatenate([jnp.stack(u), orbits])
 
 
+def swarm_table(swarm, ranges, terms=None, rows=None):
+    """The (F, N) UAV table of a :class:`~llt_jax.Swarm` (any leading shape flattened
+    to N) and its (N,) ranges: :func:`uav_table` of its kinematics, with the ellipse rows
+    (:func:`llt_jax.ellipse.orbit_rows`, ``terms`` Fourier terms, static; ``rows`` the
+    ellipse UAVs when known) when the swarm has ellipses."""
+    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms, rows)
+    return uav_table(kinematics(swarm), ranges, orbits)
+
+
 class Pair(NamedTuple):
     """Motion constants of pairs (i, j), each field one value per pair."""
 
@@ -139,18 +148,6 @@ def pair_from_columns(ti, tj, horizon, orbits=(True, True)) -> Pair:
     (ui, oi), (uj, oj) = _split(ti), _split(tj)
     return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon, oi if orbits[0] else None,
                  oj if orbits[1] else None)
-
-
-def pair_from_kinematics(ki: Kinematics, kj: Kinematics, r=jnp.inf, horizon=jnp.inf,
-                         climb_i=None, climb_j=None) -> Pair:
-    """Pair from two :class:`~llt_jax.motion.Kinematics` (same leading shape)."""
-    def one(k, climb):
-        p, h = k.position, k.direction
-        return uav_rows(p[..., 0], p[..., 1], p[..., 2], h[..., 0], h[..., 1], k.speed,
-                        k.curvature * k.speed, k.climb_rate if climb is None else climb,
-                        jnp.broadcast_to(r, k.speed.shape))
-    return _pair(one(ki, climb_i), one(kj, climb_j), jnp.broadcast_to(r, ki.speed.shape),
-                 horizon)
 
 
 class State(NamedTuple):

@@ -33,6 +33,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from ..numerics import tree_select
 from ..status import Status
 from .bounds import anchors
 from .pair import UAV_ROWS, pair_from_columns, pair_of
@@ -59,10 +60,6 @@ def pool_size(entries: int, lanes: int) -> int:
     top = max(MIN_LANES, 1 << (max(lanes, 1).bit_length() - 1))
     want = max(MIN_LANES, min(top, -(-entries // _SHARE)))
     return min(top, 1 << (want - 1).bit_length())
-
-
-def _select(mask, new, old):
-    return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
 def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, pool: int,
@@ -101,7 +98,7 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
         ptr = jnp.minimum(ptr + n_free, n_src)
         cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
-        lane = _select(take, initial_lane(pair_from_columns(*cols)), lane)
+        lane = tree_select(take, initial_lane(pair_from_columns(*cols)), lane)
         live = live | take
         outcome = jnp.where(live, _RUNNING, _IDLE)
         cap = jnp.where(phase == 0, fast, max_steps)

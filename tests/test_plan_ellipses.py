@@ -1,0 +1,189 @@
+"""Plans with elliptical orbit segments: positions, states, link intervals, first breaks.
+
+The reference is independent of the engine: each segment of a plan row becomes an
+orbit of ``tests/ellipse_reference.py`` (arc length by ``scipy.special.ellipeinc``, its
+inverse by Newton; no Fourier series) or an arc/straight of ``tests/reference.py``
+(centre/angle form), started at the segment's start state; intervals come from dense
+sampling of the pair distance refined by ``brentq``. First breaks of the every-crossing
+mode (``link_intervals``) are checked against the first-crossing mode
+(``plan_lifetimes``) on the same plan.
+"""
+
+import math
+
+import jax
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import ellipse_reference as eref
+import reference as ref
+from llt_jax.plans import check_plan
+from llt_jax import (EllipseAxes, Swarm, link_intervals, plan_from_segments,
+                     plan_lifetimes, plan_positions, plan_state)
+
+jax.config.update("jax_enable_x64", True)
+
+TIME_TOL = 1e-6     # s: the issue's bar for interval endpoints
+RANGE = 500.0
+
+
+def segment_refs(plan, u):
+    """Reference UAV dicts of a plan row's real segments (orbits or arcs/straights) and
+    their start times."""
+    start = np.asarray(plan.start[u])
+    seg = plan.segments
+    out = []
+    for k in np.flatnonzero(np.isfinite(start)):
+        p = np.asarray(seg.position[u, k])
+        h, v, kap, vz = (float(np.asarray(f[u, k])) for f in
+                         (seg.heading, seg.speed, seg.curvature, seg.climb_rate))
+        a = 0.0 if seg.ellipse is None else float(seg.ellipse.semi_major[u, k])
+        if a > 0:
+            b, psi = float(seg.ellipse.semi_minor[u, k]), float(seg.ellipse.orientation[u, k])
+            out.append(eref.ellipse_from_row(p, h, int(np.sign(kap)), a, b, psi, v, vz))
+        else:
+            out.append(ref.from_engine_fields(p[None], np.array([h]), np.array([v]),
+                                              np.array([kap]), np.array([vz]))[0])
+    return out, start[np.isfinite(start)]
+
+
+def row_positions(refs, starts, t):
+    t = np.atleast_1d(np.asarray(t, float))
+    k = np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)
+    out = np.empty((t.shape[0], 3))
+    for s in np.unique(k):
+        sel = k == s
+        out[sel] = eref.positions(refs[s], t[sel] - starts[s])
+    return out
+
+
+def reference_intervals(plan, a, b, r, t_s, t_e, dt=0.01):
+    ra, rb = segment_refs(plan, a), segment_refs(plan, b)
+
+    def gap(t):
+        return np.linalg.norm(row_positions(*ra, t) - row_positions(*rb, t), axis=-1) - r
+
+    t = np.linspace(t_s, t_e, int(math.ceil((t_e - t_s) / dt)) + 1)
+    g = gap(t)
+    change = np.flatnonzero((g[1:] < 0) != (g[:-1] < 0))
+    roots = [brentq(lambda x: float(gap(x)[0]), t[c], t[c + 1], xtol=1e-12, rtol=1e-15)
+             for c in change]
+    edges = np.r_[t_s, roots, t_e]
+    inside = np.r_[g[0] < 0, [g[c + 1] < 0 for c in change]]
+    return np.array([(edges[k], edges[k + 1]) for k in range(inside.shape[0]) if inside[k]]
+                    ).reshape(-1, 2), g
+
+
+def mixed_plan(seed=0, n=5, end=240.0):
+    """n UAVs near the origin, 2-3 segments each: ellipses (b/a 0.5-0.9, both
+    directions, climbing), arcs and straights, segment starts placed at random (a plan
+    may jump)."""
+    rng = np.random.default_rng(seed)
+    rows, starts, fields = [], [], {k: [] for k in
+                                    ("position", "heading", "speed", "curvature",
+                                     "climb_rate", "a", "b", "psi")}
+    for u in range(n):
+        changes = np.sort(rng.uniform(20.0, end - 20.0, rng.integers(1, 3)))
+        for k, t0 in enumerate(np.r_[0.0, changes]):
+            kind = ("ellipse", "arc", "straight")[(u + k) % 3]
+            v = rng.uniform(10.0, 30.0)
+            a = rng.uniform(150.0, 350.0) if kind == "ellipse" else 0.0
+            curv = {"ellipse": 0.0, "arc": 1.0 / rng.uniform(100, 400),
+                    "straight": 0.0}[kind] * rng.choice([-1.0, 1.0])
+            rows.append(u)
+            starts.append(t0)
+            fields["position"].append(rng.uniform([-300, -300, 50], [300, 300, 150]))
+            fields["heading"].append(rng.uniform(-np.pi, np.pi))
+            fields["speed"].append(v)
+            fields["climb_rate"].append(rng.uniform(-1.0, 1.0))
+            fields["a"].append(a)
+            fields["b"].append(a * rng.uniform(0.5, 0.9))
+            fields["psi"].append(rng.uniform(-np.pi, np.pi))
+            # an ellipse row's curvature carries its direction; its size is re-derived
+            fields["curvature"].append(rng.choice([-1.0, 1.0]) / a if a else curv)
+    f = {k: np.asarray(v) for k, v in fields.items()}
+    seg = Swarm(f["position"], f["heading"], f["speed"], f["curvature"], f["climb_rate"],
+                ellipse=EllipseAxes(f["a"], f["b"], f["psi"]))
+    return plan_from_segments(np.asarray(rows), np.asarray(starts), seg, end)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return mixed_plan()
+
+
+def test_positions_follow_the_reference(plan):
+    t = np.linspace(0.0, float(plan.end), 97)
+    got = np.asarray(plan_positions(plan, t))
+    for u in range(plan.start.shape[0]):
+        want = row_positions(*segment_refs(plan, u), t)
+        np.testing.assert_allclose(got[:, u], want, rtol=0, atol=1e-6)
+
+
+def test_state_on_an_ellipse_keeps_its_orbit(plan):
+    s = plan_state(plan, 100.0)
+    assert s.ellipse is not None
+    on = np.asarray(s.ellipse.semi_major) > 0
+    assert on.any()
+    # the state restarts the same orbit: positions 30 s on agree with the plan's
+    later = np.asarray(plan_positions(plan, 130.0))
+    for u in np.flatnonzero(on):
+        k = np.searchsorted(np.asarray(plan.start[u]), [100.0, 130.0], side="right")
+        if k[0] != k[1]:
+            continue    # a change between the two times
+        o = eref.ellipse_from_row(np.asarray(s.position[u]), float(s.heading[u]),
+                                  int(np.sign(float(s.curvature[u]))),
+                                  float(s.ellipse.semi_major[u]), float(s.ellipse.semi_minor[u]),
+                                  float(s.ellipse.orientation[u]), float(s.speed[u]),
+                                  float(s.climb_rate[u]))
+        np.testing.assert_allclose(eref.positions(o, [30.0])[0], later[u], atol=1e-6)
+
+
+def test_link_intervals_against_sampled_reference(plan):
+    li = link_intervals(plan, RANGE)
+    n = plan.start.shape[0]
+    checked = 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            want, _ = reference_intervals(plan, a, b, RANGE, 0.0, float(plan.end))
+            sel = (li.i == a) & (li.j == b)
+            got = np.stack([li.up[sel], li.down[sel]], -1)
+            assert got.shape == want.shape, (a, b, got, want)
+            np.testing.assert_allclose(got, want, rtol=0, atol=TIME_TOL)
+            checked += want.shape[0]
+    assert checked >= 5          # the scenario has intervals to check
+
+
+def test_first_break_of_every_crossing_mode_equals_first_crossing_mode(plan):
+    t0 = 30.0
+    li = link_intervals(plan, RANGE, t_start=t0)
+    m = plan_lifetimes(plan, RANGE, t0)
+    n = plan.start.shape[0]
+    for a in range(n):
+        for b in range(a + 1, n):
+            sel = (li.i == a) & (li.j == b) & li.up_censored
+            if not sel.any():
+                assert m[a, b] == 0.0
+                continue
+            down = float(li.down[sel][0])
+            want = np.inf if li.down_censored[sel][0] else down - t0
+            assert m[a, b] == pytest.approx(want, abs=1e-6), (a, b)
+
+
+def test_bad_ellipse_segment_names_uav_and_segment(plan):
+    bad = plan._replace(segments=plan.segments._replace(ellipse=plan.segments.ellipse._replace(
+        semi_minor=plan.segments.ellipse.semi_minor.at[1, 0].set(
+            plan.segments.ellipse.semi_major[1, 0] * 2 + 1))))
+    a = float(plan.segments.ellipse.semi_major[1, 0])
+    if a > 0:
+        with pytest.raises(ValueError, match=r"segments\.ellipse\.semi_minor: UAV 1 segment 0"):
+            check_plan(bad)
+    neg = plan._replace(segments=plan.segments._replace(ellipse=plan.segments.ellipse._replace(
+        semi_major=plan.segments.ellipse.semi_major.at[2, 0].set(-1.0))))
+    with pytest.raises(ValueError, match=r"semi_major: UAV 2 segment 0: expected a semi-major"):
+        check_plan(neg)
+    nan = plan._replace(segments=plan.segments._replace(ellipse=plan.segments.ellipse._replace(
+        orientation=plan.segments.ellipse.orientation.at[0, 0].set(np.nan))))
+    with pytest.raises(ValueError, match=r"orientation: UAV 0 segment 0: expected finite"):
+        check_plan(nan)
