@@ -18,7 +18,7 @@ JAX); ``from llt_jax import X`` and static type checkers see the same names.
   same solve (``Swarm.ellipse``, :class:`EllipseAxes`; :func:`ellipse_swarm` from
   :class:`Ellipse` orbits; the series :func:`ellipse_coefficients`,
   :func:`ellipse_position_velocity`, ...) and loiter patterns as plans
-  (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`).
+  (:func:`circle_orbit`, :func:`racetrack`, :func:`figure_eight`, :func:`ellipse_orbit`).
 * Estimation from GPS fixes: :func:`fit_swarm` (least squares over a window, straight
   vs arc tested against the GPS noise), :func:`estimate_swarm` (three fixes).
 * Sensitivity: :func:`pair_gradients`, :func:`lifetime_uncertainty`,
@@ -91,7 +91,8 @@ _EXPORTS = {
                 "ellipse_error_bound", "ellipse_position_velocity", "ellipse_positions",
                 "ellipse_state", "ellipse_perimeter", "ellipse_max_curvature", "ellipse_phase",
                 "ellipse_swarm", "swarm_orbits", "swarm_terms"],
-    "loiter": ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans"],
+    "loiter": ["circle_orbit", "racetrack", "figure_eight", "ellipse_orbit", "loiter_period",
+               "join_plans"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)
@@ -128,8 +129,8 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .mobility_stats import MobilityStatistics, mobility_statistics  # noqa: F401
     from .contacts import contact_multigraph, graph_at  # noqa: F401
     from .io.contacts import ContactPlan, ion_contact_plan, write_ion_contact_plan  # noqa: F401
-    from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
-                         racetrack)
+    from .loiter import (circle_orbit, ellipse_orbit, figure_eight, join_plans,  # noqa: F401
+                         loiter_period, racetrack)
     from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
                             lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401

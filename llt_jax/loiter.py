@@ -1,4 +1,4 @@
-"""Loiter patterns as periodic plans: circles, racetracks and figure-eights.
+"""Loiter patterns as periodic plans: circles, racetracks, figure-eights and ellipses.
 
 Each pattern is a closed cycle of constant-curvature *pieces* (arcs and straights) in a
 local frame whose origin is the pattern's centre c and whose x axis points along its
@@ -27,6 +27,10 @@ the same track flown the other way round. Local positions, headings (rad), curva
   (curvature +1/R), then the full circle about (-R, 0) clockwise (curvature -1/R);
   heading is continuous at c, curvature flips sign there. (``direction`` is the sense
   of the lobe on the +x side.)
+* **ellipse** (semi-axes a >= b > 0; lap the perimeter P): one ellipse segment
+  (:mod:`llt_jax.ellipse`, constant ground speed) from the reference point, the vertex
+  c + a u on the major axis; ``phase`` is a fraction of the perimeter (arc length), as
+  for the other patterns a fraction of the lap time.
 """
 
 from __future__ import annotations
@@ -39,12 +43,12 @@ import numpy as np
 
 from .ellipse import per_uav, turn_directions
 from .plans import Plan
-from .swarm import Swarm
+from .swarm import EllipseAxes, Swarm
 
-__all__ = ["circle_orbit", "racetrack", "figure_eight", "loiter_period", "join_plans",
-           "PATTERNS"]
+__all__ = ["circle_orbit", "racetrack", "figure_eight", "ellipse_orbit", "loiter_period",
+           "join_plans", "PATTERNS"]
 
-PATTERNS = ("circle", "racetrack", "figure_eight")
+PATTERNS = ("circle", "racetrack", "figure_eight", "ellipse")
 
 
 def _pieces(pattern: str, radius: float, straight: float):
@@ -216,11 +220,68 @@ def figure_eight(center, radius, speed, horizon, *, orientation=0.0, direction=1
                   direction, altitude, phase)
 
 
-def loiter_period(pattern: str, radius, speed, straight=0.0) -> np.ndarray:
-    """Lap time of a pattern, s: lap length (2 pi R, 2 L + 2 pi R or 4 pi R) / V."""
+def ellipse_orbit(center, semi_major, semi_minor, speed, horizon, *, orientation=0.0,
+                  direction=1, altitude=0.0, phase=0.0) -> Plan:
+    """Elliptical loiter of N UAVs at constant ground speed as a plan over [0, horizon].
+
+    Args:
+      center: (N, 2) m.
+      semi_major: a > 0, m; semi_minor: b, 0 < b <= a, m; speed: V > 0, m/s; scalars
+        or (N,).
+      horizon: s, > 0; the plan's end.
+      orientation: rad, the major axis u = (cos, sin)(orientation); the reference point
+        is the vertex c + a u.
+      direction: +1 / "ccw" or -1 / "cw".
+      altitude: m (level flight).
+      phase: fraction of the perimeter (arc length) past the reference point at t = 0.
+
+    Returns:
+      The :class:`Plan`: one ellipse segment per UAV (period P / V, P the perimeter),
+      its start state on the ellipse (:func:`llt_jax.ellipse_swarm`).
+
+    Raises:
+      ValueError: naming the argument and the UAV (non-finite, b > a, V <= 0, ...).
+    """
+    from .ellipse import Ellipse, ellipse_coefficients, ellipse_swarm, ellipse_terms, sine_series
+
+    n = per_uav("center", center, None, (2,)).shape[0]
+    a = per_uav("semi_major", semi_major, n)
+    bad = np.flatnonzero(~(a > 0))
+    if bad.size:
+        raise ValueError(f"semi_major: UAV {bad[0]}: expected a semi-major axis > 0 m, got "
+                         f"{float(a[bad[0]])!r}")
+    c, f, horizon = _inputs("ellipse", center, a, 0.0, speed, horizon, orientation,
+                            direction, altitude, phase)
+    b = per_uav("semi_minor", semi_minor, n)
+    bad = np.flatnonzero(~((b > 0) & (b <= a)))
+    if bad.size:
+        raise ValueError(f"semi_minor: UAV {bad[0]}: expected 0 < semi_minor <= semi_major = "
+                         f"{float(a[bad[0]])!r} m, got {float(b[bad[0]])!r}")
+    dtype = jnp.zeros(()).dtype
+    zero = np.zeros(n)
+    orbit = Ellipse(c, f["altitude"], a, b, f["orientation"], f["direction"], f["speed"], zero,
+                    zero)
+    # the eccentric anomaly at arc angle sigma = d 2 pi phase: E = sigma + sum c_k sin(2 k sigma)
+    series = ellipse_coefficients(orbit, ellipse_terms(orbit, 1e-9 * float(np.max(a))))
+    sigma = f["direction"] * 2 * np.pi * (f["phase"] % 1.0)     # CW: the mirror image
+    e0 = sigma + np.asarray(sine_series(series.coefficients, 2 * sigma))
+    sw = ellipse_swarm(orbit._replace(phase=e0))
+    segments = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype)[:, None], sw)
+    return Plan(jnp.zeros((n, 1), dtype), segments, jnp.asarray(horizon, dtype))
+
+
+def loiter_period(pattern: str, radius, speed, straight=0.0, semi_minor=None) -> np.ndarray:
+    """Lap time of a pattern, s: lap length (2 pi R, 2 L + 2 pi R, 4 pi R, or the
+    perimeter of the ellipse with semi-axes ``radius`` and ``semi_minor``) / V."""
     if pattern not in PATTERNS:
         raise ValueError(f"pattern: expected one of {PATTERNS}, got {pattern!r}")
     radius, speed, straight = (np.asarray(x, float) for x in (radius, speed, straight))
+    if pattern == "ellipse":
+        from .ellipse import ellipse_perimeter
+
+        if semi_minor is None:
+            raise ValueError("semi_minor: the ellipse pattern needs its semi-minor axis, m")
+        return np.asarray(ellipse_perimeter(radius, np.asarray(semi_minor, float))) / speed
     return _lap(pattern, radius, straight) / speed
 
 
@@ -241,6 +302,10 @@ def join_plans(*plans: Plan) -> Plan:
             (a.shape[0], extra) + a.shape[2:], fill, a.dtype)
         return jnp.concatenate([a, tail], 1)
 
+    if any(p.segments.ellipse is not None for p in plans):   # zero axes: not an ellipse
+        plans = [p if p.segments.ellipse is not None else p._replace(
+            segments=p.segments._replace(ellipse=EllipseAxes(*[jnp.zeros_like(p.start)] * 3)))
+            for p in plans]
     start = jnp.concatenate([pad(p.start, jnp.inf) for p in plans])
     segments = jax.tree_util.tree_map(lambda *xs: jnp.concatenate([pad(x) for x in xs]),
                                       *[p.segments for p in plans])

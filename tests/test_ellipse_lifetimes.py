@@ -615,11 +615,21 @@ def test_positions_follow_the_reference(mixed):
     print("positions: worst error (m) by kind", worst)
 
 
-def test_plans_refuse_ellipses():
-    swarm = Swarm.from_hello(**hello_args())
+def test_a_swarm_as_a_one_segment_plan_has_the_same_lifetimes(mixed):
+    """The swarm as a plan (one segment per UAV, ellipses included): plan_lifetimes and
+    the first interval of link_intervals (the every-crossing mode) give the swarm's
+    lifetime matrix (the first-crossing mode)."""
+    _, swarm, m, _ = mixed
     n = swarm.position.shape[0]
-    with pytest.raises(ValueError, match="segments.ellipse: plans are arcs and straights"):
-        llt_jax.plan_from_segments(np.arange(n), np.zeros(n), swarm, 100.0)
+    plan = llt_jax.plan_from_segments(np.arange(n), np.zeros(n), swarm, H)
+    got = llt_jax.plan_lifetimes(plan, R, 0.0)
+    np.testing.assert_allclose(got, np.asarray(m), rtol=1e-9, atol=1e-9)
+    li = llt_jax.link_intervals(plan, R)
+    first = li.up_censored
+    down = np.where(li.down_censored, np.inf, li.down)[first]
+    np.testing.assert_allclose(down, np.asarray(m)[li.i[first], li.j[first]], rtol=1e-9,
+                               atol=1e-9)
+    assert first.sum() == int(np.sum(np.triu(np.asarray(m) > 0, 1)))
 
 
 # --------------------------------------------------------------------------- 10. K given

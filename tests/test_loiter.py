@@ -12,8 +12,8 @@ import pytest
 from scipy.optimize import brentq
 
 import reference as ref
-from llt_jax import (circle_orbit, figure_eight, join_plans, loiter_period, plan_lifetimes,
-                     plan_positions, plan_state, racetrack, segment_counts)
+from llt_jax import (circle_orbit, ellipse_orbit, figure_eight, join_plans, loiter_period,
+                     plan_lifetimes, plan_positions, plan_state, racetrack, segment_counts)
 
 CENTRES = np.array([[0.0, 0.0], [1500.0, -700.0], [-300.0, 2500.0]])
 RADII = np.array([150.0, 320.0, 80.0])
@@ -267,3 +267,61 @@ def test_plan_lifetimes_of_loitering_uavs():
     assert kinds.count(1) >= 3 and kinds.count(0) >= 2 and kinds.count(2) >= 4
     dense = plan_lifetimes(plan, comm_range, 0.0, 1200.0, capacity=64)
     assert dense.shape == (4, 4) and np.allclose(dense, dense.T)
+
+
+# --------------------------------------------------------------------------- ellipses
+
+MINORS = np.array([90.0, 320.0, 30.0])     # b/a 0.6, 1 (a circle), 0.375
+
+
+def test_ellipse_orbit_on_its_track_at_constant_speed_and_periodic():
+    """On x^2/a^2 + y^2/b^2 = 1 in the pattern frame, |dp/dt| = V by central differences,
+    period loiter_period, reference point the vertex c + a u, a quarter perimeter the
+    co-vertex (c + d b v), the sense of rotation from ``direction``."""
+    plan = ellipse_orbit(CENTRES, RADII, MINORS, SPEEDS, HORIZON, orientation=THETAS,
+                         direction=DIRS, altitude=ALTS, phase=PHASES)
+    assert plan.start.shape == (3, 1) and plan.segments.ellipse is not None
+    t = np.linspace(1.0, HORIZON - 1.0, 301)
+    p = np.asarray(plan_positions(plan, t))
+    h = 1e-3
+    v = np.asarray(plan_positions(plan, t + h)) - np.asarray(plan_positions(plan, t - h))
+    for i in range(3):
+        xy = local(p[:, i, :2], i)
+        np.testing.assert_allclose((xy[:, 0] / RADII[i]) ** 2 + (xy[:, 1] / MINORS[i]) ** 2,
+                                   1.0, atol=1e-9)
+        np.testing.assert_allclose(p[:, i, 2], ALTS[i], atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(v[:, i, :2], axis=1) / (2 * h), SPEEDS[i],
+                                   rtol=1e-5)
+        # the sense of rotation: the local angular momentum's sign is the direction
+        vl = local(p[:, i, :2] + v[:, i, :2], i) - xy
+        assert np.all(np.sign(xy[:, 0] * vl[:, 1] - xy[:, 1] * vl[:, 0]) == DIRS[i])
+    lap = loiter_period("ellipse", RADII, SPEEDS, semi_minor=MINORS)
+    back = np.asarray(plan_positions(plan, np.minimum(t + lap[0], HORIZON)))[:, 0]
+    keep = t + lap[0] <= HORIZON
+    np.testing.assert_allclose(back[keep], p[keep, 0], atol=1e-6)
+    ref_pts = ellipse_orbit(CENTRES, RADII, MINORS, SPEEDS, HORIZON, orientation=THETAS,
+                            direction=DIRS, phase=[0.0, 0.25, 0.25])
+    q = local(np.asarray(plan_positions(ref_pts, 0.0))[:, :2], 0)
+    np.testing.assert_allclose(q[0], [RADII[0], 0.0], atol=1e-9)
+    for i in (1, 2):
+        qi = local(np.asarray(plan_positions(ref_pts, 0.0))[i:i + 1, :2], i)[0]
+        np.testing.assert_allclose(qi, [0.0, DIRS[i] * MINORS[i]], atol=1e-6)
+
+
+def test_ellipse_orbit_joins_other_patterns_and_rejects_bad_axes():
+    ell = ellipse_orbit(CENTRES[:1], 300.0, 150.0, 20.0, 300.0)
+    circ = circle_orbit(CENTRES[1:], RADII[1:], SPEEDS[1:], 300.0)
+    both = join_plans(ell, circ)
+    np.testing.assert_allclose(np.asarray(plan_positions(both, 123.0)),
+                               np.r_[np.asarray(plan_positions(ell, 123.0)),
+                                     np.asarray(plan_positions(circ, 123.0))], atol=1e-9)
+    for kw, match in ((dict(semi_minor=400.0), r"semi_minor: UAV 0: expected 0 < semi_minor"),
+                      (dict(semi_minor=0.0), r"semi_minor: UAV 0"),
+                      (dict(semi_major=-1.0), r"semi_major: UAV 0: expected a semi-major"),
+                      (dict(speed=0.0), r"speed: UAV 0: expected a speed > 0"),
+                      (dict(semi_minor=np.nan), r"semi_minor: UAV 0: expected finite")):
+        args = dict(semi_major=300.0, semi_minor=150.0, speed=20.0)
+        args.update(kw)
+        with pytest.raises(ValueError, match=match):
+            ellipse_orbit(CENTRES[:1], args["semi_major"], args["semi_minor"], args["speed"],
+                          300.0)
