@@ -526,9 +526,9 @@ def _pieces(theta, kappa, budget):
     return n.astype(np.int64)
 
 
-@jax.jit
-def _advanced_positions(seg: Swarm, dt):
-    return advance_swarm(seg, dt).position
+@functools.partial(jax.jit, static_argnames=("terms",))
+def _advanced_positions(seg: Swarm, dt, terms=None):
+    return advance_swarm(seg, dt, ellipse_terms=terms).position
 
 
 def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
@@ -537,7 +537,9 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
 
     The window is [t0, end] with t0 = min(start[:, 0]) and end = ``plan.end``.
     Straight segments (with climb) give their end points only; an arc of turn
-    angle Theta = |kappa| V dt is cut into n equal pieces in time. Between two
+    angle Theta = |kappa| V dt is cut into n equal pieces in time, an ellipse segment
+    into the fewest equal pieces of h seconds with h^2 V^2 (a / b^2) / 8 <= the bound
+    (V^2 a / b^2 bounds its acceleration; the linear interpolation error over a piece). Between two
     waypoints the interpolation runs along the chord at constant speed, so at
     equal times it is off the arc by at most the piece's sagitta
     R (1 - cos(theta/2)) = 2 sin^2(theta/4) / |kappa| (theta = Theta / n, at the
@@ -583,12 +585,13 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
     a, b = a[rows, cols], b[rows, cols]
     seg = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows, cols], plan.segments)
     seg_start = start[rows, cols]
+    terms = plan_terms(plan)
 
     def at(idx, t):   # padded to a bucket size: one compile serves similar sizes
         size = bucket(idx.shape[0])
         sub = jax.tree_util.tree_map(lambda x: padded(x[idx], size, 0), seg)
         dt = padded(t - seg_start[idx], size, 0.0).astype(seg.speed.dtype)
-        return np.asarray(_advanced_positions(sub, dt), dtype=float)[:idx.shape[0]]
+        return np.asarray(_advanced_positions(sub, dt, terms), dtype=float)[:idx.shape[0]]
 
     m = rows.shape[0]
     if m:
@@ -600,8 +603,17 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
     jump = gap >= e / 2
     closed_next = np.concatenate([np.where(same[1:] & ~jump[1:], gap[1:], 0.0), [0.0]])
     kappa = np.abs(np.asarray(seg.curvature, dtype=float))
-    theta = kappa * np.asarray(seg.speed, dtype=float) * (b - a)
+    speed = np.asarray(seg.speed, dtype=float)
+    theta = kappa * speed * (b - a)
     pieces = _pieces(theta, kappa, e - closed_next)
+    if seg.ellipse is not None:
+        # an ellipse at speed V has |p''| = V^2 kappa <= V^2 a / b^2, and linear
+        # interpolation over a piece of h seconds is off by at most h^2 max|p''| / 8
+        ea, eb = (np.asarray(x, dtype=float) for x in seg.ellipse[:2])
+        on = ea > 0
+        accel = speed ** 2 * np.where(on, ea, 0.0) / np.where(on, eb, 1.0) ** 2
+        need = np.ceil((b - a) * np.sqrt(accel / (8.0 * (e - closed_next))))
+        pieces = np.where(on, np.maximum(need, 1).astype(np.int64), pieces)
     total = int(pieces.sum()) + int(jump.sum()) + n
     if total > max_waypoints:
         raise ValueError(f"max_chord_error: {e} m needs {total} waypoints, more than "

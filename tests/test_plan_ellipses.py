@@ -19,8 +19,10 @@ from scipy.optimize import brentq
 import ellipse_reference as eref
 import reference as ref
 from llt_jax.plans import check_plan
-from llt_jax import (EllipseAxes, Swarm, link_intervals, plan_from_segments,
-                     plan_lifetimes, plan_positions, plan_state)
+from llt_jax import (EllipseAxes, Swarm, circle_orbit, ellipse_orbit, join_plans,
+                     link_intervals, plan_from_segments,
+                     plan_lifetimes, plan_positions, plan_state, read_trace, write_trace)
+from llt_jax.plans import plan_waypoints
 
 jax.config.update("jax_enable_x64", True)
 
@@ -187,3 +189,33 @@ def test_bad_ellipse_segment_names_uav_and_segment(plan):
         orientation=plan.segments.ellipse.orientation.at[0, 0].set(np.nan))))
     with pytest.raises(ValueError, match=r"orientation: UAV 0 segment 0: expected finite"):
         check_plan(nan)
+
+
+@pytest.mark.parametrize("bound", [1.0, 0.05])
+def test_waypoints_follow_ellipse_segments_within_the_chord_error(plan, bound, tmp_path):
+    """plan_waypoints (what write_trace writes) on ellipse segments: the waypoints'
+    linear interpolation stays within max_chord_error of the reference track, and a
+    BonnMotion trace written from the plan reads back the same waypoints."""
+    times, points = plan_waypoints(plan, max_chord_error=bound)
+    t = np.linspace(0.0, float(plan.end), 4001)
+    starts = np.asarray(plan.start)
+    for u in range(plan.start.shape[0]):
+        want = row_positions(*segment_refs(plan, u), t)
+        got = np.stack([np.interp(t, times[u], points[u][:, k]) for k in range(3)], -1)
+        # jumps between segments (a plan may jump) are the instants excluded
+        real = starts[u][np.isfinite(starts[u])][1:]
+        away = np.all(np.abs(t[:, None] - real[None, :]) > 1e-3, axis=1)
+        err = np.linalg.norm(got - want, axis=1)[away]
+        assert err.max() <= bound * (1 + 1e-6), (u, err.max())
+    # a continuous plan (BonnMotion holds no jumps): loiter ellipses beside a circle
+    loiter = join_plans(ellipse_orbit([[0.0, 0.0], [400.0, 0.0]], [300.0, 250.0],
+                                      [100.0, 200.0], 20.0, 300.0, direction=[1, -1],
+                                      altitude=[100.0, 120.0]),
+                        circle_orbit([[0.0, 0.0]], 300.0, 20.0, 300.0))
+    times, points = plan_waypoints(loiter, max_chord_error=bound)
+    path = tmp_path / "loiter.movements.gz"
+    write_trace(loiter, path, max_chord_error=bound)
+    back = read_trace(path)
+    for u in range(loiter.start.shape[0]):
+        got = np.asarray(plan_positions(back, times[u]))[:, u]
+        np.testing.assert_allclose(got, points[u], atol=1e-6)

@@ -128,7 +128,8 @@ def write_trace(plan: Plan, path, *, format=None, ids=None,
     [min start, end], the linear interpolation of the written waypoints is within
     ``max_chord_error`` m of :func:`~llt_jax.plan_positions` (an arc piece of angle
     theta on radius R is off its chord by at most R (1 - cos(theta / 2)), its
-    sagitta; see :func:`~llt_jax.plans.plan_waypoints`). Straight segments need
+    sagitta; an ellipse segment is cut by its acceleration bound V^2 a / b^2; see
+    :func:`~llt_jax.plans.plan_waypoints`). Straight segments need
     only their end points, so waypoint plans read back equal to float rounding
     (numbers are written as the shortest text that reads back the same float64), one
     waypoint per segment boundary (:mod:`llt_jax.io.trace_write`).
