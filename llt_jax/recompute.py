@@ -23,6 +23,7 @@ are evaluated at W ticks instead of all N^2 pairs at every tick.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -34,7 +35,7 @@ from .batching import chunks, padded
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
 from .lifetimes import DEFAULT_TOL, uav_ranges
 from .numerics import in_range
-from .plans import Plan, positions_at, states_at
+from .plans import Plan, plan_terms, positions_at, states_at
 from .swarm import Swarm
 
 __all__ = ["Links", "Predictions", "plan_links", "recompute_lifetimes",
@@ -82,11 +83,11 @@ class Predictions(NamedTuple):
 
 # --------------------------------------------------------------------------- link detection
 
-@jax.jit
-def _window(plan: Plan, ticks, mid, ranges, vmax, half):
+@functools.partial(jax.jit, static_argnames=("terms",))
+def _window(plan: Plan, ticks, mid, ranges, vmax, half, terms=None):
     """Positions at the window's ticks and the candidate mask (i < j) from the centre."""
-    pos = positions_at(plan, ticks)
-    c = positions_at(plan, mid[None])[0]
+    pos = positions_at(plan, ticks, ellipse_terms=terms)
+    c = positions_at(plan, mid[None], ellipse_terms=terms)[0]
     c = c - c[0]
     sq = jnp.sum(c * c, -1)
     d2 = sq[:, None] + sq[None, :] - 2.0 * (c @ c.T)
@@ -155,6 +156,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     if (ticks - 1) * dt >= end:
         ticks -= 1
     vmax = jnp.asarray(_max_speeds(plan), dtype)
+    terms = plan_terms(plan)
     r_dev = jnp.asarray(ranges)
     half = 0.5 * window * dt
     ev_i, ev_j, ev_k = [], [], []
@@ -163,7 +165,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
         times = (k * dt).astype(dtype)
         mid = np.asarray(0.5 * (times[0] + times[-1]), dtype)
         pos, mask = _window(plan, jnp.asarray(times), jnp.asarray(mid), r_dev, vmax,
-                            jnp.asarray(half, dtype))
+                            jnp.asarray(half, dtype), terms)
         ci, cj = np.nonzero(np.asarray(mask))
         if not ci.size:
             continue

@@ -21,7 +21,8 @@ import reference as ref
 from llt_jax.plans import check_plan
 from llt_jax import (EllipseAxes, Swarm, circle_orbit, ellipse_orbit, join_plans,
                      link_intervals, plan_from_segments,
-                     plan_lifetimes, plan_positions, plan_state, read_trace, write_trace)
+                     plan_lifetimes, plan_links, plan_positions, plan_state, read_trace,
+                     recompute_lifetimes, write_trace)
 from llt_jax.plans import plan_waypoints
 
 jax.config.update("jax_enable_x64", True)
@@ -219,3 +220,21 @@ def test_waypoints_follow_ellipse_segments_within_the_chord_error(plan, bound, t
     for u in range(loiter.start.shape[0]):
         got = np.asarray(plan_positions(back, times[u]))[:, u]
         np.testing.assert_allclose(got, points[u], atol=1e-6)
+
+
+def test_recomputation_on_ellipse_segments(plan):
+    """Links established at Hello ticks end where link_intervals says; the last
+    prediction of every link (no change left before its break) is its true break."""
+    links = plan_links(plan, RANGE, 2.0)
+    li = link_intervals(plan, RANGE)
+    done = np.isfinite(links.terminated)
+    assert done.sum() >= 3
+    for k in np.flatnonzero(done):
+        (i, j), te, tb = links.pairs[k], links.established[k], links.terminated[k]
+        sel = (li.i == min(i, j)) & (li.j == max(i, j)) & (li.up <= te) & (li.down >= te)
+        assert sel.sum() == 1
+        assert abs(float(li.down[sel][0]) - tb) < 1e-6
+    preds = recompute_lifetimes(plan, links, RANGE)
+    last = preds.remaining == 0
+    assert np.sum(last) == done.sum()
+    assert np.max(np.abs(preds.error[last])) < 1e-9
