@@ -53,7 +53,8 @@ _EXPORTS = {
     "swarm": ["Swarm", "EllipseAxes", "parse_state", "validate_swarm"],
     "motion": ["positions", "velocities", "turn_centers", "advance_swarm"],
     "lifetimes": ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
-                  "linked_pairs", "DEFAULT_HORIZON", "DEFAULT_TOL"],
+                  "linked_pairs"],
+    "engine.options": ["DEFAULT_HORIZON", "DEFAULT_TOL"],
     "sharding": ["lifetime_pairs_sharded"],
     "distributed": ["lifetime_links_distributed"],
     "status": ["Status", "SolveError"],
@@ -130,8 +131,9 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .io.contacts import ContactPlan, ion_contact_plan, write_ion_contact_plan  # noqa: F401
     from .loiter import (circle_orbit, figure_eight, join_plans, loiter_period,  # noqa: F401
                          racetrack)
-    from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, lifetime_links,  # noqa: F401
-                            lifetime_matrix, lifetime_pairs, linked_pairs, pair_lifetime)
+    from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL  # noqa: F401
+    from .lifetimes import (lifetime_links, lifetime_matrix, lifetime_pairs,  # noqa: F401
+                            linked_pairs, pair_lifetime)
     from .mobility import SmoothTurn, smooth_turn_plan  # noqa: F401
     from .motion import advance_swarm, positions, turn_centers, velocities  # noqa: F401
     from .plans import (Plan, plan_from_segments, plan_from_waypoints,  # noqa: F401

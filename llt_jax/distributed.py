@@ -23,8 +23,10 @@ from __future__ import annotations
 import numpy as np
 
 from .batching import padded
-from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
-                        ellipse_terms_of, owned_links, uav_ranges)
+from .engine.options import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
+                             uav_ranges)
+from .engine.solve import owned_links
+from .engine.table import ellipse_terms_of
 from .limits import require_concrete
 from .swarm import Swarm, check_swarm
 

@@ -29,7 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import bucket, chunks, padded
-from .lifetimes import DEFAULT_MAX_STEPS, DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
+from .engine.options import DEFAULT_MAX_STEPS, DEFAULT_TOL, uav_ranges
+from .lifetimes import lifetime_pairs, linked_pairs
 from .motion import advance_swarm
 from .plans import Plan, check_in_span, check_plan, plan_state, segment_index, take_segments
 from .status import check_status, status_counts

@@ -53,7 +53,7 @@ import numpy as np
 from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, arc_pieces, straight_pieces
 from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
-from .lifetimes import DEFAULT_TOL, uav_ranges
+from .engine.options import DEFAULT_TOL, uav_ranges
 from .limits import check_magnitude
 from .motion import advance_swarm, kinematics
 from .plans import Plan, check_in_span, check_plan, plan_span, positions_at, take_segments

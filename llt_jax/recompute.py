@@ -32,7 +32,7 @@ import numpy as np
 
 from .batching import chunks, padded
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
-from .lifetimes import DEFAULT_TOL, uav_ranges
+from .engine.options import DEFAULT_TOL, uav_ranges
 from .numerics import in_range
 from .plans import Plan, positions_at, states_at
 from .swarm import Swarm

@@ -60,8 +60,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .lifetimes import (DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, lifetime_matrix,
-                        lifetime_pairs, linked_pairs, uav_ranges)
+from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, check_pairs, uav_ranges
+from .lifetimes import lifetime_matrix, lifetime_pairs, linked_pairs
 from .keys import as_key
 from .routing.gradients import differentiable_route_lifetimes
 from .swarm import Swarm, check_swarm, float_dtype

@@ -22,8 +22,10 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
 from .batching import padded
-from .lifetimes import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
-                        check_options, check_pairs, ellipse_terms_of, pairs_solve, uav_ranges)
+from .engine.options import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
+                             check_options, check_pairs, uav_ranges)
+from .engine.solve import pairs_solve
+from .engine.table import ellipse_terms_of
 from .limits import require_concrete
 from .status import check_status, status_counts
 from .swarm import Swarm, check_swarm

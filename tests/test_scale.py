@@ -13,7 +13,7 @@ from llt_jax.distributed import spatial_split
 from llt_jax.engine import queue
 from llt_jax.engine.pair import uav_table
 from llt_jax.engine.prefix import compact, ranks
-from llt_jax.lifetimes import owned_links
+from llt_jax.engine.solve import owned_links
 from llt_jax.motion import chord_velocity, displacement_velocity, kinematics
 from llt_jax.trig import sincos
 

@@ -27,6 +27,7 @@ import json
 import math
 import time
 
+from ..engine.options import DEFAULT_TOL
 from .common import (add_precision, add_solver_options, at_least, emit, output_path, positive,
                      setup_jax, trace_input, trace_window)
 
@@ -170,7 +171,6 @@ def run(args) -> int:
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
     from ..intervals import link_intervals
     from ..io.trace_common import trace_file
-    from ..lifetimes import DEFAULT_TOL
     from ..routing.study import route_study, study_summary
     from ..routing.study_replicates import format_replicates, replicate_summary
     from ..routing.study_report import format_study_table, plot_study, study_plan

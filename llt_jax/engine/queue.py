@@ -35,6 +35,7 @@ import jax.numpy as jnp
 
 from ..status import Status
 from .bounds import anchors
+from .options import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .pair import UAV_ROWS, pair_from_columns, pair_of
 from .prefix import ranks
 from .step import advance, initial_lane
@@ -42,8 +43,6 @@ from .step import advance, initial_lane
 __all__ = ["solve_queue", "pool_size", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS",
            "MIN_LANES", "ROUND", "ONE_LOOP"]
 
-DEFAULT_LANES = 2048
-DEFAULT_MAX_STEPS = 1 << 16   # evaluations per pair in the slow pass before giving up
 FAST_STEPS = 32               # evaluations per pair in the fast pass before deferral
 MIN_LANES = 32               # a multiple of 32 (the ranks' bit words)
 _SHARE = 64                   # queue entries per lane the pool is sized for

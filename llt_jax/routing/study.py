@@ -94,7 +94,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..lifetimes import DEFAULT_HORIZON, DEFAULT_TOL
+from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from ..status import SolveError, Status
 from . import study_views as views
@@ -504,7 +504,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
       SolveError: a link interval or LLT solve failed (no silent answers).
     """
     from ..intervals import link_intervals
-    from ..lifetimes import uav_ranges
+    from ..engine.options import uav_ranges
 
     policies = check_policies(policies)
     reroute = check_reroute(reroute)
