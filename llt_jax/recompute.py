@@ -32,7 +32,7 @@ import numpy as np
 
 from .batching import chunks, padded
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
-from .engine.options import DEFAULT_TOL, uav_ranges
+from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, uav_ranges
 from .numerics import in_range
 from .plans import Plan, positions_at, states_at
 from .swarm import Swarm
@@ -227,8 +227,9 @@ def _change_times(plan: Plan, uav, t_from, t_to, capacity):
     return row, start[uav[row], seg]
 
 
-def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3600.0, *,
-                        tol=DEFAULT_TOL, capacity: int = DEFAULT_CAPACITY) -> Predictions:
+def recompute_lifetimes(plan: Plan, links: Links, comm_range,
+                        horizon: float = DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
+                        capacity: int = DEFAULT_CAPACITY) -> Predictions:
     """The LLT of every link predicted at establishment and recomputed at each change.
 
     Args:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.options import DEFAULT_HORIZON
 from .common import (add_precision, at_least, output_path, positive, progress, setup_jax,
                      solve_links, summary_line)
 
@@ -20,7 +21,8 @@ def add_parser(subparsers):
     """Add the ``demo`` subcommand; returns its parser."""
     q = subparsers.add_parser("demo", help="built-in scenario: summary and a PNG")
     q.add_argument("--range", type=positive, default=800.0, help="transmission range, m")
-    q.add_argument("--horizon", type=positive, default=3600.0, help="s (default 3600)")
+    q.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON,
+                   help=f"s (default {DEFAULT_HORIZON:g})")
     add_precision(q)
     q.add_argument("--n", type=at_least(2, "UAVs"), default=300, help="UAVs (default 300)")
     q.add_argument("--seed", type=int, default=7)
@@ -36,8 +38,9 @@ def run(args) -> int:
     return 0
 
 
-def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0, horizon: float = 3600.0,
-             png="llt_demo.png", precision: str = "float64") -> np.ndarray:
+def run_demo(n: int = 300, seed: int = 7, comm_range: float = 800.0,
+             horizon: float = DEFAULT_HORIZON, png="llt_demo.png",
+             precision: str = "float64") -> np.ndarray:
     """Run the built-in scenario: print the summary and write the PNG; returns the matrix.
 
     Raises:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..engine.options import DEFAULT_TOL
 from .common import (add_precision, add_solver_options, finite, output_path, positive,
                      setup_jax, solver_options, trace_input, trace_window)
 
@@ -52,8 +53,8 @@ def add_trace_options(q) -> None:
                    help="window end, s (default: the trace's end)")
     q.add_argument("--format", choices=("bonnmotion", "ns2", "csv"), default=None,
                    help="trace format (default: from the file name)")
-    q.add_argument("--tol", type=positive, default=0.01,
-                   help="m, certification depth on arcs (default 0.01)")
+    q.add_argument("--tol", type=positive, default=DEFAULT_TOL,
+                   help=f"m, certification depth on arcs (default {DEFAULT_TOL:g})")
     add_solver_options(q)
     add_precision(q)
 

@@ -17,6 +17,7 @@ checked before JAX is imported.
 
 from __future__ import annotations
 
+from ..engine.options import DEFAULT_HORIZON
 from .common import (add_precision, add_solver_options, output_path, positive, progress,
                      setup_jax, solve_links, solver_options, summary_line, swarm_input)
 
@@ -35,7 +36,8 @@ def add_parser(subparsers):
                                  "[,climb_rate][,range])")
     q.add_argument("--range", type=positive, default=None,
                    help="transmission range, m (default: the file's range column)")
-    q.add_argument("--horizon", type=positive, default=3600.0, help="s (default 3600)")
+    q.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON,
+                   help=f"s (default {DEFAULT_HORIZON:g})")
     add_solver_options(q)
     add_precision(q)
     q.add_argument("--out", required=True,

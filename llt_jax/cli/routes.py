@@ -32,6 +32,7 @@ import json
 import math
 import sys
 
+from ..engine.options import DEFAULT_HORIZON
 from .common import (add_precision, add_solver_options, output_path, positive, setup_jax,
                      solve_links, solver_options, swarm_input)
 
@@ -47,8 +48,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     q.add_argument("input", help="lifetime file (.npy, .csv, .pairs.csv, .npz) or a swarm CSV")
     q.add_argument("--range", type=positive, default=None,
                    help="transmission range for a swarm CSV, m (default: its range column)")
-    q.add_argument("--horizon", type=positive, default=3600.0,
-                   help="LLT horizon for a swarm CSV, s (default 3600)")
+    q.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON,
+                   help=f"LLT horizon for a swarm CSV, s (default {DEFAULT_HORIZON:g})")
     q.add_argument("--src", default=None, help="source UAV id (a row number with --rows)")
     q.add_argument("--dst", default=None,
                    help="destination UAV id; without it, routes to every UAV")

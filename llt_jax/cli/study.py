@@ -33,6 +33,9 @@ from .common import (add_precision, add_solver_options, at_least, emit, output_p
 
 __all__ = ["add_parser", "run", "summary_json", "METRICS_HELP"]
 
+#: s, the smooth-turn run's length when --duration is not given.
+SMOOTH_TURN_DURATION = 3600.0
+
 #: What the summary's columns mean (the --help epilog).
 METRICS_HELP = """\
 policies: llt / let = max-min on LLT / straight-line predictions from the latest Hello;
@@ -73,8 +76,8 @@ def add_parser(subparsers):
     q.add_argument("--flows", type=at_least(1), required=True,
                    help="random (source, destination) pairs")
     q.add_argument("--duration", type=positive, default=None,
-                   help="s, the smooth-turn run (default 3600); with a trace, the window "
-                        "length from its start (default: the whole trace)")
+                   help=f"s, the smooth-turn run (default {SMOOTH_TURN_DURATION:g}); with a "
+                        "trace, the window length from its start (default: the whole trace)")
     q.add_argument("--seed", type=int, default=0, help="random seed (swarm and flows)")
     q.add_argument("--hello", type=positive, default=1.0, help="Hello interval, s")
     q.add_argument("--policies", default=",".join(POLICIES),
@@ -145,7 +148,7 @@ def _checked(args):
     except ValueError as e:
         raise ValueError(f"--{e}") from None
     if args.trace is None or args.duration is not None:
-        _check_hello(args.hello, args.duration or 3600.0)
+        _check_hello(args.hello, args.duration or SMOOTH_TURN_DURATION)
     return policies
 
 
@@ -187,7 +190,7 @@ def run(args) -> int:
     for s in seeds:
         p = plan
         if p is None:
-            p = study_plan(s, args.smooth_turn, args.duration or 3600.0, args.range)
+            p = study_plan(s, args.smooth_turn, args.duration or SMOOTH_TURN_DURATION, args.range)
         li = intervals if plan is not None or args.max_steps is None else link_intervals(
             p, args.range, None, t_end, tol=DEFAULT_TOL, max_steps=args.max_steps)
         studies.append(route_study(p, args.range, args.flows, policies=policies, t_end=t_end,
