@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .connectivity import MERGE, SPLIT, component_events
+from .engine.options import positive_int
 from .status import SolveError, Status
 
 __all__ = ["LinkStatistics", "link_statistics", "format_link_statistics", "SCALARS",
@@ -89,9 +90,7 @@ def check_intervals(intervals, n_uavs):
         pair, naming the interval.
       SolveError: the intervals list failed pairs (``LinkIntervals.failed``).
     """
-    if isinstance(n_uavs, (bool, np.bool_)) or not isinstance(n_uavs, (int, np.integer)) \
-            or n_uavs < 1:
-        raise ValueError(f"n_uavs: expected an integer >= 1, got {n_uavs!r}")
+    positive_int("n_uavs", n_uavs)
     names = ("i", "j", "up", "down", "t_start", "t_end")
     missing = [f for f in names if not hasattr(intervals, f)]
     if missing:

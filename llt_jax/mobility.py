@@ -46,6 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .engine.options import positive_int
 from .keys import as_key
 from .limits import check_magnitude
 from .motion import advance_swarm
@@ -408,8 +409,7 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
     """
     _check_model(model)
     key = as_key(key)
-    if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise ValueError(f"n: expected an integer >= 1, got {n!r}")
+    positive_int("n", n)
     if not (isinstance(duration, (int, float, np.floating, np.integer))
             and 0 < duration < math.inf):
         raise ValueError(f"duration: expected a finite number > 0 s, got {duration!r}")

@@ -31,8 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
+from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
-from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, uav_ranges
 from .numerics import in_range
 from .plans import Plan, positions_at, states_at
 from .swarm import Swarm
@@ -149,8 +149,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     dt = float(hello_interval)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"hello_interval: expected a finite number > 0 s, got {hello_interval!r}")
-    if not (isinstance(window, int) and window >= 1):
-        raise ValueError(f"window: expected an integer >= 1, got {window!r}")
+    window = positive_int("window", window)
     ticks = int(math.ceil(end / dt))
     if (ticks - 1) * dt >= end:
         ticks -= 1
