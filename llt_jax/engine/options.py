@@ -18,7 +18,8 @@ from ..limits import check_magnitude
 from ..status import ON_FAILURE, concrete
 
 __all__ = ["DEFAULT_TOL", "DEFAULT_HORIZON", "DEFAULT_LANES", "DEFAULT_MAX_STEPS",
-           "positive_int", "check_options", "check_pairs", "uav_ranges", "range_arg"]
+           "positive_int", "check_options", "check_pairs", "uav_ranges", "range_arg",
+           "host_ranges"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
 DEFAULT_HORIZON = 3600.0  # s
@@ -37,24 +38,41 @@ def positive_int(name: str, value, *, allow_none: bool = False):
     return int(value)
 
 
+def _check_range_shape(shape, n: int) -> None:
+    if shape not in ((), (n,)):
+        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
+                         f"got shape {shape}")
+
+
+def _check_range_values(c, n: int, dtype) -> None:
+    check_magnitude("comm_range", c, dtype)
+    c = np.broadcast_to(c, (n,))
+    bad = np.flatnonzero(~(np.isfinite(c) & (c > 0)))
+    if bad.size:
+        raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, "
+                         f"got {float(c[bad[0]])}")
+
+
 def range_arg(comm_range, n: int, dtype):
     """:func:`uav_ranges`' checks, the scalar left a scalar (broadcast inside the jitted
     kernels, so that an eager call runs no extra compiled program)."""
     import jax.numpy as jnp
 
     r = jnp.asarray(comm_range, dtype)
-    if r.shape not in ((), (n,)):
-        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), "
-                         f"got shape {r.shape}")
+    _check_range_shape(r.shape, n)
     c = concrete(r)
     if c is not None:
-        check_magnitude("comm_range", c, dtype)
-        c = np.broadcast_to(c, (n,))
-        bad = np.flatnonzero(~(np.isfinite(c) & (c > 0)))
-        if bad.size:
-            raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, "
-                             f"got {float(c[bad[0]])}")
+        _check_range_values(c, n, dtype)
     return r
+
+
+def host_ranges(comm_range, n: int) -> np.ndarray:
+    """(N,) float64 NumPy ranges, m, from a scalar or an (N,) array, with the checks of
+    :func:`uav_ranges` (for NumPy-only callers such as the LET baseline)."""
+    r = np.asarray(comm_range, np.float64)
+    _check_range_shape(r.shape, n)
+    _check_range_values(r, n, np.float64)
+    return np.full(n, float(r)) if r.ndim == 0 else r
 
 
 def uav_ranges(comm_range, n: int, dtype):

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from ..engine.options import host_ranges
+
 __all__ = ["expiration_time", "straight_velocities", "let_pairs", "let_matrix"]
 
 
@@ -68,20 +70,6 @@ def straight_velocities(swarm) -> np.ndarray:
                      np.asarray(swarm.climb_rate, np.float64)], -1)
 
 
-def _ranges(comm_range, n: int) -> np.ndarray:
-    r = np.asarray(comm_range, np.float64)
-    if r.ndim == 0:
-        r = np.full(n, float(r))
-    if r.shape != (n,):
-        raise ValueError(f"comm_range: expected a scalar or one range per UAV ({n},), got "
-                         f"shape {r.shape}")
-    bad = np.flatnonzero(~(np.isfinite(r) & (r > 0)))
-    if bad.size:
-        raise ValueError(f"comm_range: UAV {bad[0]}: expected a finite range > 0 m, got "
-                         f"{r[bad[0]]}")
-    return r
-
-
 def _horizon(horizon) -> float:
     h = float(horizon)
     if not h > 0:    # also NaN
@@ -114,7 +102,7 @@ def let_pairs(swarm, pairs, comm_range, horizon=math.inf) -> np.ndarray:
     """
     p, v = _checked(swarm)
     n = p.shape[0]
-    r = _ranges(comm_range, n)
+    r = host_ranges(comm_range, n)
     pr = np.asarray(pairs)
     if pr.ndim != 2 or pr.shape[1] != 2 or not np.issubdtype(pr.dtype, np.integer):
         raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pr.shape} "
@@ -132,7 +120,7 @@ def let_matrix(swarm, comm_range, horizon=math.inf) -> np.ndarray:
     for large swarms use :func:`let_pairs` on :func:`llt_jax.linked_pairs`."""
     p, v = _checked(swarm)
     n = p.shape[0]
-    r = _ranges(comm_range, n)
+    r = host_ranges(comm_range, n)
     out = expiration_time(p[:, None] - p[None, :], v[:, None] - v[None, :],
                           np.minimum(r[:, None], r[None, :]), _horizon(horizon))
     np.fill_diagonal(out, np.inf)
