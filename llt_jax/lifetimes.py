@@ -39,8 +39,8 @@ import numpy as np
 
 from .engine.options import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL,
                              check_options, check_pairs, uav_ranges)
-from .engine.solve import (count_pairs, owned_links, pairs_in_range, pairs_kernel, queue_size,
-                           solve_links)
+from .engine.solve import (count_pairs, links_solve, owned_links, pairs_in_range, pairs_kernel,
+                           queue_size)
 from .engine.table import ellipse_terms_of
 from .limits import require_concrete
 from .status import check_status, status_counts
@@ -106,8 +106,8 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
     """
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
                   on_failure=on_failure)
-    (m, s, e), counts, size = solve_links(swarm, comm_range, horizon, tol, capacity,
-                                           lanes, max_steps, True, terms=ellipse_terms)
+    (m, s, e), counts, size = links_solve(swarm, comm_range, horizon, tol, capacity, lanes,
+                                          max_steps, True, terms=ellipse_terms)
     check_status(counts, on_failure, "lifetime_matrix", max_steps=max_steps, capacity=size)
     return _results(m, s, e, return_status, return_evaluations)
 

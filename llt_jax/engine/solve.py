@@ -1,6 +1,6 @@
 """The solve entry points behind the lifetime front ends: a static pair list through the
 lane queue (:func:`pairs_solve`, also run per device by :mod:`llt_jax.sharding`), and
-every linked pair of a swarm from its cell grid (:func:`solve_links`, :func:`owned_links`
+every linked pair of a swarm from its cell grid (:func:`links_solve`, :func:`owned_links`
 for the pairs a process of a spatial split owns, :mod:`llt_jax.distributed`;
 :func:`pairs_in_range` for the linked pairs alone).
 
@@ -28,7 +28,7 @@ from .options import DEFAULT_LANES, DEFAULT_MAX_STEPS, DEFAULT_TOL, check_option
 from .prefix import compact
 from .table import ellipse_terms_of, neutral, solver_table, uav_ok
 
-__all__ = ["pairs_solve", "pairs_kernel", "count_pairs", "queue_size", "solve_links",
+__all__ = ["pairs_solve", "pairs_kernel", "count_pairs", "queue_size", "links_solve",
            "owned_links", "pairs_in_range"]
 
 
@@ -188,7 +188,7 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_s
     return (m, s, e), counts
 
 
-def solve_links(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None,
+def links_solve(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None,
                 terms=None):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve.
     Returns (the :func:`_links_kernel` output, the status counts, the candidate buffer
@@ -224,7 +224,7 @@ def owned_links(swarm: Swarm, comm_range, horizon, own, *, tol=DEFAULT_TOL,
         if own.shape != (n,) or own.dtype != jnp.bool_:
             raise ValueError(f"own: expected ({n},) bool, got shape {own.shape} dtype "
                              f"{own.dtype}")
-    (qi, qj, count, llt, status, evals), counts, size = solve_links(
+    (qi, qj, count, llt, status, evals), counts, size = links_solve(
         swarm, comm_range, horizon, tol, None, lanes, max_steps, False, own, ellipse_terms)
     check_status(counts, on_failure, what, max_steps=max_steps, capacity=size)
     k = int(count)
