@@ -18,8 +18,8 @@ from ..limits import check_magnitude
 from ..status import ON_FAILURE, concrete
 
 __all__ = ["DEFAULT_TOL", "DEFAULT_HORIZON", "DEFAULT_LANES", "DEFAULT_MAX_STEPS",
-           "positive_int", "check_options", "check_pairs", "uav_ranges", "range_arg",
-           "host_ranges"]
+           "positive_int", "check_options", "check_pairs", "host_pairs", "uav_ranges",
+           "range_arg", "host_ranges"]
 
 DEFAULT_TOL = 0.01        # m: deepest excursion beyond the range that may be skipped
 DEFAULT_HORIZON = 3600.0  # s
@@ -120,16 +120,34 @@ def check_options(horizon, tol, *, lanes=DEFAULT_LANES, max_steps=DEFAULT_MAX_ST
         raise ValueError(f"on_failure: expected one of {ON_FAILURE}, got {on_failure!r}")
 
 
+def _check_pair_array(shape, dtype, n_dims: int) -> None:
+    if n_dims != 2 or shape[1] != 2 or not np.issubdtype(dtype, np.integer):
+        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {shape} "
+                         f"dtype {dtype}")
+
+
+def _check_pair_values(c, n: int) -> None:
+    if c.size and (int(c.min()) < 0 or int(c.max()) >= n):
+        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{int(c.min())}, "
+                         f"{int(c.max())}]")
+
+
 def check_pairs(pairs, n: int):
-    """``pairs`` as a (P, 2) integer array of UAV indices in [0, n); ValueError otherwise."""
+    """``pairs`` as a (P, 2) integer array of UAV indices in [0, n); ValueError otherwise
+    (indices checked when concrete)."""
     import jax.numpy as jnp
 
     pairs = jnp.asarray(pairs)
-    if pairs.ndim != 2 or pairs.shape[1] != 2 or not jnp.issubdtype(pairs.dtype, jnp.integer):
-        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pairs.shape} "
-                         f"dtype {pairs.dtype}")
+    _check_pair_array(pairs.shape, pairs.dtype, pairs.ndim)
     c = concrete(pairs)
-    if c is not None and c.size and (int(c.min()) < 0 or int(c.max()) >= n):
-        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{int(c.min())}, "
-                         f"{int(c.max())}]")
+    if c is not None:
+        _check_pair_values(c, n)
+    return pairs
+
+
+def host_pairs(pairs, n: int) -> np.ndarray:
+    """:func:`check_pairs` for NumPy-only callers: a (P, 2) NumPy integer array."""
+    pairs = np.asarray(pairs)
+    _check_pair_array(pairs.shape, pairs.dtype, pairs.ndim)
+    _check_pair_values(pairs, n)
     return pairs

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..engine.options import host_ranges
+from ..engine.options import host_pairs, host_ranges
 
 __all__ = ["expiration_time", "straight_velocities", "let_pairs", "let_matrix"]
 
@@ -103,12 +103,7 @@ def let_pairs(swarm, pairs, comm_range, horizon=math.inf) -> np.ndarray:
     p, v = _checked(swarm)
     n = p.shape[0]
     r = host_ranges(comm_range, n)
-    pr = np.asarray(pairs)
-    if pr.ndim != 2 or pr.shape[1] != 2 or not np.issubdtype(pr.dtype, np.integer):
-        raise ValueError(f"pairs: expected a (P, 2) integer array, got shape {pr.shape} "
-                         f"dtype {pr.dtype}")
-    if pr.size and (pr.min() < 0 or pr.max() >= n):
-        raise ValueError(f"pairs: indices must lie in [0, {n}), got [{pr.min()}, {pr.max()}]")
+    pr = host_pairs(pairs, n)
     i, j = pr[:, 0], pr[:, 1]
     out = expiration_time(p[i] - p[j], v[i] - v[j], np.minimum(r[i], r[j]), _horizon(horizon))
     return np.where(i == j, np.inf, out)
