@@ -29,7 +29,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import bucket, chunks, padded
-from .lifetimes import DEFAULT_MAX_STEPS, DEFAULT_TOL, lifetime_pairs, linked_pairs, uav_ranges
+from .engine.options import DEFAULT_MAX_STEPS, DEFAULT_TOL, uav_ranges
+from .lifetimes import lifetime_pairs, linked_pairs
 from .plans import (Plan, check_in_span, check_plan, plan_state, plan_terms, segment_index,
                     segment_states)
 from .status import check_status, status_counts

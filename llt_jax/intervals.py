@@ -53,9 +53,9 @@ import numpy as np
 
 from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
-from .engine.pair import swarm_table
+from .engine.table import solver_table
 from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
-from .lifetimes import DEFAULT_TOL, uav_ranges
+from .engine.options import DEFAULT_TOL, uav_ranges
 from .limits import check_magnitude
 from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms, positions_at,
                     segment_states)
@@ -139,7 +139,7 @@ def _states_at(plan: Plan, uav, seg, t, terms):
 def _epoch_tables(plan: Plan, uav, seg, t, r, terms):
     """(F, M) UAV tables of UAVs ``uav`` on segments ``seg`` at times t (an epoch's
     start, its time 0), range rows r."""
-    return swarm_table(segment_states(plan, uav, seg, t, terms), r, terms)
+    return solver_table(segment_states(plan, uav, seg, t, terms), r, terms)
 
 
 def _straight(D0, W, r, t0, t1):

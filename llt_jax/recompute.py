@@ -32,8 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
+from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
-from .lifetimes import DEFAULT_TOL, uav_ranges
 from .numerics import in_range
 from .plans import Plan, plan_terms, positions_at, states_at
 from .swarm import Swarm
@@ -150,8 +150,7 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     dt = float(hello_interval)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"hello_interval: expected a finite number > 0 s, got {hello_interval!r}")
-    if not (isinstance(window, int) and window >= 1):
-        raise ValueError(f"window: expected an integer >= 1, got {window!r}")
+    window = positive_int("window", window)
     ticks = int(math.ceil(end / dt))
     if (ticks - 1) * dt >= end:
         ticks -= 1
@@ -229,8 +228,9 @@ def _change_times(plan: Plan, uav, t_from, t_to, capacity):
     return row, start[uav[row], seg]
 
 
-def recompute_lifetimes(plan: Plan, links: Links, comm_range, horizon: float = 3600.0, *,
-                        tol=DEFAULT_TOL, capacity: int = DEFAULT_CAPACITY) -> Predictions:
+def recompute_lifetimes(plan: Plan, links: Links, comm_range,
+                        horizon: float = DEFAULT_HORIZON, *, tol=DEFAULT_TOL,
+                        capacity: int = DEFAULT_CAPACITY) -> Predictions:
     """The LLT of every link predicted at establishment and recomputed at each change.
 
     Args:

@@ -19,7 +19,8 @@ import reference as ref
 from llt_jax import EllipseAxes, Swarm, lifetime_pairs, swarm_terms
 from llt_jax.engine.bounds import lower_bound
 from llt_jax.engine.crossings import curved_pieces
-from llt_jax.engine.pair import initial_state, pair_of, state_at, swarm_table
+from llt_jax.engine.pair import initial_state, pair_of, state_at
+from llt_jax.engine.table import solver_table
 from llt_jax.status import Status
 
 jax.config.update("jax_enable_x64", True)
@@ -62,7 +63,7 @@ def case():
     swarm, uavs = mixed_swarm(3)
     n = swarm.position.shape[0]
     terms = swarm_terms(swarm)
-    table = np.asarray(swarm_table(swarm, np.full(n, R), terms))
+    table = np.asarray(solver_table(swarm, np.full(n, R), terms))
     i, j = np.triu_indices(n, 1)
     return swarm, uavs, table, i, j, terms
 

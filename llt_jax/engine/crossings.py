@@ -40,6 +40,7 @@ import numpy as np
 from ..batching import chunks, padded
 from ..status import Status
 from .bounds import quadratic_interval
+from .options import DEFAULT_MAX_STEPS   # evaluations per epoch before it fails
 from .pair import pair_from_columns
 from .prefix import ranks
 from ..numerics import tree_select
@@ -48,7 +49,6 @@ from .step import advance_every, initial_lane
 __all__ = ["straight_pieces", "pool_crossings", "curved_pieces", "CurvedPieces",
            "DEFAULT_MAX_STEPS", "CHUNK", "LANES"]
 
-DEFAULT_MAX_STEPS = 1 << 16  # evaluations per epoch before it is declared failed
 CHUNK = 4096                 # epochs per kernel call, padded: one compile serves every call
 LANES = 256                  # lane pool size
 

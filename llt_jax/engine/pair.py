@@ -23,11 +23,11 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ..ellipse import ORBIT_ROWS, orbit_point, orbit_rows
-from ..motion import Kinematics, displacement_velocity, kinematics
+from ..ellipse import ORBIT_ROWS, orbit_point
+from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
-__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "swarm_table", "uav_rows", "Pair", "pair_of",
+__all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
            "pair_from_columns",
            "State", "state_at", "initial_state", "circle_anchor",
            "distance_rate"]
@@ -104,15 +104,6 @@ def uav_table(kin: Kinematics, ranges, orbits=None):
     u = u._replace(radius=jnp.where(on, o.a, u.radius),
                    accel=jnp.where(on, u.speed * u.speed * o.a / (o.b * o.b), u.accel))
     return jnp.concatenate([jnp.stack(u), orbits])
-
-
-def swarm_table(swarm, ranges, terms=None, rows=None):
-    """The (F, N) UAV table of a :class:`~llt_jax.Swarm` (any leading shape flattened
-    to N) and its (N,) ranges: :func:`uav_table` of its kinematics, with the ellipse rows
-    (:func:`llt_jax.ellipse.orbit_rows`, ``terms`` Fourier terms, static; ``rows`` the
-    ellipse UAVs when known) when the swarm has ellipses."""
-    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms, rows)
-    return uav_table(kinematics(swarm), ranges, orbits)
 
 
 class Pair(NamedTuple):
