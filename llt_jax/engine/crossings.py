@@ -42,7 +42,7 @@ from ..status import Status
 from .bounds import quadratic_interval
 from .options import DEFAULT_MAX_STEPS   # evaluations per epoch before it fails
 from .pair import pair_from_columns
-from .prefix import ranks
+from .prefix import ranks, refill
 from ..numerics import tree_select
 from .step import advance_every, initial_lane
 
@@ -131,17 +131,13 @@ def pool_crossings(ti, tj, length, count, tol, *, max_steps: int, lanes: int, ca
         evals = evals.at[jnp.where(release, q, e)].set(lane.steps, mode="drop")
         status = status.at[jnp.where(stop, q, e)].set(jnp.int8(Status.MAX_STEPS), mode="drop")
         q = jnp.where(release, e, q)
-        # released (and idle) lanes take the next epochs of the queue
-        free = q >= e
-        rank, n_free = ranks(free)
-        take = free & (ptr + rank < count)
-        q = jnp.where(take, ptr + rank, q)
+        take, entry, ptr = refill(q >= e, ptr, count)   # released and idle lanes
+        q = jnp.where(take, entry, q)
         new_cols = columns(q)
         fresh = initial_lane(pair_from_columns(*new_cols), every=True)
         cols = tree_select(take, new_cols, cols)
         lane = tree_select(take, fresh, lane)
         first_in = first_in.at[jnp.where(take, q, e)].set(fresh.inside, mode="drop")
-        ptr = jnp.minimum(ptr + n_free, count)
         return q, cols, lane, out_e, out_t, n_out, first_in, evals, status, ptr
 
     pool = min(lanes, e)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["ranks", "compact"]
+__all__ = ["ranks", "compact", "refill"]
 
 
 def ranks(mask):
@@ -41,3 +41,15 @@ def compact(mask, size: int):
     idx = jnp.zeros(size, jnp.int32).at[slot].set(
         jnp.arange(mask.shape[0], dtype=jnp.int32), mode="drop")
     return idx, count, r
+
+
+def refill(free, ptr, available):
+    """The lane pools' one refill: free lanes take the next queue entries, in lane order.
+
+    Args: ``free`` (W,) bool lanes without work; ``ptr`` the next queue entry;
+    ``available`` the number of entries in the queue. Returns (take (W,) bool, entry
+    (W,) int32: the entry each taking lane gets, ptr after the refill).
+    """
+    rank, n_free = ranks(free)
+    take = free & (ptr + rank < available)
+    return take, ptr + rank, jnp.minimum(ptr + n_free, available)

@@ -38,7 +38,7 @@ from ..status import Status
 from .bounds import anchors
 from .options import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .pair import UAV_ROWS, pair_from_columns, pair_of
-from .prefix import ranks
+from .prefix import ranks, refill
 from .step import advance, initial_lane
 
 __all__ = ["solve_queue", "pool_size", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS",
@@ -90,12 +90,9 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         phase = jnp.where(switch, phase + 1, phase)    # past ``last``: done
         ptr = jnp.where(switch, 0, ptr)
         n_src = jnp.where(phase > last, 0, jnp.where(phase == 0, count, n_def))
-        free = ~live
-        rank, n_free = ranks(free)                     # refill free lanes from the queue
-        take = free & (ptr + rank < n_src)
-        k = jnp.minimum(ptr + rank, p - 1)
+        take, k, ptr = refill(~live, ptr, n_src)
+        k = jnp.minimum(k, p - 1)
         e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
-        ptr = jnp.minimum(ptr + n_free, n_src)
         cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
         lane = tree_select(take, initial_lane(pair_from_columns(*cols)), lane)
         live = live | take
