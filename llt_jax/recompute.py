@@ -34,6 +34,7 @@ import numpy as np
 from .batching import chunks, padded
 from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
+from .engine.windows import sphere_pairs
 from .numerics import in_range
 from .plans import Plan, plan_terms, positions_at, states_at
 from .swarm import Swarm
@@ -84,18 +85,10 @@ class Predictions(NamedTuple):
 # --------------------------------------------------------------------------- link detection
 
 @functools.partial(jax.jit, static_argnames=("terms",))
-def _window(plan: Plan, ticks, mid, ranges, vmax, half, terms=None):
-    """Positions at the window's ticks and the candidate mask (i < j) from the centre."""
-    pos = positions_at(plan, ticks, ellipse_terms=terms)
-    c = positions_at(plan, mid[None], ellipse_terms=terms)[0]
-    c = c - c[0]
-    sq = jnp.sum(c * c, -1)
-    d2 = sq[:, None] + sq[None, :] - 2.0 * (c @ c.T)
-    reach = jnp.minimum(ranges[:, None], ranges[None, :]) + (vmax[:, None] + vmax[None, :]) * half
-    reach = reach * (1 + 1e-6) + 1e-6
-    n = ranges.shape[0]
-    upper = jnp.arange(n)[:, None] < jnp.arange(n)[None, :]
-    return pos, upper & (d2 < reach * reach)
+def _window(plan: Plan, ticks, mid, terms=None):
+    """Positions at the window's ticks, (T, N, 3), and at its middle, (N, 3)."""
+    return (positions_at(plan, ticks, ellipse_terms=terms),
+            positions_at(plan, mid[None], ellipse_terms=terms)[0])
 
 
 def _max_speeds(plan: Plan) -> np.ndarray:
@@ -154,18 +147,19 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     ticks = int(math.ceil(end / dt))
     if (ticks - 1) * dt >= end:
         ticks -= 1
-    vmax = jnp.asarray(_max_speeds(plan), dtype)
     terms = plan_terms(plan)
-    r_dev = jnp.asarray(ranges)
     half = 0.5 * window * dt
+    reach = _max_speeds(plan).astype(np.float64) * half * (1 + 1e-6)
+    ranges64 = ranges.astype(np.float64)
+    slack = 1e-6 * (1.0 + float(np.max(ranges64)))
     ev_i, ev_j, ev_k = [], [], []
     for k0 in range(0, ticks, window):
         k = np.arange(k0 - 1, k0 + window)
         times = (k * dt).astype(dtype)
         mid = np.asarray(0.5 * (times[0] + times[-1]), dtype)
-        pos, mask = _window(plan, jnp.asarray(times), jnp.asarray(mid), r_dev, vmax,
-                            jnp.asarray(half, dtype), terms)
-        ci, cj = np.nonzero(np.asarray(mask))
+        pos, c = _window(plan, jnp.asarray(times), jnp.asarray(mid), terms)
+        # candidates: every UAV stays within vmax * half of its middle position
+        _, ci, cj = sphere_pairs(np.asarray(c, np.float64)[None], reach[None], ranges64, slack)
         if not ci.size:
             continue
         pos = np.asarray(pos)
