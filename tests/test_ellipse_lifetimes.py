@@ -573,11 +573,7 @@ def test_create_bad_ellipse_rows(change, match):
 @pytest.mark.parametrize("call", [
     lambda s: llt_jax.advance_swarm(s, 1.0),
     lambda s: llt_jax.turn_centers(s),
-    lambda s: llt_jax.pair_gradients(s, R, H, pairs=np.array([[0, 1]])),
-    lambda s: llt_jax.lifetime_uncertainty(s, R, H, position_sigma=1.0, n_samples=0),
-    lambda s: llt_jax.best_route_lifetime(s, R, 0, 1, H),
-], ids=["advance_swarm", "turn_centers", "pair_gradients", "lifetime_uncertainty",
-        "best_route_lifetime"])
+], ids=["advance_swarm", "turn_centers"])
 def test_arc_only_functions_refuse_ellipses(call, request):
     swarm = Swarm.from_hello(**hello_args())
     name = request.node.callspec.id

@@ -9,7 +9,8 @@ deviation is checked against Monte Carlo. float64: ``conftest.py`` turns x64 on 
 the session (as for tests/test_gradients.py).
 
 One swarm (N = 8), one pair list (all 28 pairs i < j) and one K for the whole module,
-so that each kernel compiles once.
+so that each kernel compiles once. The Monte-Carlo and route-gradient cases compile
+programs of their own (the vmapped engine, the matrix's JVP) and are ``slow``.
 """
 
 import itertools
@@ -113,8 +114,7 @@ def case():
 
 @pytest.fixture(scope="module")
 def grads(case):
-    swarm, k_terms, _, _ = case
-    return pair_gradients(swarm, R, H, pairs=PAIRS)
+    return pair_gradients(case[0], R, H, pairs=PAIRS)
 
 
 def transversal(g):
@@ -127,6 +127,7 @@ def mix(p):
     return "".join(sorted(KINDS[p[0]] + KINDS[p[1]]))
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in subtract")   # inf - inf
 def test_pair_gradients_match_finite_differences(case, grads):
     swarm, k_terms, nominal, shifted = case
     g = grads
@@ -194,7 +195,7 @@ def test_circle_only_swarm_unchanged(case, grads):
 
 
 def test_pair_gradients_under_jit_need_the_terms(case):
-    swarm, k_terms = case[:2]
+    swarm = case[0]
     with pytest.raises(ValueError, match="pass ellipse_terms=K"):
         jax.jit(lambda s: pair_gradients(s, R, H, pairs=PAIRS).lifetime)(swarm)
 
@@ -214,6 +215,7 @@ def dense(llt):
     return m + m.T
 
 
+@pytest.mark.slow
 def test_best_route_lifetime_gradient(case):
     swarm, k_terms, nominal, shifted = case
     routes = max_min_routes(dense(nominal))
@@ -238,8 +240,26 @@ SIGMA = dict(position_sigma=0.5, heading_sigma=1e-3, speed_sigma=0.05, curvature
              climb_sigma=0.01)
 
 
+def test_lifetime_uncertainty_linearised(case, grads):
+    """Without Monte Carlo (fast): the nominal lifetimes, and curvature noise reaching arcs
+    only (an ellipse row's curvature is its direction, not noised)."""
+    swarm, _, nominal = case[:3]
+    u = lifetime_uncertainty(swarm, R, H, pairs=PAIRS, n_samples=0, position_sigma=0.0,
+                             curvature_sigma=1e-4)
+    np.testing.assert_allclose(np.asarray(u.lifetime), nominal, rtol=1e-12, atol=0)
+    assert np.all(np.isnan(np.asarray(u.mc_std))) and np.all(np.asarray(u.mc_count) == 0)
+    kinds = [mix(p) for p in PAIRS]
+    live = transversal(grads)
+    ee = np.array([m == "EE" for m in kinds]) & live
+    arcs = np.array(["A" in m for m in kinds]) & live
+    assert ee.any() and arcs.any()
+    lin = np.asarray(u.linear_std)
+    assert np.all(lin[ee] == 0) and np.all(lin[arcs] > 0)
+
+
+@pytest.mark.slow
 def test_lifetime_uncertainty_linear_matches_monte_carlo(case, grads):
-    swarm, k_terms, nominal = case[:3]
+    swarm, _, nominal = case[:3]
     u = lifetime_uncertainty(swarm, R, H, pairs=PAIRS, n_samples=256, key=1, **SIGMA)
     np.testing.assert_allclose(np.asarray(u.lifetime), nominal, rtol=1e-12, atol=0)
     ok = transversal(grads) & (np.asarray(u.mc_count) == 256)
@@ -249,19 +269,14 @@ def test_lifetime_uncertainty_linear_matches_monte_carlo(case, grads):
     # 256 samples: the sample std is within 20 % of the true one at ~4.5 sigma
     np.testing.assert_allclose(mc, lin, rtol=0.2)
     print("linear / Monte-Carlo std:", np.round(lin / mc, 3))
-
-
-def test_lifetime_uncertainty_keeps_ellipse_axes_and_direction(case):
-    """Curvature noise reaches arcs only (an ellipse row's curvature is its direction);
-    with no other noise the lifetimes of ellipse pairs do not move at all."""
-    swarm = case[0]
+    # curvature noise alone (large: it would flip an ellipse's direction): the ellipse
+    # pairs' lifetimes do not move at all, the arcs' do
     u = lifetime_uncertainty(swarm, R, H, pairs=PAIRS, n_samples=256, key=2,
                              position_sigma=0.0, curvature_sigma=1e-2)
     kinds = [mix(p) for p in PAIRS]
     llt, std = np.asarray(u.lifetime), np.asarray(u.mc_std)
     ee = np.array([m == "EE" for m in kinds]) & (llt > 0) & np.isfinite(llt)
-    assert ee.any()
-    assert np.all(np.asarray(u.mc_count)[ee] == 256)
-    assert np.all(std[ee] <= 1e-9 * llt[ee]) and np.all(np.asarray(u.linear_std)[ee] == 0)
+    assert ee.any() and np.all(np.asarray(u.mc_count)[ee] == 256)
+    assert np.all(std[ee] <= 1e-9 * llt[ee])
     arcs = np.array(["A" in m for m in kinds]) & (llt > 0) & np.isfinite(llt)
-    assert np.all(np.asarray(u.linear_std)[arcs] > 0)
+    assert np.all(np.nan_to_num(std[arcs]) > 0)
