@@ -47,10 +47,11 @@ certifies every excursion deeper than ``tol``, 1 cm).
 in its engine form, as the engine reads it: its position and heading fix its centre
 and phase (:func:`llt_jax.ellipse.swarm_orbits`), its speed its rate along the
 ellipse. So dLLT/dx of an ellipse row moves the whole orbit (the centre moves with
-the position, the phase stays); dLLT/dheading keeps the UAV where it is and turns its
-phase (the UAV slides to the point of the ellipse with that tangent, the centre moving
-so that the UAV stays put); dLLT/d(semi_major, semi_minor, orientation) change the
-ellipse about the UAV with position and heading fixed (again the centre follows). The
+the position, the phase stays); dLLT/dheading keeps the UAV where it is and moves its
+phase to the point of the ellipse whose tangent is the new heading (the centre moves
+so that this point is the UAV's position); dLLT/d(semi_major, semi_minor, orientation)
+change the ellipse about the UAV with position and heading fixed (again the centre
+follows). The
 magnitude of an ellipse row's curvature is not used (only its sign, the direction), so
 its curvature derivative is 0; the axes' derivatives of an arc or straight row are 0.
 Derivatives use the series of ``ellipse_terms`` Fourier terms

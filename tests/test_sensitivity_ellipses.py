@@ -6,7 +6,9 @@ each field's scale) of the engine's lifetimes with the same Fourier terms K, for
 field of both UAVs including the three ellipse axes; the route lifetime's differences
 go through a brute-force max-min route written here. The linearised standard
 deviation is checked against Monte Carlo. float64: ``conftest.py`` turns x64 on for
-the session (as for tests/test_gradients.py).
+the session (as for tests/test_gradients.py). On three pairs the gradients are also
+checked against differences of the independent arc-length reference
+(tests/ellipse_reference.py).
 
 One swarm (N = 8), one pair list (all 28 pairs i < j) and one K for the whole module,
 so that each kernel compiles once. The Monte-Carlo and route-gradient cases compile
@@ -16,13 +18,16 @@ programs of their own (the vmapped engine, the matrix's JVP) and are ``slow``.
 import itertools
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import ellipse_reference as er
 from llt_jax import Swarm, lifetime_pairs, swarm_terms
 from llt_jax.sensitivity import best_route_lifetime, lifetime_uncertainty, pair_gradients
 from llt_jax.swarm import EllipseAxes
+from test_ellipse_lifetimes import STEP as REF_STEP
+from test_ellipse_lifetimes import bump, reference_uav, richardson
+from test_ellipse_lifetimes import read as read_one
 
 R, H = 800.0, 600.0
 KINDS = "EEEAAASS"        # ellipse, arc, straight rows
@@ -57,28 +62,9 @@ def mixed_swarm() -> Swarm:
     return Swarm.create(position, heading, speed, curvature, climb, ellipse=EllipseAxes(*axes))
 
 
-def bump(swarm, field, k, h):
-    """The swarm with field ``field`` of UAV k moved by h."""
-    if field in "xyz":
-        p = np.array(swarm.position)
-        p[k, "xyz".index(field)] += h
-        return swarm._replace(position=jnp.asarray(p))
-    if field in EllipseAxes._fields:
-        v = np.array(getattr(swarm.ellipse, field))
-        v[k] += h
-        return swarm._replace(ellipse=swarm.ellipse._replace(**{field: jnp.asarray(v)}))
-    v = np.array(getattr(swarm, field))
-    v[k] += h
-    return swarm._replace(**{field: jnp.asarray(v)})
-
-
 def read(grad: Swarm, field):
-    """The gradients for ``field`` out of a gradient Swarm (leading axis kept)."""
-    if field in "xyz":
-        return np.asarray(grad.position)[..., "xyz".index(field)]
-    if field in EllipseAxes._fields:
-        return np.asarray(getattr(grad.ellipse, field))
-    return np.asarray(getattr(grad, field))
+    """The gradients for ``field`` out of a gradient Swarm, one per pair."""
+    return np.array([read_one(grad, field, q) for q in range(grad.heading.shape[0])])
 
 
 def step(swarm, field, k):
@@ -156,6 +142,33 @@ def test_pair_gradients_match_finite_differences(case, grads):
           f"{int(ok.sum())} pairs")
 
 
+def test_pair_gradients_match_the_reference(case, grads):
+    """Against the independent arc-length reference (its own motion formulas): the
+    lifetime, and Richardson differences of its crossing for every field of both UAVs,
+    on the latest transversal crossing of an ellipse pair, an ellipse-arc and an
+    ellipse-straight pair."""
+    swarm = case[0]
+    g = grads
+    llt, ok = np.asarray(g.lifetime), transversal(g)
+    for kinds in ("EE", "AE", "ES"):
+        q = max((llt[q], q) for q in np.flatnonzero(ok) if mix(PAIRS[q]) == kinds)[1]
+        a, b = (int(u) for u in PAIRS[q])
+
+        def crossing(s):
+            return er.crossing_near(reference_uav(s, a), reference_uav(s, b), R, llt[q], 0.5)
+
+        assert crossing(swarm) == pytest.approx(llt[q], abs=1e-7)
+        for side, k in ((g.a, a), (g.b, b)):
+            for field in FIELDS:
+                if not differentiable(field, k) or (field == "curvature" and KINDS[k] != "A"):
+                    continue
+                h = REF_STEP.get(field, 1e-4 * abs(float(swarm.curvature[k])))
+                want = richardson(crossing, swarm, field, k, h)
+                got = read_one(side, field, q)
+                assert abs(got - want) <= 1e-4 * max(abs(want), 1e-3), (kinds, k, field, got,
+                                                                        want)
+
+
 def test_pair_gradients_zeros(grads):
     g = grads
     llt = np.asarray(g.lifetime)
@@ -228,7 +241,7 @@ def test_best_route_lifetime_gradient(case):
     for (field, k), (up, down, h) in shifted.items():
         fd = (max_min_routes(dense(up))[src, dst] - max_min_routes(dense(down))[src, dst]) \
             / (2 * h)
-        got = float(read(grad, field)[k])
+        got = read_one(grad, field, k)
         assert abs(got - fd) <= REL * abs(fd) + 1e-9, (field, k, got, fd)
         if fd != 0:
             moved.add((KINDS[k], field))
