@@ -99,8 +99,8 @@ __all__ = ["Ellipse", "EllipseSeries", "ellipse_phase", "validate_ellipse",
            "ellipse_position_velocity", "ellipse_positions", "ellipse_state",
            "ellipse_perimeter", "ellipse_max_curvature", "per_uav", "turn_directions",
            "sine_series", "orbit_point", "ellipse_swarm", "swarm_orbits", "swarm_terms",
-           "orbit_rows", "ORBIT_ROWS", "SWARM_POSITION_TOL", "position_tol", "check_terms",
-           "ON_ELLIPSE_RTOL",
+           "orbit_rows", "series_rows", "ORBIT_ROWS", "SWARM_POSITION_TOL", "position_tol",
+           "check_terms", "ON_ELLIPSE_RTOL",
            "DEFAULT_MAX_TERMS", "ELLIPSE_FIELDS"]
 
 #: Largest number of Fourier terms :func:`ellipse_terms` accepts by default.
@@ -819,11 +819,15 @@ def orbit_rows(swarm: Swarm, terms: int, rows=None):
         sub = orbit_rows(jax.tree_util.tree_map(lambda f: f[rows], swarm), terms)
         unit = jnp.zeros(sub.shape[0], sub.dtype).at[jnp.array([3, 5, 6])].set(1.0)
         return jnp.broadcast_to(unit[:, None], (sub.shape[0], n)).at[:, rows].set(sub)
-    orbits = swarm_orbits(swarm)
-    s = ellipse_coefficients(orbits, terms)
-    p = swarm.position
-    on = (swarm.ellipse.semi_major > 0).astype(s.rate.dtype)
-    head = jnp.stack([on, s.center[:, 0] - p[:, 0], s.center[:, 1] - p[:, 1],
-                      s.major[:, 0], s.major[:, 1], s.semi_major, s.semi_minor,
-                      s.sigma0, s.rate])
+    s = ellipse_coefficients(swarm_orbits(swarm), terms)
+    return series_rows(s, swarm.position, swarm.ellipse.semi_major > 0)
+
+
+def series_rows(s: EllipseSeries, position, on):
+    """The (9 + K, M) rows of :func:`orbit_rows` from a series (M,) whose ``sigma0`` is
+    the arc angle now, the UAVs' (M, 3) positions now and (M,) ``on`` (on an ellipse)."""
+    p = position
+    head = jnp.stack([on.astype(s.rate.dtype), s.center[:, 0] - p[:, 0],
+                      s.center[:, 1] - p[:, 1], s.major[:, 0], s.major[:, 1], s.semi_major,
+                      s.semi_minor, s.sigma0, s.rate])
     return jnp.concatenate([head, s.coefficients.T])

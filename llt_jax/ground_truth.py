@@ -64,7 +64,6 @@ def _raise_failed(status, what: str) -> None:
     check_status(status_counts(status), "raise", what, max_steps=DEFAULT_MAX_STEPS)
 
 
-@functools.partial(jax.jit, static_argnames=("terms",))
 def _chunk_states(plan: Plan, pi, pj, ki, kj, t, terms=None):
     """States of both UAVs of each pair at t (segments ki, kj) and each UAV's next change."""
     s = plan.start.shape[1]

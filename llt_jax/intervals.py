@@ -42,7 +42,6 @@ crossings to 1e-10 s relative, certified to ``tol``.
 
 from __future__ import annotations
 
-import functools
 import math
 import warnings
 from typing import NamedTuple
@@ -53,12 +52,13 @@ import numpy as np
 
 from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
-from .engine.table import solver_table
+from .engine.pair import uav_table
 from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
 from .engine.options import DEFAULT_TOL, uav_ranges
 from .limits import check_magnitude
+from .motion import kinematics
 from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms, positions_at,
-                    segment_states)
+                    segment_orbit_rows, segment_states)
 from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
@@ -135,11 +135,16 @@ def _states_at(plan: Plan, uav, seg, t, terms):
                     uav, seg, t)
 
 
-@functools.partial(jax.jit, static_argnames=("terms",))
 def _epoch_tables(plan: Plan, uav, seg, t, r, terms):
     """(F, M) UAV tables of UAVs ``uav`` on segments ``seg`` at times t (an epoch's
-    start, its time 0), range rows r."""
-    return solver_table(segment_states(plan, uav, seg, t, terms), r, terms)
+    start, its time 0), range rows r; ellipse rows from the plan's series."""
+    return _table(segment_states(plan, uav, seg, t, terms), r,
+                  segment_orbit_rows(plan, uav, seg, t, terms))
+
+
+@jax.jit
+def _table(states, r, orbits):
+    return uav_table(kinematics(states), r, orbits)
 
 
 def _straight(D0, W, r, t0, t1):

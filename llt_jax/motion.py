@@ -23,7 +23,8 @@ from .numerics import sinc_from_sin, wrap_angle
 from .swarm import Swarm, check_swarm
 from .trig import sincos
 
-__all__ = ["positions", "velocities", "turn_centers", "advance_swarm", "Kinematics", "kinematics",
+__all__ = ["positions", "velocities", "turn_centers", "advance_swarm", "swarm_series",
+           "Kinematics", "kinematics",
            "mean_velocity_and_velocity", "chord_velocity", "displacement_velocity"]
 
 class Kinematics(NamedTuple):
@@ -146,7 +147,8 @@ def turn_centers(swarm: Swarm) -> jnp.ndarray:
     return jnp.asarray(swarm.position)[:, :2] + inv[:, None] * left
 
 
-def advance_swarm(swarm: Swarm, dt, *, ellipse_terms: int | None = None) -> Swarm:
+def advance_swarm(swarm: Swarm, dt, *, ellipse_terms: int | None = None,
+                  series=None) -> Swarm:
     """Every UAV moved on by ``dt`` along its own motion (arc, straight or ellipse).
 
     Args:
@@ -154,6 +156,9 @@ def advance_swarm(swarm: Swarm, dt, *, ellipse_terms: int | None = None) -> Swar
       dt: s, a scalar or one per UAV (broadcast against ``swarm.speed``).
       ellipse_terms: Fourier terms of the ellipses' series (static; default
         :func:`llt_jax.swarm_terms`, which needs concrete axes: give it under ``jit``).
+      series: the ellipses' :class:`~llt_jax.EllipseSeries` at the swarm's time, with
+        the swarm's leading shape (e.g. :func:`llt_jax.plans.segment_series`), when
+        already known: the series is then not computed again.
 
     Returns:
       The swarm at time +dt. Arcs and straights: p + dt * (mean velocity over dt) (the
@@ -170,13 +175,22 @@ def advance_swarm(swarm: Swarm, dt, *, ellipse_terms: int | None = None) -> Swar
         heading=wrap_angle(jnp.asarray(swarm.heading) + swarm.curvature * swarm.speed * dt))
     if swarm.ellipse is None:
         return out
+    if series is None:
+        series = swarm_series(swarm, ellipse_terms)
+    e = ellipse_state(series, dt)
+    on = jnp.asarray(swarm.ellipse.semi_major) > 0
+    return jax.tree_util.tree_map(
+        lambda el, arc: jnp.where(on.reshape(on.shape + (1,) * (arc.ndim - on.ndim)), el, arc),
+        e._replace(ellipse=swarm.ellipse), out)
+
+
+def swarm_series(swarm: Swarm, ellipse_terms: int | None = None):
+    """The :class:`~llt_jax.EllipseSeries` of a swarm's rows (any leading shape; rows
+    off an ellipse get a unit circle's, never used), ``ellipse_terms`` Fourier terms
+    (static; default :func:`llt_jax.swarm_terms`)."""
     shape = jnp.shape(swarm.speed)
     flat = jax.tree_util.tree_map(lambda a: jnp.reshape(a, (-1,) + jnp.shape(a)[len(shape):]),
                                   swarm)
     terms = swarm_terms(flat) if ellipse_terms is None else ellipse_terms
-    e = ellipse_state(ellipse_coefficients(swarm_orbits(flat), terms), dt.reshape(-1))
-    on = jnp.asarray(swarm.ellipse.semi_major) > 0
-    return jax.tree_util.tree_map(
-        lambda el, arc: jnp.where(on.reshape(on.shape + (1,) * (arc.ndim - on.ndim)),
-                                  el.reshape(arc.shape), arc),
-        e._replace(ellipse=swarm.ellipse), out)
+    series = ellipse_coefficients(swarm_orbits(flat), terms)
+    return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), series)

@@ -19,13 +19,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from .batching import bucket, padded
-from .ellipse import swarm_terms
+from .ellipse import series_rows, swarm_terms
 from .limits import is_traced
-from .motion import advance_swarm
+from .motion import advance_swarm, swarm_series
 from .swarm import AXES, FIELDS, EllipseAxes, Swarm, axes_problem
 
 __all__ = ["Plan", "plan_positions", "plan_state", "segment_counts", "segment_index",
            "take_segments", "positions_at", "states_at", "segment_states", "plan_terms",
+           "segment_series", "segment_orbit_rows",
            "check_plan", "plan_span", "check_in_span"]
 
 
@@ -203,6 +204,9 @@ def plan_terms(plan: Plan) -> int | None:
     traced axes (under ``jit``: pass ``ellipse_terms``)."""
     if plan.segments.ellipse is None:
         return None
+    hit = _TERMS.get(id(plan.segments))
+    if hit is not None and hit[0] is plan.segments and hit[1] is plan.start:
+        return hit[2]
     real = np.isfinite(np.asarray(plan.start)) if not is_traced(plan.start) else None
     axes = plan.segments.ellipse
     if real is not None and not is_traced(axes):
@@ -210,7 +214,21 @@ def plan_terms(plan: Plan) -> int | None:
     n = np.shape(axes.semi_major)[0] if np.ndim(axes.semi_major) == 1 else -1
     flat = Swarm(np.zeros((max(n, 0), 3)), *([np.zeros(max(n, 0))] * 4),
                  ellipse=jax.tree_util.tree_map(lambda a: jnp.reshape(a, (-1,)), axes))
-    return swarm_terms(flat)
+    terms = swarm_terms(flat)
+    if real is not None:
+        _remember(_TERMS, id(plan.segments), (plan.segments, plan.start, terms))
+    return terms
+
+
+def _remember(cache: dict, key, value, size: int = 8) -> None:
+    """Keep a plan's derived data (by identity: a plan's arrays never change) for the
+    last few plans."""
+    if len(cache) >= size and key not in cache:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+
+
+_TERMS: dict = {}    # id(plan.segments) -> (segments, start, K)
 
 
 def _terms(plan: Plan, ellipse_terms):
@@ -225,12 +243,65 @@ def segment_index(start, t):
 
 
 @functools.partial(jax.jit, static_argnames=("terms",))
+def _segment_series(segments: Swarm, terms: int):
+    return swarm_series(segments, terms)
+
+
+_SERIES: dict = {}   # id(plan.segments) -> (segments, terms, series): a plan is immutable
+
+
+def segment_series(plan: Plan, terms: int | None = None):
+    """The :class:`~llt_jax.EllipseSeries` of every segment at its start ((N, S) leaves;
+    None for a plan of arcs and straights), ``terms`` Fourier terms (default
+    :func:`plan_terms`). The series costs K x grid work per segment, the evaluation only
+    K: it is computed once per plan (kept for the last few plans, by identity: a plan's
+    arrays never change) and every evaluation reuses it."""
+    if plan.segments.ellipse is None:
+        return None
+    terms = _terms(plan, terms)
+    if is_traced(plan):
+        return swarm_series(plan.segments, terms)
+    key = id(plan.segments)
+    hit = _SERIES.get(key)
+    if hit is not None and hit[0] is plan.segments and hit[1] == terms:
+        return hit[2]
+    series = _segment_series(plan.segments, terms)
+    _remember(_SERIES, key, (plan.segments, terms, series))
+    return series
+
+
+@jax.jit
+def _segment_states(plan: Plan, series, uav, seg, t) -> Swarm:
+    sub = None if series is None else jax.tree_util.tree_map(lambda a: a[uav, seg], series)
+    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg], series=sub)
+
+
 def segment_states(plan: Plan, uav, seg, t, terms=None) -> Swarm:
     """The state of UAV ``uav`` at time t along its segment ``seg`` (any shape; also
     outside the segment's own span, e.g. its left limit at the next change): the one plan
-    evaluator every module uses. ``terms``: :func:`plan_terms` (static)."""
-    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg],
-                         ellipse_terms=terms)
+    evaluator every module uses. ``terms``: :func:`plan_terms` (static; default from the
+    plan's axes, which must then be concrete). Ellipse segments reuse the plan's
+    :func:`segment_series`."""
+    return _segment_states(plan, segment_series(plan, terms), uav, seg, t)
+
+
+def segment_orbit_rows(plan: Plan, uav, seg, t, terms=None):
+    """The solver's ellipse rows (:func:`llt_jax.ellipse.orbit_rows`: (9 + K, M)) of UAV
+    ``uav`` on segment ``seg`` at time t, from the plan's :func:`segment_series` (no new
+    series); None for a plan of arcs and straights."""
+    series = segment_series(plan, terms)
+    if series is None:
+        return None
+    return _orbit_rows_at(plan, series, uav, seg, t)
+
+
+@jax.jit
+def _orbit_rows_at(plan: Plan, series, uav, seg, t):
+    sub = jax.tree_util.tree_map(lambda a: a[uav, seg], series)
+    dt = t - plan.start[uav, seg]
+    position = _segment_states(plan, series, uav, seg, t).position
+    return series_rows(sub._replace(sigma0=sub.sigma0 + sub.rate * dt),
+                       position, plan.segments.ellipse.semi_major[uav, seg] > 0)
 
 
 def positions_at(plan: Plan, t, *, ellipse_terms=None):
@@ -526,11 +597,6 @@ def _pieces(theta, kappa, budget):
     return n.astype(np.int64)
 
 
-@functools.partial(jax.jit, static_argnames=("terms",))
-def _advanced_positions(seg: Swarm, dt, terms=None):
-    return advance_swarm(seg, dt, ellipse_terms=terms).position
-
-
 def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
                    max_waypoints: int = 10_000_000):
     """Waypoints of every UAV whose linear interpolation follows a plan within a bound.
@@ -586,12 +652,13 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
     seg = jax.tree_util.tree_map(lambda x: np.asarray(x)[rows, cols], plan.segments)
     seg_start = start[rows, cols]
     terms = plan_terms(plan)
+    dtype = np.asarray(plan.start).dtype
 
     def at(idx, t):   # padded to a bucket size: one compile serves similar sizes
         size = bucket(idx.shape[0])
-        sub = jax.tree_util.tree_map(lambda x: padded(x[idx], size, 0), seg)
-        dt = padded(t - seg_start[idx], size, 0.0).astype(seg.speed.dtype)
-        return np.asarray(_advanced_positions(sub, dt, terms), dtype=float)[:idx.shape[0]]
+        states = segment_states(plan, padded(rows[idx], size, 0), padded(cols[idx], size, 0),
+                                padded(t, size, seg_start[idx[0]]).astype(dtype), terms)
+        return np.asarray(states.position, dtype=float)[:idx.shape[0]]
 
     m = rows.shape[0]
     if m:

@@ -23,7 +23,6 @@ are evaluated at W ticks instead of all N^2 pairs at every tick.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -84,7 +83,6 @@ class Predictions(NamedTuple):
 
 # --------------------------------------------------------------------------- link detection
 
-@functools.partial(jax.jit, static_argnames=("terms",))
 def _window(plan: Plan, ticks, mid, terms=None):
     """Positions at the window's ticks, (T, N, 3), and at its middle, (N, 3)."""
     return (positions_at(plan, ticks, ellipse_terms=terms),

@@ -38,8 +38,7 @@ import numpy as np
 
 from ..batching import chunks, padded
 from ..ground_truth import solve_states
-from ..motion import advance_swarm
-from ..plans import Plan, states_at, take_segments
+from ..plans import Plan, plan_terms, segment_states, states_at
 from ..swarm import Swarm
 from .forest import route_forest, route_lifetime_between
 from .let import expiration_time, straight_velocities
@@ -99,12 +98,6 @@ def prepare_truth(intervals, n: int, ticks: np.ndarray) -> Truth:
 
 
 # --------------------------------------------------------------------------- plan states
-
-@jax.jit
-def _along(plan: Plan, uav, seg, t):
-    """State of ``uav`` at t along its segment ``seg`` (extrapolated past the segment)."""
-    return advance_swarm(take_segments(plan, uav, seg), t - plan.start[uav, seg])
-
 
 def _rows(fn, m: int, *arrays) -> Swarm:
     """``fn`` over host arrays in padded calls of :data:`STATE_CALL` rows; float64 NumPy."""
@@ -172,7 +165,10 @@ def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, 
 
 
 def _along_fn(plan: Plan):
-    return lambda uav, seg, t: _along(plan, uav, seg, t)
+    """State of ``uav`` at t along its segment ``seg`` (extrapolated past the segment):
+    the plan evaluator with the plan's Fourier terms chosen once."""
+    terms = plan_terms(plan)
+    return lambda uav, seg, t: segment_states(plan, uav, seg, t, terms)
 
 
 def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizon):
