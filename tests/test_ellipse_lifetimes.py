@@ -17,6 +17,7 @@ import pytest
 import ellipse_reference as er
 import llt_jax
 import reference as ref
+from engine_cases import engine_swarm
 from llt_jax import Ellipse, Status, Swarm, lifetime_links, lifetime_matrix, lifetime_pairs
 from llt_jax.ellipse import ellipse_swarm, swarm_terms
 from llt_jax.swarm import EllipseAxes
@@ -76,34 +77,6 @@ def mixed_uavs(seed, side=1500.0, n_each=5):
         out.append(ref.uav(p, 0, rng.uniform(10.0, 40.0), heading=rng.uniform(-math.pi, math.pi),
                            climb_rate=climb()))
     return [out[k] for k in rng.permutation(len(out))]
-
-
-def engine_swarm(uavs):
-    """Engine swarm: the ellipse rows from Ellipse.create + ellipse_swarm, the arc and
-    straight rows from the reference's engine fields (axes 0)."""
-    n = len(uavs)
-    ell = [k for k, u in enumerate(uavs) if er.is_ellipse(u)]
-    other = [k for k in range(n) if k not in ell]
-    cols = {f: np.zeros(n) for f in ("heading", "speed", "curvature", "climb_rate")}
-    position, axes = np.zeros((n, 3)), np.zeros((3, n))
-    if ell:
-        os_ = [uavs[k] for k in ell]
-        e = Ellipse.create(np.array([o["center"] for o in os_]),
-                           *[[o[f] for o in os_] for f in ("a", "b", "psi", "direction",
-                                                            "speed", "phase", "altitude",
-                                                            "climb")])
-        s = ellipse_swarm(e)
-        position[ell] = np.asarray(s.position)
-        for f in cols:
-            cols[f][ell] = np.asarray(getattr(s, f))
-        axes[:, ell] = np.asarray(s.ellipse)
-    if other:
-        f = ref.to_engine_fields([uavs[k] for k in other])
-        position[other] = f["position"]
-        for name in cols:
-            cols[name][other] = f[name]
-    return Swarm.create(position, cols["heading"], cols["speed"], cols["curvature"],
-                        cols["climb_rate"], ellipse=EllipseAxes(*axes))
 
 
 def hello_swarm(uavs):
