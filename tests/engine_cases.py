@@ -8,12 +8,16 @@ is the one conversion to a :class:`~llt_jax.Swarm` the tests use.
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 import ellipse_reference as er
 import reference as ref
 from llt_jax import Ellipse, Swarm
-from llt_jax.ellipse import ellipse_swarm, swarm_terms
+from llt_jax.ellipse import ellipse_swarm, orbit_rows, swarm_terms
+from llt_jax.engine.pair import uav_table
+from llt_jax.motion import kinematics
 from llt_jax.swarm import EllipseAxes
 
 #: Pair kinds: S straight, H hovering (V = 0), A arc, E ellipse; "AA=" two arcs with
@@ -103,3 +107,31 @@ def random_pair(rng, kind, spread=600.0, climbs=True):
 #: Fourier terms for every ellipse :func:`ellipse` draws (1e-8 m at the thinnest, widest).
 ELLIPSE_TERMS = swarm_terms(ellipse_swarm(Ellipse.create([[0.0, 0.0]], WIDEST,
                                                          THINNEST * WIDEST, 0.0, 1, 20.0, 0.0)))
+
+#: Pairs per table of :func:`pair_table` (one compiled shape for every test module).
+BATCH = 64
+
+
+@jax.jit
+def _table(swarm, ranges):
+    orbits = None if swarm.ellipse is None else orbit_rows(swarm, ELLIPSE_TERMS)
+    return uav_table(kinematics(swarm), ranges, orbits)
+
+
+def pair_table(pairs, ranges, axes=True):
+    """The (F, 2 BATCH) UAV table (:func:`~llt_jax.engine.pair.uav_table`, ellipse rows
+    with ``axes``) of up to BATCH ``pairs`` as UAVs (2k, 2k + 1), padded with copies of
+    the first pair; ``ranges`` m, a scalar or one per UAV of ``pairs``."""
+    k = len(pairs)
+    if not 0 < k <= BATCH:
+        raise ValueError(f"pair_table takes 1 to {BATCH} pairs, got {k}")
+    pad = BATCH - k
+    uavs = [u for p in list(pairs) + [pairs[0]] * pad for u in p]
+    ranges = np.broadcast_to(np.asarray(ranges, float), (2 * k,))
+    return _table(engine_swarm(uavs, axes=axes), jnp.asarray(np.r_[ranges, [ranges[0]] * 2 * pad]))
+
+
+def padded(values, k=BATCH):
+    """(BATCH,) array of per-pair ``values`` padded with copies of the first."""
+    values = np.atleast_1d(np.asarray(values, float))
+    return jnp.asarray(np.r_[values, [values[0]] * (k - values.size)])

@@ -41,9 +41,12 @@ def lifetimes(params, max_steps=1 << 16):
     return llt, (llt, status)
 
 
+_jacfwd = jax.jit(jax.jacfwd(lifetimes, has_aux=True), static_argnums=1)
+
+
 def jacobian(params, max_steps=1 << 16):
     """(d lifetime_k / d params (P, N, 8), lifetimes, status): one forward pass."""
-    jac, (llt, status) = jax.jacfwd(lifetimes, has_aux=True)(jnp.asarray(params), max_steps)
+    jac, (llt, status) = _jacfwd(jnp.asarray(params), max_steps)
     return np.asarray(jac), np.asarray(llt), np.asarray(status)
 
 
@@ -119,7 +122,8 @@ def test_jacobian_against_finite_differences(case):
 def test_reverse_mode_agrees(case):
     params, _, _, fwd = case
     w = np.random.default_rng(3).normal(size=fwd.shape[0])
-    grad = np.asarray(jax.grad(lambda q: jnp.dot(lifetimes(q)[0], w))(jnp.asarray(params)))
+    grad = jax.jit(jax.grad(lambda q: jnp.dot(lifetimes(q)[0], w)))(jnp.asarray(params))
+    grad = np.asarray(grad)
     np.testing.assert_allclose(grad, np.einsum("k,kuc->uc", w, fwd), rtol=1e-12, atol=1e-12)
 
 

@@ -20,48 +20,36 @@ from hypothesis import strategies as st
 import ellipse_reference as er
 import engine_cases as cases
 import reference as ref
-from llt_jax.ellipse import orbit_rows
 from llt_jax.engine.bounds import arc_bound, quadratic_interval, step_bound
-from llt_jax.engine.pair import pair_of, state_at, uav_table
-from llt_jax.motion import kinematics
+from llt_jax.engine.pair import pair_of, state_at
 
 jax.config.update("jax_enable_x64", True)
 
-TERMS = cases.ELLIPSE_TERMS
 INF_WINDOW = 3000.0    # s sampled after a step of +inf
 SAMPLES = 4001
 
 
-BATCH = 64             # pairs per engine call: one compiled shape per swarm layout
 
 
 @jax.jit
-def bounds_at(swarm, L, t0):
-    """Pairs (2k, 2k + 1) of ``swarm`` at times t0 (P,) and levels L (P,): the engine's
+def bounds_at(table, L, t0):
+    """Pairs (2k, 2k + 1) of a UAV table at times t0 (P,) and levels L (P,): the engine's
     distance and its bounds (plain and the arc/disc bound alone; without ellipse rows
     also with arcs, by a Python and by a traced flag, which must agree)."""
-    n = swarm.position.shape[0]
-    orbits = None if swarm.ellipse is None else orbit_rows(swarm, TERMS)
-    table = uav_table(kinematics(swarm), jnp.full(n, 1e9), orbits)
-    i = jnp.arange(0, n, 2)
+    i = jnp.arange(0, table.shape[1], 2)
     c = pair_of(table, i, i + 1, jnp.inf)
     s = state_at(c, t0)
     out = dict(d=jnp.sqrt(s.dx ** 2 + s.dy ** 2 + s.dz ** 2), plain=step_bound(s, c, L),
                arc=arc_bound(s, c, L))
-    if orbits is None:
+    if c.oi is None:
         out.update(arcs=step_bound(s, c, L, True), traced=step_bound(s, c, L, jnp.asarray(True)))
     return out
 
 
 def evaluate(pairs, t0, L, axes=True):
-    """:func:`bounds_at` on up to BATCH pairs (padded with copies of the first)."""
-    k = len(pairs)
-    assert k <= BATCH
-    pad = BATCH - k
-    swarm = cases.engine_swarm([u for p in list(pairs) + [pairs[0]] * pad for u in p], axes=axes)
-    out = bounds_at(swarm, jnp.asarray(np.r_[L, [L[0]] * pad]),
-                    jnp.asarray(np.r_[t0, [t0[0]] * pad]))
-    return {name: np.asarray(v)[:k] for name, v in out.items()}
+    """:func:`bounds_at` on up to BATCH pairs."""
+    out = bounds_at(cases.pair_table(pairs, 1e9, axes), cases.padded(L), cases.padded(t0))
+    return {name: np.asarray(v)[:len(pairs)] for name, v in out.items()}
 
 
 def sampled_max(a, b, t0, h):

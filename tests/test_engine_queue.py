@@ -108,19 +108,21 @@ def test_order_and_orientation_do_not_change_a_bit(case):
     same(run(table, qj, qi, k), base)
 
 
-def test_max_steps_fails_exactly_the_long_pairs(case):
+@pytest.mark.parametrize("max_steps,limit", [
+    (4, 4), pytest.param(40, FAST_STEPS + 40, marks=pytest.mark.slow)])
+def test_max_steps_fails_exactly_the_long_pairs(case, max_steps, limit):
     """Without a slow pass (max_steps <= FAST_STEPS) a pair needing more than max_steps
     evaluations is NaN / MAX_STEPS; with one, a pair deferred to the slow pass fails when
     it needs more than max_steps there. Every other pair keeps its bits."""
     _, table, qi, qj, (llt0, _, ev0) = case
     k = qi.size
-    for max_steps, limit in ((4, 4), (40, FAST_STEPS + 40)):
-        llt, status, evals = (a[:k] for a in run(table, qi, qj, k, max_steps=max_steps))
-        long = ev0[:k] > limit
-        assert 0 < long.sum() < k, (max_steps, long.sum())
-        assert np.all(status[long] == Status.MAX_STEPS) and np.all(np.isnan(llt[long]))
-        assert np.all(status[~long] == Status.OK)
-        same((llt[~long], evals[~long]), (llt0[:k][~long], ev0[:k][~long]))
+    llt, status, evals = (a[:k] for a in run(table, qi, qj, k, max_steps=max_steps))
+    long = ev0[:k] > limit
+    assert 0 < long.sum() < k, (max_steps, long.sum())
+    assert np.all(status[long] == Status.MAX_STEPS) and np.all(np.isnan(llt[long]))
+    assert np.all(evals[long] == min(max_steps, FAST_STEPS) + (max_steps > FAST_STEPS) * max_steps)
+    assert np.all(status[~long] == Status.OK)
+    same((llt[~long], evals[~long]), (llt0[:k][~long], ev0[:k][~long]))
 
 
 @pytest.mark.slow

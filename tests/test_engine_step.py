@@ -18,28 +18,23 @@ import ellipse_reference as er
 import engine_cases as cases
 import reference as ref
 from llt_jax import Swarm, lifetime_pairs
-from llt_jax.ellipse import orbit_rows
-from llt_jax.engine.pair import pair_of, uav_table
+from llt_jax.engine.pair import pair_of
 from llt_jax.engine.step import advance, initial_lane
-from llt_jax.motion import kinematics
 
 jax.config.update("jax_enable_x64", True)
 
 R = 800.0          # m
 TOL = 0.01         # m
 H = 300.0          # s
-BATCH = 32         # pairs per solve (one compiled shape)
 MAX_EVALS = 4096
 
 
 @jax.jit
-def solve(swarm, ranges, horizon, arcs):
-    """First crossings of the pairs (2k, 2k + 1) by iterating ``advance`` until each lane
-    reports finished (its first report is kept). Returns (value, finished, steps)."""
-    n = swarm.position.shape[0]
-    orbits = None if swarm.ellipse is None else orbit_rows(swarm, cases.ELLIPSE_TERMS)
-    table = uav_table(kinematics(swarm), ranges, orbits)
-    i = jnp.arange(0, n, 2)
+def solve(table, horizon, arcs):
+    """First crossings of the pairs (2k, 2k + 1) of a UAV table by iterating ``advance``
+    until each lane reports finished (its first report is kept). Returns (value,
+    finished, steps)."""
+    i = jnp.arange(0, table.shape[1], 2)
     c = pair_of(table, i, i + 1, horizon)
 
     def body(carry):
@@ -55,14 +50,10 @@ def solve(swarm, ranges, horizon, arcs):
 
 
 def run(pairs, horizon=H, arcs=False, ranges=R, axes=True):
-    """:func:`solve` on up to BATCH pairs (padded with copies of the first)."""
+    """:func:`solve` on up to BATCH pairs."""
     k = len(pairs)
-    pad = BATCH - k
-    uavs = [u for p in list(pairs) + [pairs[0]] * pad for u in p]
-    horizon = np.broadcast_to(np.asarray(horizon, float), (k,))
-    value, done, _ = solve(cases.engine_swarm(uavs, axes=axes),
-                           jnp.broadcast_to(jnp.asarray(ranges, float), (2 * BATCH,)),
-                           jnp.asarray(np.r_[horizon, [horizon[0]] * pad]), jnp.asarray(arcs))
+    value, done, _ = solve(cases.pair_table(pairs, ranges, axes),
+                           cases.padded(np.broadcast_to(horizon, (k,))), jnp.asarray(arcs))
     assert np.all(np.asarray(done))
     return np.asarray(value)[:k]
 
@@ -138,10 +129,19 @@ def test_circling_within_range_is_never_broken():
     assert np.all(np.isinf(run(pairs, horizon=1e6, axes=False)))
 
 
+def test_range_itself_stops_at_once():
+    """DESIGN.md: linked means d < r. The engine's own loop, started on a pair exactly r
+    apart and receding (the queue only takes linked pairs; the front end sorts them
+    out), stops at t = 0."""
+    a = ref.uav((0.0, 0.0, 100.0), 0, 20.0, heading=math.pi)
+    b = ref.uav((R, 0.0, 100.0), 0, 0.0, heading=0.0)
+    assert 0.0 <= run([(a, b)], axes=False)[0] < 1e-9
+
+
+@pytest.mark.slow
 def test_range_itself_is_not_linked():
-    """DESIGN.md: linked means d < r, so a pair exactly r apart has lifetime 0 whether it
-    approaches or recedes; a hair inside r it is linked. The engine's own loop, started on
-    such a receding pair (the queue only takes linked ones), stops at t = 0 too."""
+    """Through the front end: a pair exactly r apart has lifetime 0 whether it approaches
+    or recedes; a hair inside r it is linked."""
     position = np.array([[0.0, 0.0, 100.0], [R, 0.0, 100.0], [R - 1e-6, 0.0, 100.0]])
     for heading, receding in ((0.0, False), (math.pi, True)):
         swarm = Swarm.create(position, [heading, 0.0, 0.0], [20.0, 0.0, 0.0])
@@ -149,6 +149,3 @@ def test_range_itself_is_not_linked():
         assert got[0] == 0.0
         want = 1e-6 / 20.0 if receding else (2 * R - 1e-6) / 20.0
         assert got[1] == pytest.approx(want, rel=1e-9, abs=1e-12)
-    a = ref.uav(position[0], 0, 20.0, heading=math.pi)
-    b = ref.uav(position[1], 0, 0.0, heading=0.0)
-    assert 0.0 <= run([(a, b)], axes=False)[0] < 1e-9
