@@ -6,6 +6,7 @@ them are an independent float64 reference for the engine's motion. :func:`engine
 is the one conversion to a :class:`~llt_jax.Swarm` the tests use.
 """
 
+import functools
 import math
 
 import jax
@@ -75,20 +76,20 @@ def arc(rng, p, state=None, speed=None, radius=None, climb=0.0, angle=None):
 THINNEST, WIDEST = 0.7, 600.0
 
 
-def ellipse(rng, p, climb=0.0):
-    """An orbit whose centre is near ``p`` (b/a in [THINNEST, 1]; fewer Fourier terms
-    for thinner ones would cost compile time, not coverage: the bounds' ellipse terms
-    are the same for every b/a)."""
+def ellipse(rng, p, climb=0.0, thinnest=THINNEST):
+    """An orbit whose centre is near ``p``, b/a in [thinnest, 1] (thinner ones need more
+    Fourier terms, :func:`terms_for`, and so cost compile time)."""
     a = rng.uniform(100.0, WIDEST)
     return er.ellipse_uav(np.asarray(p[:2]) + rng.uniform(-100.0, 100.0, 2), a,
-                          a * rng.uniform(THINNEST, 1.0), rng.uniform(-math.pi, math.pi),
+                          a * rng.uniform(thinnest, 1.0), rng.uniform(-math.pi, math.pi),
                           int(rng.choice([-1, 1])), rng.uniform(5.0, 40.0),
                           rng.uniform(-math.pi, math.pi), p[2], climb)
 
 
-def random_pair(rng, kind, spread=600.0, climbs=True):
+def random_pair(rng, kind, spread=600.0, climbs=True, thinnest=THINNEST):
     """Two UAVs of ``kind`` (:data:`KINDS`) within about ``spread`` of each other, each
-    climbing at up to 2 m/s half of the time when ``climbs``."""
+    climbing at up to 2 m/s half of the time when ``climbs``; ellipses down to b/a =
+    ``thinnest``."""
     def climb():
         return float(rng.uniform(-2.0, 2.0)) if climbs and rng.random() < 0.5 else 0.0
 
@@ -98,37 +99,45 @@ def random_pair(rng, kind, spread=600.0, climbs=True):
         state, v, rad = int(rng.choice([-1, 1])), rng.uniform(5.0, 40.0), rng.uniform(60, 900)
         vz = climb()
         return (arc(rng, p, state, v, rad, vz), arc(rng, q, state, v, rad, vz))
-    make = {"S": straight, "A": arc, "E": ellipse,
+    make = {"S": straight, "A": arc,
+            "E": lambda rng, p, climb=0.0: ellipse(rng, p, climb, thinnest),
             "H": lambda rng, p, climb=0.0: straight(rng, p, 0.0, climb)}
     return make[kind[0]](rng, p, climb=climb()), make[kind[1]](rng, q, climb=climb())
 
 
 
-#: Fourier terms for every ellipse :func:`ellipse` draws (1e-8 m at the thinnest, widest).
-ELLIPSE_TERMS = swarm_terms(ellipse_swarm(Ellipse.create([[0.0, 0.0]], WIDEST,
-                                                         THINNEST * WIDEST, 0.0, 1, 20.0, 0.0)))
+def terms_for(thinnest):
+    """Fourier terms for every ellipse :func:`ellipse` draws down to b/a = ``thinnest``
+    (1e-8 m at the thinnest and widest)."""
+    return swarm_terms(ellipse_swarm(Ellipse.create([[0.0, 0.0]], WIDEST, thinnest * WIDEST,
+                                                    0.0, 1, 20.0, 0.0)))
+
+
+ELLIPSE_TERMS = terms_for(THINNEST)
 
 #: Pairs per table of :func:`pair_table` (one compiled shape for every test module).
 BATCH = 64
 
 
-@jax.jit
-def _table(swarm, ranges):
-    orbits = None if swarm.ellipse is None else orbit_rows(swarm, ELLIPSE_TERMS)
+@functools.partial(jax.jit, static_argnames="terms")
+def _table(swarm, ranges, terms):
+    orbits = None if swarm.ellipse is None else orbit_rows(swarm, terms)
     return uav_table(kinematics(swarm), ranges, orbits)
 
 
-def pair_table(pairs, ranges, axes=True):
+def pair_table(pairs, ranges, axes=True, terms=ELLIPSE_TERMS):
     """The (F, 2 BATCH) UAV table (:func:`~llt_jax.engine.pair.uav_table`, ellipse rows
-    with ``axes``) of up to BATCH ``pairs`` as UAVs (2k, 2k + 1), padded with copies of
-    the first pair; ``ranges`` m, a scalar or one per UAV of ``pairs``."""
+    of ``terms`` Fourier terms with ``axes``) of up to BATCH ``pairs`` as UAVs
+    (2k, 2k + 1), padded with copies of the first pair; ``ranges`` m, a scalar or one per
+    UAV of ``pairs``."""
     k = len(pairs)
     if not 0 < k <= BATCH:
         raise ValueError(f"pair_table takes 1 to {BATCH} pairs, got {k}")
     pad = BATCH - k
     uavs = [u for p in list(pairs) + [pairs[0]] * pad for u in p]
     ranges = np.broadcast_to(np.asarray(ranges, float), (2 * k,))
-    return _table(engine_swarm(uavs, axes=axes), jnp.asarray(np.r_[ranges, [ranges[0]] * 2 * pad]))
+    return _table(engine_swarm(uavs, axes=axes),
+                  jnp.asarray(np.r_[ranges, [ranges[0]] * 2 * pad]), terms)
 
 
 def padded(values, k=BATCH):

@@ -46,9 +46,10 @@ def bounds_at(table, L, t0):
     return out
 
 
-def evaluate(pairs, t0, L, axes=True):
+def evaluate(pairs, t0, L, axes=True, terms=cases.ELLIPSE_TERMS):
     """:func:`bounds_at` on up to BATCH pairs."""
-    out = bounds_at(cases.pair_table(pairs, 1e9, axes), cases.padded(L), cases.padded(t0))
+    out = bounds_at(cases.pair_table(pairs, 1e9, axes, terms), cases.padded(L),
+                    cases.padded(t0))
     return {name: np.asarray(v)[:len(pairs)] for name, v in out.items()}
 
 
@@ -85,9 +86,9 @@ def check_upper(pairs, t0, L, v):
     return informative
 
 
-def random_pairs(seed, kinds, per_kind):
+def random_pairs(seed, kinds, per_kind, thinnest=cases.THINNEST):
     rng = np.random.default_rng(seed)
-    pairs = [cases.random_pair(rng, kind, spread=rng.uniform(30.0, 700.0))
+    pairs = [cases.random_pair(rng, kind, spread=rng.uniform(30.0, 700.0), thinnest=thinnest)
              for kind in kinds for _ in range(per_kind)]
     t0 = rng.uniform(0.0, 200.0, len(pairs))
     d0 = np.array([er.distance(a, b, [t])[0] for (a, b), t in zip(pairs, t0)])
@@ -99,6 +100,14 @@ def random_pairs(seed, kinds, per_kind):
 def test_bounds_are_upper_bounds(kinds, axes):
     pairs, t0, L = random_pairs(1 + axes, kinds, 6)
     assert check_upper(pairs, t0, L, evaluate(pairs, t0, L, axes)) >= len(pairs)
+
+
+@pytest.mark.slow
+def test_bounds_hold_for_thin_ellipses():
+    """Ellipses down to b/a = 0.3 (acceleration bound V^2 a / b^2 up to 11 V^2 / a)."""
+    pairs, t0, L = random_pairs(4, ("ES", "EA", "EE"), 20, thinnest=0.3)
+    out = evaluate(pairs, t0, L, terms=cases.terms_for(0.3))
+    assert check_upper(pairs, t0, L, out) >= len(pairs)
 
 
 def test_straight_pairs_are_exact():
