@@ -544,13 +544,8 @@ def test_create_bad_ellipse_rows(change, match):
 
 
 @pytest.mark.parametrize("call", [
-    lambda s: llt_jax.advance_swarm(s, 1.0),
     lambda s: llt_jax.turn_centers(s),
-    lambda s: llt_jax.pair_gradients(s, R, H, pairs=np.array([[0, 1]])),
-    lambda s: llt_jax.lifetime_uncertainty(s, R, H, position_sigma=1.0, n_samples=0),
-    lambda s: llt_jax.best_route_lifetime(s, R, 0, 1, H),
-], ids=["advance_swarm", "turn_centers", "pair_gradients", "lifetime_uncertainty",
-        "best_route_lifetime"])
+], ids=["turn_centers"])
 def test_arc_only_functions_refuse_ellipses(call, request):
     swarm = Swarm.from_hello(**hello_args())
     name = request.node.callspec.id
@@ -560,6 +555,21 @@ def test_arc_only_functions_refuse_ellipses(call, request):
 
 
 # --------------------------------------------------------------------------- 9. positions
+
+def test_advance_swarm_follows_the_reference(mixed):
+    """advance_swarm moves ellipse rows along their orbit (the plan evaluator's step):
+    positions against the arc-length reference, the state restarting the same orbit."""
+    uavs, swarm, _, _ = mixed
+    for dt in (0.0, 37.5, 400.0):
+        moved = llt_jax.advance_swarm(swarm, dt)
+        for k, u in enumerate(uavs):
+            np.testing.assert_allclose(np.asarray(moved.position[k]), er.positions(u, [dt])[0],
+                                       rtol=0, atol=1e-6, err_msg=f"{k} {kind(u)} {dt}")
+    again = llt_jax.advance_swarm(llt_jax.advance_swarm(swarm, 150.0), 250.0)
+    np.testing.assert_allclose(np.asarray(again.position),
+                               np.asarray(llt_jax.advance_swarm(swarm, 400.0).position),
+                               rtol=0, atol=1e-6)
+
 
 @pytest.mark.slow
 def test_positions_follow_the_reference(mixed):
@@ -574,11 +584,21 @@ def test_positions_follow_the_reference(mixed):
     print("positions: worst error (m) by kind", worst)
 
 
-def test_plans_refuse_ellipses():
-    swarm = Swarm.from_hello(**hello_args())
+def test_a_swarm_as_a_one_segment_plan_has_the_same_lifetimes(mixed):
+    """The swarm as a plan (one segment per UAV, ellipses included): plan_lifetimes and
+    the first interval of link_intervals (the every-crossing mode) give the swarm's
+    lifetime matrix (the first-crossing mode)."""
+    _, swarm, m, _ = mixed
     n = swarm.position.shape[0]
-    with pytest.raises(ValueError, match="segments.ellipse: plans are arcs and straights"):
-        llt_jax.plan_from_segments(np.arange(n), np.zeros(n), swarm, 100.0)
+    plan = llt_jax.plan_from_segments(np.arange(n), np.zeros(n), swarm, H)
+    got = llt_jax.plan_lifetimes(plan, R, 0.0)
+    np.testing.assert_allclose(got, np.asarray(m), rtol=1e-9, atol=1e-9)
+    li = llt_jax.link_intervals(plan, R)
+    first = li.up_censored
+    down = np.where(li.down_censored, np.inf, li.down)[first]
+    np.testing.assert_allclose(down, np.asarray(m)[li.i[first], li.j[first]], rtol=1e-9,
+                               atol=1e-9)
+    assert first.sum() == int(np.sum(np.triu(np.asarray(m) > 0, 1)))
 
 
 # --------------------------------------------------------------------------- 10. K given

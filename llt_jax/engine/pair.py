@@ -28,7 +28,7 @@ from ..motion import Kinematics, displacement_velocity
 from ..numerics import safe_div
 
 __all__ = ["Uav", "Orbit", "UAV_ROWS", "uav_table", "uav_rows", "Pair", "pair_of",
-           "pair_from_columns", "pair_from_kinematics",
+           "pair_from_columns",
            "State", "state_at", "initial_state", "circle_anchor",
            "distance_rate"]
 
@@ -139,18 +139,6 @@ def pair_from_columns(ti, tj, horizon, orbits=(True, True)) -> Pair:
     (ui, oi), (uj, oj) = _split(ti), _split(tj)
     return _pair(ui, uj, jnp.minimum(ui.range, uj.range), horizon, oi if orbits[0] else None,
                  oj if orbits[1] else None)
-
-
-def pair_from_kinematics(ki: Kinematics, kj: Kinematics, r=jnp.inf, horizon=jnp.inf,
-                         climb_i=None, climb_j=None) -> Pair:
-    """Pair from two :class:`~llt_jax.motion.Kinematics` (same leading shape)."""
-    def one(k, climb):
-        p, h = k.position, k.direction
-        return uav_rows(p[..., 0], p[..., 1], p[..., 2], h[..., 0], h[..., 1], k.speed,
-                        k.curvature * k.speed, k.climb_rate if climb is None else climb,
-                        jnp.broadcast_to(r, k.speed.shape))
-    return _pair(one(ki, climb_i), one(kj, climb_j), jnp.broadcast_to(r, ki.speed.shape),
-                 horizon)
 
 
 class State(NamedTuple):

@@ -33,17 +33,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from ..numerics import tree_select
 from ..status import Status
 from .bounds import anchors
+from .options import DEFAULT_LANES, DEFAULT_MAX_STEPS
 from .pair import UAV_ROWS, pair_from_columns, pair_of
-from .prefix import ranks
+from .prefix import ranks, refill
 from .step import advance, initial_lane
 
 __all__ = ["solve_queue", "pool_size", "DEFAULT_LANES", "DEFAULT_MAX_STEPS", "FAST_STEPS",
            "MIN_LANES", "ROUND", "ONE_LOOP"]
 
-DEFAULT_LANES = 2048
-DEFAULT_MAX_STEPS = 1 << 16   # evaluations per pair in the slow pass before giving up
 FAST_STEPS = 32               # evaluations per pair in the fast pass before deferral
 MIN_LANES = 32               # a multiple of 32 (the ranks' bit words)
 _SHARE = 64                   # queue entries per lane the pool is sized for
@@ -59,10 +59,6 @@ def pool_size(entries: int, lanes: int) -> int:
     top = max(MIN_LANES, 1 << (max(lanes, 1).bit_length() - 1))
     want = max(MIN_LANES, min(top, -(-entries // _SHARE)))
     return min(top, 1 << (want - 1).bit_length())
-
-
-def _select(mask, new, old):
-    return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
 def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, pool: int,
@@ -94,14 +90,11 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         phase = jnp.where(switch, phase + 1, phase)    # past ``last``: done
         ptr = jnp.where(switch, 0, ptr)
         n_src = jnp.where(phase > last, 0, jnp.where(phase == 0, count, n_def))
-        free = ~live
-        rank, n_free = ranks(free)                     # refill free lanes from the queue
-        take = free & (ptr + rank < n_src)
-        k = jnp.minimum(ptr + rank, p - 1)
+        take, k, ptr = refill(~live, ptr, n_src)
+        k = jnp.minimum(k, p - 1)
         e = jnp.where(take, jnp.where(phase == 0, k, deferred[k]), e)
-        ptr = jnp.minimum(ptr + n_free, n_src)
         cols = jnp.take(table, qi[e], axis=1), jnp.take(table, qj[e], axis=1), horizon[e]
-        lane = _select(take, initial_lane(pair_from_columns(*cols)), lane)
+        lane = tree_select(take, initial_lane(pair_from_columns(*cols)), lane)
         live = live | take
         outcome = jnp.where(live, _RUNNING, _IDLE)
         cap = jnp.where(phase == 0, fast, max_steps)
