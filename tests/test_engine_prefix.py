@@ -1,4 +1,5 @@
-"""llt_jax.engine.prefix: population-count ranks and compaction against NumPy's cumsum."""
+"""llt_jax.engine.prefix: population-count ranks, compaction and the pools' refill against
+NumPy's cumsum and a lane-by-lane loop."""
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from llt_jax.engine.prefix import compact, ranks
+from llt_jax.engine.prefix import compact, ranks, refill
 
 jax.config.update("jax_enable_x64", True)
 
@@ -47,3 +48,20 @@ def test_compact_matches_flatnonzero(size):
     np.testing.assert_array_equal(idx[:kept], want[:kept])
     assert np.all(idx[kept:] == 0)
     np.testing.assert_array_equal(rank, np.cumsum(mask) - mask)
+
+
+refill_jit = jax.jit(refill)
+
+
+@pytest.mark.parametrize("ptr,available", [(0, 0), (0, 5), (3, 40), (17, 200), (50, 50)])
+def test_refill_hands_out_the_next_entries_in_lane_order(ptr, available):
+    free = np.random.default_rng(ptr + available).random(64) < 0.4
+    take, entry, after = (np.asarray(a) for a in refill_jit(jnp.asarray(free), ptr, available))
+    want_take, want_entry, nxt = np.zeros(64, bool), {}, ptr
+    for lane in range(64):                # one lane at a time, in order
+        if free[lane] and nxt < available:
+            want_take[lane], want_entry[lane] = True, nxt
+            nxt += 1
+    np.testing.assert_array_equal(take, want_take)
+    assert {k: int(entry[k]) for k in np.flatnonzero(take)} == want_entry
+    assert int(after) == min(ptr + int(free.sum()), available)
