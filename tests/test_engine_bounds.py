@@ -140,17 +140,6 @@ def test_pairs_circling_within_range_never_reach_it():
     check_upper(pairs, t0, L, out)
 
 
-@pytest.mark.xfail(strict=True, reason="step_bound assumes |D(t)| < L without saying so: "
-                   "from outside L it returns the exit time of the far side (43.75 s "
-                   "here), not 0; the engine only calls it inside (d < r < L)")
-def test_step_from_outside_the_level_is_zero():
-    """The doc: the largest h with |D| < L on [t, t + h]; from |D(t)| = 900 m > L = 850 m
-    (two straight UAVs closing at 40 m/s) there is none, so 0."""
-    a = ref.uav((0.0, 0.0, 0.0), 0, 20.0, heading=0.0)
-    b = ref.uav((900.0, 0.0, 0.0), 0, 20.0, heading=math.pi)
-    assert evaluate([(a, b)], [0.0], [850.0], axes=False)["plain"][0] == 0.0
-
-
 @given(kind=st.sampled_from(cases.KINDS), seed=st.integers(0, 2 ** 31 - 1),
        spread=st.floats(5.0, 1500.0), margin=st.floats(0.01, 600.0), t0=st.floats(0.0, 600.0))
 def test_bound_property(kind, seed, spread, margin, t0):

@@ -183,6 +183,9 @@ def lower_bound(s: State, c: Pair, L):
 def step_bound(s: State, c: Pair, L, arcs: bool = False):
     """Largest h such that a rigorous bound keeps |D| < L on [t, t + h] (module doc).
 
+    Requires |D(t)| < L: the solver steps with it from inside the range only (from
+    outside, :func:`lower_bound`); from outside the result means nothing.
+
     Args:
       s: the pair's state at t. c: its constants (speeds, turn rates, radii).
       L: m, the level no step may cross (r + tol/2).
