@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["chunks", "padded", "bucket"]
+__all__ = ["chunks", "padded", "bucket", "chunked_map"]
 
 
 def chunks(count: int, size: int):
@@ -32,3 +32,21 @@ def bucket(n: int) -> int:
         return max(64, 1 << max(0, n - 1).bit_length())
     step = 1 << ((n - 1).bit_length() - 4)
     return -(-n // step) * step
+
+
+def chunked_map(fn, m: int, *arrays, size: int, axis: int = 0):
+    """``fn`` over the first m rows of host ``arrays`` in calls of exactly ``size`` rows
+    (the last call padded with its own first row), so one compiled kernel serves every
+    m; NumPy out: ``fn``'s leaves (a pytree) cut to the real rows and joined along
+    ``axis`` (-1 for (F, M) tables). ``fn(*arrays)`` must give a leaf row per input row.
+    m = 0 calls ``fn`` once on padding (zeros: for the output's structure) and returns
+    empty leaves."""
+    import jax
+
+    def call(lo, hi):
+        out = fn(*[padded(a[lo:hi], size, a[lo] if hi > lo else 0) for a in arrays])
+        return jax.tree_util.tree_map(
+            lambda x: np.take(np.asarray(x), np.arange(hi - lo), axis), out)
+
+    parts = [call(lo, hi) for lo, hi in chunks(m, size)] or [call(0, 0)]
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis), *parts)

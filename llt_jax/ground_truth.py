@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import bucket, chunks, padded
+from .batching import bucket, chunked_map, chunks, padded
 from .engine.options import DEFAULT_MAX_STEPS, DEFAULT_TOL, uav_ranges
 from .lifetimes import lifetime_pairs, linked_pairs
 from .plans import (Plan, check_in_span, check_plan, plan_state, plan_terms, segment_index,
@@ -167,12 +167,8 @@ def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,
     terms = plan_terms(plan)
     out = np.full(p, np.inf, dtype)
     intervals = np.zeros(p, np.int64)
-    ki, kj = np.empty(p, np.int32), np.empty(p, np.int32)
-    for a, b in chunks(p, capacity):
-        n = b - a
-        x, y = first_segments(plan.start, padded(pi[a:b], capacity, 0),
-                               padded(pj[a:b], capacity, 0), padded(t0[a:b], capacity, 0))
-        ki[a:b], kj[a:b] = np.asarray(x)[:n], np.asarray(y)[:n]
+    ki, kj = (np.array(k, np.int32) for k in chunked_map(
+        lambda a, b, t: first_segments(plan.start, a, b, t), p, pi, pj, t0, size=capacity))
     alive = np.arange(p)
     t = t0.copy()
     while alive.size:

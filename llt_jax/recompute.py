@@ -26,11 +26,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import chunks, padded
+from .batching import chunked_map
 from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
 from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
 from .engine.windows import sphere_pairs
@@ -97,16 +96,8 @@ def _max_speeds(plan: Plan) -> np.ndarray:
 
 def _pair_states(plan: Plan, uav, t, capacity: int) -> Swarm:
     """States of UAVs ``uav`` at times ``t`` (NumPy rows), in fixed-size compiled chunks."""
-    m = uav.shape[0]
-    parts = []
-    for a, b in chunks(m, capacity):
-        s = states_at(plan, jnp.asarray(padded(uav[a:b], capacity, 0)),
-                          jnp.asarray(padded(t[a:b], capacity, 0)))
-        parts.append(jax.tree_util.tree_map(lambda f: np.asarray(f)[:b - a], s))
-    if not parts:
-        dtype = np.asarray(plan.start).dtype
-        return Swarm(np.zeros((0, 3), dtype), *[np.zeros(0, dtype)] * 4)
-    return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
+    return chunked_map(lambda u, tt: states_at(plan, u, tt), uav.shape[0], uav, t,
+                       size=capacity)
 
 
 def _in_range(plan: Plan, ranges, pi, pj, t, capacity) -> np.ndarray:
@@ -204,14 +195,9 @@ def _change_times(plan: Plan, uav, t_from, t_to, capacity):
 
     Returns (row index (K,), times (K,))."""
     m = uav.shape[0]
-    k_from, k_to = np.empty(m, np.int64), np.empty(m, np.int64)
-    for a, b in chunks(m, capacity):
-        x, y = first_segments(plan.start, padded(uav[a:b], capacity, 0),
-                               padded(uav[a:b], capacity, 0), padded(t_from[a:b], capacity, 0))
-        k_from[a:b] = np.asarray(x)[:b - a]
-        x, _ = first_segments(plan.start, padded(uav[a:b], capacity, 0),
-                               padded(uav[a:b], capacity, 0), padded(t_to[a:b], capacity, 0))
-        k_to[a:b] = np.asarray(x)[:b - a]
+    k_from, k_to = chunked_map(lambda u, a, b: (first_segments(plan.start, u, u, a)[0],
+                                                first_segments(plan.start, u, u, b)[0]),
+                               m, uav, t_from, t_to, size=capacity)
     count = np.maximum(k_to - k_from, 0)
     row = np.repeat(np.arange(m), count)
     first = np.cumsum(count) - count
