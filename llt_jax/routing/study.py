@@ -102,6 +102,7 @@ from .forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
+from .study_ticks import TICK_POLICIES, decide_chunk, tick_flows
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "KNOWN_POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
@@ -546,16 +547,24 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
                *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
     rows = {p: [] for p in policies}
-    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
+    # on_break: the tick policies' decisions batched per chunk (study_ticks); the rest
+    # (every policy under on_change, the instant oracle) one Hello window at a time
+    fast = [p for p in policies if p in TICK_POLICIES] if not sim.on_change else []
+    slow = [p for p in policies if p not in fast]
+    batched = {p: tick_flows(len(flows)) for p in fast}
+    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in slow}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
         k1 = min(k0 + CHUNK_TICKS, ticks.size)
         links = views.chunk_links(plan, sim.truth, ranges, ticks, k0, k1,
                                   llt="llt" in policies, let="let" in policies,
                                   horizon=horizon, tol=float(tol))
-        for k in range(k0, k1):
+        if fast:
+            decide_chunk(truth, ticks, flows, links, k0, k1, fast, batched, rows,
+                         expiry_tol=EXPIRY_TOL)
+        for k in range(k0, k1) if slow else ():
             tick = _Tick(sim, links, k)
-            before = {p: len(rows[p]) for p in policies}
-            for p in policies:
+            before = {p: len(rows[p]) for p in slow}
+            for p in slow:
                 # flows deciding in this window: the tick policies at the tick, the
                 # instant oracle also when a route breaks in the window
                 due = (tick.next if p == "oracle_instant" else math.nextafter(tick.t, math.inf))
@@ -566,8 +575,9 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                     tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])
-            _tick_bounds(sim, tick, [r for p in policies for r in rows[p][before[p]:]])
-    searches = np.array([[fl.searches for fl in state[p]] for p in policies], np.int64)
+            _tick_bounds(sim, tick, [r for p in slow for r in rows[p][before[p]:]])
+    searches = np.array([batched[p].searches if p in batched
+                         else [fl.searches for fl in state[p]] for p in policies], np.int64)
     return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
                      sim.conn.no_route)
 

@@ -1,22 +1,72 @@
-"""Many max-min routes on one forest at once (the route study's per-tick batch).
+"""Many max-min routes at once (the route study's batches).
 
 :func:`forest_routes` is :func:`llt_jax.routing.forest.forest_route` for Q (source,
 destination) pairs on the same :class:`~llt_jax.routing.forest.RouteForest`: the
-optimum B from the forest's range minimum, then one breadth-first search per pair over
-the links with lifetime >= B, all Q searches advancing level by level together (each
-frontier entry is a (query, node) pair), so a tick's decisions cost a few NumPy calls
-per level instead of a few per level and query. Same routes as ``forest_route``: fewest
-hops among the routes of value B, each node's predecessor its lowest-id neighbour one
-hop closer to the source.
+optimum B from the forest's range minimum, then :func:`block_routes`, one breadth-first
+search per pair over the links with lifetime >= B, all Q searches advancing level by
+level together (each frontier entry is a (query, node) pair), so a batch of decisions
+costs a few NumPy calls per level instead of a few per level and query. Same routes as
+``forest_route``: fewest hops among the routes of value B, each node's predecessor its
+lowest-id neighbour one hop closer to the source.
+
+:func:`block_routes` also serves graphs made of disjoint blocks of nodes (the study
+lays the graphs of many Hello ticks side by side, one block of N nodes each): a query
+only ever visits its own block, so its search state is one block wide.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .forest import RouteForest, route_lifetime_between
+from .forest import LinkAdjacency, RouteForest, route_lifetime_between
 
-__all__ = ["forest_routes"]
+__all__ = ["forest_routes", "block_routes"]
+
+
+def block_routes(links: LinkAdjacency, src, dst, b, base, width: int) -> list:
+    """Fewest-hop routes over the links with lifetime >= b, Q searches together.
+
+    Args:
+      links: CSR adjacency of the whole graph (node ids in [0, len(indptr) - 1)).
+      src, dst: (Q,) int64 node ids (global), src != dst, in the block of the query.
+      b: (Q,) thresholds, s; a query with b <= 0 (no route) gets an empty route.
+      base: (Q,) int64 first node of each query's block; ``width``: nodes per block
+        (every node a query can reach lies in [base, base + width)).
+
+    Returns:
+      Q int64 arrays of global node ids from source to destination (empty where
+      ``b <= 0``); each node's predecessor its lowest-id neighbour one hop closer.
+    """
+    q = src.shape[0]
+    pred = np.full(q * width, width, np.int64)       # (query, local node); width: not reached
+    local_src, local_dst = src - base, dst - base
+    pred[np.arange(q) * width + local_src] = local_src
+    fq = np.flatnonzero(b > 0)
+    fv = src[fq]
+    while fq.size:
+        start = links.indptr[fv]
+        count = links.indptr[fv + 1] - start
+        owner_q, owner_v = np.repeat(fq, count), np.repeat(fv - base[fq], count)
+        entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner_q.size)
+        flat = owner_q * width + (links.neighbour[entry] - base[owner_q])
+        ok = (links.lifetime[entry] >= b[owner_q]) & (pred[flat] == width)
+        flat, owner_q, owner_v = flat[ok], owner_q[ok], owner_v[ok]
+        np.minimum.at(pred, flat, owner_v)   # links are distinct: one entry per (owner, nb)
+        new = pred[flat] == owner_v
+        fq = owner_q[new]
+        fv = flat[new] - fq * width + base[fq]
+        keep = pred[fq * width + local_dst[fq]] == width  # stop a search at its destination
+        fq, fv = fq[keep], fv[keep]
+    routes = []
+    for k in range(q):
+        if not b[k] > 0:
+            routes.append(np.zeros(0, np.int64))
+            continue
+        r = [int(local_dst[k])]
+        while r[-1] != local_src[k]:
+            r.append(int(pred[k * width + r[-1]]))
+        routes.append(np.array(r[::-1], np.int64) + base[k])
+    return routes
 
 
 def forest_routes(forest: RouteForest, src, dst, *,
@@ -36,36 +86,10 @@ def forest_routes(forest: RouteForest, src, dst, *,
     """
     src = np.asarray(src, np.int64)
     dst = np.asarray(dst, np.int64)
-    links = forest.links
-    n = links.indptr.shape[0] - 1
+    n = forest.links.indptr.shape[0] - 1
     q = src.shape[0]
     b = np.asarray(route_lifetime_between(forest, src, dst)).reshape(q)
     if fewest_hops:             # every link's lifetime is >= the least positive float
         b = np.where(b > 0, np.nextafter(0.0, 1.0), 0.0)
-    pred = np.full(q * n, n, np.int64)                 # (query, node) flat; n: not reached
-    pred[np.arange(q) * n + src] = src
-    fq = np.flatnonzero(b > 0)
-    fv = src[fq]
-    while fq.size:
-        start = links.indptr[fv]
-        count = links.indptr[fv + 1] - start
-        owner_q, owner_v = np.repeat(fq, count), np.repeat(fv, count)
-        entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner_q.size)
-        flat = owner_q * n + links.neighbour[entry]
-        ok = (links.lifetime[entry] >= b[owner_q]) & (pred[flat] == n)
-        flat, owner_q, owner_v = flat[ok], owner_q[ok], owner_v[ok]
-        np.minimum.at(pred, flat, owner_v)   # links are distinct: one entry per (owner, nb)
-        new = pred[flat] == owner_v
-        fq, fv = owner_q[new], flat[new] - owner_q[new] * n
-        keep = pred[fq * n + dst[fq]] == n               # stop a search at its destination
-        fq, fv = fq[keep], fv[keep]
-    routes = []
-    for k in range(q):
-        if not b[k] > 0:
-            routes.append(np.zeros(0, np.int64))
-            continue
-        r = [int(dst[k])]
-        while r[-1] != src[k]:
-            r.append(int(pred[k * n + r[-1]]))
-        routes.append(np.array(r[::-1], np.int64))
+    routes = block_routes(forest.links, src, dst, b, np.zeros(q, np.int64), n)
     return routes, (np.where(b > 0, 1.0, 0.0) if fewest_hops else b)

@@ -1,0 +1,132 @@
+"""The route study's Hello-tick decisions, batched over the ticks of a chunk and over
+flows (:mod:`llt_jax.routing.study`, ``reroute="on_break"``).
+
+Under ``"on_break"`` a policy's decision at tick k depends on the tick alone (the links
+known then and their predictions), and a flow decides only at ticks: at t_start, at the
+first tick at or after each break, and at every tick while it has no route. So the
+graphs of all ticks of a chunk are laid side by side, tick k's N nodes as the block
+``(k - k0) N .. (k - k0 + 1) N - 1``, and one :func:`~llt_jax.routing.forest.route_forest`
+per weighting serves every decision of the chunk. The forest of a disjoint union is the
+union of the blocks' forests, and the rows keep each tick's own order, so every value
+and route is the one a forest of that tick alone gives (ties by row, then node id).
+
+The weightings: the truth at the tick (the oracle's, also the links "hops" knows and the
+paired bound): true residual lifetimes down - t_k; ``"llt"`` and ``"let"``: their
+predicted residual lifetimes E - t_k (a route is believed alive when its value exceeds
+:data:`~llt_jax.routing.study.EXPIRY_TOL`).
+
+Flows advance in rounds: each round, every flow due in the chunk jumps to its first tick
+with a route (from the (flow, tick) value matrix: each tick passed without one is a
+route search), all those decisions' routes come from one batched search
+(:func:`~llt_jax.routing.study_routes.block_routes`) and their true lifetimes from one
+:func:`~llt_jax.routing.study_views.route_truths`; a flow's next decision is the first
+tick at or after its route's break.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import study_views as views
+from .forest import RouteForest, route_forest, route_lifetime_between
+from .study_routes import block_routes
+
+__all__ = ["TICK_POLICIES", "TickFlows", "tick_flows", "decide_chunk"]
+
+#: Policies that decide at Hello ticks only under ``reroute="on_break"``.
+TICK_POLICIES = ("llt", "let", "hops", "oracle")
+
+
+class TickFlows(NamedTuple):
+    """Per policy, the flows' state between chunks: ``next_tick`` (F,) int64 index of
+    each flow's next decision tick (the tick count when it decides no more);
+    ``searches`` (F,) int64 route searches so far."""
+
+    next_tick: np.ndarray
+    searches: np.ndarray
+
+
+def tick_flows(f: int) -> TickFlows:
+    """The state of f flows before the first tick: all decide at tick 0."""
+    return TickFlows(np.zeros(f, np.int64), np.zeros(f, np.int64))
+
+
+def _union_forest(truth: views.Truth, ticks, links: views.ChunkLinks, k0: int, width: int,
+                  weight: str) -> RouteForest:
+    """The forest of the chunk's ticks side by side (module doc) under one weighting."""
+    t = ticks[links.k]
+    if weight == "oracle":
+        w = truth.down[links.iv] - t
+    else:
+        w = np.maximum((links.e_llt if weight == "llt" else links.e_let) - t, 0.0)
+    base = (links.k - k0) * truth.n
+    pairs = np.c_[truth.i[links.iv] + base, truth.j[links.iv] + base]
+    return route_forest(pairs, w, truth.n * width)
+
+
+def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
+                 links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
+                 rows: dict, *, expiry_tol: float) -> None:
+    """Every decision of the tick policies at ticks k0 <= k < k1 (module doc).
+
+    Args:
+      truth, ticks: the study's (:mod:`~llt_jax.routing.study_views`).
+      flows: (F, 2) int64 (source, destination).
+      links: :func:`~llt_jax.routing.study_views.chunk_links` of the chunk.
+      policies: some of :data:`TICK_POLICIES`.
+      state: policy -> :class:`TickFlows`, advanced in place.
+      rows: policy -> list of record rows ``[flow, time, route, predicted, actual,
+        censored, used, switched, bound]``, appended to.
+      expiry_tol: s, a predicted route value at or below it is believed expired.
+    """
+    n, width = truth.n, k1 - k0
+    kinds = ["oracle"] + [p for p in policies if p in ("llt", "let")]
+    forests = {w: _union_forest(truth, ticks, links, k0, width, w) for w in kinds}
+    cols = np.arange(width)
+    src = flows[:, 0][:, None] + cols * n
+    dst = flows[:, 1][:, None] + cols * n
+    value = {w: np.asarray(route_lifetime_between(forests[w], src, dst)) for w in kinds}
+    bound = value["oracle"]
+    alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
+    t_end = truth.t_end
+    while True:
+        busy = False
+        for p in policies:
+            w = p if p in ("llt", "let") else "oracle"
+            nxt, searches = state[p]
+            due = np.flatnonzero((nxt >= k0) & (nxt < k1))
+            if not due.size:
+                continue
+            first = nxt[due] - k0
+            ok = alive[w][due] & (cols >= first[:, None])
+            found = ok.any(axis=1)
+            at = np.argmax(ok, axis=1)
+            searches[due] += np.where(found, at - first + 1, width - first)
+            nxt[due[~found]] = k1
+            f, c = due[found], at[found]
+            if not f.size:
+                continue
+            busy = True
+            b = value[w][f, c]
+            thresh = np.where(b > 0, np.nextafter(0.0, 1.0), 0.0) if p == "hops" else b
+            base = c * n
+            routes = block_routes(forests[w].links, flows[f, 0] + base, flows[f, 1] + base,
+                                  thresh, base, n)
+            routes = [r - o for r, o in zip(routes, base)]
+            t = ticks[k0 + c]
+            lives = views.route_truths(truth, routes, t)
+            death = t + lives
+            nxt[f] = np.where(lives > 0, np.searchsorted(ticks, death, side="left"),
+                              k0 + c + 1)
+            out = rows[p]
+            for q in range(f.size):
+                life, tq = float(lives[q]), float(t[q])
+                censored = life > 0 and tq + life >= t_end
+                actual = t_end - tq if censored else life
+                predicted = float("nan") if p == "hops" else float(b[q])
+                out.append([int(f[q]), tq, routes[q], predicted, actual, censored, actual,
+                            False, float(bound[f[q], c[q]])])
+        if not busy:
+            return
