@@ -57,16 +57,19 @@ def block_routes(links: LinkAdjacency, src, dst, b, base, width: int) -> list:
         fv = flat[new] - fq * width + base[fq]
         keep = pred[fq * width + local_dst[fq]] == width  # stop a search at its destination
         fq, fv = fq[keep], fv[keep]
-    routes = []
-    for k in range(q):
-        if not b[k] > 0:
-            routes.append(np.zeros(0, np.int64))
-            continue
-        r = [int(local_dst[k])]
-        while r[-1] != local_src[k]:
-            r.append(int(pred[k * width + r[-1]]))
-        routes.append(np.array(r[::-1], np.int64) + base[k])
-    return routes
+    # walk every route back from its destination together (pred: one hop closer)
+    q_ids = np.arange(q) * width
+    cur = local_dst.copy()
+    steps = [cur]
+    going = (b > 0) & (cur != local_src)
+    while going.any():
+        cur = np.where(going, pred[q_ids + cur], cur)
+        steps.append(cur)
+        going &= cur != local_src
+    walk = np.stack(steps, 1) + base[:, None]          # (Q, longest + 1), src repeated
+    length = np.argmax(walk == src[:, None], axis=1) + 1
+    return [walk[k, length[k] - 1::-1].copy() if b[k] > 0 else np.zeros(0, np.int64)
+            for k in range(q)]
 
 
 def forest_routes(forest: RouteForest, src, dst, *,

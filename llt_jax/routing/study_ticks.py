@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from .forest import RouteForest, route_forest, route_lifetime_between
+from .forest import LinkAdjacency, RouteForest, route_forest, route_lifetime_between
 from .study_routes import block_routes
 
 __all__ = ["TICK_POLICIES", "TickFlows", "tick_flows", "decide_chunk"]
@@ -90,9 +90,10 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     value = {w: np.asarray(route_lifetime_between(forests[w], src, dst)) for w in kinds}
     bound = value["oracle"]
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
+    adjacency = _side_by_side([forests[w].links for w in kinds], width * n)
     t_end = truth.t_end
     while True:
-        busy = False
+        batch = []                                # (policy, flows, tick columns, values)
         for p in policies:
             w = p if p in ("llt", "let") else "oracle"
             nxt, searches = state[p]
@@ -105,28 +106,45 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             at = np.argmax(ok, axis=1)
             searches[due] += np.where(found, at - first + 1, width - first)
             nxt[due[~found]] = k1
-            f, c = due[found], at[found]
-            if not f.size:
-                continue
-            busy = True
-            b = value[w][f, c]
-            thresh = np.where(b > 0, np.nextafter(0.0, 1.0), 0.0) if p == "hops" else b
-            base = c * n
-            routes = block_routes(forests[w].links, flows[f, 0] + base, flows[f, 1] + base,
-                                  thresh, base, n)
-            routes = [r - o for r, o in zip(routes, base)]
-            t = ticks[k0 + c]
-            lives = views.route_truths(truth, routes, t)
-            death = t + lives
-            nxt[f] = np.where(lives > 0, np.searchsorted(ticks, death, side="left"),
-                              k0 + c + 1)
+            if found.any():
+                f, c = due[found], at[found]
+                batch.append((p, kinds.index(w), f, c, value[w][f, c]))
+        if not batch:
+            return
+        # one search for every decision of the round, each in its policy's and tick's block
+        f = np.concatenate([x[2] for x in batch])
+        c = np.concatenate([x[3] for x in batch])
+        block = np.concatenate([x[1] * width + x[3] for x in batch]) * n
+        thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
+                                 if x[0] == "hops" else x[4] for x in batch])
+        routes = block_routes(adjacency, flows[f, 0] + block, flows[f, 1] + block, thresh,
+                              block, n)
+        routes = [r - o for r, o in zip(routes, block)]
+        t = ticks[k0 + c]
+        lives = views.route_truths(truth, routes, t)
+        at = 0
+        for p, _, fp, cp, b in batch:
+            m = fp.size
+            life_p, t_p = lives[at:at + m], t[at:at + m]
+            state[p].next_tick[fp] = np.where(
+                life_p > 0, np.searchsorted(ticks, t_p + life_p, side="left"), k0 + cp + 1)
             out = rows[p]
-            for q in range(f.size):
-                life, tq = float(lives[q]), float(t[q])
+            for q in range(m):
+                life, tq = float(life_p[q]), float(t_p[q])
                 censored = life > 0 and tq + life >= t_end
                 actual = t_end - tq if censored else life
                 predicted = float("nan") if p == "hops" else float(b[q])
-                out.append([int(f[q]), tq, routes[q], predicted, actual, censored, actual,
-                            False, float(bound[f[q], c[q]])])
-        if not busy:
-            return
+                out.append([int(fp[q]), tq, routes[at + q], predicted, actual, censored,
+                            actual, False, float(bound[fp[q], cp[q]])])
+            at += m
+
+
+def _side_by_side(parts, block: int) -> LinkAdjacency:
+    """One CSR adjacency of several graphs, graph g's nodes shifted by g * block."""
+    sizes = [a.neighbour.size for a in parts]
+    offset = np.cumsum([0] + sizes[:-1])
+    indptr = np.concatenate([a.indptr[:-1] + o for a, o in zip(parts, offset)]
+                            + [np.array([sum(sizes)], np.int64)])
+    neighbour = np.concatenate([a.neighbour.astype(np.int64) + g * block
+                                for g, a in enumerate(parts)])
+    return LinkAdjacency(indptr, neighbour, np.concatenate([a.lifetime for a in parts]))
