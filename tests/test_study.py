@@ -210,25 +210,43 @@ def test_no_route_time_against_sampling(smooth):
     assert st.no_route.max() > 1.0 and st.no_route.min() == 0.0
 
 
-def _break_times(li, s, d, ticks, t_end, rng):
+def _random_live_route(li, s, d, t, rng):
+    """A random live route from s to d at t (networkx: a shortest path under random
+    weights over the links up at t) and its first break, or (None, None)."""
+    up = (li.up <= t) & (li.down > t)
+    g = nx.Graph()
+    for a, b, down in zip(li.i[up], li.j[up], li.down[up]):
+        g.add_edge(a, b, down=down, w=rng.uniform(0.1, 1.0))
+    if s not in g or d not in g or not nx.has_path(g, s, d):
+        return None, None
+    path = nx.shortest_path(g, s, d, weight="w")
+    return path, min(g[a][b]["down"] for a, b in zip(path[:-1], path[1:]))
+
+
+def _break_times(li, s, d, ticks, t_end, rng, changes=None):
     """Break instants of a reference policy deciding at Hello ticks that takes a random
-    live route whenever one exists (networkx: a shortest path under random weights over
-    the links up at the tick); the next decision at the first tick at or after a break."""
+    live route whenever one exists; the next decision at the first tick at or after a
+    break. With ``changes`` (per UAV, its trajectory change times) it also switches, at
+    each change of a UAV on its route before the route breaks, to a random live route
+    with probability 1/2 (a switch is not a break)."""
     out, t = [], ticks[0]
     while t < t_end:
-        up = (li.up <= t) & (li.down > t)
-        g = nx.Graph()
-        for a, b, down in zip(li.i[up], li.j[up], li.down[up]):
-            g.add_edge(a, b, down=down, w=rng.uniform(0.1, 1.0))
-        if s in g and d in g and nx.has_path(g, s, d):
-            path = nx.shortest_path(g, s, d, weight="w")
-            death = min(g[a][b]["down"] for a, b in zip(path[:-1], path[1:]))
+        path, death = _random_live_route(li, s, d, t, rng)
+        if path is None:
+            later = ticks[ticks > t]
+        else:
+            now = t
+            while changes is not None:
+                c = min((x for u in path for x in changes[u] if now < x), default=math.inf)
+                if c >= death:
+                    break
+                now = c
+                if rng.uniform() < 0.5:
+                    path, death = _random_live_route(li, s, d, c, rng)
             if death >= t_end:
                 break
             out.append(death)
             later = ticks[ticks >= death]
-        else:
-            later = ticks[ticks > t]
         if not later.size:
             break
         t = later[0]
@@ -240,6 +258,19 @@ def test_oracle_breaks_least_interval_cover(scenario):
     # the oracle's k-th break comes no earlier than the k-th of any policy that takes a
     # live route whenever one exists at its Hello ticks: random-route references, and
     # "hops" (its known links are the links up at the tick), so none breaks less
+    _check_interval_cover(scenario, "on_break")
+
+
+@pytest.mark.parametrize("scenario", ["smooth-3", "waypoints"])
+def test_oracle_breaks_least_interval_cover_on_change(scenario):
+    # on_change: the oracle also re-decides at every trajectory change (switching to a
+    # route that reaches farther), a superset of any policy's switch instants, so the
+    # cover argument still holds, also against references that switch at random at the
+    # changes of their route's UAVs (switches are not breaks)
+    _check_interval_cover(scenario, "on_change")
+
+
+def _check_interval_cover(scenario, reroute):
     kind, _, seed = scenario.partition("-")
     rng = np.random.default_rng(int(seed or 7))
     plan = (_smooth_plan(16, 120.0, int(seed)) if kind == "smooth"
@@ -247,21 +278,30 @@ def test_oracle_breaks_least_interval_cover(scenario):
     hello = float(rng.choice([1.0, 2.5]))
     li = link_intervals(plan, R)
     st = llt_jax.route_study(plan, R, 6, key=int(seed or 7), hello_interval=hello,
-                             intervals=li, policies=("hops", "oracle"))
+                             intervals=li, policies=("hops", "oracle"), reroute=reroute)
     ticks = np.arange(st.t_start, st.t_end, hello)
-    compared = 0
+    start = np.asarray(plan.start)
+    changes = [row[(row > st.t_start) & (row < st.t_end)] for row in start[:, 1:]]
+    compared = switched = 0
     for f, (s, d) in enumerate(st.flows):
         def broke(p):
-            m = (st.policy == p) & (st.flow == f) & ~st.censored
+            m = (st.policy == p) & (st.flow == f) & ~st.censored & ~st.switched
             return np.sort(st.time[m] + st.actual[m])
         oracle = broke("oracle")
         others = [broke("hops")] + [_break_times(li, s, d, ticks, st.t_end, rng)
-                                    for _ in range(3)]
+                                    for _ in range(2)]
+        if reroute == "on_change":
+            others += [_break_times(li, s, d, ticks, st.t_end, rng, changes)
+                       for _ in range(2)]
         for other in others:
             assert oracle.size <= other.size
             assert np.all(oracle >= other[:oracle.size] - 1e-9)
             compared += other.size
+        switched += int(np.sum(st.switched & (st.policy == "oracle") & (st.flow == f)))
     assert compared > 10
+    assert (switched > 0) == (reroute == "on_change")
+
+
 def test_hand_made_turn_away():
     # S=0 and D=3 1600 m apart (range 1000 m), all flying east at 20 m/s; relay 1 drifts
     # north slowly (LET = LLT = 740 s), relay 2 flies momentarily parallel but on an arc
