@@ -36,7 +36,8 @@ from .checks import check_node
 
 __all__ = ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
            "route_lifetimes_from", "forest_route", "merge_order", "maximum_forest",
-           "leaf_order", "spanning_order"]
+           "leaf_order", "spanning_order", "adjacency_entries", "TreeLifts",
+           "tree_lifts", "lifted_lifetime_between"]
 
 
 class LinkAdjacency(NamedTuple):
@@ -393,11 +394,15 @@ def _sparse_table(gap: np.ndarray) -> np.ndarray:
     return table
 
 
-def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
-    """CSR of the links from both ends, rows by node (order within a row unspecified).
+def adjacency_entries(lo, hi, n: int):
+    """CSR of links from both ends, rows by node (order within a row unspecified).
 
     Entry e < K is link e seen from ``lo``, entry K + e the same link from ``hi``; one
     sort of packed (node, entry) keys orders them by node (far faster than an argsort).
+
+    Returns:
+      ``(indptr, neighbour, link)``: (N + 1,) int64 row starts, (2K,) the node at the
+      other end and (2K,) int64 the link (row of ``lo``/``hi``) of each entry.
     """
     k = lo.shape[0]
     m = 2 * k
@@ -418,7 +423,13 @@ def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
     neighbour[back] = lo[entry[back]]
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(lo, minlength=n) + np.bincount(hi, minlength=n), out=indptr[1:])
-    return LinkAdjacency(indptr, neighbour, w[entry])
+    return indptr, neighbour, entry
+
+
+def _adjacency(lo, hi, w, n: int) -> LinkAdjacency:
+    """:class:`LinkAdjacency` of links with lifetimes ``w`` (:func:`adjacency_entries`)."""
+    indptr, neighbour, link = adjacency_entries(lo, hi, n)
+    return LinkAdjacency(indptr, neighbour, w[link])
 
 
 def route_forest(pairs, lifetimes, n_uavs) -> RouteForest:
@@ -452,6 +463,89 @@ def route_forest(pairs, lifetimes, n_uavs) -> RouteForest:
     component[order] = np.cumsum(gap == 0)          # gap 0 exactly where a component starts
     return RouteForest(order, position, gap, component, _sparse_table(gap), tree,
                        tree_lifetime, _adjacency(lo, hi, w, n))
+
+
+class TreeLifts(NamedTuple):
+    """A forest rooted at each component's lowest node id, with binary-lifting tables for
+    bottleneck queries (:func:`tree_lifts`, :func:`lifted_lifetime_between`).
+
+    Attributes:
+      up: (L, N) int64, the ancestor 2**l links up (a root is its own ancestor).
+      low: (L, N) float, the least lifetime on those 2**l links (inf past the root).
+      depth: (N,) int64 links from the root; root: (N,) int64 each node's root.
+    """
+
+    up: np.ndarray
+    low: np.ndarray
+    depth: np.ndarray
+    root: np.ndarray
+
+
+def tree_lifts(tree, tree_lifetime, n: int) -> TreeLifts:
+    """:class:`TreeLifts` of a forest: rooted by a breadth-first search from every
+    component's lowest node (all trees at once, one NumPy step per level), then
+    L = bit length of the greatest depth doubling steps.
+
+    Args:
+      tree: (M, 2) int node ids of the forest's links (a forest: no cycle).
+      tree_lifetime: (M,) their lifetimes, s.
+      n: number of nodes.
+    """
+    from ..connectivity import component_labels
+
+    a = np.asarray(tree[:, 0], np.int64)
+    b = np.asarray(tree[:, 1], np.int64)
+    x = np.asarray(tree_lifetime)
+    root = component_labels(a, b, n)
+    indptr, neighbour, link = adjacency_entries(a, b, n)
+    parent = np.arange(n, dtype=np.int64)
+    low = np.full(n, np.inf, x.dtype)
+    depth = np.zeros(n, np.int64)
+    seen = root == np.arange(n)
+    frontier = np.flatnonzero(seen)
+    level = 0
+    while frontier.size:
+        level += 1
+        start = indptr[frontier]
+        count = indptr[frontier + 1] - start
+        owner = np.repeat(frontier, count)
+        entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner.size)
+        nb = neighbour[entry]
+        new = ~seen[nb]                      # a tree: one parent per new node
+        nb, owner, entry = nb[new], owner[new], entry[new]
+        parent[nb], low[nb], depth[nb] = owner, x[link[entry]], level
+        seen[nb] = True
+        frontier = nb
+    levels = max(1, int(depth.max(initial=0)).bit_length())
+    up, lows = [parent], [low]
+    for _ in range(1, levels):
+        up.append(up[-1][up[-1]])
+        lows.append(np.minimum(lows[-1], lows[-1][up[-2]]))
+    return TreeLifts(np.stack(up), np.stack(lows), depth, root)
+
+
+def lifted_lifetime_between(lifts: TreeLifts, src, dst) -> np.ndarray:
+    """The bottleneck (least lifetime) on the forest path between src and dst: the
+    value :func:`route_lifetime_between` gives on a :class:`RouteForest` of the same
+    forest (inf where src == dst, 0 where no path). src, dst: int arrays, one shape."""
+    s = np.asarray(src, np.int64)
+    d = np.asarray(dst, np.int64)
+    deeper = lifts.depth[s] >= lifts.depth[d]
+    a, b = np.where(deeper, s, d), np.where(deeper, d, s)
+    gap = lifts.depth[a] - lifts.depth[b]
+    m = np.full(s.shape, np.inf, lifts.low.dtype)
+    for lev in range(lifts.up.shape[0]):          # lift the deeper end to the other's depth
+        jump = ((gap >> lev) & 1).astype(bool)
+        m = np.where(jump, np.minimum(m, lifts.low[lev][a]), m)
+        a = np.where(jump, lifts.up[lev][a], a)
+    for lev in range(lifts.up.shape[0] - 1, -1, -1):   # then both to below their meeting
+        ua, ub = lifts.up[lev][a], lifts.up[lev][b]
+        apart = ua != ub
+        m = np.where(apart, np.minimum(m, np.minimum(lifts.low[lev][a], lifts.low[lev][b])), m)
+        a, b = np.where(apart, ua, a), np.where(apart, ub, b)
+    last = a != b
+    m = np.where(last, np.minimum(m, np.minimum(lifts.low[0][a], lifts.low[0][b])), m)
+    return np.where(lifts.root[s] == lifts.root[d], m, 0.0).astype(lifts.low.dtype)
 
 
 # --------------------------------------------------------------------------- queries

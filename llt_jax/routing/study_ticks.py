@@ -30,7 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from .forest import LinkAdjacency, RouteForest, route_forest, route_lifetime_between
+from .forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
+                     maximum_forest, merge_order, tree_lifts)
 from .study_routes import block_routes
 
 __all__ = ["TICK_POLICIES", "TickFlows", "tick_flows", "decide_chunk"]
@@ -53,17 +54,24 @@ def tick_flows(f: int) -> TickFlows:
     return TickFlows(np.zeros(f, np.int64), np.zeros(f, np.int64))
 
 
-def _union_forest(truth: views.Truth, ticks, links: views.ChunkLinks, k0: int, width: int,
-                  weight: str) -> RouteForest:
-    """The forest of the chunk's ticks side by side (module doc) under one weighting."""
+def _weights(truth: views.Truth, ticks, links: views.ChunkLinks, weight: str) -> np.ndarray:
+    """Each known link's lifetime at its tick under one weighting (module doc), s."""
     t = ticks[links.k]
     if weight == "oracle":
-        w = truth.down[links.iv] - t
-    else:
-        w = np.maximum((links.e_llt if weight == "llt" else links.e_let) - t, 0.0)
-    base = (links.k - k0) * truth.n
-    pairs = np.c_[truth.i[links.iv] + base, truth.j[links.iv] + base]
-    return route_forest(pairs, w, truth.n * width)
+        return truth.down[links.iv] - t
+    return np.maximum((links.e_llt if weight == "llt" else links.e_let) - t, 0.0)
+
+
+def _lifts(lo, hi, w, n: int) -> TreeLifts:
+    """The maximum spanning forest of links (lo < hi; lifetime 0: no link) as
+    :func:`~llt_jax.routing.forest.route_forest` builds it (ties by row), rooted for
+    bottleneck queries."""
+    keep = w > 0
+    lo, hi, w = lo[keep], hi[keep], w[keep]
+    rank = merge_order(w)
+    lo, hi = lo[rank], hi[rank]
+    tree = maximum_forest(lo, hi, n)
+    return tree_lifts(np.stack([lo[tree], hi[tree]], -1), w[rank[tree]], n)
 
 
 def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
@@ -83,14 +91,18 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     """
     n, width = truth.n, k1 - k0
     kinds = ["oracle"] + [p for p in policies if p in ("llt", "let")]
-    forests = {w: _union_forest(truth, ticks, links, k0, width, w) for w in kinds}
+    base = (links.k - k0) * n
+    lo, hi = truth.i[links.iv] + base, truth.j[links.iv] + base
+    weights = {w: _weights(truth, ticks, links, w) for w in kinds}
     cols = np.arange(width)
     src = flows[:, 0][:, None] + cols * n
     dst = flows[:, 1][:, None] + cols * n
-    value = {w: np.asarray(route_lifetime_between(forests[w], src, dst)) for w in kinds}
+    value = {w: lifted_lifetime_between(_lifts(lo, hi, weights[w], n * width), src, dst)
+             for w in kinds}
     bound = value["oracle"]
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
-    adjacency = _side_by_side([forests[w].links for w in kinds], width * n)
+    adjacency = _side_by_side(adjacency_entries(lo, hi, n * width),
+                              [weights[w] for w in kinds], width * n)
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -139,12 +151,15 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             at += m
 
 
-def _side_by_side(parts, block: int) -> LinkAdjacency:
-    """One CSR adjacency of several graphs, graph g's nodes shifted by g * block."""
-    sizes = [a.neighbour.size for a in parts]
-    offset = np.cumsum([0] + sizes[:-1])
-    indptr = np.concatenate([a.indptr[:-1] + o for a, o in zip(parts, offset)]
-                            + [np.array([sum(sizes)], np.int64)])
-    neighbour = np.concatenate([a.neighbour.astype(np.int64) + g * block
-                                for g, a in enumerate(parts)])
-    return LinkAdjacency(indptr, neighbour, np.concatenate([a.lifetime for a in parts]))
+def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
+    """One CSR adjacency of the same links under several weightings, weighting g's copy
+    of the nodes shifted by g * block (``entries``:
+    :func:`~llt_jax.routing.forest.adjacency_entries`)."""
+    indptr, neighbour, link = entries
+    g = len(weights)
+    size = neighbour.size
+    return LinkAdjacency(
+        np.concatenate([indptr[:-1] + q * size for q in range(g)]
+                       + [np.array([g * size], np.int64)]),
+        np.concatenate([neighbour.astype(np.int64) + q * block for q in range(g)]),
+        np.concatenate([w[link] for w in weights]))
