@@ -102,7 +102,7 @@ from .forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
-from .study_ticks import TICK_POLICIES, decide_chunk, tick_flows
+from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "KNOWN_POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
@@ -435,29 +435,47 @@ def _tick_bounds(sim: _Sim, tick: _Tick, rows: list) -> None:
         r[8] = float(x)
 
 
-def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
-              searches, no_route) -> RouteStudy:
-    """RouteStudy from the record rows of each policy (sorted by flow, then time), with
-    the paired bound of every record (the true max-min at its instant)."""
-    allrows = [(p, r) for p in policies for r in sorted(rows[p], key=lambda r: (r[0], r[1]))]
-    width = max([len(r[2]) for _, r in allrows], default=1)
-    routes = np.full((len(allrows), width), -1, np.int32)
-    for q, (_, r) in enumerate(allrows):
-        routes[q, :len(r[2])] = r[2]
-
+def _block(rows: list) -> Records:
+    """The record rows of the Hello-window simulation (lists) as one :class:`Records`."""
     def col(c, dtype):
-        return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
+        return np.asarray([r[c] for r in rows], dtype).reshape(-1)
 
-    flow, time = col(0, np.int64), col(1, np.float64)
-    bound = np.array([np.nan if r[8] is None else r[8] for _, r in allrows], np.float64)
+    return Records(col(0, np.int64), col(1, np.float64), [r[2] for r in rows],
+                   col(3, np.float64), col(4, np.float64), col(5, bool), col(6, np.float64),
+                   col(7, bool), np.array([np.nan if r[8] is None else r[8] for r in rows],
+                                          np.float64))
+
+
+def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
+              searches, no_route) -> RouteStudy:
+    """RouteStudy from the :class:`Records` blocks of each policy (sorted by flow, then
+    time), with the paired bound of every record (the true max-min at its instant)."""
+    parts, names = [], []
+    for p in policies:
+        got = blocks[p] or [_block([])]
+        cat = Records(*[np.concatenate([getattr(x, f) for x in got]) if f != "routes"
+                        else [r for x in got for r in x.routes] for f in Records._fields])
+        order = np.lexsort((cat.time, cat.flow))
+        parts.append(cat._replace(**{f: (getattr(cat, f)[order] if f != "routes"
+                                         else [cat.routes[q] for q in order])
+                                     for f in Records._fields}))
+        names += [p] * order.size
+    rec = Records(*[np.concatenate([getattr(x, f) for x in parts]) if f != "routes"
+                    else [r for x in parts for r in x.routes] for f in Records._fields])
+    length = np.array([len(r) for r in rec.routes], np.int64)
+    routes = np.full((length.size, max(int(length.max(initial=1)), 1)), -1, np.int32)
+    if length.size:
+        row = np.repeat(np.arange(length.size), length)
+        routes[row, np.arange(row.size) - np.repeat(np.cumsum(length) - length, length)] = \
+            np.concatenate(rec.routes)
+    flow, time, bound = rec.flow, rec.time, rec.bound.copy()
     late = np.flatnonzero(np.isnan(bound))      # decided off the Hello ticks
     bound[late] = views.max_min_at(truth, flows[flow[late], 0], flows[flow[late], 1],
                                    time[late])
     bound = np.minimum(bound, t_end - time)
-    return RouteStudy(np.asarray([p for p, _ in allrows], f"<U{max(map(len, policies))}"),
-                      flow, time, routes,
-                      (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
-                      col(4, np.float64), col(5, bool), col(6, np.float64), col(7, bool),
+    return RouteStudy(np.asarray(names, f"<U{max(map(len, policies))}"),
+                      flow, time, routes, (length - 1).astype(np.int32), rec.predicted,
+                      rec.actual, rec.censored, rec.used, rec.switched,
                       bound, searches, np.asarray(no_route, np.float64),
                       flows, tuple(policies), t_start, t_end, hello, reroute, n)
 
@@ -578,7 +596,8 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
             _tick_bounds(sim, tick, [r for p in slow for r in rows[p][before[p]:]])
     searches = np.array([batched[p].searches if p in batched
                          else [fl.searches for fl in state[p]] for p in policies], np.int64)
-    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
+    blocks = {p: rows[p] if p in batched else [_block(rows[p])] for p in policies}
+    return _assemble(blocks, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
                      sim.conn.no_route)
 
 

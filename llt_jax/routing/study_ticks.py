@@ -34,10 +34,26 @@ from .forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetim
                      maximum_forest, merge_order, tree_lifts)
 from .study_routes import block_routes
 
-__all__ = ["TICK_POLICIES", "TickFlows", "tick_flows", "decide_chunk"]
+__all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
 
 #: Policies that decide at Hello ticks only under ``reroute="on_break"``.
 TICK_POLICIES = ("llt", "let", "hops", "oracle")
+
+
+class Records(NamedTuple):
+    """A block of route records (the columns of :class:`~llt_jax.routing.study.RouteStudy`
+    for one policy): flow, time, routes (a list of node-id arrays), predicted, actual,
+    censored, used, switched, bound (NaN: not known yet)."""
+
+    flow: np.ndarray
+    time: np.ndarray
+    routes: list
+    predicted: np.ndarray
+    actual: np.ndarray
+    censored: np.ndarray
+    used: np.ndarray
+    switched: np.ndarray
+    bound: np.ndarray
 
 
 class TickFlows(NamedTuple):
@@ -85,8 +101,7 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
       links: :func:`~llt_jax.routing.study_views.chunk_links` of the chunk.
       policies: some of :data:`TICK_POLICIES`.
       state: policy -> :class:`TickFlows`, advanced in place.
-      rows: policy -> list of record rows ``[flow, time, route, predicted, actual,
-        censored, used, switched, bound]``, appended to.
+      rows: policy -> list of :class:`Records` blocks, appended to.
       expiry_tol: s, a predicted route value at or below it is believed expired.
     """
     n, width = truth.n, k1 - k0
@@ -140,14 +155,11 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             life_p, t_p = lives[at:at + m], t[at:at + m]
             state[p].next_tick[fp] = np.where(
                 life_p > 0, np.searchsorted(ticks, t_p + life_p, side="left"), k0 + cp + 1)
-            out = rows[p]
-            for q in range(m):
-                life, tq = float(life_p[q]), float(t_p[q])
-                censored = life > 0 and tq + life >= t_end
-                actual = t_end - tq if censored else life
-                predicted = float("nan") if p == "hops" else float(b[q])
-                out.append([int(fp[q]), tq, routes[at + q], predicted, actual, censored,
-                            actual, False, float(bound[fp[q], cp[q]])])
+            censored = (life_p > 0) & (t_p + life_p >= t_end)
+            actual = np.where(censored, t_end - t_p, life_p)
+            rows[p].append(Records(fp, t_p, routes[at:at + m],
+                                   np.full(m, np.nan) if p == "hops" else b, actual,
+                                   censored, actual, np.zeros(m, bool), bound[fp, cp]))
             at += m
 
 
