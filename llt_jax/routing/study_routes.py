@@ -20,18 +20,27 @@ import numpy as np
 
 from .forest import LinkAdjacency, RouteForest, route_lifetime_between
 
-__all__ = ["forest_routes", "block_routes"]
+__all__ = ["forest_routes", "block_routes", "block_locals"]
 
 
-def block_routes(links: LinkAdjacency, src, dst, b, base, width: int) -> list:
+def block_locals(links: LinkAdjacency, width: int):
+    """Per adjacency entry, its row's node and its neighbour as ids within their block of
+    ``width`` nodes (blocks start at multiples of ``width``): for :func:`block_routes`."""
+    n = links.indptr.shape[0] - 1
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(links.indptr)) % width
+    return rows, links.neighbour.astype(np.int64) % width
+
+
+def block_routes(links: LinkAdjacency, src, dst, b, base, width: int, locals_=None) -> list:
     """Fewest-hop routes over the links with lifetime >= b, Q searches together.
 
     Args:
       links: CSR adjacency of the whole graph (node ids in [0, len(indptr) - 1)).
       src, dst: (Q,) int64 node ids (global), src != dst, in the block of the query.
       b: (Q,) thresholds, s; a query with b <= 0 (no route) gets an empty route.
-      base: (Q,) int64 first node of each query's block; ``width``: nodes per block
-        (every node a query can reach lies in [base, base + width)).
+      base: (Q,) int64 first node of each query's block, a multiple of ``width``, the
+        nodes per block (every node a query can reach lies in [base, base + width)).
+      locals_: :func:`block_locals` of ``links`` (computed when not given).
 
     Returns:
       Q int64 arrays of global node ids from source to destination (empty where
@@ -41,22 +50,24 @@ def block_routes(links: LinkAdjacency, src, dst, b, base, width: int) -> list:
     pred = np.full(q * width, width, np.int64)       # (query, local node); width: not reached
     local_src, local_dst = src - base, dst - base
     pred[np.arange(q) * width + local_src] = local_src
+    row_local, nb_local = block_locals(links, width) if locals_ is None else locals_
     fq = np.flatnonzero(b > 0)
     fv = src[fq]
     while fq.size:
         start = links.indptr[fv]
         count = links.indptr[fv + 1] - start
-        owner_q, owner_v = np.repeat(fq, count), np.repeat(fv - base[fq], count)
+        owner_q = np.repeat(fq, count)
         entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner_q.size)
-        flat = owner_q * width + (links.neighbour[entry] - base[owner_q])
+        flat = owner_q * width + nb_local[entry]
         ok = (links.lifetime[entry] >= b[owner_q]) & (pred[flat] == width)
-        flat, owner_q, owner_v = flat[ok], owner_q[ok], owner_v[ok]
+        flat, owner_q, owner_v = flat[ok], owner_q[ok], row_local[entry[ok]]
         np.minimum.at(pred, flat, owner_v)   # links are distinct: one entry per (owner, nb)
         new = pred[flat] == owner_v
         fq = owner_q[new]
-        fv = flat[new] - fq * width + base[fq]
+        local = flat[new] - fq * width
         keep = pred[fq * width + local_dst[fq]] == width  # stop a search at its destination
-        fq, fv = fq[keep], fv[keep]
+        fq = fq[keep]
+        fv = local[keep] + base[fq]
     # walk every route back from its destination together (pred: one hop closer)
     q_ids = np.arange(q) * width
     cur = local_dst.copy()

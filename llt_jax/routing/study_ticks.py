@@ -32,7 +32,7 @@ import numpy as np
 from . import study_views as views
 from .forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
                      maximum_forest, merge_order, tree_lifts)
-from .study_routes import block_routes
+from .study_routes import block_locals, block_routes
 
 __all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
 
@@ -118,6 +118,7 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
     adjacency = _side_by_side(adjacency_entries(lo, hi, n * width),
                               [weights[w] for w in kinds], width * n)
+    locals_ = block_locals(adjacency, n)
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -145,7 +146,7 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
         thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
                                  if x[0] == "hops" else x[4] for x in batch])
         routes = block_routes(adjacency, flows[f, 0] + block, flows[f, 1] + block, thresh,
-                              block, n)
+                              block, n, locals_)
         routes = [r - o for r, o in zip(routes, block)]
         t = ticks[k0 + c]
         lives = views.route_truths(truth, routes, t)
