@@ -776,3 +776,40 @@ def test_cli_study_hello_on_a_trace_refused_before_jax(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and lines[-1] == "NO-JAX" and len(lines) == 2, r.stderr
     assert "--hello: 1e-06 s gives 8e+07 Hello ticks in the 80 s window" in lines[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lifted_bottlenecks_against_networkx(seed):
+    # the study's bottleneck queries (Boruvka forest, binary lifting) against networkx's
+    # max-min (a maximum spanning tree's path minimum: the value is unique even where
+    # ties make the tree not), with tied and infinite lifetimes and isolated nodes
+    from llt_jax.routing.forest import (lifted_lifetime_between, maximum_forest,
+                                        merge_order, tree_lifts)
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    key = np.unique(rng.integers(0, n, 150) * n + rng.integers(0, n, 150))
+    i, j = key // n, key % n
+    keep = i < j
+    i, j = i[keep], j[keep]
+    w = rng.choice([1.0, 2.5, 7.0, math.inf], i.size) if seed else rng.uniform(0, 50, i.size)
+    rank = merge_order(w)
+    tree = maximum_forest(i[rank], j[rank], n)
+    lifts = tree_lifts(np.c_[i[rank][tree], j[rank][tree]], w[rank][tree], n)
+    g = nx.Graph()
+    g.add_nodes_from(range(n))
+    g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), w.tolist()))
+    t = nx.maximum_spanning_tree(g)
+    src, dst = np.meshgrid(np.arange(n), np.arange(n))
+    got = lifted_lifetime_between(lifts, src.ravel(), dst.ravel())
+    connected = 0
+    for s, d, b in zip(src.ravel(), dst.ravel(), got):
+        if s == d:
+            assert b == math.inf
+        elif nx.has_path(t, s, d):
+            path = nx.shortest_path(t, s, d)
+            assert b == min(t[u][v]["weight"] for u, v in zip(path[:-1], path[1:]))
+            connected += 1
+        else:
+            assert b == 0.0
+    assert 0 < connected < n * (n - 1)

@@ -43,7 +43,12 @@ believed gone.
 Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
 fewest hops among those routes, ties to the lowest node ids). Subtracting the same t
 from every weight changes no max-min route, so one forest per tick and policy serves
-every decision in that Hello interval.
+every decision in that Hello interval. Under ``reroute="on_break"`` the Hello policies
+decide at ticks only, each decision a function of its tick alone, so they run batched:
+the graphs of a chunk of :data:`CHUNK_TICKS` ticks side by side, one forest per
+weighting for all of them, the flows advancing in rounds of batched route searches
+(:mod:`llt_jax.routing.study_ticks`); the same routes and records as one forest per
+tick. ``"on_change"`` and the instant oracle run one Hello window at a time.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 

@@ -5,10 +5,14 @@ Under ``"on_break"`` a policy's decision at tick k depends on the tick alone (th
 known then and their predictions), and a flow decides only at ticks: at t_start, at the
 first tick at or after each break, and at every tick while it has no route. So the
 graphs of all ticks of a chunk are laid side by side, tick k's N nodes as the block
-``(k - k0) N .. (k - k0 + 1) N - 1``, and one :func:`~llt_jax.routing.forest.route_forest`
-per weighting serves every decision of the chunk. The forest of a disjoint union is the
-union of the blocks' forests, and the rows keep each tick's own order, so every value
-and route is the one a forest of that tick alone gives (ties by row, then node id).
+``(k - k0) N .. (k - k0 + 1) N - 1``, and one forest
+per weighting serves every decision of the chunk: its maximum spanning forest (Boruvka
+over the links in merge order, :func:`~llt_jax.routing.forest.maximum_forest`) with
+binary-lifting tables (:func:`~llt_jax.routing.forest.tree_lifts`) gives the max-min
+value of every (flow, tick) at once, and one adjacency of the chunk's links carries
+every weighting for the route searches. The forest of a disjoint union is the union of
+the blocks' forests, and the rows keep each tick's own order, so every value and route
+is the one a forest of that tick alone gives (ties by row, then node id).
 
 The weightings: the truth at the tick (the oracle's, also the links "hops" knows and the
 paired bound): true residual lifetimes down - t_k; ``"llt"`` and ``"let"``: their
