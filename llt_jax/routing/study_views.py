@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..batching import chunks, padded
+from ..batching import bucket, chunks, padded
 from ..ground_truth import solve_states
 from ..motion import advance_swarm
 from ..plans import Plan, states_at, take_segments
@@ -164,11 +164,23 @@ def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, 
         tau = np.minimum(c[rep], down[rep])
         a = _rows(_along_fn(plan), rep.size, i[rep], si[rep], tau)
         b = _rows(_along_fn(plan), rep.size, j[rep], sj[rep], tau)
-        life = solve_states(a, b, ranges[i[rep]], ranges[j[rep]],
-                            np.full(rep.size, horizon), tol=tol)
+        life = _solve(a, b, ranges[i[rep]], ranges[j[rep]], horizon, tol)
         e[idx_sorted] = (tau + life)[group]
     t_k = ticks[k]
     return np.where(e - t_k > horizon, np.inf, e)
+
+
+def _solve(a: Swarm, b: Swarm, ri, rj, horizon: float, tol: float) -> np.ndarray:
+    """:func:`~llt_jax.ground_truth.solve_states` of M pairs with every input padded to
+    the solver's own bucketed size (copies of the first pair, dropped after): its failure
+    check then sees a few sizes, not a new one (and a new compile) per call."""
+    m = ri.shape[0]
+    if m == 0:
+        return np.zeros(0)
+    size = bucket(m)
+    pad = (lambda x: padded(x, size, x[0]))
+    a, b = (jax.tree_util.tree_map(pad, s) for s in (a, b))
+    return solve_states(a, b, pad(ri), pad(rj), np.full(size, horizon), tol=tol)[:m]
 
 
 def _along_fn(plan: Plan):
@@ -220,7 +232,7 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
     a, b = (jax.tree_util.tree_map(lambda f, s=s: f[s], both) for s in (slice(None, m),
                                                                           slice(m, None)))
     if policy == "llt":
-        life = solve_states(a, b, ranges[i], ranges[j], np.full(m, horizon), tol=tol)
+        life = _solve(a, b, ranges[i], ranges[j], horizon, tol)
     else:
         life = expiration_time(a.position - b.position,
                                straight_velocities(a) - straight_velocities(b),
