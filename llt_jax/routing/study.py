@@ -43,7 +43,12 @@ believed gone.
 Routes come from :func:`llt_jax.routing.forest.forest_route` (max-min value, then
 fewest hops among those routes, ties to the lowest node ids). Subtracting the same t
 from every weight changes no max-min route, so one forest per tick and policy serves
-every decision in that Hello interval.
+every decision in that Hello interval. Under ``reroute="on_break"`` the Hello policies
+decide at ticks only, each decision a function of its tick alone, so they run batched:
+the graphs of a chunk of :data:`CHUNK_TICKS` ticks side by side, one forest per
+weighting for all of them, the flows advancing in rounds of batched route searches
+(:mod:`llt_jax.routing.study_ticks`); the same routes and records as one forest per
+tick. ``"on_change"`` and the instant oracle run one Hello window at a time.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 
@@ -102,6 +107,7 @@ from .forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
+from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "KNOWN_POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
@@ -434,29 +440,47 @@ def _tick_bounds(sim: _Sim, tick: _Tick, rows: list) -> None:
         r[8] = float(x)
 
 
-def _assemble(rows: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
-              searches, no_route) -> RouteStudy:
-    """RouteStudy from the record rows of each policy (sorted by flow, then time), with
-    the paired bound of every record (the true max-min at its instant)."""
-    allrows = [(p, r) for p in policies for r in sorted(rows[p], key=lambda r: (r[0], r[1]))]
-    width = max([len(r[2]) for _, r in allrows], default=1)
-    routes = np.full((len(allrows), width), -1, np.int32)
-    for q, (_, r) in enumerate(allrows):
-        routes[q, :len(r[2])] = r[2]
-
+def _block(rows: list) -> Records:
+    """The record rows of the Hello-window simulation (lists) as one :class:`Records`."""
     def col(c, dtype):
-        return np.asarray([r[c] for _, r in allrows], dtype).reshape(-1)
+        return np.asarray([r[c] for r in rows], dtype).reshape(-1)
 
-    flow, time = col(0, np.int64), col(1, np.float64)
-    bound = np.array([np.nan if r[8] is None else r[8] for _, r in allrows], np.float64)
+    return Records(col(0, np.int64), col(1, np.float64), [r[2] for r in rows],
+                   col(3, np.float64), col(4, np.float64), col(5, bool), col(6, np.float64),
+                   col(7, bool), np.array([np.nan if r[8] is None else r[8] for r in rows],
+                                          np.float64))
+
+
+def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
+              searches, no_route) -> RouteStudy:
+    """RouteStudy from the :class:`Records` blocks of each policy (sorted by flow, then
+    time), with the paired bound of every record (the true max-min at its instant)."""
+    parts, names = [], []
+    for p in policies:
+        got = blocks[p] or [_block([])]
+        cat = Records(*[np.concatenate([getattr(x, f) for x in got]) if f != "routes"
+                        else [r for x in got for r in x.routes] for f in Records._fields])
+        order = np.lexsort((cat.time, cat.flow))
+        parts.append(cat._replace(**{f: (getattr(cat, f)[order] if f != "routes"
+                                         else [cat.routes[q] for q in order])
+                                     for f in Records._fields}))
+        names += [p] * order.size
+    rec = Records(*[np.concatenate([getattr(x, f) for x in parts]) if f != "routes"
+                    else [r for x in parts for r in x.routes] for f in Records._fields])
+    length = np.array([len(r) for r in rec.routes], np.int64)
+    routes = np.full((length.size, max(int(length.max(initial=1)), 1)), -1, np.int32)
+    if length.size:
+        row = np.repeat(np.arange(length.size), length)
+        routes[row, np.arange(row.size) - np.repeat(np.cumsum(length) - length, length)] = \
+            np.concatenate(rec.routes)
+    flow, time, bound = rec.flow, rec.time, rec.bound.copy()
     late = np.flatnonzero(np.isnan(bound))      # decided off the Hello ticks
     bound[late] = views.max_min_at(truth, flows[flow[late], 0], flows[flow[late], 1],
                                    time[late])
     bound = np.minimum(bound, t_end - time)
-    return RouteStudy(np.asarray([p for p, _ in allrows], f"<U{max(map(len, policies))}"),
-                      flow, time, routes,
-                      (np.sum(routes >= 0, axis=1) - 1).astype(np.int32), col(3, np.float64),
-                      col(4, np.float64), col(5, bool), col(6, np.float64), col(7, bool),
+    return RouteStudy(np.asarray(names, f"<U{max(map(len, policies))}"),
+                      flow, time, routes, (length - 1).astype(np.int32), rec.predicted,
+                      rec.actual, rec.censored, rec.used, rec.switched,
                       bound, searches, np.asarray(no_route, np.float64),
                       flows, tuple(policies), t_start, t_end, hello, reroute, n)
 
@@ -546,16 +570,24 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
                *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
     rows = {p: [] for p in policies}
-    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in policies}
+    # on_break: the tick policies' decisions batched per chunk (study_ticks); the rest
+    # (every policy under on_change, the instant oracle) one Hello window at a time
+    fast = [p for p in policies if p in TICK_POLICIES] if not sim.on_change else []
+    slow = [p for p in policies if p not in fast]
+    batched = {p: tick_flows(len(flows)) for p in fast}
+    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in slow}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
         k1 = min(k0 + CHUNK_TICKS, ticks.size)
         links = views.chunk_links(plan, sim.truth, ranges, ticks, k0, k1,
                                   llt="llt" in policies, let="let" in policies,
                                   horizon=horizon, tol=float(tol))
-        for k in range(k0, k1):
+        if fast:
+            decide_chunk(truth, ticks, flows, links, k0, k1, fast, batched, rows,
+                         expiry_tol=EXPIRY_TOL)
+        for k in range(k0, k1) if slow else ():
             tick = _Tick(sim, links, k)
-            before = {p: len(rows[p]) for p in policies}
-            for p in policies:
+            before = {p: len(rows[p]) for p in slow}
+            for p in slow:
                 # flows deciding in this window: the tick policies at the tick, the
                 # instant oracle also when a route breaks in the window
                 due = (tick.next if p == "oracle_instant" else math.nextafter(tick.t, math.inf))
@@ -566,9 +598,11 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                     tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
                     _advance(sim, tick, p, f, fl, rows[p])
-            _tick_bounds(sim, tick, [r for p in policies for r in rows[p][before[p]:]])
-    searches = np.array([[fl.searches for fl in state[p]] for p in policies], np.int64)
-    return _assemble(rows, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
+            _tick_bounds(sim, tick, [r for p in slow for r in rows[p][before[p]:]])
+    searches = np.array([batched[p].searches if p in batched
+                         else [fl.searches for fl in state[p]] for p in policies], np.int64)
+    blocks = {p: rows[p] if p in batched else [_block(rows[p])] for p in policies}
+    return _assemble(blocks, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
                      sim.conn.no_route)
 
 

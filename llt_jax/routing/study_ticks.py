@@ -1,0 +1,182 @@
+"""The route study's Hello-tick decisions, batched over the ticks of a chunk and over
+flows (:mod:`llt_jax.routing.study`, ``reroute="on_break"``).
+
+Under ``"on_break"`` a policy's decision at tick k depends on the tick alone (the links
+known then and their predictions), and a flow decides only at ticks: at t_start, at the
+first tick at or after each break, and at every tick while it has no route. So the
+graphs of all ticks of a chunk are laid side by side, tick k's N nodes as the block
+``(k - k0) N .. (k - k0 + 1) N - 1``, and one forest
+per weighting serves every decision of the chunk: its maximum spanning forest (Boruvka
+over the links in merge order, :func:`~llt_jax.routing.forest.maximum_forest`) with
+binary-lifting tables (:func:`~llt_jax.routing.forest.tree_lifts`) gives the max-min
+value of every (flow, tick) at once, and one adjacency of the chunk's links carries
+every weighting for the route searches. The forest of a disjoint union is the union of
+the blocks' forests, and the rows keep each tick's own order, so every value and route
+is the one a forest of that tick alone gives (ties by row, then node id).
+
+The weightings: the truth at the tick (the oracle's, also the links "hops" knows and the
+paired bound): true residual lifetimes down - t_k; ``"llt"`` and ``"let"``: their
+predicted residual lifetimes E - t_k (a route is believed alive when its value exceeds
+:data:`~llt_jax.routing.study.EXPIRY_TOL`).
+
+Flows advance in rounds: each round, every flow due in the chunk jumps to its first tick
+with a route (from the (flow, tick) value matrix: each tick passed without one is a
+route search), all those decisions' routes come from one batched search
+(:func:`~llt_jax.routing.study_routes.block_routes`) and their true lifetimes from one
+:func:`~llt_jax.routing.study_views.route_truths`; a flow's next decision is the first
+tick at or after its route's break.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import study_views as views
+from .forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
+                     maximum_forest, merge_order, tree_lifts)
+from .study_routes import block_locals, block_routes
+
+__all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
+
+#: Policies that decide at Hello ticks only under ``reroute="on_break"``.
+TICK_POLICIES = ("llt", "let", "hops", "oracle")
+
+
+class Records(NamedTuple):
+    """A block of route records (the columns of :class:`~llt_jax.routing.study.RouteStudy`
+    for one policy): flow, time, routes (a list of node-id arrays), predicted, actual,
+    censored, used, switched, bound (NaN: not known yet)."""
+
+    flow: np.ndarray
+    time: np.ndarray
+    routes: list
+    predicted: np.ndarray
+    actual: np.ndarray
+    censored: np.ndarray
+    used: np.ndarray
+    switched: np.ndarray
+    bound: np.ndarray
+
+
+class TickFlows(NamedTuple):
+    """Per policy, the flows' state between chunks: ``next_tick`` (F,) int64 index of
+    each flow's next decision tick (the tick count when it decides no more);
+    ``searches`` (F,) int64 route searches so far."""
+
+    next_tick: np.ndarray
+    searches: np.ndarray
+
+
+def tick_flows(f: int) -> TickFlows:
+    """The state of f flows before the first tick: all decide at tick 0."""
+    return TickFlows(np.zeros(f, np.int64), np.zeros(f, np.int64))
+
+
+def _weights(truth: views.Truth, ticks, links: views.ChunkLinks, weight: str) -> np.ndarray:
+    """Each known link's lifetime at its tick under one weighting (module doc), s."""
+    t = ticks[links.k]
+    if weight == "oracle":
+        return truth.down[links.iv] - t
+    return np.maximum((links.e_llt if weight == "llt" else links.e_let) - t, 0.0)
+
+
+def _lifts(lo, hi, w, n: int) -> TreeLifts:
+    """The maximum spanning forest of links (lo < hi; lifetime 0: no link) as
+    :func:`~llt_jax.routing.forest.route_forest` builds it (ties by row), rooted for
+    bottleneck queries."""
+    keep = w > 0
+    lo, hi, w = lo[keep], hi[keep], w[keep]
+    rank = merge_order(w)
+    lo, hi = lo[rank], hi[rank]
+    tree = maximum_forest(lo, hi, n)
+    return tree_lifts(np.stack([lo[tree], hi[tree]], -1), w[rank[tree]], n)
+
+
+def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
+                 links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
+                 rows: dict, *, expiry_tol: float) -> None:
+    """Every decision of the tick policies at ticks k0 <= k < k1 (module doc).
+
+    Args:
+      truth, ticks: the study's (:mod:`~llt_jax.routing.study_views`).
+      flows: (F, 2) int64 (source, destination).
+      links: :func:`~llt_jax.routing.study_views.chunk_links` of the chunk.
+      policies: some of :data:`TICK_POLICIES`.
+      state: policy -> :class:`TickFlows`, advanced in place.
+      rows: policy -> list of :class:`Records` blocks, appended to.
+      expiry_tol: s, a predicted route value at or below it is believed expired.
+    """
+    n, width = truth.n, k1 - k0
+    kinds = ["oracle"] + [p for p in policies if p in ("llt", "let")]
+    base = (links.k - k0) * n
+    lo, hi = truth.i[links.iv] + base, truth.j[links.iv] + base
+    weights = {w: _weights(truth, ticks, links, w) for w in kinds}
+    cols = np.arange(width)
+    src = flows[:, 0][:, None] + cols * n
+    dst = flows[:, 1][:, None] + cols * n
+    value = {w: lifted_lifetime_between(_lifts(lo, hi, weights[w], n * width), src, dst)
+             for w in kinds}
+    bound = value["oracle"]
+    alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
+    adjacency = _side_by_side(adjacency_entries(lo, hi, n * width),
+                              [weights[w] for w in kinds], width * n)
+    locals_ = block_locals(adjacency, n)
+    t_end = truth.t_end
+    while True:
+        batch = []                                # (policy, flows, tick columns, values)
+        for p in policies:
+            w = p if p in ("llt", "let") else "oracle"
+            nxt, searches = state[p]
+            due = np.flatnonzero((nxt >= k0) & (nxt < k1))
+            if not due.size:
+                continue
+            first = nxt[due] - k0
+            ok = alive[w][due] & (cols >= first[:, None])
+            found = ok.any(axis=1)
+            at = np.argmax(ok, axis=1)
+            searches[due] += np.where(found, at - first + 1, width - first)
+            nxt[due[~found]] = k1
+            if found.any():
+                f, c = due[found], at[found]
+                batch.append((p, kinds.index(w), f, c, value[w][f, c]))
+        if not batch:
+            return
+        # one search for every decision of the round, each in its policy's and tick's block
+        f = np.concatenate([x[2] for x in batch])
+        c = np.concatenate([x[3] for x in batch])
+        block = np.concatenate([x[1] * width + x[3] for x in batch]) * n
+        thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
+                                 if x[0] == "hops" else x[4] for x in batch])
+        routes = block_routes(adjacency, flows[f, 0] + block, flows[f, 1] + block, thresh,
+                              block, n, locals_)
+        routes = [r - o for r, o in zip(routes, block)]
+        t = ticks[k0 + c]
+        lives = views.route_truths(truth, routes, t)
+        at = 0
+        for p, _, fp, cp, b in batch:
+            m = fp.size
+            life_p, t_p = lives[at:at + m], t[at:at + m]
+            state[p].next_tick[fp] = np.where(
+                life_p > 0, np.searchsorted(ticks, t_p + life_p, side="left"), k0 + cp + 1)
+            censored = (life_p > 0) & (t_p + life_p >= t_end)
+            actual = np.where(censored, t_end - t_p, life_p)
+            rows[p].append(Records(fp, t_p, routes[at:at + m],
+                                   np.full(m, np.nan) if p == "hops" else b, actual,
+                                   censored, actual, np.zeros(m, bool), bound[fp, cp]))
+            at += m
+
+
+def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
+    """One CSR adjacency of the same links under several weightings, weighting g's copy
+    of the nodes shifted by g * block (``entries``:
+    :func:`~llt_jax.routing.forest.adjacency_entries`)."""
+    indptr, neighbour, link = entries
+    g = len(weights)
+    size = neighbour.size
+    return LinkAdjacency(
+        np.concatenate([indptr[:-1] + q * size for q in range(g)]
+                       + [np.array([g * size], np.int64)]),
+        np.concatenate([neighbour.astype(np.int64) + q * block for q in range(g)]),
+        np.concatenate([w[link] for w in weights]))
