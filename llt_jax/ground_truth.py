@@ -33,7 +33,7 @@ from .engine.options import DEFAULT_MAX_STEPS, DEFAULT_TOL, uav_ranges
 from .lifetimes import lifetime_pairs, linked_pairs
 from .plans import (Plan, check_in_span, check_plan, plan_state, plan_terms, segment_index,
                     segment_states)
-from .status import check_status, status_counts
+from .status import Status, check_status
 from .ellipse import swarm_terms
 from .swarm import EllipseAxes, Swarm
 
@@ -60,8 +60,10 @@ def _solve_chunk(si: Swarm, sj: Swarm, ri, rj, horizon, valid, tol, terms=None):
 
 
 def _raise_failed(status, what: str) -> None:
-    """SolveError when a solved pair failed: its NaN must not read as "no break here"."""
-    check_status(status_counts(status), "raise", what, max_steps=DEFAULT_MAX_STEPS)
+    """SolveError when a solved pair failed: its NaN must not read as "no break here".
+    Counted on the host (a device bincount would compile once per chunk length)."""
+    counts = np.bincount(np.asarray(status, np.int64).reshape(-1), minlength=len(Status))
+    check_status(counts, "raise", what, max_steps=DEFAULT_MAX_STEPS)
 
 
 def _chunk_states(plan: Plan, pi, pj, ki, kj, t, terms=None):
