@@ -708,10 +708,11 @@ def test_cli_study_replicates(tmp_path, capsys):
     from llt_jax.routing.study_replicates import format_replicates, replicate_summary
     from llt_jax.routing.study_report import study_plan
 
-    out = tmp_path / "ci.json"
+    out, png = tmp_path / "ci.json", tmp_path / "ci.png"
     argv = ["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
             "--duration", "60", "--seed", "4", "--policies", "hops,oracle", "--replicates", "3"]
-    assert main(argv + ["--out", str(out)]) == 0
+    assert main(argv + ["--out", str(out), "--png", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     got = json.loads(out.read_text())
     sums = [llt_jax.study_summary(llt_jax.route_study(study_plan(s, 20, 60.0, 800.0), 800.0,
                                                       3, key=s, policies=("hops", "oracle")))
@@ -726,6 +727,17 @@ def test_cli_study_replicates(tmp_path, capsys):
                 lo, hi = stats.t.interval(0.95, 2, loc=x.mean(), scale=stats.sem(x))
                 assert (c["low"], c["high"]) == (pytest.approx(lo), pytest.approx(hi))
     rep = replicate_summary(sums)
+    # the figure's bars and error bars: numpy's means and scipy's t intervals
+    from llt_jax.routing.study_report import REPLICATE_PANELS, plot_replicates
+    drawn = plot_replicates(rep, tmp_path / "again.png")
+    assert set(drawn) == {m for m, _ in REPLICATE_PANELS}
+    for m, bars in drawn.items():
+        for p, (mean, low, high) in bars.items():
+            x = np.array([s["policies"][p][m] for s in sums])
+            assert mean == pytest.approx(x.mean(), rel=1e-12)
+            if x.std() > 0:
+                lo, hi = stats.t.interval(0.95, 2, loc=x.mean(), scale=stats.sem(x))
+                assert (low, high) == (pytest.approx(lo), pytest.approx(hi))
     rows = list(csv.DictReader(format_replicates(rep, "csv").splitlines()))
     assert {(r["policy"], r["metric"]) for r in rows} == {
         (p, m) for p in ("hops", "oracle") for m in got["policies"][p]}

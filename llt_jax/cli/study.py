@@ -88,7 +88,8 @@ def add_parser(subparsers):
                    help="trace format (default: from the file name)")
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
     q.add_argument("--out", default=None, help="write the table / JSON to this file")
-    q.add_argument("--png", default=None, help="also draw the figure to this PNG")
+    q.add_argument("--png", default=None, help="also draw the figure to this PNG (with "
+                   "--replicates: each metric's mean and 95 %% interval per policy)")
     q.add_argument("--records", default=None, metavar="FILE.csv|FILE.json",
                    help="also write every route used (one row per route: policy, flow, "
                         "time, route, predicted, actual, censored, used, switched, bound)")
@@ -130,7 +131,7 @@ def _checked(args):
     if args.png is not None:
         args.png = output_path(args.png, "--png", (".png",))
     if args.replicates > 1:
-        for name in ("png", "records"):
+        for name in ("records",):
             if getattr(args, name) is not None:
                 raise ValueError(f"--{name}: one study's output; not with --replicates "
                                  f"{args.replicates}")
@@ -176,7 +177,8 @@ def run(args) -> int:
     from ..io.trace_common import trace_file
     from ..routing.study import route_study, study_summary
     from ..routing.study_replicates import format_replicates, replicate_summary
-    from ..routing.study_report import format_study_table, plot_study, study_plan
+    from ..routing.study_report import (format_study_table, plot_replicates, plot_study,
+                                        study_plan)
 
     begin = time.perf_counter()
     seeds = [args.seed + k for k in range(args.replicates)]
@@ -202,6 +204,10 @@ def run(args) -> int:
         fmt = ("json" if args.json or suffix == ".json" else
                "csv" if suffix == ".csv" else "markdown")
         emit(format_replicates(rep, fmt) + ("\n" if fmt == "json" else ""), args.out)
+        if args.png is not None:
+            plot_replicates(rep, args.png)
+            if fmt != "json":
+                print(f"wrote {args.png}")
         if fmt != "json":
             print(f"{sum(len(st.policy) for st in studies)} routes in "
                   f"{time.perf_counter() - begin:.1f} s")

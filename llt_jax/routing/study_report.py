@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["study_plan", "format_study_table", "plot_study", "STUDY_COLUMNS"]
+__all__ = ["study_plan", "format_study_table", "plot_study", "STUDY_COLUMNS",
+           "plot_replicates", "REPLICATE_PANELS"]
 
 #: (summary key, column title, format) of the table.
 STUDY_COLUMNS = (("breaks_per_flow_hour", "breaks/flow-h", "{:.1f}"),
@@ -131,3 +132,42 @@ def plot_study(study, png: Path, *, title: str = "") -> None:
     fig.suptitle(title or f"Route lifetimes: {len(study.flows)} flows, "
                           f"{study.t_end - study.t_start:g} s")
     save_figure(fig, Path(png))
+
+
+#: The metrics :func:`plot_replicates` draws, with their axis labels.
+REPLICATE_PANELS = (("breaks_per_flow_hour", "breaks / flow-hour"),
+                    ("breaks_per_connected_flow_hour", "breaks / connected flow-hour"),
+                    ("mean_lifetime", "mean route lifetime, s"),
+                    ("paired_ratio", "paired ratio to the oracle"),
+                    ("outage_policy", "outage: a route existed, the policy had none"))
+
+
+def plot_replicates(rep: dict, png: Path, *, title: str = ""):
+    """PNG (written atomically) of a :func:`~llt_jax.routing.study_replicates.replicate_summary`:
+    one panel per metric of :data:`REPLICATE_PANELS`, one bar per policy at the mean over
+    the replicates with its 95 % t interval as an error bar (no bar where the metric is
+    undefined, no error bar with fewer than two replicates). Returns the bars drawn:
+    ``{metric: {policy: (mean, low, high)}}``."""
+    from ..plotting import require_matplotlib, save_figure
+
+    plt = require_matplotlib()
+    policies = list(rep["policies"])
+    fig, axes = plt.subplots(1, len(REPLICATE_PANELS),
+                             figsize=(3.2 * len(REPLICATE_PANELS), 3.8))
+    drawn = {}
+    for ax, (metric, label) in zip(np.atleast_1d(axes), REPLICATE_PANELS):
+        drawn[metric] = {}
+        for k, policy in enumerate(policies):
+            m = rep["policies"][policy][metric]
+            if not np.isfinite(m["mean"]):
+                continue
+            err = None if not np.isfinite(m["half_width"]) else [[m["half_width"]],
+                                                                  [m["half_width"]]]
+            ax.bar(k, m["mean"], yerr=err, capsize=4, color=f"C{k}")
+            drawn[metric][policy] = (m["mean"], m["low"], m["high"])
+        ax.set_xticks(range(len(policies)), policies, rotation=30)
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(title or f"{rep['replicates']} replicates: mean and 95 % t interval")
+    save_figure(fig, Path(png))
+    return drawn
