@@ -6,9 +6,9 @@ the plans, in at most 60 s on 2 CPU cores. Stages, each timed cold (first call
 in the process: compilation included) and warm (the same call again):
 
 * ``plan``: :func:`llt_jax.smooth_turn_plan` (the ``lax.scan`` over changes);
-* ``links``: :func:`llt_jax.recompute.plan_links`: links on 1 s Hello ticks and
+* ``links``: :func:`llt_jax.experiments.recompute.plan_links`: links on 1 s Hello ticks and
   each one's certified first break across the trajectory changes;
-* ``recompute``: :func:`llt_jax.recompute.recompute_lifetimes`: the prediction
+* ``recompute``: :func:`llt_jax.experiments.recompute.recompute_lifetimes`: the prediction
   at establishment and at every change of either UAV before the break.
 
 A sample of terminations is cross-checked by dense sampling of the plan's
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
 
     jax.config.update("jax_enable_x64", args.precision == "float64")
     from llt_jax import SmoothTurn, segment_counts, smooth_turn_plan
-    from llt_jax.recompute import plan_links, recompute_lifetimes, recomputation_table
+    from llt_jax.experiments.recompute import plan_links, recompute_lifetimes, recomputation_table
     from llt_jax.scenarios import area_side
 
     side = area_side(args.n, args.range, args.neighbours)

@@ -1,6 +1,6 @@
 """Benchmark: the route maintenance study of issue 10 at its target size.
 
-300 UAVs of the smooth-turn model (:func:`llt_jax.routing.study_report.study_plan`:
+300 UAVs of the smooth-turn model (:func:`llt_jax.experiments.study_report.study_plan`:
 waits 30-90 s, 10-40 m/s, a square for 10 mean neighbours at 800 m) over 1 h, 100
 random flows, the four policies (llt, let, hops, oracle), Hello every 1 s, re-route on
 break. Reported: the warm wall and CPU time of ``llt_jax.route_study`` end to end (link
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)
     import llt_jax
     from llt_jax.cli.study import summary_json
-    from llt_jax.routing.study_report import format_study_table, study_plan
+    from llt_jax.experiments.study_report import format_study_table, study_plan
 
     rwp = args.scenario == "rwp2d"
     uavs, duration, comm_range, flows, side = RWP2D if rwp else (300, 3600.0, RANGE, 100,

@@ -24,7 +24,7 @@ import jax
 import numpy as np
 
 import llt_jax
-from llt_jax.routing.study_report import format_study_table, study_plan
+from llt_jax.experiments.study_report import format_study_table, study_plan
 
 RANGE = 800.0
 

@@ -25,8 +25,8 @@ import numpy as np
 from llt_jax.plotting import save_figure
 from llt_jax import SmoothTurn, plan_positions, plan_state, smooth_turn_plan
 from llt_jax.motion import positions
-from llt_jax.recompute import (format_recomputation_table, plan_links, recompute_lifetimes,
-                               recomputation_table)
+from llt_jax.experiments.recompute import (format_recomputation_table, plan_links,
+                                           recompute_lifetimes, recomputation_table)
 from llt_jax.scenarios import area_side
 
 

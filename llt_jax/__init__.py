@@ -64,7 +64,7 @@ _EXPORTS = {
                       "route_from_predecessors", "route_lifetime"],
     "routing.forest": ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
                        "route_lifetimes_from", "forest_route"],
-    "routing.study": ["RouteStudy", "route_study", "study_summary"],
+    "experiments.study": ["RouteStudy", "route_study", "study_summary"],
     "routing.let": ["let_matrix", "let_pairs"],
     "routing.gradients": ["bottleneck_links", "differentiable_route_lifetimes",
                           "differentiable_route_lifetime"],
@@ -72,7 +72,7 @@ _EXPORTS = {
               "plan_from_segments", "plan_waypoints"],
     "mobility": ["SmoothTurn", "smooth_turn_plan"],
     "ground_truth": ["plan_lifetimes"],
-    "recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
+    "experiments.recompute": ["Links", "Predictions", "plan_links", "recompute_lifetimes",
                   "recomputation_table", "format_recomputation_table"],
     "estimation": ["estimate_swarm", "fit_swarm", "TrackFit"],
     "sensitivity": ["PairGradients", "pair_gradients", "LifetimeUncertainty",
@@ -139,14 +139,14 @@ if TYPE_CHECKING:   # the same names, for type checkers and IDEs
     from .motion import advance_swarm, positions, turn_centers, velocities  # noqa: F401
     from .plans import (Plan, plan_from_segments, plan_from_waypoints,  # noqa: F401
                         plan_positions, plan_state, plan_waypoints, segment_counts)
-    from .recompute import (Links, Predictions, format_recomputation_table,  # noqa: F401
+    from .experiments.recompute import (Links, Predictions, format_recomputation_table,  # noqa: F401
                             plan_links, recomputation_table, recompute_lifetimes)
     from .routing.checks import validate_llt  # noqa: F401
     from .routing.dense import route_lifetimes  # noqa: F401
     from .routing.forest import (LinkAdjacency, RouteForest, forest_route,  # noqa: F401
                                  route_forest, route_lifetime_between, route_lifetimes_from)
     from .routing.let import let_matrix, let_pairs  # noqa: F401
-    from .routing.study import RouteStudy, route_study, study_summary  # noqa: F401
+    from .experiments.study import RouteStudy, route_study, study_summary  # noqa: F401
     from .routing.gradients import (bottleneck_links, differentiable_route_lifetime,  # noqa: F401
                                     differentiable_route_lifetimes)
     from .routing.paths import (SourceRoutes, fewest_hop_route,  # noqa: F401

@@ -14,7 +14,7 @@ import llt_jax
 from llt_jax.cli import demo, intervals as intervals_cli, lifetimes as lifetimes_cli, routes
 from llt_jax.engine.options import (DEFAULT_HORIZON, DEFAULT_LANES, DEFAULT_MAX_STEPS,
                                     DEFAULT_TOL, positive_int)
-from llt_jax.recompute import recompute_lifetimes
+from llt_jax.experiments.recompute import recompute_lifetimes
 from llt_jax.routing.let import let_pairs
 
 

@@ -16,7 +16,7 @@ import reference as ref
 from llt_jax import Swarm, lifetime_pairs
 from llt_jax import Plan, SmoothTurn, plan_state, smooth_turn_plan
 from llt_jax import plan_lifetimes
-from llt_jax.recompute import (plan_links, recompute_lifetimes, recomputation_table,
+from llt_jax.experiments.recompute import (plan_links, recompute_lifetimes, recomputation_table,
                                format_recomputation_table)
 
 R = 800.0

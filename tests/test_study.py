@@ -474,7 +474,7 @@ def test_cli_study(tmp_path, capsys):
     import json
 
     from llt_jax.cli import main
-    from llt_jax.routing.study_report import format_study_table, study_plan
+    from llt_jax.experiments.study_report import format_study_table, study_plan
 
     out = tmp_path / "study.json"
     assert main(["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
@@ -504,7 +504,7 @@ def test_cli_study(tmp_path, capsys):
 @pytest.mark.parametrize("weights", ["lifetimes", "ones", "hops"])
 def test_forest_routes_equal_forest_route(smooth, weights):
     # "hops": fewest_hops on the lifetime forest gives the routes of the unit forest
-    from llt_jax.routing.study_routes import forest_routes
+    from llt_jax.experiments.study_routes import forest_routes
 
     _, li, _ = smooth
     up = (li.up <= 70.0) & (li.down > 70.0)
@@ -548,7 +548,7 @@ def test_cli_study_on_a_trace(tmp_path, capsys):
     # a straight-only waypoint plan written as a CSV trace reads back equal (to rounding):
     # the command's table is the library's on the plan read back
     from llt_jax.cli import main
-    from llt_jax.routing.study_report import format_study_table
+    from llt_jax.experiments.study_report import format_study_table
 
     trace = tmp_path / "run.csv"
     llt_jax.write_trace(_waypoint_plan(12, 80.0, 3), trace)
@@ -563,7 +563,7 @@ def test_cli_study_on_a_trace(tmp_path, capsys):
 def test_figure_has_one_cloud_per_predicting_policy(smooth, monkeypatch):
     pytest.importorskip("matplotlib")
     import llt_jax.plotting as plotting
-    from llt_jax.routing.study_report import plot_study
+    from llt_jax.experiments.study_report import plot_study
 
     drawn = {}
     monkeypatch.setattr(plotting, "save_figure", lambda fig, path: drawn.update(fig=fig))
@@ -602,7 +602,7 @@ def test_records_table_csv_and_json(smooth, tmp_path):
     import csv
     import json
 
-    from llt_jax.routing.study_records import RECORD_FIELDS, write_records
+    from llt_jax.experiments.study_records import RECORD_FIELDS, write_records
 
     st = smooth[2]["on_change"]
     write_records(st, tmp_path / "r.csv")
@@ -639,7 +639,7 @@ def test_records_table_csv_and_json(smooth, tmp_path):
 
 def test_cli_study_records(tmp_path, capsys):
     from llt_jax.cli import main
-    from llt_jax.routing.study_report import study_plan
+    from llt_jax.experiments.study_report import study_plan
 
     out = tmp_path / "routes.csv"
     assert main(["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
@@ -658,7 +658,7 @@ def test_cli_study_records_keep_a_traces_ids(tmp_path, capsys):
     """Records name UAVs by plan row; a trace's own ids travel in the ids sidecar."""
     from llt_jax.cli import main
     from llt_jax.io.sidecars import read_ids
-    from llt_jax.routing.study_report import study_plan
+    from llt_jax.experiments.study_report import study_plan
 
     ids = [f"uav-{k}" for k in (7, 3, 11, 0, 5, 9, 2, 8)]
     trace = tmp_path / "fleet.csv"
@@ -675,7 +675,7 @@ def test_cli_study_records_keep_a_traces_ids(tmp_path, capsys):
 def test_t_interval_against_scipy():
     from scipy import stats
 
-    from llt_jax.routing.study_replicates import mean_interval, t_quantile
+    from llt_jax.experiments.study_replicates import mean_interval, t_quantile
 
     rng = np.random.default_rng(3)
     for dof in (1, 2, 3, 4, 7, 10, 31, 120):
@@ -705,8 +705,8 @@ def test_cli_study_replicates(tmp_path, capsys):
     from scipy import stats
 
     from llt_jax.cli import main
-    from llt_jax.routing.study_replicates import format_replicates, replicate_summary
-    from llt_jax.routing.study_report import study_plan
+    from llt_jax.experiments.study_replicates import format_replicates, replicate_summary
+    from llt_jax.experiments.study_report import study_plan
 
     out, png = tmp_path / "ci.json", tmp_path / "ci.png"
     argv = ["study", "--smooth-turn", "20", "--range", "800", "--flows", "3",
@@ -728,7 +728,7 @@ def test_cli_study_replicates(tmp_path, capsys):
                 assert (c["low"], c["high"]) == (pytest.approx(lo), pytest.approx(hi))
     rep = replicate_summary(sums)
     # the figure's bars and error bars: numpy's means and scipy's t intervals
-    from llt_jax.routing.study_report import REPLICATE_PANELS, plot_replicates
+    from llt_jax.experiments.study_report import REPLICATE_PANELS, plot_replicates
     drawn = plot_replicates(rep, tmp_path / "again.png")
     assert set(drawn) == {m for m, _ in REPLICATE_PANELS}
     for m, bars in drawn.items():
@@ -763,7 +763,7 @@ def test_component_labels_against_networkx(n, m):
 
 
 def test_replicate_studies_are_the_single_studies(smooth):
-    from llt_jax.routing.study_replicates import replicate_studies
+    from llt_jax.experiments.study_replicates import replicate_studies
 
     plan, li, _ = smooth
     got = replicate_studies([plan, plan], R, 3, seeds=[1, 2], policies=("hops",),

@@ -9,12 +9,12 @@
 
 Runs :func:`llt_jax.route_study` (policies llt, let, hops, oracle by default) on a
 mobility trace or on the study's smooth-turn swarm
-(:func:`llt_jax.routing.study_report.study_plan`) and prints the per-policy summary
+(:func:`llt_jax.experiments.study_report.study_plan`) and prints the per-policy summary
 table, or with ``--json`` the :func:`llt_jax.study_summary` object (NaN as ``null``).
 ``--png`` draws the lifetime CDF and predicted-vs-actual figure; ``--records`` writes
-every route used as a table (:mod:`llt_jax.routing.study_records`, CSV or JSON).
+every route used as a table (:mod:`llt_jax.experiments.study_records`, CSV or JSON).
 ``--replicates K`` runs K studies (seeds SEED .. SEED+K-1) and prints the mean and 95 %
-t interval per metric and policy (:mod:`llt_jax.routing.study_replicates`).
+t interval per metric and policy (:mod:`llt_jax.experiments.study_replicates`).
 Outputs are written atomically. With a trace, ``--duration`` must fit in it (nothing is
 extrapolated); ``--max-steps`` sets the step limit of the link-interval solve (there is
 no ``--on-failure``: a study cannot be made from links whose timeline is unknown).
@@ -59,7 +59,7 @@ metrics, per policy:
 
 def add_parser(subparsers):
     """Add the ``study`` subcommand; returns its parser."""
-    from ..routing.study_options import KNOWN_POLICIES, POLICIES, REROUTE
+    from ..experiments.study_options import KNOWN_POLICIES, POLICIES, REROUTE
 
     q = subparsers.add_parser("study", help="route maintenance: how long routes last under "
                                             "llt / let / hops / oracle routing",
@@ -120,7 +120,7 @@ def summary_json(summary: dict) -> dict:
 
 def _checked(args):
     """Argument checks before JAX is imported; returns the policies."""
-    from ..routing.study_options import check_policies
+    from ..experiments.study_options import check_policies
 
     if (args.trace is None) == (args.smooth_turn is None):
         raise ValueError("give a TRACE or --smooth-turn N (one of them)")
@@ -139,10 +139,10 @@ def _checked(args):
         args.out = output_path(args.out, "--out", (".json", ".txt") if args.replicates == 1
                                else (".json", ".txt", ".md", ".csv"))
     if args.records is not None:
-        from ..routing.study_records import RECORD_SUFFIXES
+        from ..experiments.study_records import RECORD_SUFFIXES
 
         args.records = output_path(args.records, "--records", RECORD_SUFFIXES)
-    from ..routing.study_options import check_flow_count
+    from ..experiments.study_options import check_flow_count
 
     try:
         check_flow_count(args.flows)
@@ -155,7 +155,7 @@ def _checked(args):
 
 def _check_hello(hello: float, duration: float) -> None:
     """--hello against the window's tick limit, before any work."""
-    from ..routing.study_options import check_ticks
+    from ..experiments.study_options import check_ticks
 
     try:
         check_ticks(hello, float(duration))
@@ -175,9 +175,9 @@ def run(args) -> int:
     setup_jax(args.precision)   # before the plan's arrays exist, so they take the precision
     from ..intervals import link_intervals
     from ..io.trace_common import trace_file
-    from ..routing.study import route_study, study_summary
-    from ..routing.study_replicates import format_replicates, replicate_summary
-    from ..routing.study_report import (format_study_table, plot_replicates, plot_study,
+    from ..experiments.study import route_study, study_summary
+    from ..experiments.study_replicates import format_replicates, replicate_summary
+    from ..experiments.study_report import (format_study_table, plot_replicates, plot_study,
                                         study_plan)
 
     begin = time.perf_counter()
@@ -221,7 +221,7 @@ def run(args) -> int:
         plot_study(study, args.png)
         print(f"wrote {args.png}")
     if args.records is not None:
-        from ..routing.study_records import write_records
+        from ..experiments.study_records import write_records
 
         ids = None if trace is None else [str(x) for x in trace.ids]
         print(f"wrote {write_records(study, args.records, ids=ids)}")

@@ -1,5 +1,5 @@
 """The route study's Hello-tick decisions, batched over the ticks of a chunk and over
-flows (:mod:`llt_jax.routing.study`, ``reroute="on_break"``).
+flows (:mod:`llt_jax.experiments.study`, ``reroute="on_break"``).
 
 Under ``"on_break"`` a policy's decision at tick k depends on the tick alone (the links
 known then and their predictions), and a flow decides only at ticks: at t_start, at the
@@ -17,13 +17,13 @@ is the one a forest of that tick alone gives (ties by row, then node id).
 The weightings: the truth at the tick (the oracle's, also the links "hops" knows and the
 paired bound): true residual lifetimes down - t_k; ``"llt"`` and ``"let"``: their
 predicted residual lifetimes E - t_k (a route is believed alive when its value exceeds
-:data:`~llt_jax.routing.study.EXPIRY_TOL`).
+:data:`~llt_jax.experiments.study.EXPIRY_TOL`).
 
 Flows advance in rounds: each round, every flow due in the chunk jumps to its first tick
 with a route (from the (flow, tick) value matrix: each tick passed without one is a
 route search), all those decisions' routes come from one batched search
-(:func:`~llt_jax.routing.study_routes.block_routes`) and their true lifetimes from one
-:func:`~llt_jax.routing.study_views.route_truths`; a flow's next decision is the first
+(:func:`~llt_jax.experiments.study_routes.block_routes`) and their true lifetimes from one
+:func:`~llt_jax.experiments.study_views.route_truths`; a flow's next decision is the first
 tick at or after its route's break.
 """
 
@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from .forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
+from ..routing.forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
                      maximum_forest, merge_order, tree_lifts)
 from .study_routes import block_locals, block_routes
 
@@ -45,7 +45,7 @@ TICK_POLICIES = ("llt", "let", "hops", "oracle")
 
 
 class Records(NamedTuple):
-    """A block of route records (the columns of :class:`~llt_jax.routing.study.RouteStudy`
+    """A block of route records (the columns of :class:`~llt_jax.experiments.study.RouteStudy`
     for one policy): flow, time, routes (a list of node-id arrays), predicted, actual,
     censored, used, switched, bound (NaN: not known yet)."""
 
@@ -100,9 +100,9 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     """Every decision of the tick policies at ticks k0 <= k < k1 (module doc).
 
     Args:
-      truth, ticks: the study's (:mod:`~llt_jax.routing.study_views`).
+      truth, ticks: the study's (:mod:`~llt_jax.experiments.study_views`).
       flows: (F, 2) int64 (source, destination).
-      links: :func:`~llt_jax.routing.study_views.chunk_links` of the chunk.
+      links: :func:`~llt_jax.experiments.study_views.chunk_links` of the chunk.
       policies: some of :data:`TICK_POLICIES`.
       state: policy -> :class:`TickFlows`, advanced in place.
       rows: policy -> list of :class:`Records` blocks, appended to.

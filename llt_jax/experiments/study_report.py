@@ -143,8 +143,9 @@ REPLICATE_PANELS = (("breaks_per_flow_hour", "breaks / flow-hour"),
 
 
 def plot_replicates(rep: dict, png: Path, *, title: str = ""):
-    """PNG (written atomically) of a :func:`~llt_jax.routing.study_replicates.replicate_summary`:
-    one panel per metric of :data:`REPLICATE_PANELS`, one bar per policy at the mean over
+    """PNG (written atomically) of a replicate summary
+    (:func:`~llt_jax.experiments.study_replicates.replicate_summary`): one panel per
+    metric of :data:`REPLICATE_PANELS`, one bar per policy at the mean over
     the replicates with its 95 % t interval as an error bar (no bar where the metric is
     undefined, no error bar with fewer than two replicates). Returns the bars drawn:
     ``{metric: {policy: (mean, low, high)}}``."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .forest import LinkAdjacency, RouteForest, route_lifetime_between
+from ..routing.forest import LinkAdjacency, RouteForest, route_lifetime_between
 
 __all__ = ["forest_routes", "block_routes", "block_locals"]
 

@@ -29,13 +29,13 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import chunked_map
-from .engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
-from .ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
-from .engine.windows import sphere_pairs
-from .numerics import in_range
-from .plans import Plan, plan_terms, positions_at, states_at
-from .swarm import Swarm
+from ..batching import chunked_map
+from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
+from ..ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
+from ..engine.windows import sphere_pairs
+from ..numerics import in_range
+from ..plans import Plan, plan_terms, positions_at, states_at
+from ..swarm import Swarm
 
 __all__ = ["Links", "Predictions", "plan_links", "recompute_lifetimes",
            "recomputation_table", "format_recomputation_table"]

@@ -11,7 +11,7 @@ by hop count?
 every UAV broadcasts its state (position, heading, speed, curvature, climb rate) and a
 pair within range then knows the link. A policy deciding at t in [t_k, t_{k+1}) uses the
 links of tick k and, for each, a predicted absolute expiry E made from the Hello states
-(:mod:`llt_jax.routing.study_views`); a link with E <= t (+ :data:`EXPIRY_TOL`) is
+(:mod:`llt_jax.experiments.study_views`); a link with E <= t (+ :data:`EXPIRY_TOL`) is
 believed gone.
 
 * ``"llt"``: E = t_k + the exact LLT of the constant-curvature extrapolation (the
@@ -47,7 +47,7 @@ every decision in that Hello interval. Under ``reroute="on_break"`` the Hello po
 decide at ticks only, each decision a function of its tick alone, so they run batched:
 the graphs of a chunk of :data:`CHUNK_TICKS` ticks side by side, one forest per
 weighting for all of them, the flows advancing in rounds of batched route searches
-(:mod:`llt_jax.routing.study_ticks`); the same routes and records as one forest per
+(:mod:`llt_jax.experiments.study_ticks`); the same routes and records as one forest per
 tick. ``"on_change"`` and the instant oracle run one Hello window at a time.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
@@ -64,7 +64,7 @@ tick. ``"on_change"`` and the instant oracle run one Hello window at a time.
   until the next tick;
 * a route still up at t_end is censored there.
 
-**Connectivity** (:func:`llt_jax.routing.study_views.flow_connectivity`): when each
+**Connectivity** (:func:`llt_jax.experiments.study_views.flow_connectivity`): when each
 flow's source and destination are truly connected, exact at every link event; it
 gives each flow's no-route time and the instant oracle's reconnection instants.
 
@@ -76,7 +76,7 @@ the route's predicted lifetime and the best available one, and switches when the
 in use is predicted to live shorter. ``"hops"`` has no lifetimes and never switches;
 the oracle compares true residual lifetimes.
 
-**Records** (:class:`RouteStudy`, as a table: :mod:`llt_jax.routing.study_records`):
+**Records** (:class:`RouteStudy`, as a table: :mod:`llt_jax.experiments.study_records`):
 one per route used, with the selection time, the route, the predicted and the actual
 lifetime (first true break, censored at t_end), how long it was used (shorter only
 after an ``"on_change"`` switch), its hops and the paired bound (the oracle's route
@@ -103,7 +103,7 @@ from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL
 from ..plans import Plan
 from ..status import SolveError, Status
 from . import study_views as views
-from .forest import forest_route, route_forest, route_lifetime_between
+from ..routing.forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
 from .study_routes import forest_routes
@@ -237,8 +237,8 @@ class _Tick:
 
     def routes(self, sim: _Sim, policy: str, fs, t) -> None:
         """Routes of flows ``fs`` deciding at times ``t`` and their true lifetimes then,
-        one batch per forest (:func:`~llt_jax.routing.study_routes.forest_routes`,
-        :func:`~llt_jax.routing.study_views.route_truths`), into the caches."""
+        one batch per forest (:func:`~llt_jax.experiments.study_routes.forest_routes`,
+        :func:`~llt_jax.experiments.study_views.route_truths`), into the caches."""
         t = np.asarray(t, np.float64)
         hi = np.array([self.announcements(sim, policy, x)[1] for x in t], np.int64)
         for h in np.unique(hi):

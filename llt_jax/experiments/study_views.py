@@ -1,5 +1,5 @@
 """What the UAVs know at each Hello tick and the truth routes are judged by, for
-:mod:`llt_jax.routing.study` (host-side NumPy; JAX only to evaluate plan states and
+:mod:`llt_jax.experiments.study` (host-side NumPy; JAX only to evaluate plan states and
 solve LLTs).
 
 **Ticks.** Hello ticks are t_k = t_start + k * hello_interval (t_k < t_end). At t_k
@@ -40,8 +40,8 @@ from ..batching import bucket, chunks, padded
 from ..ground_truth import solve_states
 from ..plans import Plan, plan_terms, segment_states, states_at
 from ..swarm import Swarm
-from .forest import route_forest, route_lifetime_between
-from .let import expiration_time, straight_velocities
+from ..routing.forest import route_forest, route_lifetime_between
+from ..routing.let import expiration_time, straight_velocities
 
 __all__ = ["Truth", "prepare_truth", "hello_ticks", "tick_of", "ChunkLinks", "chunk_links",
            "predict_at", "route_truths", "route_truth", "STATE_CALL", "Connectivity",
