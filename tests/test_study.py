@@ -442,7 +442,7 @@ def test_tick_predictions_against_direct_solves(smooth):
     # chunk_links shares one LLT solve per (interval, next trajectory change); the direct
     # path solves every (tick, link) from the two Hello states. LET: np.roots on the
     # Hello positions and velocity vectors of our own NumPy evaluation
-    from llt_jax.routing import study_views as views
+    from llt_jax.experiments import study_views as views
 
     plan, li, _ = smooth
     ticks = views.hello_ticks(0.0, 150.0, 1.0)
