@@ -98,9 +98,8 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
         live = live | take
         outcome = jnp.where(live, _RUNNING, _IDLE)
         cap = jnp.where(phase == 0, fast, max_steps)
-        arcs = (phase == 1) if first < 1 <= last else (first == 1)
 
-        def steps(orbits):   # ROUND steps; a lane that is done runs on, its outcome kept
+        def steps(orbits, arcs):   # ROUND steps; a lane that is done runs on, its outcome kept
             def inner(_, c):
                 lane, outcome, used = c
                 lane, done, value = advance(lane, pair_from_columns(*cols, orbits), tol, arcs)
@@ -122,17 +121,28 @@ def _phases(table, qi, qj, horizon, count, tol, state, first: int, last: int, po
                 return lane, outcome, used
             return run
 
-        if ellipses:
-            # the queue is ordered by kind, the ellipse UAV first: most rounds need the
-            # ellipse motion on no side or on side i only
-            on_i = jnp.any(live & (cols[0][UAV_ROWS] > 0))
-            on_j = jnp.any(live & (cols[1][UAV_ROWS] > 0))
-            kind = jnp.where(on_j, 2, jnp.where(on_i, 1, 0))
-            lane, outcome, used = jax.lax.switch(
-                kind, [steps((False, False)), steps((True, False)), steps((True, True))],
-                (lane, outcome, used))
+        # the compiled forms of a round, chosen once a round (a branch per step costs
+        # its operand copies every step): the fast pass by the kinds of motion its lanes
+        # need (the queue is ordered by kind, the ellipse UAV first: most rounds need
+        # the ellipse motion on no side or on side i only), the slow pass (about 1 % of
+        # the pairs, the arc bound on) in one form
+        both = (True, True)
+        forms = ([steps((False, False), False), steps((True, False), False),
+                  steps(both, False)] if ellipses else [steps(both, False)]) \
+            if first == 0 else []
+        if last == 1:
+            forms.append(steps(both, True))
+        if len(forms) == 1:
+            lane, outcome, used = forms[0]((lane, outcome, used))
         else:
-            lane, outcome, used = steps((True, True))((lane, outcome, used))
+            if ellipses:
+                on_i = jnp.any(live & (cols[0][UAV_ROWS] > 0))
+                on_j = jnp.any(live & (cols[1][UAV_ROWS] > 0))
+                kind = jnp.where(on_j, 2, jnp.where(on_i, 1, 0))
+            else:
+                kind = jnp.zeros((), jnp.int32)
+            kind = jnp.where(phase == 1, len(forms) - 1, kind) if last == 1 else kind
+            lane, outcome, used = jax.lax.switch(kind, forms, (lane, outcome, used))
         return (phase, ptr, e, live, outcome, used, lane,
                 (out, evals, deferred, n_def, failed))
 
