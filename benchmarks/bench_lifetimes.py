@@ -15,8 +15,15 @@ uniform in 0.4-0.9, semi-major axis the drawn radius), timed beside the circular
 in the same run: seconds, Fourier terms K, distance evaluations per pair by pair class
 (circle/straight-only, one ellipse, two ellipses), and the cost ratio.
 
+Targets (issue 19), each ratio from one run: ``--targets`` times the N = 1000 swarm's
+warm ``lifetime_matrix`` against NumPy time stepping at dt = 0.1 s, both over 600 s
+(target >= 100x), and the mixed swarm against the circular one, warm (calls alternated,
+medians; target <= 1.5x) and first call (each in a fresh process with the compile cache
+off; target <= 2x).
+
     python benchmarks/bench_lifetimes.py [--sizes 500 1000 2000] [--mixed-sizes 1000]
                                          [--save [--json PATH]]
+    python benchmarks/bench_lifetimes.py --targets [--repeats 15]
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -178,6 +186,66 @@ def print_table(res):
           f"median {ev['median_err']:.2e} s, inf mismatches {ev['inf_mismatch']}")
 
 
+def median_times(fns, repeats):
+    """Median seconds of each warm function, the calls alternated (a shared, noisy
+    machine drifts; alternating puts every function in the same drift)."""
+    for fn in fns:
+        fn()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, t in zip(fns, times):
+            start = time.perf_counter()
+            fn()
+            t.append(time.perf_counter() - start)
+    return [float(np.median(t)) for t in times]
+
+
+TARGET_HORIZON = 600.0
+
+
+def first_call(frac, n=1000):
+    """Seconds of the first lifetime_matrix call in a fresh process, compile cache off."""
+    env = dict(os.environ, LLT_JAX_CACHE="")
+    out = subprocess.run([sys.executable, __file__, "--first-call", str(frac), "--n", str(n)],
+                         env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
+def time_first_call(frac, n):
+    swarm = standard_swarm(n, key=0, ellipse_fraction=frac)
+    start = time.perf_counter()
+    lifetime_matrix(swarm, RANGE, HORIZON).block_until_ready()
+    print(f"{time.perf_counter() - start:.3f}")
+
+
+def targets(n, repeats, seed=0):
+    """The issue's speed targets, each ratio from one run (module doc)."""
+    circ = standard_swarm(n, key=seed)
+    mix = standard_swarm(n, key=seed, ellipse_fraction=1 / 3)
+    fields = [np.asarray(f) for f in circ[:5]]
+    llt = np.asarray(lifetime_matrix(circ, RANGE, TARGET_HORIZON))
+    i, j = np.nonzero(np.triu(llt > 0, 1))
+    start = time.perf_counter()
+    baselines.time_stepping_lifetimes(*fields, np.c_[i, j], RANGE, 0.1, TARGET_HORIZON)
+    t_numpy = time.perf_counter() - start
+    t_600, t_circ, t_mix = median_times(
+        [lambda: lifetime_matrix(circ, RANGE, TARGET_HORIZON).block_until_ready(),
+         lambda: lifetime_matrix(circ, RANGE, HORIZON).block_until_ready(),
+         lambda: lifetime_matrix(mix, RANGE, HORIZON).block_until_ready()], repeats)
+    f_circ, f_mix = first_call(0.0, n), first_call(1 / 3, n)
+    print(f"\nN = {n}, {len(i)} linked pairs, horizon {TARGET_HORIZON:g} s: lifetime_matrix "
+          f"{t_600:.4f} s warm (median of {repeats}), NumPy time stepping dt = 0.1 s "
+          f"{t_numpy:.3f} s: {t_numpy / t_600:.1f}x (target >= 100x)")
+    print(f"horizon {HORIZON:g} s, warm: circular {t_circ:.4f} s, mixed {t_mix:.4f} s: "
+          f"{t_mix / t_circ:.2f}x (target <= 1.5x)")
+    print(f"first call (fresh process, cache off): circular {f_circ:.2f} s, mixed "
+          f"{f_mix:.2f} s: {f_mix / f_circ:.2f}x (target <= 2x)")
+    return dict(n=n, linked_pairs=len(i), numpy_600s=t_numpy, engine_600s=t_600,
+                speedup=t_numpy / t_600, warm_circular=t_circ, warm_mixed=t_mix,
+                warm_ratio=t_mix / t_circ, first_circular=f_circ, first_mixed=f_mix,
+                first_ratio=f_mix / f_circ)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[500, 1000, 2000])
@@ -186,10 +254,18 @@ def main(argv=None):
     p.add_argument("--ref-sample", type=int, default=10)
     p.add_argument("--mixed-sizes", type=int, nargs="*", default=[1000])
     p.add_argument("--json", default=str(HERE / "results" / "lifetimes.json"))
+    p.add_argument("--targets", action="store_true",
+                   help="only the issue's target ratios (module doc)")
+    p.add_argument("--n", type=int, default=1000, help="swarm size of --targets")
+    p.add_argument("--first-call", type=float, default=None, help=argparse.SUPPRESS)
     p.add_argument("--save", action="store_true",
                    help="write the JSON result to --json (default: print only, keep the "
                         "committed results)")
     args = p.parse_args(argv)
+    if args.first_call is not None:
+        return time_first_call(args.first_call, args.n)
+    if args.targets:
+        return targets(args.n, args.repeats)
     results = [run(n, args.repeats, args.taylor_sample, args.ref_sample) for n in args.sizes]
     for res in results:
         print_table(res)

@@ -107,7 +107,8 @@ def lifetime_matrix(swarm: Swarm, comm_range, horizon=DEFAULT_HORIZON, *, tol=DE
     check_options(horizon, tol, lanes=lanes, max_steps=max_steps, capacity=capacity,
                   on_failure=on_failure)
     (m, s, e), counts, size = links_solve(swarm, comm_range, horizon, tol, capacity, lanes,
-                                          max_steps, True, terms=ellipse_terms)
+                                          max_steps, True, terms=ellipse_terms,
+                                          extras=(return_status, return_evaluations))
     check_status(counts, on_failure, "lifetime_matrix", max_steps=max_steps, capacity=size)
     return _results(m, s, e, return_status, return_evaluations)
 

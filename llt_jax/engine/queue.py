@@ -171,8 +171,10 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
       are 0 / OK / 0; pairs stopped at ``max_steps`` are NaN / MAX_STEPS.
 
     Queues up to :data:`ONE_LOOP` entries run both passes in one ``while_loop`` (one
-    compiled step; the slow pass's arc bound under a ``lax.cond`` on the phase), which
-    halves the compile time, with an eighth of the lanes; longer ones give the slow pass
+    loop; each round a ``lax.switch`` picks the slow pass's form, with the arc bound, or
+    the fast pass's, without: a ``lax.cond`` inside every step instead cost 1.7x at
+    N = 1000 in its operand copies), which halves the compile time, with an eighth of
+    the lanes; longer ones give the slow pass
     its own loop with an eighth of the lanes, so that its last few long pairs do not drag
     the whole pool.
     """

@@ -147,12 +147,14 @@ def _linked_kernel(g, table, size):
     return _candidate_links(g, table, size)[:3]
 
 
-@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense"))
-def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_steps, dense):
-    """Every linked pair's lifetime: the dense (n, n) matrix and status when ``dense`` is
-    an int n, else (None) the pair buffers (i, j, count, lifetime, status, evaluations)
-    in original indices. Also the status counts (including candidates that did not fit
-    ``size``)."""
+@functools.partial(jax.jit, static_argnames=("size", "lanes", "max_steps", "dense", "extras"))
+def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_steps, dense,
+                  extras=(True, True)):
+    """Every linked pair's lifetime: the dense (n, n) matrix, status and evaluations when
+    ``dense`` is an int n (status / evaluations None unless ``extras`` = (status,
+    evaluations) asks for them: each is a pass over n^2 entries), else (None) the pair
+    buffers (i, j, count, lifetime, status, evaluations) in original indices. Also the
+    status counts (including candidates that did not fit ``size``)."""
     a, b, linked, n_cand = _candidate_links(g, table, size, own)
     order, count, _ = compact(linked, size)
     qa, qb = a[order], b[order]
@@ -171,28 +173,36 @@ def _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes, max_s
     if dense is None:
         return (qi, qj, count, llt, status, evals), counts
     n = dense
-    # both triangles in one scatter per array; unsolved pairs are 0 (not linked), or
-    # unknown (NaN) when candidates overflowed
+    # the background in one elementwise pass (rows and columns of bad UAVs NaN /
+    # BAD_INPUT, else the diagonal +inf, the rest 0 = not linked, or unknown = NaN when
+    # candidates overflowed),
+    # then both triangles of the solved pairs in one scatter per array: a solved pair
+    # never involves a bad UAV (the grid leaves them out) nor the diagonal
     rows = jnp.concatenate([jnp.where(solved, qi, n), jnp.where(solved, qj, n)])
     cols = jnp.concatenate([qj, qi])
-    fill = jnp.where(overflow, jnp.nan, 0.0).astype(llt.dtype)
-    m = jnp.full((n, n), fill).at[rows, cols].set(jnp.tile(llt, 2), mode="drop")
-    s = jnp.where(overflow, jnp.int8(Status.OVERFLOW), jnp.int8(Status.OK))
-    s = jnp.full((n, n), s).at[rows, cols].set(jnp.tile(status, 2), mode="drop")
-    e = jnp.zeros((n, n), jnp.int32).at[rows, cols].set(jnp.tile(evals, 2), mode="drop")
     diag = jnp.eye(n, dtype=bool)
-    m, s = jnp.where(diag, jnp.inf, m), jnp.where(diag, jnp.int8(Status.OK), s)
     bad = bad_uav[:n, None] | bad_uav[None, :n] | ~_options_ok(horizon, tol)
-    m = jnp.where(bad, jnp.nan, m)
-    s = jnp.where(bad, jnp.int8(Status.BAD_INPUT), s)
+
+    def background(value, on_diag, on_bad):
+        return jnp.where(bad, on_bad, jnp.where(diag, on_diag, value))
+
+    fill = jnp.where(overflow, jnp.nan, 0.0).astype(llt.dtype)
+    m = background(fill, jnp.inf, jnp.nan).at[rows, cols].set(jnp.tile(llt, 2), mode="drop")
+    s = e = None
+    if extras[0]:
+        st = jnp.where(overflow, jnp.int8(Status.OVERFLOW), jnp.int8(Status.OK))
+        s = background(st, jnp.int8(Status.OK), jnp.int8(Status.BAD_INPUT)).at[rows, cols].set(
+            jnp.tile(status, 2), mode="drop")
+    if extras[1]:
+        e = jnp.zeros((n, n), jnp.int32).at[rows, cols].set(jnp.tile(evals, 2), mode="drop")
     return (m, s, e), counts
 
 
 def links_solve(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, dense, own=None,
-                terms=None):
+                terms=None, extras=(True, True)):
     """Shared front of the dense and the COO forms: validation, bucketing, the solve.
-    Returns (the :func:`_links_kernel` output, the status counts, the candidate buffer
-    size)."""
+    ``extras``: the dense form's (status, evaluations) matrices wanted. Returns (the
+    :func:`_links_kernel` output, the status counts, the candidate buffer size)."""
     swarm = check_swarm(swarm)
     terms, rows = ellipse_terms_of(swarm, terms, tol)
     n = swarm.position.shape[0]
@@ -202,7 +212,7 @@ def links_solve(swarm, comm_range, horizon, tol, capacity, lanes, max_steps, den
                                                               own, terms, rows)
     size = queue_size(lambda: g.count, max(1, n_pad * (n_pad - 1) // 2), capacity)
     out, counts = _links_kernel(g, table, ok_uav, valid, horizon, tol, own, size, lanes,
-                                max_steps, n if dense else None)
+                                max_steps, n if dense else None, extras)
     return out, counts, size
 
 

@@ -69,11 +69,9 @@ def ellipse_terms_of(swarm: Swarm, terms, tol=None):
     None."""
     if swarm.ellipse is None:
         return None, None
-    if terms is None:
-        terms = swarm_terms(swarm, tol)
-    else:
+    if terms is not None:
         terms = positive_int("ellipse_terms", terms)
-        check_terms(swarm, terms, tol)
+    terms = _checked_terms(swarm, terms, tol)
     a = concrete(swarm.ellipse.semi_major)
     if a is None:
         return terms, None
@@ -84,3 +82,35 @@ def ellipse_terms_of(swarm: Swarm, terms, tol=None):
     if bucket(rows.size) >= n:   # no saving: every row's series
         return terms, None
     return terms, padded(rows.astype(np.int32), bucket(rows.size), rows[0])
+
+
+#: The last few (axes, tol, K asked) -> K of :func:`_checked_terms`: the proven series
+#: bound costs a Riemann sum of 4096 points per ellipse (0.2-0.4 s for 333 ellipses, more
+#: than the solve), and a swarm keeps its axes while it flies, so a sequence of calls
+#: over its states asks the same question again.
+_TERMS_SEEN: dict = {}
+_TERMS_KEEP = 16
+
+
+def _checked_terms(swarm: Swarm, terms, tol):
+    """:func:`~llt_jax.ellipse.swarm_terms` (``terms`` None) or ``terms`` checked by
+    :func:`~llt_jax.ellipse.check_terms`, remembered for concrete axes and tol."""
+    ax = swarm.ellipse
+    a, b = concrete(ax.semi_major), concrete(ax.semi_minor)
+    t = None if tol is None else concrete(tol)
+    key = None
+    if a is not None and b is not None and (tol is None or t is not None):
+        a, b = np.asarray(a), np.asarray(b)
+        key = (a.dtype.str, a.shape, a.tobytes(), b.tobytes(),
+               None if t is None else float(t), terms)
+        if key in _TERMS_SEEN:
+            return _TERMS_SEEN[key]
+    if terms is None:
+        terms = swarm_terms(swarm, tol)
+    else:
+        check_terms(swarm, terms, tol)
+    if key is not None:
+        if len(_TERMS_SEEN) >= _TERMS_KEEP:
+            _TERMS_SEEN.pop(next(iter(_TERMS_SEEN)))
+        _TERMS_SEEN[key] = terms
+    return terms
