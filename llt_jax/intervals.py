@@ -48,16 +48,16 @@ import warnings
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .batching import chunks, padded
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
 from .engine.pair import swarm_table
-from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
+from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
+                             window_pieces)
 from .lifetimes import DEFAULT_TOL, uav_ranges
 from .limits import check_magnitude
-from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms, positions_at,
+from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms,
                     segment_states)
 from .status import ON_FAILURE, SolveError, Status
 
@@ -142,23 +142,32 @@ def _epoch_tables(plan: Plan, uav, seg, t, r, terms):
     return swarm_table(segment_states(plan, uav, seg, t, terms), r, terms)
 
 
+def _positions(motion: "_Motion", uav, seg, t):
+    """(M, 3) float64 positions of UAVs ``uav`` flying segments ``seg`` at times t:
+    p + v (t - start) on straight segments (NumPy, no dispatch: most rows of a waypoint
+    trace), the plan evaluator (:func:`_states_at`) on arcs and ellipses."""
+    f = motion.fields
+    p = f["position"][uav, seg] + f["vel"][uav, seg] * (t - f["start"][uav, seg])[:, None]
+    curved = np.flatnonzero(f["curved"][uav, seg])
+    if curved.size:
+        p[curved] = _states_at(motion.plan, uav[curved], seg[curved], t[curved],
+                               motion.terms).position
+    return p
+
+
 def _straight(D0, W, r, t0, t1):
-    """In-range pieces (up, down, has, open) of straight/straight epochs with relative
-    state (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`);
-    ``open``: d < r at t0 (the piece continues one that ends there).
+    """In-range pieces of straight/straight epochs with relative state (D0, W) at t0
+    (closed form in NumPy, :func:`~llt_jax.engine.crossings.straight_pieces`):
+    (rows with a piece, up, down, open); ``open``: d < r at t0 (the piece continues one
+    that ends there).
 
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
-    m = r.shape[0]
-    out = [np.empty(m, np.float64), np.empty(m, np.float64)] + [np.empty(m, bool)
-                                                                for _ in range(3)]
-    lo = 0
-    for c, args in _calls(m, 0, D0, W, r, t1 - t0):
-        for dst, src in zip(out, straight_pieces(*args)):
-            dst[lo:lo + c] = np.asarray(src)[:c]
-        lo += c
-    a, b, has, at_start, at_end = out
-    return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has, at_start
+    a, b, has, at_start, at_end = straight_pieces(D0, W, r, t1 - t0, xp=np)
+    rows = np.flatnonzero(has)
+    t0, t1, opened = t0[rows], t1[rows], at_start[rows]
+    return (rows, np.where(opened, t0, t0 + a[rows]), np.where(at_end[rows], t1, t0 + b[rows]),
+            opened)
 
 
 # --------------------------------------------------------------------------- steps
@@ -169,8 +178,8 @@ class _Epochs(NamedTuple):
     owner: np.ndarray     # index of the candidate (window, pair)
     i: np.ndarray
     j: np.ndarray
-    si: np.ndarray        # segment of UAV i
-    sj: np.ndarray
+    a: np.ndarray         # piece of UAV i (:class:`WindowPieces` row)
+    b: np.ndarray         # piece of UAV j
     t0: np.ndarray
     t1: np.ndarray
 
@@ -194,7 +203,7 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     if both.size:
         fix = both[np.lexsort((t0[both], owner[both]))]
         a[both], b[both], t0[both], t1[both] = a[fix], b[fix], t0[fix], t1[fix]
-    return _Epochs(owner, pi[owner], pj[owner], pieces.seg[a], pieces.seg[b], t0, t1)
+    return _Epochs(owner, pi[owner], pj[owner], a, b, t0, t1)
 
 
 class _Merger:
@@ -272,47 +281,66 @@ def _segment_fields(plan: Plan) -> dict:
                 start=start)
 
 
-class _Context(NamedTuple):
+class _Motion(NamedTuple):
+    """What evaluating positions needs: the plan, its float64 segment fields and the
+    Fourier terms of its ellipse segments (None without)."""
+
     plan: Plan
     fields: dict
+    terms: int | None
+
+
+class _Context(NamedTuple):
+    motion: _Motion
     pieces: WindowPieces
+    piece_pos: np.ndarray     # (3, P) position at each piece's start
+    piece_vel: np.ndarray     # (3, P) velocity on each piece (straight pieces)
+    piece_curved: np.ndarray  # (P,) the piece is an arc or an ellipse
     ranges: np.ndarray
+    one_range: bool           # every UAV has the same range (no per-pair gather)
     edges: np.ndarray
-    single: np.ndarray     # (K, N): one straight piece in the window
-    p0: np.ndarray         # (K * N, 3) position at the window start (where single)
-    v0: np.ndarray         # (K * N, 3) velocity (where single)
+    single: np.ndarray        # (K * N,) window-major: one straight piece in the window
+    p0: np.ndarray            # (3, K * N) position at the window start (where single)
+    v0: np.ndarray            # (3, K * N) velocity (where single)
     tol: float
     max_steps: int
-    terms: int | None      # Fourier terms of the plan's ellipse segments
+
+
+def _pair_ranges(ctx: _Context, i, j):
+    """r_ij = min(r_i, r_j) of pairs (i, j): a scalar when every UAV has one range."""
+    if ctx.one_range:
+        return ctx.ranges[0]
+    return np.minimum(ctx.ranges[i], ctx.ranges[j])
 
 
 def _general_pieces(ctx: _Context, kk, pi, pj):
     """Pieces of candidates whose UAVs change segment or turn in the window: (candidate,
-    rank within it, up, down) and the failed pair keys."""
-    n = ctx.fields["start"].shape[0]
+    rank within it, up, down, open) in (candidate, time) order, and the failed pair
+    keys."""
+    n = ctx.pieces.count.shape[0]
     ep = _epochs(kk, pi, pj, ctx.pieces)
-    r = np.minimum(ctx.ranges[ep.i], ctx.ranges[ep.j])
-    f = ctx.fields
-    curved = f["curved"][ep.i, ep.si] | f["curved"][ep.j, ep.sj]
+    r = np.broadcast_to(_pair_ranges(ctx, ep.i, ep.j), ep.i.shape)
+    curved = ctx.piece_curved[ep.a] | ctx.piece_curved[ep.b]
     line = np.flatnonzero(~curved)
-
-    def at(u, g):
-        return f["position"][u, g] + f["vel"][u, g] * (ep.t0[line] - f["start"][u, g])[:, None]
-    ui, gi, uj, gj = ep.i[line], ep.si[line], ep.j[line], ep.sj[line]
-    up, down, has, opened = _straight(at(ui, gi) - at(uj, gj),
-                                      f["vel"][ui, gi] - f["vel"][uj, gj], r[line],
-                                      ep.t0[line], ep.t1[line])
-    epoch, ups, downs, opens = [line[has]], [up[has]], [down[has]], [opened[has]]
+    a, b, t0 = ep.a[line], ep.b[line], ep.t0[line]
+    ha, hb = t0 - ctx.pieces.a[a], t0 - ctx.pieces.a[b]
+    W = [np.take(v, a) - np.take(v, b) for v in ctx.piece_vel]
+    D0 = [np.take(p, a) - np.take(p, b) + np.take(v, a) * ha - np.take(v, b) * hb
+          for p, v in zip(ctx.piece_pos, ctx.piece_vel)]
+    rows, up, down, opened = _straight(D0, W, r[line], t0, ep.t1[line])
+    epoch, ups, downs, opens = [line[rows]], [up], [down], [opened]
     failed = np.zeros(0, np.int64)
     arc = np.flatnonzero(curved)
     if arc.size:
         t0, t1 = ep.t0[arc], ep.t1[arc]
-        dtype = ctx.plan.start.dtype
+        motion = ctx.motion
+        dtype = motion.plan.start.dtype
 
-        def table(u, g):
-            return _chunked(lambda *a: _epoch_tables(ctx.plan, *a, ctx.terms), arc.size,
-                            u, g, t0.astype(dtype), r[arc].astype(dtype), axis=-1)
-        res = curved_pieces(table(ep.i[arc], ep.si[arc]), table(ep.j[arc], ep.sj[arc]),
+        def table(u, piece):
+            return _chunked(lambda *x: _epoch_tables(motion.plan, *x, motion.terms), arc.size,
+                            u, ctx.pieces.seg[piece], t0.astype(dtype), r[arc].astype(dtype),
+                            axis=-1)
+        res = curved_pieces(table(ep.i[arc], ep.a[arc]), table(ep.j[arc], ep.b[arc]),
                             t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
         epoch.append(arc[e])
@@ -321,13 +349,13 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         opens.append(res.at_start)
         bad = arc[res.status != Status.OK]
         failed = ep.i[bad] * n + ep.j[bad]
-    epoch = np.concatenate(epoch)
-    order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
-    epoch = epoch[order]
+    epoch, up, down, opened = (np.concatenate(x) for x in (epoch, ups, downs, opens))
+    if arc.size:
+        order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
+        epoch, up, down, opened = epoch[order], up[order], down[order], opened[order]
     owner = ep.owner[epoch]
     rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
-    return (owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order],
-            np.concatenate(opens)[order], failed)
+    return owner, rank, up, down, opened, failed
 
 
 def _chunk_pieces(ctx: _Context, kk, pi, pj):
@@ -337,26 +365,29 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
     Candidates whose two UAVs each fly one straight piece through the window (most of
     them) are solved at once from the window-start states; the others are cut into
     epochs (:func:`_epochs`)."""
-    n = ctx.fields["start"].shape[0]
-    one = ctx.single[kk, pi] & ctx.single[kk, pj]
+    n = ctx.pieces.count.shape[0]
+    ga, gb = kk * n + pi, kk * n + pj
+    one = ctx.single[ga] & ctx.single[gb]
     s1 = np.flatnonzero(one)
-    ga, gb = kk[s1] * n + pi[s1], kk[s1] * n + pj[s1]
-    up1, down1, has1, open1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
-                                 np.minimum(ctx.ranges[pi[s1]], ctx.ranges[pj[s1]]),
-                                 ctx.edges[kk[s1]], ctx.edges[kk[s1] + 1])
+    ga, gb = ga[s1], gb[s1]
+    k1 = kk[s1]
+    rows, up1, down1, open1 = _straight(
+        [np.take(x, ga) - np.take(x, gb) for x in ctx.p0],
+        [np.take(x, ga) - np.take(x, gb) for x in ctx.v0],
+        _pair_ranges(ctx, pi[s1], pj[s1]), np.take(ctx.edges, k1), np.take(ctx.edges, k1 + 1))
     g = np.flatnonzero(~one)
     owner, rank, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
-    cand = np.concatenate([s1[has1], g[owner]])
-    rank = np.concatenate([np.zeros(int(has1.sum()), np.int64), rank])
-    up = np.concatenate([up1[has1], up2])
-    down = np.concatenate([down1[has1], down2])
-    opened = np.concatenate([open1[has1], open2])
+    cand = np.concatenate([s1[rows], g[owner]])
+    up = np.concatenate([up1, up2])
+    down = np.concatenate([down1, down2])
+    opened = np.concatenate([open1, open2])
     key = pi[cand] * n + pj[cand]
     # a candidate's pieces are in time order: sort by (pair, window, rank)
     window = kk[cand] - (int(kk.min()) if kk.size else 0)
     width = int(rank.max(initial=0)) + 1
     span = int(window.max(initial=0)) + 1
-    order = np.argsort((key * span + window) * width + rank)
+    order = np.argsort((key * span + window) * width
+                       + np.concatenate([np.zeros(rows.shape[0], np.int64), rank]))
     return key[order], up[order], down[order], opened[order], failed
 
 
@@ -422,22 +453,25 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                              np.zeros(0, np.int8))
 
     pieces = window_pieces(start.astype(np.float64), edges)
+    motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
-    centers = np.asarray(positions_at(plan, jnp.asarray(mids, dtype))).astype(np.float64)
-    terms = plan_terms(plan)
-    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a, terms).position
-    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b, terms).position
-    radii = sphere_radii(pieces, centers, pa, pb, fields["curved"][pieces.uav, pieces.seg],
-                         fields["vmag"][pieces.uav, pieces.seg])
+    held = holding_pieces(pieces, mids)                      # (K, N)
+    centers = _positions(motion, pieces.uav[held.ravel()], pieces.seg[held.ravel()],
+                         np.repeat(mids, n)).reshape(k, n, 3)
+    pa = _positions(motion, pieces.uav, pieces.seg, pieces.a)
+    pb = _positions(motion, pieces.uav, pieces.seg, pieces.b)
+    curved = fields["curved"][pieces.uav, pieces.seg]
+    radii = sphere_radii(pieces, centers, pa, pb, curved, fields["vmag"][pieces.uav, pieces.seg])
     scale = float(np.max(np.abs(centers)) + np.max(radii))
     slack = tol + 64 * float(np.finfo(dtype).eps) * scale
     first = pieces.first.T.ravel()                      # (K * N) window-major
-    single = (pieces.count.T.ravel() == 1) & ~fields["curved"][pieces.uav[first],
-                                                                pieces.seg[first]]
-    ctx = _Context(plan, fields, pieces, ranges.astype(np.float64), edges,
-                   single.reshape(k, n), pa[first].astype(np.float64),
-                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps),
-                   terms)
+    vel = fields["vel"][pieces.uav, pieces.seg]
+    ranges = ranges.astype(np.float64)
+    ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
+                   curved, ranges, bool(np.all(ranges == ranges[0])), edges,
+                   (pieces.count.T.ravel() == 1) & ~curved[first],
+                   np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T), tol,
+                   int(max_steps))
     merger = _Merger(n)
     failed = []
     per_chunk = max(1, CHUNK_UAV_WINDOWS // n)

@@ -20,12 +20,14 @@ TWO_PI = 2.0 * math.pi
 _SERIES_BELOW = 1e-3
 
 
-def safe_div(num, den, fill):
-    """num / den where den != 0, else ``fill``; the double ``where`` keeps gradients finite."""
-    import jax.numpy as jnp
+def safe_div(num, den, fill, xp=None):
+    """num / den where den != 0, else ``fill``; the double ``where`` keeps gradients finite.
+    ``xp``: the array module (default ``jax.numpy``; ``numpy`` for host code)."""
+    if xp is None:
+        import jax.numpy as xp
 
     ok = den != 0
-    return jnp.where(ok, num / jnp.where(ok, den, 1.0), fill)
+    return xp.where(ok, num / xp.where(ok, den, 1.0), fill)
 
 
 def sinc_from_sin(x, sin_x):

@@ -48,22 +48,23 @@ from .pair import Pair, State, circle_anchor
 __all__ = ["step_bound", "lower_bound", "arc_bound", "quadratic_interval", "anchors"]
 
 
-def quadratic_interval(c2, c1, c0):
+def quadratic_interval(c2, c1, c0, xp=jnp):
     """[h_in, h_out] on which the convex quadratic c2 h^2 + 2 c1 h + c0 is <= 0.
 
     Roots in cancellation-free form (each root from the one of the two formulas
     without a difference of near-equal numbers; one division per root). c2 = 0 must
     come with c1 = 0 (a constant): the interval is everything when c0 <= 0. Empty
-    intervals come back as (+inf, -inf).
+    intervals come back as (+inf, -inf). ``xp``: the array module (``numpy`` for host
+    arrays: the same roots without a JAX dispatch).
     """
     disc = c1 * c1 - c2 * c0
-    sd = jnp.sqrt(jnp.maximum(disc, 0.0))
-    forever = jnp.where(c0 <= 0, jnp.inf, -jnp.inf)
+    sd = xp.sqrt(xp.maximum(disc, 0.0))
+    forever = xp.where(c0 <= 0, xp.inf, -xp.inf)
     up, down = c1 > 0, c1 < 0
-    h_out = safe_div(jnp.where(up, -c0, sd - c1), jnp.where(up, c1 + sd, c2), forever)
-    h_in = safe_div(jnp.where(down, c0, -c1 - sd), jnp.where(down, sd - c1, c2), -forever)
+    h_out = safe_div(xp.where(up, -c0, sd - c1), xp.where(up, c1 + sd, c2), forever, xp)
+    h_in = safe_div(xp.where(down, c0, -c1 - sd), xp.where(down, sd - c1, c2), -forever, xp)
     empty = (disc < 0) | (h_out < h_in)
-    return jnp.where(empty, jnp.inf, h_in), jnp.where(empty, -jnp.inf, h_out)
+    return xp.where(empty, xp.inf, h_in), xp.where(empty, -xp.inf, h_out)
 
 
 def _extend(step, interval):

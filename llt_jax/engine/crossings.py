@@ -53,13 +53,15 @@ CHUNK = 4096                 # epochs per kernel call, padded: one compile serve
 LANES = 256                  # lane pool size
 
 
-@jax.jit
-def straight_pieces(D0, W, r, length):
+def straight_pieces(D0, W, r, length, *, xp=jnp):
     """The in-range piece of two straight UAVs on [0, length]: {h : |D0 + W h| < r}.
 
     Args:
-      D0: (E, 3) relative positions at the epoch starts, m. W: (E, 3) relative
-        velocities, m/s. r: (E,) ranges, m. length: (E,) s, > 0.
+      D0: relative positions at the epoch starts, m, as x, y, z components: a (3, E)
+        array or three (E,) arrays. W: relative velocities, m/s, the same way.
+        r: (E,) ranges, m. length: (E,) s, > 0.
+      xp: the array module: ``jax.numpy`` (traceable) or ``numpy`` (host arrays: the
+        same closed form without a JAX dispatch or padding).
 
     Linked means d < r (:func:`~llt_jax.numerics.in_range`): a pair held at exactly
     d = r (W = 0) has no piece, nor has one that touches r from outside (a tangency: the
@@ -72,11 +74,13 @@ def straight_pieces(D0, W, r, length):
       (then b = length exactly; d(length) may equal r, where the next epoch is not in
       range at its start).
     """
-    c2, c0 = jnp.sum(W * W, -1), jnp.sum(D0 * D0, -1) - r * r
-    h_in, h_out = quadratic_interval(c2, jnp.sum(D0 * W, -1), c0)
+    c2 = W[0] * W[0] + W[1] * W[1] + W[2] * W[2]
+    c1 = D0[0] * W[0] + D0[1] * W[1] + D0[2] * W[2]
+    c0 = D0[0] * D0[0] + D0[1] * D0[1] + D0[2] * D0[2] - r * r
+    h_in, h_out = quadratic_interval(c2, c1, c0, xp)
     at_start, at_end = c0 < 0, h_out >= length
-    a = jnp.where(at_start, 0.0, jnp.maximum(h_in, 0.0))
-    b = jnp.where(at_end, length, h_out)
+    a = xp.where(at_start, 0.0, xp.maximum(h_in, 0.0))
+    b = xp.where(at_end, length, h_out)
     # W = 0: the distance is constant, in range only where it is already below r
     return a, b, (a < b) & ((c2 > 0) | at_start), at_start, at_end
 

@@ -27,7 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["WindowPieces", "window_pieces", "sphere_radii", "sphere_pairs", "STRIPS"]
+__all__ = ["WindowPieces", "window_pieces", "holding_pieces", "sphere_radii", "sphere_pairs",
+           "STRIPS"]
 
 STRIPS = 2   # strips per sweep width
 
@@ -83,6 +84,29 @@ def window_pieces(start: np.ndarray, edges: np.ndarray) -> WindowPieces:
     count = np.bincount(pu * k + pw, minlength=n * k).reshape(n, k)
     first = (np.cumsum(count.ravel()) - count.ravel()).reshape(n, k)
     return WindowPieces(pu, seg[keep], t[keep], t[nxt][keep], pw, first, count)
+
+
+def holding_pieces(pieces: WindowPieces, times) -> np.ndarray:
+    """(K, N) index of the piece each UAV flies at ``times[k]`` (a time in window k):
+    the last of its pieces in window k that starts at or before it.
+
+    Args:
+      pieces: the pieces. times: (K,) s, edges[k] <= times[k] <= edges[k + 1].
+    """
+    n = pieces.count.shape[0]
+    held = np.ascontiguousarray(pieces.first.T)
+    count = pieces.count.T.ravel()
+    multi = np.flatnonzero(count > 1)            # a change in the window: a few
+    if multi.size:
+        c = count[multi]
+        owner = np.repeat(np.arange(multi.size), c)
+        p = np.repeat(held.ravel()[multi], c) + np.arange(owner.size) - np.repeat(
+            np.cumsum(c) - c, c)
+        started = pieces.a[p] <= np.asarray(times)[np.repeat(multi // n, c)]
+        flat = held.reshape(-1)
+        flat[multi] += np.bincount(owner, weights=started, minlength=multi.size).astype(
+            np.int64) - 1
+    return held
 
 
 def sphere_radii(pieces: WindowPieces, centers, pa, pb, curved, speed) -> np.ndarray:
