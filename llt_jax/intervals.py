@@ -63,7 +63,7 @@ from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
 
-CHUNK_UAV_WINDOWS = 4096   # (UAV, window) spheres swept per chunk: its arrays stay in cache
+CHUNK_UAV_WINDOWS = 16384  # (UAV, window) spheres swept per chunk: its arrays stay in cache
 CALL = 4096                # rows per kernel call (padded): one compile for every size
 
 
@@ -300,6 +300,7 @@ class _Context(NamedTuple):
     one_range: bool           # every UAV has the same range (no per-pair gather)
     edges: np.ndarray
     single: np.ndarray        # (K * N,) window-major: one straight piece in the window
+    seg0: np.ndarray          # (K * N,) segment at the window start
     p0: np.ndarray            # (3, K * N) position at the window start (where single)
     v0: np.ndarray            # (3, K * N) velocity (where single)
     tol: float
@@ -358,37 +359,63 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
     return owner, rank, up, down, opened, failed
 
 
+def _pair_order(pi, pj, n: int):
+    """Order grouping candidates by pair (i, j), stable: candidates listed window by
+    window stay in window order within a pair. Two radix passes on 16-bit ids (a
+    fraction of a comparison sort's cost) when the UAVs fit, else a lexsort."""
+    if n > 1 << 16:
+        return np.lexsort((pj, pi))
+    o = np.argsort(pj.astype(np.uint16), kind="stable")
+    return o[np.argsort(pi[o].astype(np.uint16), kind="stable")]
+
+
+def _merge_order(first, second):
+    """Destinations of two sorted position lists (no position in both) in their merged
+    order: (where each of ``first`` goes, where each of ``second`` goes)."""
+    return (np.arange(first.shape[0]) + np.searchsorted(second, first),
+            np.arange(second.shape[0]) + np.searchsorted(first, second))
+
+
 def _chunk_pieces(ctx: _Context, kk, pi, pj):
     """In-range pieces of one chunk's candidates: (key, up, down, open) sorted by (key,
     up), and the keys of pairs whose arc solve failed.
 
-    Candidates whose two UAVs each fly one straight piece through the window (most of
-    them) are solved at once from the window-start states; the others are cut into
-    epochs (:func:`_epochs`)."""
+    The candidates, grouped by pair in window order, form *runs*: consecutive windows in
+    which both UAVs fly one straight segment each, the same one throughout (most
+    candidates). A run is one straight/straight epoch, solved once from its first
+    window's start states; the other candidates are cut into epochs (:func:`_epochs`)."""
     n = ctx.pieces.count.shape[0]
+    m = kk.shape[0]
+    order = _pair_order(pi, pj, n)
+    kk, pi, pj = kk[order], pi[order], pj[order]
     ga, gb = kk * n + pi, kk * n + pj
     one = ctx.single[ga] & ctx.single[gb]
-    s1 = np.flatnonzero(one)
-    ga, gb = ga[s1], gb[s1]
-    k1 = kk[s1]
+    sa, sb = ctx.seg0[ga], ctx.seg0[gb]
+    cont = np.zeros(m, bool)     # continues the run of the row before
+    cont[1:] = (one[1:] & one[:-1] & (kk[1:] == kk[:-1] + 1) & (pi[1:] == pi[:-1])
+                & (pj[1:] == pj[:-1]) & (sa[1:] == sa[:-1]) & (sb[1:] == sb[:-1]))
+    breaks = np.flatnonzero(~cont)
+    run = one[breaks]
+    start = breaks[run]
+    last = (np.r_[breaks[1:], m] - 1)[run]
+    ga, gb = ga[start], gb[start]
     rows, up1, down1, open1 = _straight(
         [np.take(x, ga) - np.take(x, gb) for x in ctx.p0],
         [np.take(x, ga) - np.take(x, gb) for x in ctx.v0],
-        _pair_ranges(ctx, pi[s1], pj[s1]), np.take(ctx.edges, k1), np.take(ctx.edges, k1 + 1))
+        _pair_ranges(ctx, pi[start], pj[start]), np.take(ctx.edges, kk[start]),
+        np.take(ctx.edges, kk[last] + 1))
     g = np.flatnonzero(~one)
-    owner, rank, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
-    cand = np.concatenate([s1[rows], g[owner]])
-    up = np.concatenate([up1, up2])
-    down = np.concatenate([down1, down2])
-    opened = np.concatenate([open1, open2])
-    key = pi[cand] * n + pj[cand]
-    # a candidate's pieces are in time order: sort by (pair, window, rank)
-    window = kk[cand] - (int(kk.min()) if kk.size else 0)
-    width = int(rank.max(initial=0)) + 1
-    span = int(window.max(initial=0)) + 1
-    order = np.argsort((key * span + window) * width
-                       + np.concatenate([np.zeros(rows.shape[0], np.int64), rank]))
-    return key[order], up[order], down[order], opened[order], failed
+    owner, _, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    # both lists are in (pair, time) order: interleave them by candidate position
+    at1, at2 = _merge_order(start[rows], g[owner])
+    size = at1.shape[0] + at2.shape[0]
+    key, up, down, opened = (np.empty(size, np.int64), np.empty(size), np.empty(size),
+                             np.empty(size, bool))
+    key[at1], key[at2] = pi[start[rows]] * n + pj[start[rows]], pi[g[owner]] * n + pj[g[owner]]
+    up[at1], up[at2] = up1, up2
+    down[at1], down[at2] = down1, down2
+    opened[at1], opened[at2] = open1, open2
+    return key, up, down, opened, failed
 
 
 # --------------------------------------------------------------------------- public API
@@ -469,7 +496,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     ranges = ranges.astype(np.float64)
     ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
                    curved, ranges, bool(np.all(ranges == ranges[0])), edges,
-                   (pieces.count.T.ravel() == 1) & ~curved[first],
+                   (pieces.count.T.ravel() == 1) & ~curved[first], pieces.seg[first],
                    np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T), tol,
                    int(max_steps))
     merger = _Merger(n)

@@ -136,7 +136,8 @@ def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
 
     Returns:
       (window (P,), i (P,), j (P,)) int64, i < j: every pair with
-      |c_i - c_j| < min(r_i, r_j) + R_i + R_j + slack, window index in [0, C).
+      |c_i - c_j| < min(r_i, r_j) + R_i + R_j + slack, window index in [0, C), listed
+      window by window (``window`` non-decreasing), each pair once per window.
     """
     c_n, n = radii.shape
     r_max = float(np.max(ranges))
@@ -153,34 +154,38 @@ def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
     key = key[order]
     reach = (r_max + radii + r_big[:, None] + slack).ravel()[order]
     hs = np.repeat(h, n)[order]
-    me = np.arange(c_n * n)
+    m = c_n * n
+    me = np.arange(m)
     starts = [me + 1]
     counts = [np.searchsorted(key, key + reach, side="right") - me - 1]
-    for m in range(1, strips + 1):
-        dy = (m - 1) * hs
+    for s in range(1, strips + 1):
+        dy = (s - 1) * hs
         half = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))
-        lo = np.searchsorted(key, key + m * span - half, side="left")
-        hi = np.searchsorted(key, key + m * span + half, side="right")
+        lo = np.searchsorted(key, key + s * span - half, side="left")
+        hi = np.searchsorted(key, key + s * span + half, side="right")
         starts.append(lo)
         counts.append(np.where(dy < reach, hi - lo, 0))
     first = np.stack(starts, 1).ravel()
     cnt = np.stack(counts, 1).ravel()
-    run = np.repeat(np.arange(cnt.shape[0]), cnt)
-    b = first[run] + np.arange(run.shape[0]) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    a = run // (strips + 1)
-    # 1-D takes (much faster than fancy-indexing rows); one range needs no gather
+    per_a = cnt.reshape(m, strips + 1).sum(1)
+    # b runs through [first, first + cnt) of each (a, strip) block; a-side values are
+    # repeats (sequential), b-side values 1-D takes (much faster than row fancy-indexing)
+    b = np.arange(int(per_a.sum())) + np.repeat(first - (np.cumsum(cnt) - cnt), cnt)
     flat_r = radii.ravel()[order]
-    lim = np.take(flat_r, a) + np.take(flat_r, b) + slack
+    lim = np.repeat(flat_r + slack, per_a) + np.take(flat_r, b)
     if np.all(ranges == ranges[0]):
         lim += ranges[0]
     else:
         rr = np.tile(ranges, c_n)[order]
-        lim += np.minimum(np.take(rr, a), np.take(rr, b))
-    d2 = np.zeros(a.shape[0])
+        lim += np.minimum(np.repeat(rr, per_a), np.take(rr, b))
+    d2 = np.zeros(b.shape[0])
     for axis in range(3):
         c = centers[..., axis].ravel()[order]
-        d2 += (np.take(c, a) - np.take(c, b)) ** 2
-    near = d2 < lim * lim
-    a, b = order[a[near]], order[b[near]]
-    i, j = a % n, b % n
-    return a // n, np.minimum(i, j), np.maximum(i, j)
+        d = np.repeat(c, per_a) - np.take(c, b)
+        d *= d
+        d2 += d
+    near = np.flatnonzero(d2 < lim * lim)
+    a, b = np.take(np.repeat(me, per_a), near), np.take(b, near)
+    uid = order % n
+    i, j = np.take(uid, a), np.take(uid, b)
+    return np.take(order // n, a), np.minimum(i, j), np.maximum(i, j)
