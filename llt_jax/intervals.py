@@ -299,8 +299,9 @@ class _Context(NamedTuple):
     ranges: np.ndarray
     one_range: bool           # every UAV has the same range (no per-pair gather)
     edges: np.ndarray
-    single: np.ndarray        # (K * N,) window-major: one straight piece in the window
-    seg0: np.ndarray          # (K * N,) segment at the window start
+    run_code: np.ndarray      # (K * N,) window-major: the segment where the UAV flies one
+                              # straight piece through the window, else -1
+    code_base: int            # S: (segment of i, segment of j) as one int
     p0: np.ndarray            # (3, K * N) position at the window start (where single)
     v0: np.ndarray            # (3, K * N) velocity (where single)
     tol: float
@@ -387,35 +388,39 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
     n = ctx.pieces.count.shape[0]
     m = kk.shape[0]
     order = _pair_order(pi, pj, n)
-    kk, pi, pj = kk[order], pi[order], pj[order]
+    kk, pi, pj = np.take(kk, order), np.take(pi, order), np.take(pj, order)
+    key = pi * n + pj
     ga, gb = kk * n + pi, kk * n + pj
-    one = ctx.single[ga] & ctx.single[gb]
-    sa, sb = ctx.seg0[ga], ctx.seg0[gb]
+    # (segment of i, segment of j) where both fly one straight piece, else -1
+    ca, cb = np.take(ctx.run_code, ga), np.take(ctx.run_code, gb)
+    one = (ca >= 0) & (cb >= 0)
+    code = np.where(one, ca * ctx.code_base + cb, -1)
+    # same pair in the next window (key * (K + 1) + window steps by one), same segments
+    step = key * (ctx.edges.shape[0]) + kk
     cont = np.zeros(m, bool)     # continues the run of the row before
-    cont[1:] = (one[1:] & one[:-1] & (kk[1:] == kk[:-1] + 1) & (pi[1:] == pi[:-1])
-                & (pj[1:] == pj[:-1]) & (sa[1:] == sa[:-1]) & (sb[1:] == sb[:-1]))
+    cont[1:] = (step[1:] == step[:-1] + 1) & (code[1:] == code[:-1]) & one[1:]
     breaks = np.flatnonzero(~cont)
-    run = one[breaks]
-    start = breaks[run]
-    last = (np.r_[breaks[1:], m] - 1)[run]
-    ga, gb = ga[start], gb[start]
+    start = breaks[np.take(one, breaks)]
+    last = (np.r_[breaks[1:], m] - 1)[np.take(one, breaks)]
+    ga, gb = np.take(ga, start), np.take(gb, start)
     rows, up1, down1, open1 = _straight(
         [np.take(x, ga) - np.take(x, gb) for x in ctx.p0],
         [np.take(x, ga) - np.take(x, gb) for x in ctx.v0],
-        _pair_ranges(ctx, pi[start], pj[start]), np.take(ctx.edges, kk[start]),
-        np.take(ctx.edges, kk[last] + 1))
+        _pair_ranges(ctx, np.take(pi, start), np.take(pj, start)),
+        np.take(ctx.edges, np.take(kk, start)), np.take(ctx.edges, np.take(kk, last) + 1))
     g = np.flatnonzero(~one)
     owner, _, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
     # both lists are in (pair, time) order: interleave them by candidate position
-    at1, at2 = _merge_order(start[rows], g[owner])
+    p1, p2 = np.take(start, rows), np.take(g, owner)
+    at1, at2 = _merge_order(p1, p2)
     size = at1.shape[0] + at2.shape[0]
-    key, up, down, opened = (np.empty(size, np.int64), np.empty(size), np.empty(size),
-                             np.empty(size, bool))
-    key[at1], key[at2] = pi[start[rows]] * n + pj[start[rows]], pi[g[owner]] * n + pj[g[owner]]
+    out_key, up, down, opened = (np.empty(size, np.int64), np.empty(size), np.empty(size),
+                                 np.empty(size, bool))
+    out_key[at1], out_key[at2] = np.take(key, p1), np.take(key, p2)
     up[at1], up[at2] = up1, up2
     down[at1], down[at2] = down1, down2
     opened[at1], opened[at2] = open1, open2
-    return key, up, down, opened, failed
+    return out_key, up, down, opened, failed
 
 
 # --------------------------------------------------------------------------- public API
@@ -496,7 +501,8 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     ranges = ranges.astype(np.float64)
     ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
                    curved, ranges, bool(np.all(ranges == ranges[0])), edges,
-                   (pieces.count.T.ravel() == 1) & ~curved[first], pieces.seg[first],
+                   np.where((pieces.count.T.ravel() == 1) & ~curved[first], pieces.seg[first],
+                            -1), s,
                    np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T), tol,
                    int(max_steps))
     merger = _Merger(n)

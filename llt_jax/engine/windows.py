@@ -94,7 +94,7 @@ def holding_pieces(pieces: WindowPieces, times) -> np.ndarray:
       pieces: the pieces. times: (K,) s, edges[k] <= times[k] <= edges[k + 1].
     """
     n = pieces.count.shape[0]
-    held = np.ascontiguousarray(pieces.first.T)
+    held = pieces.first.T.copy()             # C order, never a view of the pieces
     count = pieces.count.T.ravel()
     multi = np.flatnonzero(count > 1)            # a change in the window: a few
     if multi.size:
