@@ -87,6 +87,88 @@ def _dimension(params: dict, param_lines: dict, params_path: Path, header_3d: bo
     return 3 if (header_3d or said_3d) else 2
 
 
+def _fields(width: int) -> str:
+    return "t x y z" if width == 4 else "t x y"
+
+
+def _node_waypoints(movements: Path, line_no: int, node: int, raw: str, width: int,
+                    altitude: float):
+    """(t, xyz) of one node's line, checked one by one: the messages name the file, line,
+    node, waypoint and field of the first problem."""
+    what = _fields(width)
+    tokens = raw.split()
+    if not tokens or len(tokens) % width:
+        raise ValueError(f"{movements}: line {line_no}: node {node}: {len(tokens)} numbers; "
+                         f"expected whole waypoints '{what}' ({width} numbers each)")
+    try:
+        values = np.array(tokens, dtype=float)
+        bad = np.flatnonzero(~(np.abs(values) <= MAX_MAGNITUDE))    # NaN compares False
+    except ValueError:
+        bad = None
+    if bad is None or bad.size:
+        for k, tok in enumerate(tokens):  # the first bad token, named
+            number(movements, line_no, f"node {node}: waypoint {k // width} field "
+                   f"{what.split()[k % width]}", tok)
+    w = values.reshape(-1, width)
+    t = w[:, 0]
+    xyz = w[:, 1:] if width == 4 else np.column_stack([w[:, 1:], np.full(len(w), altitude)])
+    neg = np.flatnonzero(t < 0)
+    if neg.size:
+        raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {neg[0]}: "
+                         f"t = {t[neg[0]]}; expected t >= 0 s")
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        k = back[0] + 1
+        raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {k}: time "
+                         f"goes backwards (t = {t[k]} after t = {t[k - 1]}); expected "
+                         "non-decreasing times")
+    clash = np.flatnonzero((np.diff(t) == 0) & np.any(np.diff(xyz, axis=0) != 0, axis=1))
+    if clash.size:
+        k = clash[0] + 1
+        raise ValueError(f"{movements}: line {line_no}: node {node}: waypoints {k - 1} and "
+                         f"{k} are both at t = {t[k]} but in different places; expected "
+                         "one position per time")
+    check_speeds(t, xyz, lambda k: f"{movements}: line {line_no}: node {node}: waypoint {k}")
+    return t, xyz
+
+
+def _all_waypoints(movements: Path, nodes, width: int, altitude: float):
+    """(times, positions) per node line ``(line number, text)``: every line's numbers
+    parsed and checked at once (one parse, whole-file array checks); on any problem the
+    lines are read again one by one (:func:`_node_waypoints`) so that the first problem
+    in file order is the one named."""
+    if not nodes:
+        return [], []
+    split = [raw.split() for _, raw in nodes]
+    counts = np.array([len(tokens) for tokens in split], np.int64)
+    try:
+        values = np.array([tok for tokens in split for tok in tokens], dtype=float)
+        fine = bool(np.all(counts > 0) and np.all(counts % width == 0)
+                    and np.all(np.abs(values) <= MAX_MAGNITUDE))
+    except ValueError:
+        fine = False
+    if fine:
+        w = values.reshape(-1, width)
+        t = w[:, 0]
+        xyz = w[:, 1:] if width == 4 else np.column_stack([w[:, 1:], np.full(len(w), altitude)])
+        ends = np.cumsum(counts // width)
+        inner = np.ones(max(t.shape[0] - 1, 0), bool)    # waypoints k, k + 1 of one node
+        inner[ends[:-1] - 1] = False
+        dt, step = np.diff(t), np.diff(xyz, axis=0)
+        dist = np.linalg.norm(step, axis=1)
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            speed = np.where(dt > 0, dist / np.where(dt > 0, dt, 1.0), 0.0)
+        problem = inner & ((dt < 0) | ((dt == 0) & np.any(step != 0, axis=1))
+                           | ~(speed <= MAX_MAGNITUDE))
+        fine = not (np.any(t < 0) or np.any(problem))
+    if not fine:
+        out = [_node_waypoints(movements, line_no, node, raw, width, altitude)
+               for node, (line_no, raw) in enumerate(nodes)]
+        return [t for t, _ in out], [p for _, p in out]
+    bounds = list(zip(np.r_[0, ends[:-1]].tolist(), ends.tolist()))
+    return [t[a:b] for a, b in bounds], [xyz[a:b] for a, b in bounds]
+
+
 def read_bonnmotion(path, *, end=None, altitude=0.0) -> TraceFile:
     """Read a BonnMotion trace (see the module doc for the format): :func:`parse_bonnmotion`
     and its plan (imports JAX)."""
@@ -133,51 +215,12 @@ def parse_bonnmotion(path, *, end=None, altitude=0.0) -> ParsedTrace:
     header_3d = any(r.strip() == "#3D" for r in rows if r.startswith("#"))
     dim = _dimension(params, param_lines, params_path, header_3d, movements)
     width = dim + 1
-    what = "t x y z" if dim == 3 else "t x y"
-    times, positions, spans = [], [], []
-    for line_no, raw in enumerate(rows, 1):
-        if raw.startswith("#"):
-            continue
-        node = len(times)
-        tokens = raw.split()
-        if not tokens or len(tokens) % width:
-            raise ValueError(f"{movements}: line {line_no}: node {node}: {len(tokens)} numbers; "
-                             f"expected whole waypoints '{what}' ({width} numbers each)")
-        try:
-            values = np.array(tokens, dtype=float)
-            bad = np.flatnonzero(~(np.abs(values) <= MAX_MAGNITUDE))    # NaN compares False
-        except ValueError:
-            bad = None
-        if bad is None or bad.size:
-            for k, tok in enumerate(tokens):  # the first bad token, named
-                number(movements, line_no, f"node {node}: waypoint {k // width} field "
-                       f"{what.split()[k % width]}", tok)
-        w = values.reshape(-1, width)
-        t = w[:, 0]
-        xyz = w[:, 1:] if dim == 3 else np.column_stack([w[:, 1:], np.full(len(w), altitude)])
-        neg = np.flatnonzero(t < 0)
-        if neg.size:
-            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {neg[0]}: "
-                             f"t = {t[neg[0]]}; expected t >= 0 s")
-        back = np.flatnonzero(np.diff(t) < 0)
-        if back.size:
-            k = back[0] + 1
-            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoint {k}: time "
-                             f"goes backwards (t = {t[k]} after t = {t[k - 1]}); expected "
-                             "non-decreasing times")
-        clash = np.flatnonzero((np.diff(t) == 0) & np.any(np.diff(xyz, axis=0) != 0, axis=1))
-        if clash.size:
-            k = clash[0] + 1
-            raise ValueError(f"{movements}: line {line_no}: node {node}: waypoints {k - 1} and "
-                             f"{k} are both at t = {t[k]} but in different places; expected "
-                             "one position per time")
-        check_speeds(t, xyz, lambda k: f"{movements}: line {line_no}: node {node}: waypoint {k}")
-        times.append(t)
-        positions.append(xyz)
-        spans.append((t[0], t[-1]))
+    nodes = [(line_no, raw) for line_no, raw in enumerate(rows, 1) if not raw.startswith("#")]
+    times, positions = _all_waypoints(movements, nodes, width, altitude)
+    spans = [(t[0], t[-1]) for t in times]
     if not times:
         raise ValueError(f"{movements}: no node lines; expected one line of waypoints "
-                         f"'{what} ...' per node")
+                         f"'{_fields(width)} ...' per node")
     if "nn" in params:
         try:
             nn = int(params["nn"])
