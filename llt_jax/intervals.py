@@ -155,6 +155,17 @@ def _positions(motion: "_Motion", uav, seg, t):
     return p
 
 
+def _along(motion: "_Motion", pieces: WindowPieces, pa, vel, curved, p, t):
+    """(M, 3) positions on pieces ``p`` at times t (within them): from the piece's start
+    position ``pa`` at its velocity on straight pieces, :func:`_positions` on the others."""
+    out = np.take(pa, p, axis=0) + np.take(vel, p, axis=0) * (t - np.take(pieces.a, p))[:, None]
+    arc = np.flatnonzero(np.take(curved, p))
+    if arc.size:
+        q = p[arc]
+        out[arc] = _positions(motion, pieces.uav[q], pieces.seg[q], t[arc])
+    return out
+
+
 def _straight(D0, W, r, t0, t1):
     """In-range pieces of straight/straight epochs with relative state (D0, W) at t0
     (closed form in NumPy, :func:`~llt_jax.engine.crossings.straight_pieces`):
@@ -186,8 +197,10 @@ class _Epochs(NamedTuple):
 
 def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     """The non-empty intersections of the two UAVs' pieces in each candidate's window."""
-    fa, na = pieces.first[pi, kk], pieces.count[pi, kk]
-    fb, nb = pieces.first[pj, kk], pieces.count[pj, kk]
+    k = pieces.count.shape[1]
+    ia, ib = pi * k + kk, pj * k + kk
+    fa, na = np.take(pieces.first, ia), np.take(pieces.count, ia)
+    fb, nb = np.take(pieces.first, ib), np.take(pieces.count, ib)
     combos = na * nb
     owner = np.repeat(np.arange(kk.shape[0]), combos)
     local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
@@ -317,8 +330,7 @@ def _pair_ranges(ctx: _Context, i, j):
 
 def _general_pieces(ctx: _Context, kk, pi, pj):
     """Pieces of candidates whose UAVs change segment or turn in the window: (candidate,
-    rank within it, up, down, open) in (candidate, time) order, and the failed pair
-    keys."""
+    up, down, open) in (candidate, time) order, and the failed pair keys."""
     n = ctx.pieces.count.shape[0]
     ep = _epochs(kk, pi, pj, ctx.pieces)
     r = np.broadcast_to(_pair_ranges(ctx, ep.i, ep.j), ep.i.shape)
@@ -355,9 +367,7 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
     if arc.size:
         order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
         epoch, up, down, opened = epoch[order], up[order], down[order], opened[order]
-    owner = ep.owner[epoch]
-    rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
-    return owner, rank, up, down, opened, failed
+    return np.take(ep.owner, epoch), up, down, opened, failed
 
 
 def _pair_order(pi, pj, n: int):
@@ -409,7 +419,7 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
         _pair_ranges(ctx, np.take(pi, start), np.take(pj, start)),
         np.take(ctx.edges, np.take(kk, start)), np.take(ctx.edges, np.take(kk, last) + 1))
     g = np.flatnonzero(~one)
-    owner, _, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    owner, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
     # both lists are in (pair, time) order: interleave them by candidate position
     p1, p2 = np.take(start, rows), np.take(g, owner)
     at1, at2 = _merge_order(p1, p2)
@@ -487,17 +497,16 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     pieces = window_pieces(start.astype(np.float64), edges)
     motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
-    held = holding_pieces(pieces, mids)                      # (K, N)
-    centers = _positions(motion, pieces.uav[held.ravel()], pieces.seg[held.ravel()],
-                         np.repeat(mids, n)).reshape(k, n, 3)
     pa = _positions(motion, pieces.uav, pieces.seg, pieces.a)
-    pb = _positions(motion, pieces.uav, pieces.seg, pieces.b)
+    vel = fields["vel"][pieces.uav, pieces.seg]
     curved = fields["curved"][pieces.uav, pieces.seg]
+    pb = _along(motion, pieces, pa, vel, curved, np.arange(pieces.a.shape[0]), pieces.b)
+    held = holding_pieces(pieces, mids).ravel()                      # (K * N,)
+    centers = _along(motion, pieces, pa, vel, curved, held, np.repeat(mids, n)).reshape(k, n, 3)
     radii = sphere_radii(pieces, centers, pa, pb, curved, fields["vmag"][pieces.uav, pieces.seg])
     scale = float(np.max(np.abs(centers)) + np.max(radii))
     slack = tol + 64 * float(np.finfo(dtype).eps) * scale
     first = pieces.first.T.ravel()                      # (K * N) window-major
-    vel = fields["vel"][pieces.uav, pieces.seg]
     ranges = ranges.astype(np.float64)
     ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
                    curved, ranges, bool(np.all(ranges == ranges[0])), edges,
