@@ -220,6 +220,18 @@ def test_output_order_and_invariance_to_window(waypoint_case):
     np.testing.assert_allclose(other.down, li.down, rtol=0, atol=1e-9)
 
 
+def test_chunking_does_not_change_the_intervals(waypoint_case, monkeypatch):
+    # one window per chunk: every run of one straight segment pair is cut at each window
+    # edge and its pieces merged there; the default solves a run once per chunk
+    _, plan, li = waypoint_case
+    monkeypatch.setattr("llt_jax.intervals.CHUNK_UAV_WINDOWS", 1)
+    cut = link_intervals(plan, 500.0)
+    for field in ("i", "j", "up_censored", "down_censored"):
+        np.testing.assert_array_equal(getattr(cut, field), getattr(li, field))
+    np.testing.assert_allclose(cut.up, li.up, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cut.down, li.down, rtol=0, atol=1e-9)
+
+
 def test_first_break_agrees_with_plan_lifetimes(waypoint_case):
     _, plan, li = waypoint_case
     first = li.up_censored
