@@ -15,16 +15,22 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    |v| (b - a)) / 2 on an arc. A strip sweep lists the pairs whose spheres are within
    r_ij of each other; only those (pair, window) combinations are solved, so the work
    grows with the pairs that come near each other, not with N^2.
-2. *Epochs.* A candidate whose two UAVs each fly one straight piece through the window
-   (most of them) is one epoch, solved from the window-start states at once; the others
-   are cut at both UAVs' segment changes into epochs of one motion each (the non-empty
-   intersections of the two UAVs' pieces).
+2. *Runs and epochs.* The windows are processed a chunk at a time (16 384 UAV-windows),
+   in time order. A chunk's candidates are grouped by pair (two radix passes on the UAV
+   ids). A *run* is a stretch of consecutive windows of one pair in which both UAVs fly
+   one straight piece, on the same two segments throughout (most candidates: a
+   waypoint trace's segments last many windows); it is one epoch, solved once from its
+   first window's start states. The other candidates are cut at both UAVs' segment
+   changes into epochs of one motion each (the non-empty intersections of the two
+   UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
-   quadratic |D0 + W t|^2 < r^2, closed form, vectorised. Epochs with an arc: the
+   quadratic |D0 + W t|^2 < r^2, closed form, vectorised in NumPy float64 on the host
+   (:func:`~llt_jax.engine.crossings.straight_pieces`, the roots of
+   :func:`~llt_jax.engine.bounds.quadratic_interval`; positions on straight pieces are
+   p + v (t - start) in NumPy too, no JAX call). Epochs with an arc or an ellipse: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
-4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
-   in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
+4. *Merge.* Pieces of one pair that touch (one ends exactly where the next begins: a
    window edge or a segment change, the same float, with d < r there) are one interval;
    a pair that only reaches d = r at that instant is down then, and its two pieces stay
    two intervals (linked means d < r, as for the lifetimes); one that reaches
@@ -33,7 +39,12 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    still up (``down_censored``).
 
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
-candidate (pair, window)s, under a second on one core (``benchmarks/bench_traces.py``).
+candidate (pair, window)s in 540 000 runs, about 0.5 s of one core (shared 2-core VM;
+``benchmarks/bench_linkdump.py`` compares it with BonnMotion's LinkDump on one file).
+Solving a run at once instead of window by window moves its endpoints by rounding only
+(about 1e-11 s on that trace); a pair reaching d = r exactly inside a run cannot be in
+range on both sides (|D|^2 is convex on one straight/straight epoch), so the merge rules
+of step 4 give the same intervals.
 
 **Exactness.** On straight segments the endpoints are the roots of the quadratic in
 float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
@@ -63,7 +74,7 @@ from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
 
-CHUNK_UAV_WINDOWS = 16384  # (UAV, window) spheres swept per chunk: its arrays stay in cache
+CHUNK_UAV_WINDOWS = 16384  # (UAV, window)s per chunk: runs span it, its arrays stay in cache
 CALL = 4096                # rows per kernel call (padded): one compile for every size
 
 
