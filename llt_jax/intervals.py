@@ -281,7 +281,7 @@ class _Merger:
         self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end),
                    self.open_flag)
         key = np.concatenate(self.keys)
-        order = np.argsort(key, kind="stable")
+        order = _pair_order(key // self.n, key % self.n, self.n)   # emitted in time order
         return (key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order],
                 np.concatenate(self.flags)[order])
 
@@ -388,7 +388,7 @@ def _pair_order(pi, pj, n: int):
     if n > 1 << 16:
         return np.lexsort((pj, pi))
     o = np.argsort(pj.astype(np.uint16), kind="stable")
-    return o[np.argsort(pi[o].astype(np.uint16), kind="stable")]
+    return np.take(o, np.argsort(np.take(pi.astype(np.uint16), o), kind="stable"))
 
 
 def _merge_order(first, second):
