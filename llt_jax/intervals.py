@@ -15,16 +15,22 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    |v| (b - a)) / 2 on an arc. A strip sweep lists the pairs whose spheres are within
    r_ij of each other; only those (pair, window) combinations are solved, so the work
    grows with the pairs that come near each other, not with N^2.
-2. *Epochs.* A candidate whose two UAVs each fly one straight piece through the window
-   (most of them) is one epoch, solved from the window-start states at once; the others
-   are cut at both UAVs' segment changes into epochs of one motion each (the non-empty
-   intersections of the two UAVs' pieces).
+2. *Runs and epochs.* The windows are processed a chunk at a time (16 384 UAV-windows),
+   in time order. A chunk's candidates are grouped by pair (two radix passes on the UAV
+   ids). A *run* is a stretch of consecutive windows of one pair in which both UAVs fly
+   one straight piece, on the same two segments throughout (most candidates: a
+   waypoint trace's segments last many windows); it is one epoch, solved once from its
+   first window's start states. The other candidates are cut at both UAVs' segment
+   changes into epochs of one motion each (the non-empty intersections of the two
+   UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
-   quadratic |D0 + W t|^2 < r^2, closed form, vectorised. Epochs with an arc: the
+   quadratic |D0 + W t|^2 < r^2, closed form, vectorised in NumPy float64 on the host
+   (:func:`~llt_jax.engine.crossings.straight_pieces`, the roots of
+   :func:`~llt_jax.engine.bounds.quadratic_interval`; positions on straight pieces are
+   p + v (t - start) in NumPy too, no JAX call). Epochs with an arc or an ellipse: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
-4. *Merge.* The windows are processed a few at a time, in time order (the arrays stay
-   in cache). Pieces of one pair that touch (one ends exactly where the next begins: a
+4. *Merge.* Pieces of one pair that touch (one ends exactly where the next begins: a
    window edge or a segment change, the same float, with d < r there) are one interval;
    a pair that only reaches d = r at that instant is down then, and its two pieces stay
    two intervals (linked means d < r, as for the lifetimes); one that reaches
@@ -33,7 +39,12 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    still up (``down_censored``).
 
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
-candidate (pair, window)s, under a second on one core (``benchmarks/bench_traces.py``).
+candidate (pair, window)s in 540 000 runs, about 0.5 s of one core (shared 2-core VM;
+``benchmarks/bench_linkdump.py`` compares it with BonnMotion's LinkDump on one file).
+Solving a run at once instead of window by window moves its endpoints by rounding only
+(about 1e-11 s on that trace); a pair reaching d = r exactly inside a run cannot be in
+range on both sides (|D|^2 is convex on one straight/straight epoch), so the merge rules
+of step 4 give the same intervals.
 
 **Exactness.** On straight segments the endpoints are the roots of the quadratic in
 float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
@@ -47,23 +58,23 @@ import warnings
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .batching import chunks, padded
+from .batching import chunked_map
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
-from .engine.pair import uav_table
-from .engine.windows import WindowPieces, sphere_pairs, sphere_radii, window_pieces
 from .engine.options import DEFAULT_TOL, uav_ranges
+from .engine.pair import uav_table
+from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
+                             window_pieces)
 from .limits import check_magnitude
 from .motion import kinematics
-from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms, positions_at,
+from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms,
                     segment_orbit_rows, segment_states)
 from .status import ON_FAILURE, SolveError, Status
 
 __all__ = ["LinkIntervals", "link_intervals", "DEFAULT_MAX_STEPS"]
 
-CHUNK_UAV_WINDOWS = 4096   # (UAV, window) spheres swept per chunk: its arrays stay in cache
+CHUNK_UAV_WINDOWS = 16384  # (UAV, window)s per chunk: runs span it, its arrays stay in cache
 CALL = 4096                # rows per kernel call (padded): one compile for every size
 
 
@@ -112,27 +123,10 @@ def _number(name, value, *, positive: bool = False) -> float:
 
 # --------------------------------------------------------------------------- kernels
 
-def _calls(m: int, fill_from, *arrays):
-    """Chunks of :data:`CALL` rows of host arrays, the last padded with the row
-    ``fill_from``: (rows in the chunk, padded arrays) per call; one compile serves all."""
-    for lo, hi in chunks(m, CALL):
-        yield hi - lo, [padded(x[lo:hi], CALL, x[fill_from]) for x in arrays]
-
-
-def _chunked(fn, m: int, *arrays, axis: int = 0):
-    """``fn`` over host arrays of m >= 1 rows in padded :data:`CALL`-row calls, NumPy
-    out: its leaves cut to the real rows and joined along ``axis`` (-1 for (F, M)
-    tables)."""
-    outs = [jax.tree_util.tree_map(lambda a, c=c: np.take(np.asarray(a), np.arange(c), axis),
-                                   fn(*args))
-            for c, args in _calls(m, 0, *arrays)]
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis), *outs)
-
-
 def _states_at(plan: Plan, uav, seg, t, terms):
     """:func:`~llt_jax.plans.segment_states` on host arrays, NumPy out."""
-    return _chunked(lambda u, g, tt: segment_states(plan, u, g, tt, terms), uav.shape[0],
-                    uav, seg, t)
+    return chunked_map(lambda u, g, tt: segment_states(plan, u, g, tt, terms), uav.shape[0],
+                       uav, seg, t, size=CALL)
 
 
 def _epoch_tables(plan: Plan, uav, seg, t, r, terms):
@@ -147,23 +141,43 @@ def _table(states, r, orbits):
     return uav_table(kinematics(states), r, orbits)
 
 
+def _positions(motion: "_Motion", uav, seg, t):
+    """(M, 3) float64 positions of UAVs ``uav`` flying segments ``seg`` at times t:
+    p + v (t - start) on straight segments (NumPy, no dispatch: most rows of a waypoint
+    trace), the plan evaluator (:func:`_states_at`) on arcs and ellipses."""
+    f = motion.fields
+    p = f["position"][uav, seg] + f["vel"][uav, seg] * (t - f["start"][uav, seg])[:, None]
+    curved = np.flatnonzero(f["curved"][uav, seg])
+    if curved.size:
+        p[curved] = _states_at(motion.plan, uav[curved], seg[curved], t[curved],
+                               motion.terms).position
+    return p
+
+
+def _along(motion: "_Motion", pieces: WindowPieces, pa, vel, curved, p, t):
+    """(M, 3) positions on pieces ``p`` at times t (within them): from the piece's start
+    position ``pa`` at its velocity on straight pieces, :func:`_positions` on the others."""
+    out = np.take(pa, p, axis=0) + np.take(vel, p, axis=0) * (t - np.take(pieces.a, p))[:, None]
+    arc = np.flatnonzero(np.take(curved, p))
+    if arc.size:
+        q = p[arc]
+        out[arc] = _positions(motion, pieces.uav[q], pieces.seg[q], t[arc])
+    return out
+
+
 def _straight(D0, W, r, t0, t1):
-    """In-range pieces (up, down, has, open) of straight/straight epochs with relative
-    state (D0, W) at t0 (closed form, :func:`~llt_jax.engine.crossings.straight_pieces`);
-    ``open``: d < r at t0 (the piece continues one that ends there).
+    """In-range pieces of straight/straight epochs with relative state (D0, W) at t0
+    (closed form in NumPy, :func:`~llt_jax.engine.crossings.straight_pieces`):
+    (rows with a piece, up, down, open); ``open``: d < r at t0 (the piece continues one
+    that ends there).
 
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
-    m = r.shape[0]
-    out = [np.empty(m, np.float64), np.empty(m, np.float64)] + [np.empty(m, bool)
-                                                                for _ in range(3)]
-    lo = 0
-    for c, args in _calls(m, 0, D0, W, r, t1 - t0):
-        for dst, src in zip(out, straight_pieces(*args)):
-            dst[lo:lo + c] = np.asarray(src)[:c]
-        lo += c
-    a, b, has, at_start, at_end = out
-    return np.where(at_start, t0, t0 + a), np.where(at_end, t1, t0 + b), has, at_start
+    a, b, has, at_start, at_end = straight_pieces(D0, W, r, t1 - t0, xp=np)
+    rows = np.flatnonzero(has)
+    t0, t1, opened = t0[rows], t1[rows], at_start[rows]
+    return (rows, np.where(opened, t0, t0 + a[rows]), np.where(at_end[rows], t1, t0 + b[rows]),
+            opened)
 
 
 # --------------------------------------------------------------------------- steps
@@ -174,16 +188,18 @@ class _Epochs(NamedTuple):
     owner: np.ndarray     # index of the candidate (window, pair)
     i: np.ndarray
     j: np.ndarray
-    si: np.ndarray        # segment of UAV i
-    sj: np.ndarray
+    a: np.ndarray         # piece of UAV i (:class:`WindowPieces` row)
+    b: np.ndarray         # piece of UAV j
     t0: np.ndarray
     t1: np.ndarray
 
 
 def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     """The non-empty intersections of the two UAVs' pieces in each candidate's window."""
-    fa, na = pieces.first[pi, kk], pieces.count[pi, kk]
-    fb, nb = pieces.first[pj, kk], pieces.count[pj, kk]
+    k = pieces.count.shape[1]
+    ia, ib = pi * k + kk, pj * k + kk
+    fa, na = np.take(pieces.first, ia), np.take(pieces.count, ia)
+    fb, nb = np.take(pieces.first, ib), np.take(pieces.count, ib)
     combos = na * nb
     owner = np.repeat(np.arange(kk.shape[0]), combos)
     local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
@@ -199,7 +215,7 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     if both.size:
         fix = both[np.lexsort((t0[both], owner[both]))]
         a[both], b[both], t0[both], t1[both] = a[fix], b[fix], t0[fix], t1[fix]
-    return _Epochs(owner, pi[owner], pj[owner], pieces.seg[a], pieces.seg[b], t0, t1)
+    return _Epochs(owner, pi[owner], pj[owner], a, b, t0, t1)
 
 
 class _Merger:
@@ -253,7 +269,7 @@ class _Merger:
         self._emit(self.open_key, self.open_up, np.full(self.open_key.shape[0], t_end),
                    self.open_flag)
         key = np.concatenate(self.keys)
-        order = np.argsort(key, kind="stable")
+        order = _pair_order(key // self.n, key % self.n, self.n)   # emitted in time order
         return (key[order], np.concatenate(self.ups)[order], np.concatenate(self.downs)[order],
                 np.concatenate(self.flags)[order])
 
@@ -277,47 +293,67 @@ def _segment_fields(plan: Plan) -> dict:
                 start=start)
 
 
-class _Context(NamedTuple):
+class _Motion(NamedTuple):
+    """What evaluating positions needs: the plan, its float64 segment fields and the
+    Fourier terms of its ellipse segments (None without)."""
+
     plan: Plan
     fields: dict
+    terms: int | None
+
+
+class _Context(NamedTuple):
+    motion: _Motion
     pieces: WindowPieces
+    piece_pos: np.ndarray     # (3, P) position at each piece's start
+    piece_vel: np.ndarray     # (3, P) velocity on each piece (straight pieces)
+    piece_curved: np.ndarray  # (P,) the piece is an arc or an ellipse
     ranges: np.ndarray
+    one_range: bool           # every UAV has the same range (no per-pair gather)
     edges: np.ndarray
-    single: np.ndarray     # (K, N): one straight piece in the window
-    p0: np.ndarray         # (K * N, 3) position at the window start (where single)
-    v0: np.ndarray         # (K * N, 3) velocity (where single)
+    run_code: np.ndarray      # (K * N,) window-major: the segment where the UAV flies one
+                              # straight piece through the window, else -1
+    code_base: int            # S: (segment of i, segment of j) as one int
+    p0: np.ndarray            # (3, K * N) position at the window start (where single)
+    v0: np.ndarray            # (3, K * N) velocity (where single)
     tol: float
     max_steps: int
-    terms: int | None      # Fourier terms of the plan's ellipse segments
+
+
+def _pair_ranges(ctx: _Context, i, j):
+    """r_ij = min(r_i, r_j) of pairs (i, j): a scalar when every UAV has one range."""
+    if ctx.one_range:
+        return ctx.ranges[0]
+    return np.minimum(ctx.ranges[i], ctx.ranges[j])
 
 
 def _general_pieces(ctx: _Context, kk, pi, pj):
     """Pieces of candidates whose UAVs change segment or turn in the window: (candidate,
-    rank within it, up, down) and the failed pair keys."""
-    n = ctx.fields["start"].shape[0]
+    up, down, open) in (candidate, time) order, and the failed pair keys."""
+    n = ctx.pieces.count.shape[0]
     ep = _epochs(kk, pi, pj, ctx.pieces)
-    r = np.minimum(ctx.ranges[ep.i], ctx.ranges[ep.j])
-    f = ctx.fields
-    curved = f["curved"][ep.i, ep.si] | f["curved"][ep.j, ep.sj]
+    r = np.broadcast_to(_pair_ranges(ctx, ep.i, ep.j), ep.i.shape)
+    curved = ctx.piece_curved[ep.a] | ctx.piece_curved[ep.b]
     line = np.flatnonzero(~curved)
-
-    def at(u, g):
-        return f["position"][u, g] + f["vel"][u, g] * (ep.t0[line] - f["start"][u, g])[:, None]
-    ui, gi, uj, gj = ep.i[line], ep.si[line], ep.j[line], ep.sj[line]
-    up, down, has, opened = _straight(at(ui, gi) - at(uj, gj),
-                                      f["vel"][ui, gi] - f["vel"][uj, gj], r[line],
-                                      ep.t0[line], ep.t1[line])
-    epoch, ups, downs, opens = [line[has]], [up[has]], [down[has]], [opened[has]]
+    a, b, t0 = ep.a[line], ep.b[line], ep.t0[line]
+    ha, hb = t0 - ctx.pieces.a[a], t0 - ctx.pieces.a[b]
+    W = [np.take(v, a) - np.take(v, b) for v in ctx.piece_vel]
+    D0 = [np.take(p, a) - np.take(p, b) + np.take(v, a) * ha - np.take(v, b) * hb
+          for p, v in zip(ctx.piece_pos, ctx.piece_vel)]
+    rows, up, down, opened = _straight(D0, W, r[line], t0, ep.t1[line])
+    epoch, ups, downs, opens = [line[rows]], [up], [down], [opened]
     failed = np.zeros(0, np.int64)
     arc = np.flatnonzero(curved)
     if arc.size:
         t0, t1 = ep.t0[arc], ep.t1[arc]
-        dtype = ctx.plan.start.dtype
+        motion = ctx.motion
+        dtype = motion.plan.start.dtype
 
-        def table(u, g):
-            return _chunked(lambda *a: _epoch_tables(ctx.plan, *a, ctx.terms), arc.size,
-                            u, g, t0.astype(dtype), r[arc].astype(dtype), axis=-1)
-        res = curved_pieces(table(ep.i[arc], ep.si[arc]), table(ep.j[arc], ep.sj[arc]),
+        def table(u, piece):
+            return chunked_map(lambda *x: _epoch_tables(motion.plan, *x, motion.terms), arc.size,
+                            u, ctx.pieces.seg[piece], t0.astype(dtype), r[arc].astype(dtype),
+                            axis=-1)
+        res = curved_pieces(table(ep.i[arc], ep.a[arc]), table(ep.j[arc], ep.b[arc]),
                             t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
         epoch.append(arc[e])
@@ -326,43 +362,74 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         opens.append(res.at_start)
         bad = arc[res.status != Status.OK]
         failed = ep.i[bad] * n + ep.j[bad]
-    epoch = np.concatenate(epoch)
-    order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
-    epoch = epoch[order]
-    owner = ep.owner[epoch]
-    rank = np.arange(owner.shape[0]) - np.searchsorted(owner, owner, side="left")
-    return (owner, rank, np.concatenate(ups)[order], np.concatenate(downs)[order],
-            np.concatenate(opens)[order], failed)
+    epoch, up, down, opened = (np.concatenate(x) for x in (epoch, ups, downs, opens))
+    if arc.size:
+        order = np.argsort(epoch, kind="stable")      # epoch order, time order within one
+        epoch, up, down, opened = epoch[order], up[order], down[order], opened[order]
+    return np.take(ep.owner, epoch), up, down, opened, failed
+
+
+def _pair_order(pi, pj, n: int):
+    """Order grouping candidates by pair (i, j), stable: candidates listed window by
+    window stay in window order within a pair. Two radix passes on 16-bit ids (a
+    fraction of a comparison sort's cost) when the UAVs fit, else a lexsort."""
+    if n > 1 << 16:
+        return np.lexsort((pj, pi))
+    o = np.argsort(pj.astype(np.uint16), kind="stable")
+    return np.take(o, np.argsort(np.take(pi.astype(np.uint16), o), kind="stable"))
+
+
+def _merge_order(first, second):
+    """Destinations of two sorted position lists (no position in both) in their merged
+    order: (where each of ``first`` goes, where each of ``second`` goes)."""
+    return (np.arange(first.shape[0]) + np.searchsorted(second, first),
+            np.arange(second.shape[0]) + np.searchsorted(first, second))
 
 
 def _chunk_pieces(ctx: _Context, kk, pi, pj):
     """In-range pieces of one chunk's candidates: (key, up, down, open) sorted by (key,
     up), and the keys of pairs whose arc solve failed.
 
-    Candidates whose two UAVs each fly one straight piece through the window (most of
-    them) are solved at once from the window-start states; the others are cut into
-    epochs (:func:`_epochs`)."""
-    n = ctx.fields["start"].shape[0]
-    one = ctx.single[kk, pi] & ctx.single[kk, pj]
-    s1 = np.flatnonzero(one)
-    ga, gb = kk[s1] * n + pi[s1], kk[s1] * n + pj[s1]
-    up1, down1, has1, open1 = _straight(ctx.p0[ga] - ctx.p0[gb], ctx.v0[ga] - ctx.v0[gb],
-                                 np.minimum(ctx.ranges[pi[s1]], ctx.ranges[pj[s1]]),
-                                 ctx.edges[kk[s1]], ctx.edges[kk[s1] + 1])
+    The candidates, grouped by pair in window order, form *runs*: consecutive windows in
+    which both UAVs fly one straight segment each, the same one throughout (most
+    candidates). A run is one straight/straight epoch, solved once from its first
+    window's start states; the other candidates are cut into epochs (:func:`_epochs`)."""
+    n = ctx.pieces.count.shape[0]
+    m = kk.shape[0]
+    order = _pair_order(pi, pj, n)
+    kk, pi, pj = np.take(kk, order), np.take(pi, order), np.take(pj, order)
+    key = pi * n + pj
+    ga, gb = kk * n + pi, kk * n + pj
+    # (segment of i, segment of j) where both fly one straight piece, else -1
+    ca, cb = np.take(ctx.run_code, ga), np.take(ctx.run_code, gb)
+    one = (ca >= 0) & (cb >= 0)
+    code = np.where(one, ca * ctx.code_base + cb, -1)
+    # same pair in the next window (key * (K + 1) + window steps by one), same segments
+    step = key * (ctx.edges.shape[0]) + kk
+    cont = np.zeros(m, bool)     # continues the run of the row before
+    cont[1:] = (step[1:] == step[:-1] + 1) & (code[1:] == code[:-1]) & one[1:]
+    breaks = np.flatnonzero(~cont)
+    start = breaks[np.take(one, breaks)]
+    last = (np.r_[breaks[1:], m] - 1)[np.take(one, breaks)]
+    ga, gb = np.take(ga, start), np.take(gb, start)
+    rows, up1, down1, open1 = _straight(
+        [np.take(x, ga) - np.take(x, gb) for x in ctx.p0],
+        [np.take(x, ga) - np.take(x, gb) for x in ctx.v0],
+        _pair_ranges(ctx, np.take(pi, start), np.take(pj, start)),
+        np.take(ctx.edges, np.take(kk, start)), np.take(ctx.edges, np.take(kk, last) + 1))
     g = np.flatnonzero(~one)
-    owner, rank, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
-    cand = np.concatenate([s1[has1], g[owner]])
-    rank = np.concatenate([np.zeros(int(has1.sum()), np.int64), rank])
-    up = np.concatenate([up1[has1], up2])
-    down = np.concatenate([down1[has1], down2])
-    opened = np.concatenate([open1[has1], open2])
-    key = pi[cand] * n + pj[cand]
-    # a candidate's pieces are in time order: sort by (pair, window, rank)
-    window = kk[cand] - (int(kk.min()) if kk.size else 0)
-    width = int(rank.max(initial=0)) + 1
-    span = int(window.max(initial=0)) + 1
-    order = np.argsort((key * span + window) * width + rank)
-    return key[order], up[order], down[order], opened[order], failed
+    owner, up2, down2, open2, failed = _general_pieces(ctx, kk[g], pi[g], pj[g])
+    # both lists are in (pair, time) order: interleave them by candidate position
+    p1, p2 = np.take(start, rows), np.take(g, owner)
+    at1, at2 = _merge_order(p1, p2)
+    size = at1.shape[0] + at2.shape[0]
+    out_key, up, down, opened = (np.empty(size, np.int64), np.empty(size), np.empty(size),
+                                 np.empty(size, bool))
+    out_key[at1], out_key[at2] = np.take(key, p1), np.take(key, p2)
+    up[at1], up[at2] = up1, up2
+    down[at1], down[at2] = down1, down2
+    opened[at1], opened[at2] = open1, open2
+    return out_key, up, down, opened, failed
 
 
 # --------------------------------------------------------------------------- public API
@@ -427,22 +494,25 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                              np.zeros(0, np.int8))
 
     pieces = window_pieces(start.astype(np.float64), edges)
+    motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
-    centers = np.asarray(positions_at(plan, jnp.asarray(mids, dtype))).astype(np.float64)
-    terms = plan_terms(plan)
-    pa = _states_at(plan, pieces.uav, pieces.seg, pieces.a, terms).position
-    pb = _states_at(plan, pieces.uav, pieces.seg, pieces.b, terms).position
-    radii = sphere_radii(pieces, centers, pa, pb, fields["curved"][pieces.uav, pieces.seg],
-                         fields["vmag"][pieces.uav, pieces.seg])
+    pa = _positions(motion, pieces.uav, pieces.seg, pieces.a)
+    vel = fields["vel"][pieces.uav, pieces.seg]
+    curved = fields["curved"][pieces.uav, pieces.seg]
+    pb = _along(motion, pieces, pa, vel, curved, np.arange(pieces.a.shape[0]), pieces.b)
+    held = holding_pieces(pieces, mids).ravel()                      # (K * N,)
+    centers = _along(motion, pieces, pa, vel, curved, held, np.repeat(mids, n)).reshape(k, n, 3)
+    radii = sphere_radii(pieces, centers, pa, pb, curved, fields["vmag"][pieces.uav, pieces.seg])
     scale = float(np.max(np.abs(centers)) + np.max(radii))
     slack = tol + 64 * float(np.finfo(dtype).eps) * scale
     first = pieces.first.T.ravel()                      # (K * N) window-major
-    single = (pieces.count.T.ravel() == 1) & ~fields["curved"][pieces.uav[first],
-                                                                pieces.seg[first]]
-    ctx = _Context(plan, fields, pieces, ranges.astype(np.float64), edges,
-                   single.reshape(k, n), pa[first].astype(np.float64),
-                   fields["vel"][pieces.uav[first], pieces.seg[first]], tol, int(max_steps),
-                   terms)
+    ranges = ranges.astype(np.float64)
+    ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
+                   curved, ranges, bool(np.all(ranges == ranges[0])), edges,
+                   np.where((pieces.count.T.ravel() == 1) & ~curved[first], pieces.seg[first],
+                            -1), s,
+                   np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T), tol,
+                   int(max_steps))
     merger = _Merger(n)
     failed = []
     per_chunk = max(1, CHUNK_UAV_WINDOWS // n)
