@@ -223,7 +223,7 @@ def test_results_do_not_depend_on_pool_size_or_loop_layout(monkeypatch):
     b = np.asarray(two(table, pairs[:, 0], pairs[:, 1])[0])
     assert np.array_equal(np.isinf(a), np.isinf(b))
     fin = np.isfinite(a)
-    # up to XLA rounding (the slow pass's arc bound sits under lax.cond in one layout)
+    # up to XLA rounding (the queue compiles one form per round, by the motion kinds it needs)
     assert np.max(np.abs(a[fin] - b[fin])) <= 1e-9
 
 
