@@ -350,9 +350,9 @@ def _general_pieces(ctx: _Context, kk, pi, pj):
         dtype = motion.plan.start.dtype
 
         def table(u, piece):
-            return chunked_map(lambda *x: _epoch_tables(motion.plan, *x, motion.terms), arc.size,
-                            u, ctx.pieces.seg[piece], t0.astype(dtype), r[arc].astype(dtype),
-                            axis=-1)
+            return chunked_map(lambda *x: _epoch_tables(motion.plan, *x, motion.terms),
+                               arc.size, u, ctx.pieces.seg[piece], t0.astype(dtype),
+                               r[arc].astype(dtype), size=CALL, axis=-1)
         res = curved_pieces(table(ep.i[arc], ep.a[arc]), table(ep.j[arc], ep.b[arc]),
                             t1 - t0, tol=ctx.tol, max_steps=ctx.max_steps)
         e = res.epoch
