@@ -158,6 +158,7 @@ def test_link_intervals_against_sampled_reference(plan):
     assert checked >= 5          # the scenario has intervals to check
 
 
+@pytest.mark.slow
 def test_first_break_of_every_crossing_mode_equals_first_crossing_mode(plan):
     t0 = 30.0
     li = link_intervals(plan, RANGE, t_start=t0)
@@ -192,7 +193,7 @@ def test_bad_ellipse_segment_names_uav_and_segment(plan):
         check_plan(nan)
 
 
-@pytest.mark.parametrize("bound", [1.0, 0.05])
+@pytest.mark.parametrize("bound", [1.0, pytest.param(0.05, marks=pytest.mark.slow)])
 def test_waypoints_follow_ellipse_segments_within_the_chord_error(plan, bound, tmp_path):
     """plan_waypoints (what write_trace writes) on ellipse segments: the waypoints'
     linear interpolation stays within max_chord_error of the reference track, and a
@@ -222,6 +223,7 @@ def test_waypoints_follow_ellipse_segments_within_the_chord_error(plan, bound, t
         np.testing.assert_allclose(got, points[u], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_recomputation_on_ellipse_segments(plan):
     """Links established at Hello ticks end where link_intervals says; the last
     prediction of every link (no change left before its break) is its true break."""

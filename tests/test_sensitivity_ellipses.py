@@ -142,6 +142,7 @@ def test_pair_gradients_match_finite_differences(case, grads):
           f"{int(ok.sum())} pairs")
 
 
+@pytest.mark.slow
 def test_pair_gradients_match_the_reference(case, grads):
     """Against the independent arc-length reference (its own motion formulas): the
     lifetime, and Richardson differences of its crossing for every field of both UAVs,
@@ -187,6 +188,7 @@ def test_pair_gradients_zeros(grads):
         assert np.any(read(grad, "semi_minor")[(kinds == "E") & ~flat] != 0)
 
 
+@pytest.mark.slow
 def test_circle_only_swarm_unchanged(case, grads):
     """Without ellipses: no ellipse gradients, and pairs of arcs and straights get the same
     numbers as in the mixed swarm (the ellipse rows here fly as arcs)."""
@@ -207,6 +209,7 @@ def test_circle_only_swarm_unchanged(case, grads):
     assert empty.a.ellipse is not None and empty.a.ellipse.orientation.shape == (0,)
 
 
+@pytest.mark.slow
 def test_pair_gradients_under_jit_need_the_terms(case):
     swarm = case[0]
     with pytest.raises(ValueError, match="pass ellipse_terms=K"):
@@ -253,6 +256,7 @@ SIGMA = dict(position_sigma=0.5, heading_sigma=1e-3, speed_sigma=0.05, curvature
              climb_sigma=0.01)
 
 
+@pytest.mark.slow
 def test_lifetime_uncertainty_linearised(case, grads):
     """Without Monte Carlo (fast): the nominal lifetimes, and curvature noise reaching arcs
     only (an ellipse row's curvature is its direction, not noised)."""

@@ -34,9 +34,13 @@ def case():
     refs = [segment_refs(plan, u) for u in range(plan.start.shape[0])]
     grid = np.arange(0.0, T_END, STEP)
     pos = np.stack([row_positions(*r, grid) for r in refs], 1)       # (T, N, 3)
-    studies = {rr: llt_jax.route_study(plan, R, 8, key=2, reroute=rr) for rr in
-               ("on_break", "on_change")}
-    return plan, refs, grid, pos, studies
+    studies = {}
+
+    def study(rr):      # on_change (the slow tier) only when a test asks for it
+        if rr not in studies:
+            studies[rr] = llt_jax.route_study(plan, R, 8, key=2, reroute=rr)
+        return studies[rr]
+    return plan, refs, grid, pos, study
 
 
 def _dense_break(refs, grid, pos, route, t0):
@@ -62,8 +66,8 @@ def _dense_break(refs, grid, pos, route, t0):
 @pytest.mark.parametrize("reroute", ["on_break", pytest.param("on_change",
                                                                marks=pytest.mark.slow)])
 def test_actual_lifetimes_against_the_reference(case, reroute):
-    plan, refs, grid, pos, studies = case
-    st = studies[reroute]
+    plan, refs, grid, pos, study = case
+    st = study(reroute)
     n = plan.start.shape[0]
     relay = np.isin(st.routes, np.arange(n - 3, n))
     assert relay.any(), "no route uses an ellipse relay: the scenario tests nothing new"
@@ -78,7 +82,7 @@ def test_actual_lifetimes_against_the_reference(case, reroute):
 
 
 def test_oracle_bounds_the_policies_on_ellipses(case):
-    st = case[4]["on_break"]
+    st = case[4]("on_break")
     summary = llt_jax.study_summary(st)["policies"]
     assert summary["oracle"]["paired_ratio"] == 1.0
     for p in ("llt", "let", "hops"):
