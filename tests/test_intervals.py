@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+import ellipse_reference as eref
 import reference as ref
 from bench_traces import linear_intervals as linear_reference
 import llt_jax
@@ -55,14 +56,24 @@ def random_tracks(rng, n, duration, side, height=200.0, pause=4.0):
 
 
 def segments_of(plan, u):
-    """Reference UAV dicts (centre/angle form) of a plan row's real segments, and starts."""
+    """Reference UAV dicts of a plan row's real segments, and their start times: arcs and
+    straights in the centre/angle form of tests/reference.py, ellipse segments as orbits
+    of tests/ellipse_reference.py (arc length by ellipeinc, no Fourier series)."""
     start = np.asarray(plan.start[u])
-    k = np.flatnonzero(np.isfinite(start))
     seg = plan.segments
-    uavs = ref.from_engine_fields(np.asarray(seg.position[u])[k], np.asarray(seg.heading[u])[k],
-                                  np.asarray(seg.speed[u])[k], np.asarray(seg.curvature[u])[k],
-                                  np.asarray(seg.climb_rate[u])[k])
-    return uavs, start[k]
+    out = []
+    for k in np.flatnonzero(np.isfinite(start)):
+        p = np.asarray(seg.position[u, k])
+        h, v, kap, vz = (float(np.asarray(f[u, k])) for f in
+                         (seg.heading, seg.speed, seg.curvature, seg.climb_rate))
+        a = 0.0 if seg.ellipse is None else float(seg.ellipse.semi_major[u, k])
+        if a > 0:
+            b, psi = float(seg.ellipse.semi_minor[u, k]), float(seg.ellipse.orientation[u, k])
+            out.append(eref.ellipse_from_row(p, h, int(np.sign(kap)), a, b, psi, v, vz))
+        else:
+            out.append(ref.from_engine_fields(p[None], np.array([h]), np.array([v]),
+                                              np.array([kap]), np.array([vz]))[0])
+    return out, start[np.isfinite(start)]
 
 
 def track_positions(uavs, starts, t):
@@ -72,7 +83,7 @@ def track_positions(uavs, starts, t):
     out = np.empty((t.shape[0], 3))
     for s in np.unique(k):
         sel = k == s
-        out[sel] = ref.positions(uavs[s], t[sel] - starts[s])
+        out[sel] = eref.positions(uavs[s], t[sel] - starts[s])
     return out
 
 

@@ -9,15 +9,13 @@ mode (``link_intervals``) are checked against the first-crossing mode
 (``plan_lifetimes``) on the same plan.
 """
 
-import math
 
 import jax
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 import ellipse_reference as eref
-import reference as ref
+from test_intervals import sampled_reference, segments_of, track_positions
 from llt_jax.plans import check_plan
 from llt_jax import (EllipseAxes, Swarm, circle_orbit, ellipse_orbit, join_plans,
                      link_intervals, plan_from_segments,
@@ -29,53 +27,6 @@ jax.config.update("jax_enable_x64", True)
 
 TIME_TOL = 1e-6     # s: the issue's bar for interval endpoints
 RANGE = 500.0
-
-
-def segment_refs(plan, u):
-    """Reference UAV dicts of a plan row's real segments (orbits or arcs/straights) and
-    their start times."""
-    start = np.asarray(plan.start[u])
-    seg = plan.segments
-    out = []
-    for k in np.flatnonzero(np.isfinite(start)):
-        p = np.asarray(seg.position[u, k])
-        h, v, kap, vz = (float(np.asarray(f[u, k])) for f in
-                         (seg.heading, seg.speed, seg.curvature, seg.climb_rate))
-        a = 0.0 if seg.ellipse is None else float(seg.ellipse.semi_major[u, k])
-        if a > 0:
-            b, psi = float(seg.ellipse.semi_minor[u, k]), float(seg.ellipse.orientation[u, k])
-            out.append(eref.ellipse_from_row(p, h, int(np.sign(kap)), a, b, psi, v, vz))
-        else:
-            out.append(ref.from_engine_fields(p[None], np.array([h]), np.array([v]),
-                                              np.array([kap]), np.array([vz]))[0])
-    return out, start[np.isfinite(start)]
-
-
-def row_positions(refs, starts, t):
-    t = np.atleast_1d(np.asarray(t, float))
-    k = np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)
-    out = np.empty((t.shape[0], 3))
-    for s in np.unique(k):
-        sel = k == s
-        out[sel] = eref.positions(refs[s], t[sel] - starts[s])
-    return out
-
-
-def reference_intervals(plan, a, b, r, t_s, t_e, dt=0.01):
-    ra, rb = segment_refs(plan, a), segment_refs(plan, b)
-
-    def gap(t):
-        return np.linalg.norm(row_positions(*ra, t) - row_positions(*rb, t), axis=-1) - r
-
-    t = np.linspace(t_s, t_e, int(math.ceil((t_e - t_s) / dt)) + 1)
-    g = gap(t)
-    change = np.flatnonzero((g[1:] < 0) != (g[:-1] < 0))
-    roots = [brentq(lambda x: float(gap(x)[0]), t[c], t[c + 1], xtol=1e-12, rtol=1e-15)
-             for c in change]
-    edges = np.r_[t_s, roots, t_e]
-    inside = np.r_[g[0] < 0, [g[c + 1] < 0 for c in change]]
-    return np.array([(edges[k], edges[k + 1]) for k in range(inside.shape[0]) if inside[k]]
-                    ).reshape(-1, 2), g
 
 
 def mixed_plan(seed=0, n=5, end=240.0):
@@ -120,7 +71,7 @@ def test_positions_follow_the_reference(plan):
     t = np.linspace(0.0, float(plan.end), 97)
     got = np.asarray(plan_positions(plan, t))
     for u in range(plan.start.shape[0]):
-        want = row_positions(*segment_refs(plan, u), t)
+        want = track_positions(*segments_of(plan, u), t)
         np.testing.assert_allclose(got[:, u], want, rtol=0, atol=1e-6)
 
 
@@ -149,7 +100,7 @@ def test_link_intervals_against_sampled_reference(plan):
     checked = 0
     for a in range(n):
         for b in range(a + 1, n):
-            want, _ = reference_intervals(plan, a, b, RANGE, 0.0, float(plan.end))
+            want = sampled_reference(plan, a, b, RANGE, 0.0, float(plan.end), dt=0.01)
             sel = (li.i == a) & (li.j == b)
             got = np.stack([li.up[sel], li.down[sel]], -1)
             assert got.shape == want.shape, (a, b, got, want)
@@ -202,7 +153,7 @@ def test_waypoints_follow_ellipse_segments_within_the_chord_error(plan, bound, t
     t = np.linspace(0.0, float(plan.end), 4001)
     starts = np.asarray(plan.start)
     for u in range(plan.start.shape[0]):
-        want = row_positions(*segment_refs(plan, u), t)
+        want = track_positions(*segments_of(plan, u), t)
         got = np.stack([np.interp(t, times[u], points[u][:, k]) for k in range(3)], -1)
         # jumps between segments (a plan may jump) are the instants excluded
         real = starts[u][np.isfinite(starts[u])][1:]

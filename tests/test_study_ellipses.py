@@ -14,7 +14,7 @@ from scipy.optimize import brentq
 
 import llt_jax
 from llt_jax.scenarios import area_side
-from test_plan_ellipses import row_positions, segment_refs
+from test_intervals import segments_of, track_positions
 
 R = 800.0
 T_END = 150.0
@@ -31,9 +31,9 @@ def case():
                                    25.0, T_END, direction=[1, -1, 1], altitude=150.0,
                                    phase=[0.0, 0.3, 0.6])
     plan = llt_jax.join_plans(smooth, relays)
-    refs = [segment_refs(plan, u) for u in range(plan.start.shape[0])]
+    refs = [segments_of(plan, u) for u in range(plan.start.shape[0])]
     grid = np.arange(0.0, T_END, STEP)
-    pos = np.stack([row_positions(*r, grid) for r in refs], 1)       # (T, N, 3)
+    pos = np.stack([track_positions(*r, grid) for r in refs], 1)       # (T, N, 3)
     studies = {}
 
     def study(rr):      # on_change (the slow tier) only when a test asks for it
@@ -47,7 +47,7 @@ def _dense_break(refs, grid, pos, route, t0):
     a, b = route[:-1], route[1:]
 
     def dist(t):
-        p = np.stack([row_positions(*refs[u], np.atleast_1d(t)) for u in range(len(refs))], 1)
+        p = np.stack([track_positions(*refs[u], np.atleast_1d(t)) for u in range(len(refs))], 1)
         return np.linalg.norm(p[:, a] - p[:, b], axis=-1)
 
     k = np.searchsorted(grid, t0 + 1e-7, side="right")
