@@ -46,9 +46,9 @@ def case():
 def _dense_break(refs, grid, pos, route, t0):
     a, b = route[:-1], route[1:]
 
-    def dist(t):
-        p = np.stack([track_positions(*refs[u], np.atleast_1d(t)) for u in range(len(refs))], 1)
-        return np.linalg.norm(p[:, a] - p[:, b], axis=-1)
+    def dist(t):      # the route's UAVs only
+        p = {u: track_positions(*refs[u], np.atleast_1d(t)) for u in set(route.tolist())}
+        return np.linalg.norm(np.stack([p[u] - p[v] for u, v in zip(a, b)], 1), axis=-1)
 
     k = np.searchsorted(grid, t0 + 1e-7, side="right")
     times = np.r_[t0 + 1e-7, grid[k:], T_END]
