@@ -1,7 +1,7 @@
 """Ground truth along plans: the certified first break across trajectory changes.
 
 For a pair (i, j) the merged change times of both UAVs cut [t0, t_end] into
-intervals on which both fly constant-curvature motion. On each interval the
+intervals on which both fly one motion each (arc, straight or ellipse). On each interval the
 core engine (:func:`llt_jax.lifetime_pairs`) is run from the two states at the
 interval's start, with the interval's length as the pair's horizon:
 

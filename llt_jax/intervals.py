@@ -47,7 +47,7 @@ range on both sides (|D|^2 is convex on one straight/straight epoch), so the mer
 of step 4 give the same intervals.
 
 **Exactness.** On straight segments the endpoints are the roots of the quadratic in
-float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs they are range
+float64, exact to rounding (about 1e-12 s on a 1 h trace); on arcs and ellipses they are range
 crossings to 1e-10 s relative, certified to ``tol``.
 """
 
@@ -446,7 +446,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
         start to ``plan.end``, :func:`~llt_jax.plans.plan_span`); t_start < t_end, both
         inside the span: a window reaching outside it is a ValueError (nothing is
         extrapolated, neither before the trace starts nor after it ends).
-      tol: m; on arcs no excursion into or out of range deeper than ``tol`` is missed
+      tol: m; on arcs and ellipses no excursion into or out of range deeper than ``tol`` is missed
         (straight segments are exact).
       window: s, the prefilter's time-window length (tuning, not semantics; default
         r / v_max, within [1, 600] s).
