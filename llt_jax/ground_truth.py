@@ -35,7 +35,7 @@ from .plans import (Plan, check_in_span, check_plan, plan_state, plan_terms, seg
                     segment_states)
 from .status import Status, check_status
 from .ellipse import swarm_terms
-from .swarm import EllipseAxes, Swarm
+from .swarm import Swarm, with_axes
 
 __all__ = ["plan_lifetimes", "break_times", "solve_states", "first_segments", "DEFAULT_CAPACITY"]
 
@@ -68,12 +68,12 @@ def _raise_failed(status, what: str) -> None:
 
 def _chunk_states(plan: Plan, pi, pj, ki, kj, t, terms=None):
     """States of both UAVs of each pair at t (segments ki, kj) and each UAV's next change."""
-    s = plan.start.shape[1]
+    start = np.asarray(plan.start)
+    s = start.shape[1]
 
     def side(p, k):
         state = segment_states(plan, p, k, t, terms)
-        nxt = jnp.where(k + 1 < s, plan.start[p, jnp.minimum(k + 1, s - 1)], jnp.inf)
-        return state, nxt
+        return state, np.where(k + 1 < s, start[p, np.minimum(k + 1, s - 1)], np.inf)
 
     (si, ni), (sj, nj) = side(pi, ki), side(pj, kj)
     return si, sj, ni, nj
@@ -111,7 +111,8 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
     p = int(np.shape(ri)[0])
     capacity = _call_size(p, capacity)
     out = np.empty(p, np.asarray(si.position).dtype)
-    si, sj = _same_axes(si, sj)
+    if (si.ellipse is None) != (sj.ellipse is None):   # rows of one swarm
+        si, sj = with_axes(si), with_axes(sj)
     terms = None if si.ellipse is None else max(swarm_terms(si), swarm_terms(sj))
     for a, b in chunks(p, capacity):
         n = b - a
@@ -123,19 +124,6 @@ def solve_states(si: Swarm, sj: Swarm, ri, rj, horizon, *, tol=DEFAULT_TOL,
         _raise_failed(status[:n], "solve_states")
         out[a:b] = np.asarray(llt)[:n]
     return out
-
-
-def _same_axes(si: Swarm, sj: Swarm):
-    """Both sides with ellipse axes when one has them (zero axes: arcs and straights),
-    so that their rows can share one swarm."""
-    if (si.ellipse is None) == (sj.ellipse is None):
-        return si, sj
-    def axes(s):
-        if s.ellipse is not None:
-            return s
-        zero = np.zeros(np.shape(s.speed), np.asarray(s.speed).dtype)
-        return s._replace(ellipse=EllipseAxes(zero, zero, zero))
-    return axes(si), axes(sj)
 
 
 def break_times(plan: Plan, ranges, pi, pj, t0, t_end, *, tol=DEFAULT_TOL,

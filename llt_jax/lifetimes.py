@@ -44,7 +44,7 @@ from .engine.solve import (count_pairs, links_solve, owned_links, pairs_in_range
 from .engine.table import ellipse_terms_of
 from .limits import require_concrete
 from .status import check_status, status_counts
-from .swarm import EllipseAxes, Swarm, check_swarm
+from .swarm import Swarm, check_swarm, with_axes
 
 __all__ = ["lifetime_matrix", "lifetime_links", "lifetime_pairs", "pair_lifetime",
            "linked_pairs"]
@@ -200,8 +200,7 @@ def pair_lifetime(a: Swarm, b: Swarm, comm_range, horizon=DEFAULT_HORIZON, *,
       solve failed), and the scalar status if asked.
     """
     if (a.ellipse is None) != (b.ellipse is None):   # one on an ellipse: 0 axes for the other
-        zero = EllipseAxes(0.0, 0.0, 0.0)
-        a, b = (u if u.ellipse is not None else u._replace(ellipse=zero) for u in (a, b))
+        a, b = with_axes(a), with_axes(b)
     both = jax.tree_util.tree_map(lambda x, y: jnp.stack([jnp.asarray(x), jnp.asarray(y)]),
                                   a, b)
     out = lifetime_pairs(both, np.array([[0, 1]]), comm_range, horizon, tol=tol, capacity=1,

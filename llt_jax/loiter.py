@@ -41,9 +41,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .ellipse import per_uav, turn_directions
+from .ellipse import (Ellipse, ellipse_coefficients, ellipse_perimeter, ellipse_swarm,
+                      ellipse_terms, per_uav, sine_series, turn_directions)
 from .plans import Plan
-from .swarm import EllipseAxes, Swarm
+from .swarm import Swarm, with_axes
 
 __all__ = ["circle_orbit", "racetrack", "figure_eight", "ellipse_orbit", "loiter_period",
            "join_plans", "PATTERNS"]
@@ -242,8 +243,6 @@ def ellipse_orbit(center, semi_major, semi_minor, speed, horizon, *, orientation
     Raises:
       ValueError: naming the argument and the UAV (non-finite, b > a, V <= 0, ...).
     """
-    from .ellipse import Ellipse, ellipse_coefficients, ellipse_swarm, ellipse_terms, sine_series
-
     n = per_uav("center", center, None, (2,)).shape[0]
     a = per_uav("semi_major", semi_major, n)
     bad = np.flatnonzero(~(a > 0))
@@ -277,8 +276,6 @@ def loiter_period(pattern: str, radius, speed, straight=0.0, semi_minor=None) ->
         raise ValueError(f"pattern: expected one of {PATTERNS}, got {pattern!r}")
     radius, speed, straight = (np.asarray(x, float) for x in (radius, speed, straight))
     if pattern == "ellipse":
-        from .ellipse import ellipse_perimeter
-
         if semi_minor is None:
             raise ValueError("semi_minor: the ellipse pattern needs its semi-minor axis, m")
         return np.asarray(ellipse_perimeter(radius, np.asarray(semi_minor, float))) / speed
@@ -303,9 +300,7 @@ def join_plans(*plans: Plan) -> Plan:
         return jnp.concatenate([a, tail], 1)
 
     if any(p.segments.ellipse is not None for p in plans):   # zero axes: not an ellipse
-        plans = [p if p.segments.ellipse is not None else p._replace(
-            segments=p.segments._replace(ellipse=EllipseAxes(*[jnp.zeros_like(p.start)] * 3)))
-            for p in plans]
+        plans = [p._replace(segments=with_axes(p.segments)) for p in plans]
     start = jnp.concatenate([pad(p.start, jnp.inf) for p in plans])
     segments = jax.tree_util.tree_map(lambda *xs: jnp.concatenate([pad(x) for x in xs]),
                                       *[p.segments for p in plans])

@@ -105,10 +105,7 @@ def _motion(swarm: Swarm, t, terms):
     p = jnp.asarray(swarm.position) + t[..., None] * mean
     if swarm.ellipse is None:
         return p, v
-    if terms is None:
-        terms = swarm_terms(swarm)
-    series = ellipse_coefficients(swarm_orbits(swarm), terms)
-    pe, ve = ellipse_position_velocity(series, t)
+    pe, ve = ellipse_position_velocity(swarm_series(swarm, terms), t)
     on = (jnp.asarray(swarm.ellipse.semi_major) > 0)[..., None]
     return jnp.where(on, pe, p), jnp.where(on, ve, v)
 

@@ -207,16 +207,15 @@ def plan_terms(plan: Plan) -> int | None:
     hit = _TERMS.get(id(plan.segments))
     if hit is not None and hit[0] is plan.segments and hit[1] is plan.start:
         return hit[2]
-    real = np.isfinite(np.asarray(plan.start)) if not is_traced(plan.start) else None
-    axes = plan.segments.ellipse
-    if real is not None and not is_traced(axes):
-        axes = EllipseAxes(*(np.asarray(a)[real] for a in axes))
-    n = np.shape(axes.semi_major)[0] if np.ndim(axes.semi_major) == 1 else -1
-    flat = Swarm(np.zeros((max(n, 0), 3)), *([np.zeros(max(n, 0))] * 4),
-                 ellipse=jax.tree_util.tree_map(lambda a: jnp.reshape(a, (-1,)), axes))
-    terms = swarm_terms(flat)
-    if real is not None:
-        _remember(_TERMS, id(plan.segments), (plan.segments, plan.start, terms))
+    if is_traced(plan.start, plan.segments.ellipse):
+        raise ValueError("plan_terms: the plan's ellipse axes are traced (under jit), so the "
+                         "number of Fourier terms cannot be chosen from them: pass "
+                         "ellipse_terms=K (K = llt_jax.plans.plan_terms(plan) outside jit)")
+    real = np.isfinite(np.asarray(plan.start))
+    axes = EllipseAxes(*(np.asarray(a)[real] for a in plan.segments.ellipse))
+    m = axes.semi_major.shape[0]
+    terms = swarm_terms(Swarm(np.zeros((m, 3)), *([np.zeros(m)] * 4), ellipse=axes))
+    _remember(_TERMS, id(plan.segments), (plan.segments, plan.start, terms))
     return terms
 
 

@@ -327,6 +327,18 @@ def _check_axes_tuple(axes, name: str = "ellipse") -> None:
                          f"{type(axes).__name__} of {len(axes) if isinstance(axes, tuple) else 1}")
 
 
+def with_axes(swarm: Swarm) -> Swarm:
+    """``swarm`` with :class:`EllipseAxes` (zeros: arcs and straights, of its speed's
+    shape) when it has none, so that it can share one pytree with a swarm that has
+    ellipses (stacked rows, joined plans)."""
+    if swarm.ellipse is not None:
+        return swarm
+    import jax.numpy as jnp
+
+    zero = jnp.zeros(jnp.shape(swarm.speed), jnp.asarray(swarm.speed).dtype)
+    return swarm._replace(ellipse=EllipseAxes(zero, zero, zero))
+
+
 def axes_problem(a, b, curvature):
     """The first broken rule of ellipse axes (any shape, float arrays): (index, field,
     expected, got) or None. Rules: a >= 0 (0: not an ellipse); where a > 0, 0 < b <= a
