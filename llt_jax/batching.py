@@ -1,11 +1,17 @@
 """Host-side batching: fixed-size chunks and padded sizes, so that one compiled kernel
-serves every input size instead of one compile per size."""
+serves every input size instead of one compile per size; and an ordered map over a
+few threads for host work that NumPy runs without holding the GIL."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-__all__ = ["chunks", "padded", "bucket", "chunked_map"]
+__all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
+           "thread_map", "DEFAULT_THREADS"]
+
+DEFAULT_THREADS = 2   # the fastest measured on a 2-core machine (benchmarks/bench_linkdump.py)
 
 
 def chunks(count: int, size: int):
@@ -50,3 +56,48 @@ def chunked_map(fn, m: int, *arrays, size: int, axis: int = 0):
 
     parts = [call(lo, hi) for lo, hi in chunks(m, size)] or [call(0, 0)]
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis), *parts)
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (its affinity set where the OS tells, else
+    ``os.cpu_count()``), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_threads(threads, name: str = "threads") -> int:
+    """The worker count for ``threads``: None means :data:`DEFAULT_THREADS`; never more
+    than :func:`available_cores`. ValueError naming ``name`` unless an integer >= 1."""
+    if threads is None:
+        threads = DEFAULT_THREADS
+    elif isinstance(threads, (bool, np.bool_)) or not isinstance(threads, (int, np.integer)) \
+            or threads < 1:
+        raise ValueError(f"{name}: expected an integer >= 1 (or None: {DEFAULT_THREADS}), "
+                         f"got {threads!r}")
+    return int(min(threads, available_cores()))
+
+
+def thread_map(fn, items, threads: int):
+    """``fn`` over ``items``, results yielded in the order of ``items`` (deterministic
+    whatever the thread count), on ``threads`` worker threads (1: in this thread, lazily).
+
+    Worth it for NumPy work on large arrays, which releases the GIL in its loops. The
+    workers run under the caller's ``jax_enable_x64`` (a thread-local setting in JAX)."""
+    items = list(items)
+    if threads <= 1 or len(items) <= 1:
+        yield from map(fn, items)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    import jax
+
+    x64 = bool(jax.config.jax_enable_x64)
+
+    def call(item):
+        with jax.enable_x64(x64):
+            return fn(item)
+
+    with ThreadPoolExecutor(min(threads, len(items)), thread_name_prefix="llt_jax") as pool:
+        yield from pool.map(call, items)

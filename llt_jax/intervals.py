@@ -60,7 +60,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from .batching import chunked_map
+from .batching import chunked_map, chunks, resolve_threads, thread_map
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
 from .engine.options import DEFAULT_TOL, uav_ranges
 from .engine.pair import uav_table
@@ -436,7 +436,7 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
 
 def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFAULT_TOL,
                    window=None, max_steps: int = DEFAULT_MAX_STEPS,
-                   on_failure: str = "raise") -> LinkIntervals:
+                   on_failure: str = "raise", threads: int | None = None) -> LinkIntervals:
     """Every interval on which a pair of UAVs of a plan is within range (module doc).
 
     Args:
@@ -452,6 +452,9 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
         r / v_max, within [1, 600] s).
       max_steps: distance evaluations per arc epoch before its pair is declared failed.
       on_failure: "raise" (default), "warn" or "ignore" when a pair fails.
+      threads: worker threads for the chunks of windows (default
+        :data:`~llt_jax.batching.DEFAULT_THREADS`, never more than the cores this
+        process may use); the intervals are the same, bit for bit, for every count.
 
     Returns:
       :class:`LinkIntervals`, sorted by (i, j, up); a link up at ``t_start`` starts
@@ -469,6 +472,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
             or max_steps < 1:
         raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     tol = _number("tol", tol, positive=True)
+    workers = resolve_threads(threads)
     start = np.asarray(plan.start)
     n, s = start.shape
     dtype = start.dtype
@@ -515,11 +519,15 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                    int(max_steps))
     merger = _Merger(n)
     failed = []
-    per_chunk = max(1, CHUNK_UAV_WINDOWS // n)
-    for k0 in range(0, k, per_chunk):
-        k1 = min(k, k0 + per_chunk)
+    spans = list(chunks(k, max(1, CHUNK_UAV_WINDOWS // n)))
+
+    def chunk(span):
+        k0, k1 = span
         kk, pi, pj = sphere_pairs(centers[k0:k1], radii[k0:k1], ctx.ranges, slack)
-        key, up, down, opened, bad = _chunk_pieces(ctx, kk + k0, pi, pj)
+        return _chunk_pieces(ctx, kk + k0, pi, pj)
+
+    # chunks are independent; the merge takes them in time order, whatever the threads
+    for (k0, k1), (key, up, down, opened, bad) in zip(spans, thread_map(chunk, spans, workers)):
         merger.add(key, up, down, opened, edges[k0], edges[k1])
         failed.append(bad)
     key, up, down, opened = merger.finish(t_e)

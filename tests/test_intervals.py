@@ -243,6 +243,38 @@ def test_chunking_does_not_change_the_intervals(waypoint_case, monkeypatch):
     np.testing.assert_allclose(cut.down, li.down, rtol=0, atol=1e-9)
 
 
+def assert_identical(got, want):
+    """Every field of two LinkIntervals equal, bit for bit."""
+    for field in got._fields:
+        np.testing.assert_array_equal(np.asarray(getattr(got, field)),
+                                      np.asarray(getattr(want, field)), err_msg=field)
+
+
+@pytest.mark.parametrize("case", ["waypoint_case", "turning_case"])
+def test_threads_give_the_serial_intervals_bit_for_bit(case, request, monkeypatch):
+    # one window per chunk (many chunks to share out) on straight runs and on arcs (JAX
+    # kernels called from the worker threads, under the caller's float64 setting)
+    *_, plan, li = request.getfixturevalue(case)
+    r = 500.0 if case == "waypoint_case" else 600.0
+    monkeypatch.setattr("llt_jax.intervals.CHUNK_UAV_WINDOWS", 1)
+    monkeypatch.setattr("llt_jax.batching.available_cores", lambda: 8)   # 1-core CI too
+    serial = link_intervals(plan, r, threads=1)
+    assert serial.i.size == li.i.size > 5
+    for threads in (2, 3):
+        assert_identical(link_intervals(plan, r, threads=threads), serial)
+
+
+def test_threads_are_clamped_to_the_cores_and_checked(waypoint_case, monkeypatch):
+    from llt_jax.batching import resolve_threads
+
+    monkeypatch.setattr("llt_jax.batching.available_cores", lambda: 2)
+    assert [resolve_threads(t) for t in (None, 1, 2, 64)] == [2, 1, 2, 2]
+    _, plan, li = waypoint_case
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="threads"):
+            link_intervals(plan, 500.0, threads=bad)
+
+
 def test_first_break_agrees_with_plan_lifetimes(waypoint_case):
     _, plan, li = waypoint_case
     first = li.up_censored
