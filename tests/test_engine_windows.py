@@ -157,6 +157,27 @@ def test_sphere_pairs_vs_brute_force(strips, per_uav):
     assert check_sphere_pairs(centers, radii, ranges, 3.0, strips) > 50
 
 
+@pytest.mark.parametrize("grid", [0, 1, 16])
+def test_sphere_pairs_by_cell_grid_or_binary_search(grid, monkeypatch):
+    # GRID_CELLS = 0: no grid (binary searches in the sorted keys); 1: a grid capped far
+    # coarser than the strips (many UAVs per cell); 16: the default. The same pairs as a
+    # double loop, and the same lists, whatever the lookup
+    monkeypatch.setattr("llt_jax.engine.windows.GRID_CELLS", grid)
+    rng = np.random.default_rng(5)
+    c_n, n = 2, 200
+    centers = rng.uniform(0.0, 9000.0, (c_n, n, 3)) * np.array([1.0, 1.0, 0.03])
+    centers[1, :30, 0] = 4500.0 + rng.uniform(0, 1e-6, 30)     # on one x, cell edges
+    radii = rng.uniform(0.0, 200.0, (c_n, n))
+    ranges = np.full(n, 600.0)
+    assert check_sphere_pairs(centers, radii, ranges, 0.01, 2) > 100
+    got = sphere_pairs(centers, radii, ranges, 0.01)
+    monkeypatch.setattr("llt_jax.engine.windows.GRID_CELLS", 0)
+    other = sphere_pairs(centers, radii, ranges, 0.01)
+    key = [np.lexsort((x[2], x[1], x[0])) for x in (got, other)]
+    for a, b in zip(got, other):
+        np.testing.assert_array_equal(a[key[0]], b[key[1]])
+
+
 @given(seed=st.integers(0, 2 ** 31 - 1), n=st.integers(2, 40), c_n=st.integers(1, 3),
        strips=st.integers(1, 4), spread=st.floats(10.0, 1e5), slack=st.floats(0.0, 50.0),
        per_uav=st.booleans())

@@ -31,6 +31,8 @@ __all__ = ["WindowPieces", "window_pieces", "holding_pieces", "sphere_radii", "s
            "STRIPS"]
 
 STRIPS = 2   # strips per sweep width
+CELLS = 16        # x cells per strip height: the lookups' granularity
+GRID_CELLS = 16   # at most this many cells per UAV-window (else binary searches)
 
 
 class WindowPieces(NamedTuple):
@@ -63,21 +65,29 @@ def window_pieces(start: np.ndarray, edges: np.ndarray) -> WindowPieces:
     k = edges.shape[0] - 1
     t_s, t_e = edges[0], edges[-1]
     change = (np.arange(s)[None, :] >= 1) & (start > t_s) & (start < t_e)
-    cu, cs = np.nonzero(change)
+    cu, cs = np.nonzero(change)             # by UAV, then in time order
     per_uav = np.bincount(cu, minlength=n)
-    uav = np.concatenate([np.repeat(np.arange(n), k + 1), cu])
-    t = np.concatenate([np.tile(edges, n), start[cu, cs]])
-    tag = np.concatenate([np.zeros(n * (k + 1), np.int64), np.ones(cu.shape[0], np.int64)])
-    order = np.lexsort((tag, t, uav))
-    uav, t, tag = uav[order], t[order], tag[order]
-    # segment at each point: the one holding at t_s, plus the changes passed so far
     sizes = k + 1 + per_uav
     block = np.cumsum(sizes) - sizes
+    # merged points of a UAV, in (time, edge before change) order: a change goes after
+    # the edges at or before it and the UAV's earlier changes; edges fill the other slots
+    tc = start[cu, cs]
+    after = np.searchsorted(edges, tc, side="right")      # edges at or before each change
+    at = block[cu] + np.arange(cu.shape[0]) - (np.cumsum(per_uav) - per_uav)[cu] + after
+    tag = np.zeros(int(sizes.sum()), np.int64)
+    tag[at] = 1
+    edge = tag == 0
+    t = np.empty(tag.shape[0])
+    t[at] = tc
+    t[edge] = np.tile(edges, n)
+    window = np.empty(tag.shape[0], np.int64)   # of an edge: its own; of a change: holding it
+    window[at] = after - 1
+    window[edge] = np.tile(np.arange(k + 1), n)
+    uav = np.repeat(np.arange(n), sizes)
+    # segment at each point: the one holding at t_s, plus the changes passed so far
     passed = np.cumsum(tag)
     before = np.where(block > 0, passed[np.maximum(block - 1, 0)], 0)
     seg = np.maximum(np.sum(start <= t_s, axis=1) - 1, 0)[uav] + passed - before[uav]
-    window = np.where(tag == 0, np.searchsorted(edges, t, side="left"),
-                      np.searchsorted(edges, t, side="right") - 1)
     keep = np.r_[uav[1:] == uav[:-1], False]          # every point but each UAV's t_e edge
     nxt = np.minimum(np.arange(t.shape[0]) + 1, t.shape[0] - 1)
     pu, pw = uav[keep], window[keep]
@@ -144,25 +154,59 @@ def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
     r_big = radii.max(1)
     h = (r_max + 2.0 * r_big + slack) / strips
     x, y = centers[..., 0], centers[..., 1]
-    strip = np.floor((y - y.min(1, keepdims=True)) / h[:, None])
-    height = float(strip.max()) + strips + 2
+    y_low = y.min(1, keepdims=True)
+    strip = np.floor((y - y_low) / h[:, None])
+    height = int(strip.max()) + strips + 2
     x0 = float(x.min())
     span = float(x.max()) - x0 + 4.0 * float(np.max(r_max + 2.0 * r_big + slack)) + 1.0
     # one sort key: (window, strip) then x; strip m above is the same key + m * span
-    key = ((np.arange(c_n)[:, None] * height + strip) * span + (x - x0)).ravel()
+    block = (np.arange(c_n)[:, None] * height + strip).ravel()
+    key = block * span + (x - x0).ravel()
     order = np.argsort(key)
-    key = key[order]
+    key, block = key[order], block[order].astype(np.int64)
     reach = (r_max + radii + r_big[:, None] + slack).ravel()[order]
-    hs = np.repeat(h, n)[order]
+    # x cells of width g within each block: the UAVs of a range of cells are one stretch
+    # of the sorted order (a lookup, not a binary search; a few more slots than the x
+    # range, all tested below). x is read back from the sorted keys, so that the cells
+    # follow the sort whatever the rounding.
+    xs = key - block * span
     m = c_n * n
+    blocks = c_n * height
+    if blocks <= GRID_CELLS * m // 4:
+        # g: CELLS per strip height, coarser where the grid would outgrow GRID_CELLS * m
+        # (a sparse swarm: then few UAVs per cell anyway)
+        nx = int(min(float(xs.max()) // (float(h.min()) / CELLS), GRID_CELLS * m // blocks)) + 2
+        g = (float(xs.max()) + 1.0) / (nx - 1)
+        cell_start = np.zeros(blocks * nx + 1, np.int64)
+        cells = np.clip(np.floor(xs / g), 0, nx - 1).astype(np.int64) + block * nx
+        np.cumsum(np.bincount(cells, minlength=blocks * nx), out=cell_start[1:])
+
+        def stretch_end(b, hi_x):
+            """The end of the stretch of block b's UAVs with x <= hi_x (or a few more)."""
+            return np.take(cell_start, b * nx + np.clip(np.floor(hi_x / g) + 1, 0, nx).astype(
+                np.int64))
+
+        def stretch_start(b, lo_x):
+            """The start of the stretch of block b's UAVs with x >= lo_x (or a few more)."""
+            return np.take(cell_start, b * nx + np.clip(np.floor(lo_x / g), 0, nx - 1).astype(
+                np.int64))
+    else:   # strips too many for a grid: binary searches in the sorted keys
+        def stretch_end(b, hi_x):
+            return np.searchsorted(key, b * span + hi_x, side="right")
+
+        def stretch_start(b, lo_x):
+            return np.searchsorted(key, b * span + lo_x, side="left")
+
     me = np.arange(m)
     starts = [me + 1]
-    counts = [np.searchsorted(key, key + reach, side="right") - me - 1]
+    counts = [np.maximum(stretch_end(block, xs + reach) - me - 1, 0)]
+    # a UAV of strip m above is at least (m - 1) h + (the top of a's strip - y_a) away
+    top = (y_low + (strip + 1.0) * h[:, None] - y).ravel()[order]
+    hs = np.repeat(h, n)[order]
     for s in range(1, strips + 1):
-        dy = (s - 1) * hs
+        dy = np.maximum((s - 1) * hs + top - 1e-6 * hs, 0.0)
         half = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))
-        lo = np.searchsorted(key, key + s * span - half, side="left")
-        hi = np.searchsorted(key, key + s * span + half, side="right")
+        lo, hi = stretch_start(block + s, xs - half), stretch_end(block + s, xs + half)
         starts.append(lo)
         counts.append(np.where(dy < reach, hi - lo, 0))
     first = np.stack(starts, 1).ravel()
