@@ -145,13 +145,26 @@ def _positions(motion: "_Motion", uav, seg, t):
     """(M, 3) float64 positions of UAVs ``uav`` flying segments ``seg`` at times t:
     p + v (t - start) on straight segments (NumPy, no dispatch: most rows of a waypoint
     trace), the plan evaluator (:func:`_states_at`) on arcs and ellipses."""
-    f = motion.fields
-    p = f["position"][uav, seg] + f["vel"][uav, seg] * (t - f["start"][uav, seg])[:, None]
-    curved = np.flatnonzero(f["curved"][uav, seg])
+    row = _segment_row(motion, uav, seg)
+    p = _per_row(motion, "position", row) + _per_row(motion, "vel", row) * (
+        t - _per_row(motion, "start", row))[:, None]
+    curved = np.flatnonzero(_per_row(motion, "curved", row))
     if curved.size:
         p[curved] = _states_at(motion.plan, uav[curved], seg[curved], t[curved],
                                motion.terms).position
     return p
+
+
+def _segment_row(motion: "_Motion", uav, seg):
+    """Flat (UAV, segment) rows of the plan's (N, S) tables."""
+    return uav * motion.fields["start"].shape[1] + seg
+
+
+def _per_row(motion: "_Motion", name: str, row):
+    """Field ``name`` of :func:`_segment_fields` at flat rows: one 1-D gather (a few
+    times faster than indexing the (N, S, ...) table by (uav, seg))."""
+    table = motion.fields[name]
+    return np.take(table.reshape((-1,) + table.shape[2:]), row, axis=0)
 
 
 def _along(motion: "_Motion", pieces: WindowPieces, pa, vel, curved, p, t):
@@ -501,12 +514,12 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
     pa = _positions(motion, pieces.uav, pieces.seg, pieces.a)
-    vel = fields["vel"][pieces.uav, pieces.seg]
-    curved = fields["curved"][pieces.uav, pieces.seg]
+    row = _segment_row(motion, pieces.uav, pieces.seg)
+    vel, curved = _per_row(motion, "vel", row), _per_row(motion, "curved", row)
     pb = _along(motion, pieces, pa, vel, curved, np.arange(pieces.a.shape[0]), pieces.b)
     held = holding_pieces(pieces, mids).ravel()                      # (K * N,)
     centers = _along(motion, pieces, pa, vel, curved, held, np.repeat(mids, n)).reshape(k, n, 3)
-    radii = sphere_radii(pieces, centers, pa, pb, curved, fields["vmag"][pieces.uav, pieces.seg])
+    radii = sphere_radii(pieces, centers, pa, pb, curved, _per_row(motion, "vmag", row))
     scale = float(np.max(np.abs(centers)) + np.max(radii))
     slack = tol + 64 * float(np.finfo(dtype).eps) * scale
     first = pieces.first.T.ravel()                      # (K * N) window-major

@@ -128,12 +128,22 @@ def sphere_radii(pieces: WindowPieces, centers, pa, pb, curved, speed) -> np.nda
       curved: (P,) bool, the piece is an arc. speed: (P,) |v| = sqrt(V^2 + vz^2), m/s.
     """
     c = centers[pieces.window, pieces.uav]
-    da = np.linalg.norm(pa - c, axis=-1)
-    db = np.linalg.norm(pb - c, axis=-1)
+    da, db = _distance(pa, c), _distance(pb, c)
     bound = np.where(curved, 0.5 * (da + db + speed * (pieces.b - pieces.a)),
                      np.maximum(da, db))
     radii = np.maximum.reduceat(bound, pieces.first.ravel()).reshape(pieces.count.shape)
     return np.ascontiguousarray(radii.T)
+
+
+def _distance(p, q):
+    """(P,) |p - q| of (P, 3) rows: np.linalg.norm's sum of squares in x, y, z order (the
+    same floats), a column at a time (a reduction along rows of 3 is several times
+    slower)."""
+    d = p - q
+    s = d[:, 0] * d[:, 0]
+    s += d[:, 1] * d[:, 1]
+    s += d[:, 2] * d[:, 2]
+    return np.sqrt(s)
 
 
 def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
