@@ -216,9 +216,9 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     combos = na * nb
     owner = np.repeat(np.arange(kk.shape[0]), combos)
     local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
-    nbo = nb[owner]
-    a = fa[owner] + local // nbo
-    b = fb[owner] + local % nbo
+    ai, bi = np.divmod(local, nb[owner])
+    a = fa[owner] + ai
+    b = fb[owner] + bi
     t0 = np.maximum(pieces.a[a], pieces.a[b])
     t1 = np.minimum(pieces.b[a], pieces.b[b])
     keep = t0 < t1
@@ -422,8 +422,9 @@ def _chunk_pieces(ctx: _Context, kk, pi, pj):
     cont = np.zeros(m, bool)     # continues the run of the row before
     cont[1:] = (step[1:] == step[:-1] + 1) & (code[1:] == code[:-1]) & one[1:]
     breaks = np.flatnonzero(~cont)
-    start = breaks[np.take(one, breaks)]
-    last = (np.r_[breaks[1:], m] - 1)[np.take(one, breaks)]
+    single = np.take(one, breaks)
+    start = breaks[single]
+    last = (np.r_[breaks[1:], m] - 1)[single]
     ga, gb = np.take(ga, start), np.take(gb, start)
     rows, up1, down1, open1 = _straight(
         [np.take(x, ga) - np.take(x, gb) for x in ctx.p0],
@@ -516,20 +517,29 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     pa = _positions(motion, pieces.uav, pieces.seg, pieces.a)
     row = _segment_row(motion, pieces.uav, pieces.seg)
     vel, curved = _per_row(motion, "vel", row), _per_row(motion, "curved", row)
-    pb = _along(motion, pieces, pa, vel, curved, np.arange(pieces.a.shape[0]), pieces.b)
-    held = holding_pieces(pieces, mids).ravel()                      # (K * N,)
-    centers = _along(motion, pieces, pa, vel, curved, held, np.repeat(mids, n)).reshape(k, n, 3)
-    radii = sphere_radii(pieces, centers, pa, pb, curved, _per_row(motion, "vmag", row))
-    scale = float(np.max(np.abs(centers)) + np.max(radii))
-    slack = tol + 64 * float(np.finfo(dtype).eps) * scale
-    first = pieces.first.T.ravel()                      # (K * N) window-major
     ranges = ranges.astype(np.float64)
-    ctx = _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
-                   curved, ranges, bool(np.all(ranges == ranges[0])), edges,
-                   np.where((pieces.count.T.ravel() == 1) & ~curved[first], pieces.seg[first],
-                            -1), s,
-                   np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T), tol,
-                   int(max_steps))
+
+    def spheres():
+        """Every window's bounding spheres, and the sweep's slack for rounding."""
+        pb = _along(motion, pieces, pa, vel, curved, np.arange(pieces.a.shape[0]), pieces.b)
+        held = holding_pieces(pieces, mids).ravel()                      # (K * N,)
+        centers = _along(motion, pieces, pa, vel, curved, held, np.repeat(mids, n)).reshape(
+            k, n, 3)
+        radii = sphere_radii(pieces, centers, pa, pb, curved, _per_row(motion, "vmag", row))
+        scale = float(np.max(np.abs(centers)) + np.max(radii))
+        return centers, radii, tol + 64 * float(np.finfo(dtype).eps) * scale
+
+    def context():
+        first = pieces.first.T.ravel()                      # (K * N) window-major
+        return _Context(motion, pieces, np.ascontiguousarray(pa.T), np.ascontiguousarray(vel.T),
+                        curved, ranges, bool(np.all(ranges == ranges[0])), edges,
+                        np.where((pieces.count.T.ravel() == 1) & ~curved[first],
+                                 pieces.seg[first], -1), s,
+                        np.ascontiguousarray(pa[first].T), np.ascontiguousarray(vel[first].T),
+                        tol, int(max_steps))
+
+    # two independent parts of the set-up, side by side where there are threads
+    (centers, radii, slack), ctx = thread_map(lambda part: part(), [spheres, context], workers)
     merger = _Merger(n)
     failed = []
     spans = list(chunks(k, max(1, CHUNK_UAV_WINDOWS // n)))
