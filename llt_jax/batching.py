@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
-           "thread_map", "DEFAULT_THREADS"]
+           "thread_map", "owner_index", "DEFAULT_THREADS"]
 
 DEFAULT_THREADS = 2   # the fastest measured on a 2-core machine (benchmarks/bench_linkdump.py)
 
@@ -101,3 +101,15 @@ def thread_map(fn, items, threads: int):
 
     with ThreadPoolExecutor(min(threads, len(items)), thread_name_prefix="llt_jax") as pool:
         yield from pool.map(call, items)
+
+
+def owner_index(counts) -> np.ndarray:
+    """``np.repeat(np.arange(len(counts)), counts)``: index i repeated counts[i] times
+    (counts >= 0), from operations that release the GIL (``np.repeat`` holds it, which
+    serialises :func:`thread_map` workers); ``np.take(v, owner_index(c))`` is
+    ``np.repeat(v, c)``."""
+    counts = np.asarray(counts)
+    nz = np.flatnonzero(counts)
+    mark = np.zeros(int(counts.sum()), np.intp)
+    mark[(np.cumsum(counts) - counts)[nz[1:]]] = 1      # where each later owner begins
+    return np.take(nz, np.cumsum(mark))

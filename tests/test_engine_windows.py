@@ -187,3 +187,14 @@ def test_sphere_pairs_property(seed, n, c_n, strips, spread, slack, per_uav):
     radii = rng.uniform(0.0, 0.2 * spread, (c_n, n)) * (rng.random((c_n, n)) < 0.8)
     ranges = rng.uniform(0.05, 0.5, n) * spread if per_uav else np.full(n, 0.3 * spread)
     check_sphere_pairs(centers, radii, ranges, slack, strips)
+
+
+@given(counts=st.lists(st.integers(0, 5), max_size=60))
+def test_owner_index_is_repeat(counts):
+    # the sweep's GIL-free np.repeat(arange, counts): zeros anywhere, leading and trailing
+    from llt_jax.batching import owner_index
+
+    c = np.array(counts, np.int64)
+    got = owner_index(c)
+    np.testing.assert_array_equal(got, np.repeat(np.arange(c.size), c))
+    assert got.dtype.kind == "i"

@@ -27,6 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..batching import owner_index
+
 __all__ = ["WindowPieces", "window_pieces", "holding_pieces", "sphere_radii", "sphere_pairs",
            "STRIPS"]
 
@@ -221,25 +223,27 @@ def sphere_pairs(centers, radii, ranges, slack: float, strips: int = STRIPS):
         counts.append(np.where(dy < reach, hi - lo, 0))
     first = np.stack(starts, 1).ravel()
     cnt = np.stack(counts, 1).ravel()
-    per_a = cnt.reshape(m, strips + 1).sum(1)
-    # b runs through [first, first + cnt) of each (a, strip) block; a-side values are
-    # repeats (sequential), b-side values 1-D takes (much faster than row fancy-indexing)
-    b = np.arange(int(per_a.sum())) + np.repeat(first - (np.cumsum(cnt) - cnt), cnt)
+    # b runs through [first, first + cnt) of each (a, strip) block; a-side and b-side
+    # values are 1-D takes (much faster than row fancy-indexing; np.repeat would hold the
+    # GIL, and this runs on threads)
+    block_of = owner_index(cnt)
+    a_of = block_of // (strips + 1)
+    b = np.arange(block_of.shape[0]) + np.take(first - (np.cumsum(cnt) - cnt), block_of)
     flat_r = radii.ravel()[order]
-    lim = np.repeat(flat_r + slack, per_a) + np.take(flat_r, b)
+    lim = np.take(flat_r + slack, a_of) + np.take(flat_r, b)
     if np.all(ranges == ranges[0]):
         lim += ranges[0]
     else:
         rr = np.tile(ranges, c_n)[order]
-        lim += np.minimum(np.repeat(rr, per_a), np.take(rr, b))
+        lim += np.minimum(np.take(rr, a_of), np.take(rr, b))
     d2 = np.zeros(b.shape[0])
     for axis in range(3):
         c = centers[..., axis].ravel()[order]
-        d = np.repeat(c, per_a) - np.take(c, b)
+        d = np.take(c, a_of) - np.take(c, b)
         d *= d
         d2 += d
     near = np.flatnonzero(d2 < lim * lim)
-    a, b = np.take(np.repeat(me, per_a), near), np.take(b, near)
+    a, b = np.take(a_of, near), np.take(b, near)
     uid = order % n
     i, j = np.take(uid, a), np.take(uid, b)
     return np.take(order // n, a), np.minimum(i, j), np.maximum(i, j)
