@@ -38,8 +38,13 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    window start was up there (``up_censored``); one that ends at the window end was
    still up (``down_censored``).
 
+**Threads.** The chunks of windows are independent: ``threads`` workers (default 2, at
+most the cores this process may use) run the prefilter and the pieces of one chunk each
+(NumPy, which releases the GIL in its loops), the merge takes them in time order, so the
+intervals are the same, bit for bit, for any thread count.
+
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
-candidate (pair, window)s in 540 000 runs, about 0.5 s of one core (shared 2-core VM;
+candidate (pair, window)s in 540 000 runs, about 0.4 s of one core (shared 2-core VM;
 ``benchmarks/bench_linkdump.py`` compares it with BonnMotion's LinkDump on one file).
 Solving a run at once instead of window by window moves its endpoints by rounding only
 (about 1e-11 s on that trace); a pair reaching d = r exactly inside a run cannot be in

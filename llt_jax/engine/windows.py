@@ -14,8 +14,12 @@ r: |c_i - c_j| < r_ij + R_i + R_j. :func:`sphere_pairs` lists those pairs with a
 sweep per window: UAVs sorted by (strip, x) with strips of height h = w / q, where
 w = max r + 2 max R bounds every pair's reach; UAV a scans its own strip forward up to
 its own reach rho_a = max r + R_a + max R, and the q strips above it over the x range
-+-sqrt(rho_a^2 - ((m - 1) h)^2) (strip m is at least (m - 1) h away). Each pair is
-listed once. This is the strip sweep of :mod:`llt_jax.engine.candidates`, for many
++-sqrt(rho_a^2 - dy^2), dy = (m - 1) h + (the top of a's strip - y_a) the least
+distance to strip m above. Each pair is listed once. The x ranges are looked up in a
+grid of x cells per strip (:data:`CELLS` per h; a stretch of the sorted order per run
+of cells), or by binary search where such a grid would exceed :data:`GRID_CELLS` cells
+per UAV-window (a swarm sparse over many strips); either gives the slots to test, a
+few more than the exact range, and the exact test decides. This is the strip sweep of :mod:`llt_jax.engine.candidates`, for many
 windows at once, with per-UAV reach and finer strips (about half the candidates), in
 NumPy over a few windows at a time so that its arrays stay in cache; measured faster
 than the JAX sweep for this use (its per-slot binary search dominates there).
@@ -30,7 +34,7 @@ import numpy as np
 from ..batching import owner_index
 
 __all__ = ["WindowPieces", "window_pieces", "holding_pieces", "sphere_radii", "sphere_pairs",
-           "STRIPS"]
+           "STRIPS", "CELLS", "GRID_CELLS"]
 
 STRIPS = 2   # strips per sweep width
 CELLS = 16        # x cells per strip height: the lookups' granularity
