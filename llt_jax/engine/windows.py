@@ -19,9 +19,10 @@ distance to strip m above. Each pair is listed once. The x ranges are looked up 
 grid of x cells per strip (:data:`CELLS` per h; a stretch of the sorted order per run
 of cells), or by binary search where such a grid would exceed :data:`GRID_CELLS` cells
 per UAV-window (a swarm sparse over many strips); either gives the slots to test, a
-few more than the exact range, and the exact test decides. This is the strip sweep of :mod:`llt_jax.engine.candidates`, for many
-windows at once, with per-UAV reach and finer strips (about half the candidates), in
-NumPy over a few windows at a time so that its arrays stay in cache; measured faster
+few more than the exact range, and the exact test decides. This is the strip sweep of
+:mod:`llt_jax.engine.candidates`, for many windows at once, with per-UAV reach and finer
+strips (about half the candidates), in NumPy over a few windows at a time so that its
+arrays stay in cache; measured faster
 than the JAX sweep for this use (its per-slot binary search dominates there).
 """
 
