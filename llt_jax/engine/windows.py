@@ -22,8 +22,8 @@ per UAV-window (a swarm sparse over many strips); either gives the slots to test
 few more than the exact range, and the exact test decides. This is the strip sweep of
 :mod:`llt_jax.engine.candidates`, for many windows at once, with per-UAV reach and finer
 strips (about half the candidates), in NumPy over a few windows at a time so that its
-arrays stay in cache; measured faster
-than the JAX sweep for this use (its per-slot binary search dominates there).
+arrays stay in cache; measured faster than the JAX sweep for this use (its per-slot
+binary search dominates there).
 """
 
 from __future__ import annotations
