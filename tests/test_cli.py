@@ -16,7 +16,8 @@ from llt_jax.cli import common, main
 from llt_jax.cli import lifetimes as lifetimes_cli
 
 IDS = [f"uav{k}" for k in (3, 1, 20, 7, 11, 0, 5, 9)]     # not in row order, on purpose
-EMPTY_ENV = dict(os.environ, LLT_JAX_CACHE="")
+#: a child process: this session's environment, so it shares the compile cache
+ENV = dict(os.environ)
 
 
 @pytest.fixture
@@ -27,7 +28,7 @@ def swarm_csv(tmp_path):
     return path
 
 
-def subprocess_cli(argv, cwd, env=EMPTY_ENV):
+def subprocess_cli(argv, cwd, env=ENV):
     """The command in a fresh process; also reports whether JAX got imported."""
     code = ("import sys; from llt_jax.cli import main; rc = main(sys.argv[1:]); "
             "print('JAX-IMPORTED' if 'jax' in sys.modules else 'NO-JAX', file=sys.stderr); "
@@ -270,7 +271,7 @@ def test_demo_checks_matplotlib_first(tmp_path, capsys, monkeypatch):
 
 def test_version_and_module_entry(capsys):
     r = subprocess.run([sys.executable, "-m", "llt_jax", "--version"], capture_output=True,
-                       text=True, env=EMPTY_ENV)
+                       text=True, env=ENV)
     assert r.returncode == 0 and r.stdout.strip() == f"llt-jax {llt_jax.__version__}"
     with pytest.raises(SystemExit) as e:
         main(["--version"])

@@ -32,9 +32,8 @@ FIXES = "id,t,x,y,z\n" + "".join(f"u{k},{t},{10 * t + k},{k},0\n" for k in range
 
 @pytest.fixture(autouse=True)
 def in_tmp(tmp_path, monkeypatch):
-    """Every test in its own folder (short relative names in the messages), no cache."""
+    """Every test in its own folder (short relative names in the messages)."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("LLT_JAX_CACHE", "")
     (tmp_path / "pass.params").write_text(BM_PARAMS)
     (tmp_path / "pass.movements").write_text(BM_MOVES)
     (tmp_path / "sparse.ns_movements").write_text(NS2)
@@ -290,8 +289,7 @@ def test_errors_come_before_jax_is_imported(in_tmp):
             "        rc = main(argv)\n"
             "    out.append((rc, err.getvalue(), time.perf_counter() - t))\n"
             "print(json.dumps({'jax': 'jax' in sys.modules, 'runs': out}))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env={**__import__("os").environ, "LLT_JAX_CACHE": ""})
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["jax"] is False

@@ -6,7 +6,6 @@ one line naming the file or option and exit status 2, with no output left behind
 import csv
 import json
 import math
-import os
 import subprocess
 import sys
 
@@ -16,11 +15,6 @@ import pytest
 import llt_jax
 from llt_jax.cli import main
 from llt_jax.link_stats import SCALARS
-
-
-@pytest.fixture(autouse=True)
-def no_compile_cache(monkeypatch):
-    monkeypatch.setenv("LLT_JAX_CACHE", "")
 
 
 def bonnmotion(tmp_path, name="pass"):
@@ -177,8 +171,7 @@ def test_intervals_in_a_fresh_process_are_float64(tmp_path):
     out = tmp_path / "links.csv"
     r = subprocess.run([sys.executable, "-m", "llt_jax", "intervals",
                         str(tmp_path / "far.movements"), "--range", "500", "--out", str(out)],
-                       capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "LLT_JAX_CACHE": ""})
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     (_, _, up, down, _, _), = rows(out)[1:]
     # x(t) = -999.877 + 20 t relative to node 0; |x| < 400 while t in (29.99385, 69.99385)

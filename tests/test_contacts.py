@@ -145,10 +145,9 @@ def test_without_networkx_the_error_says_how_to_install(monkeypatch):
         graph_at(li, 2, 0.5)
 
 
-def test_intervals_command_writes_an_ion_plan(tmp_path, capsys, monkeypatch):
+def test_intervals_command_writes_an_ion_plan(tmp_path, capsys):
     from llt_jax.cli import main
 
-    monkeypatch.setenv("LLT_JAX_CACHE", "")
     # node 0 hovers at (0, 0), node 1 passes at 20 m/s 300 m off: within 500 m on [30, 70]
     (tmp_path / "p.params").write_text("model=Hand\nduration=100\nnn=2\nx=3000\ny=3000\n")
     (tmp_path / "p.movements").write_text("0 0 0 100 0 0\n0 -1000 300 100 1000 300\n")

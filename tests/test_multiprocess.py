@@ -54,6 +54,7 @@ def run_two(out):
     return [p.returncode for p in procs], logs
 
 
+@pytest.mark.slow   # two cold processes (~20 s alone); the fast tier runs distributed.py in one
 def test_two_processes_equal_one(tmp_path):
     out = tmp_path / "links.npz"
     codes, logs = run_two(out)

@@ -159,6 +159,7 @@ def test_clear_errors_without_ns(monkeypatch):
 
 # --------------------------------------------------------------------------- in ns-3
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_straight_plan_exact_in_ns3(sim):
     ns = sim
     tracks = waypoint_tracks()
@@ -177,6 +178,7 @@ def test_straight_plan_exact_in_ns3(sim):
     assert placed.waypoints.tolist() == [5, 5, 4]
 
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_arcs_within_chord_error_in_ns3(sim):
     ns = sim
     plan = smooth_plan()
@@ -192,6 +194,7 @@ def test_arcs_within_chord_error_in_ns3(sim):
     assert np.all(coarse.waypoints < fine.waypoints)
 
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_ids_map_to_nodes(sim, tmp_path):
     ns = sim
     tracks = waypoint_tracks()
@@ -234,6 +237,7 @@ def crossings(d, times, r):
     return times[k] + w * (times[k + 1] - times[k]), inside[k + 1]
 
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_link_intervals_from_ns3_positions(sim):
     ns = sim
     plan = smooth_plan()
@@ -271,6 +275,7 @@ def test_link_intervals_from_ns3_positions(sim):
                     assert np.any((ub == kind) & (np.abs(tb - s) <= tol)), (a, b, s, kind)
 
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_link_events_fire_at_interval_times(sim):
     ns = sim
     plan = smooth_plan()
@@ -301,6 +306,7 @@ def test_link_events_fire_at_interval_times(sim):
     assert [e.censored for _, e, _ in fired] == events.censored.tolist()
 
 
+@pytest.mark.slow   # imports ns-3 (~30 s): the ns-3 CI step runs every case
 def test_hook_errors_reach_the_caller(sim):
     ns = sim
 

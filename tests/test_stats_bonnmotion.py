@@ -275,13 +275,12 @@ def head_on_trace(tmp_path):
     return tmp_path / "ho.movements"
 
 
-def test_stats_command_json_fields_units_and_timeline(tmp_path, capsys, monkeypatch):
+def test_stats_command_json_fields_units_and_timeline(tmp_path, capsys):
     import json
 
     from llt_jax.cli import main
     from llt_jax.link_stats import SCALARS
 
-    monkeypatch.setenv("LLT_JAX_CACHE", "")
     path = head_on_trace(tmp_path)
     assert main(["stats", str(path), "--range", "100", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
