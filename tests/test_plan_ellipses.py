@@ -13,6 +13,8 @@ mode (``link_intervals``) are checked against the first-crossing mode
 import jax
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import ellipse_reference as eref
 from test_intervals import sampled_reference, segments_of, track_positions
@@ -191,3 +193,33 @@ def test_recomputation_on_ellipse_segments(plan):
     last = preds.remaining == 0
     assert np.sum(last) == done.sum()
     assert np.max(np.abs(preds.error[last])) < 1e-9
+
+
+AXIS_FIELDS = ("semi_major", "semi_minor", "orientation")
+
+
+@given(field=st.sampled_from(AXIS_FIELDS), u=st.integers(0, 4), s=st.integers(0, 2),
+       value=st.sampled_from([np.nan, np.inf, -np.inf, -1.0, 0.0, 1e-3, 120.0, 400.0, 1e200]))
+def test_hostile_ellipse_axes_are_named_or_obey_the_rules(plan, field, u, s, value):
+    """A hostile axis value in one real segment: check_plan names that field, UAV and
+    segment, or the value obeys the rules (finite, a >= 0; 0 < b <= a and a non-zero
+    curvature where a > 0) and the plan's positions stay finite."""
+    if not np.isfinite(float(plan.start[u, s])):
+        s = 0                                    # padding rows are never flown
+    axes = plan.segments.ellipse
+    bad = plan._replace(segments=plan.segments._replace(ellipse=axes._replace(
+        **{field: getattr(axes, field).at[u, s].set(value)})))
+    try:
+        check_plan(bad)
+    except ValueError as e:
+        msg = str(e)
+        assert f": UAV {u} segment {s}:" in msg, msg
+        assert msg.startswith(("plan.segments.ellipse.", "plan.segments.curvature")), msg
+        return
+    a = float(bad.segments.ellipse.semi_major[u, s])
+    b = float(bad.segments.ellipse.semi_minor[u, s])
+    c = float(bad.segments.curvature[u, s])
+    assert np.isfinite([a, b, float(bad.segments.ellipse.orientation[u, s])]).all()
+    assert a >= 0 and (a == 0 or (0 < b <= a and c != 0)), (a, b, c)
+    t = np.linspace(0.0, float(bad.end), 7)
+    assert np.isfinite(np.asarray(plan_positions(bad, t))).all()
