@@ -89,6 +89,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .ellipse_points import ON_ELLIPSE_RTOL, anomaly_on_ellipse
+from .limits import check_number
 from .numerics import TWO_PI, wrap_angle
 from .status import concrete
 from .swarm import EllipseAxes, Swarm, check_finite, parse_state
@@ -539,9 +540,7 @@ def ellipse_terms(ellipse: Ellipse, tol: float = 1e-6, *,
         terms (naming the UAV, b/a and about how many terms it needs).
     """
     validate_ellipse(ellipse)
-    tol = float(tol)
-    if not (math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol: expected a finite number > 0 (m), got {tol}")
+    tol = check_number("tol", tol, low=0, low_open=True, unit="m")
     a = np.asarray(ellipse.semi_major, float)
     b = np.asarray(ellipse.semi_minor, float)
     if a.size == 0:

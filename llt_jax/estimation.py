@@ -64,6 +64,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .limits import check_number
 from .swarm import Swarm
 
 __all__ = ["estimate_swarm", "fit_swarm", "TrackFit", "chi2_quantile", "DEFAULT_WINDOW",
@@ -213,8 +214,7 @@ def estimate_swarm(fix_a, fix_b, fix_c, dt, *, collinear_tol=DEFAULT_COLLINEAR_T
         raise ValueError(f"fix_b, fix_c: expected {n} rows like fix_a, got {b.shape[0]} and "
                          f"{c.shape[0]}")
     dt_ab, dt_bc = _intervals(dt, n)
-    if not (np.isfinite(collinear_tol) and collinear_tol >= 0):
-        raise ValueError(f"collinear_tol: expected a finite number >= 0 m, got {collinear_tol!r}")
+    check_number("collinear_tol", collinear_tol, low=0, unit="m")
     loop = np.flatnonzero(np.all(a[:, :2] == c[:, :2], -1) & np.any(a[:, :2] != b[:, :2], -1))
     if loop.size:
         raise ValueError(f"fix_a, fix_c: UAV {loop[0]}: the first and last fixes coincide but "

@@ -66,7 +66,7 @@ from .engine.options import DEFAULT_TOL, uav_ranges
 from .engine.pair import uav_table
 from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
                              window_pieces)
-from .limits import check_magnitude
+from .limits import check_number
 from .motion import kinematics
 from .plans import (Plan, check_in_span, check_plan, plan_span, plan_terms,
                     segment_orbit_rows, segment_states)
@@ -107,19 +107,6 @@ class LinkIntervals(NamedTuple):
 
 
 # --------------------------------------------------------------------------- checks
-
-def _number(name, value, *, positive: bool = False) -> float:
-    """A finite float (> 0 when ``positive``); ValueError naming the argument."""
-    want = "a finite number > 0" if positive else "a finite time in s"
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {want}, got {value!r}") from None
-    if not (math.isfinite(x) and (x > 0 or not positive)):
-        raise ValueError(f"{name}: expected {want}, got {value!r}")
-    check_magnitude(name, x, unit="m" if name == "tol" else "s")
-    return x
-
 
 # --------------------------------------------------------------------------- kernels
 
@@ -468,14 +455,14 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
             or max_steps < 1:
         raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
-    tol = _number("tol", tol, positive=True)
+    tol = check_number("tol", tol, low=0, low_open=True, unit="m")
     start = np.asarray(plan.start)
     n, s = start.shape
     dtype = start.dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
     first, last = plan_span(plan)
-    t_s = first if t_start is None else _number("t_start", t_start)
-    t_e = last if t_end is None else _number("t_end", t_end)
+    t_s = first if t_start is None else check_number("t_start", t_start, unit="s")
+    t_e = last if t_end is None else check_number("t_end", t_end, unit="s")
     check_in_span("t_start", t_s, plan)
     check_in_span("t_end", t_e, plan)
     if not t_s < t_e:
@@ -483,7 +470,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     fields = {f: (a.astype(np.float64) if a.dtype.kind == "f" else a)
               for f, a in _segment_fields(plan).items()}
     w = _default_window(ranges, fields, t_e - t_s) if window is None else \
-        _number("window", window, positive=True)
+        check_number("window", window, low=0, low_open=True, unit="s")
     k = max(1, int(math.ceil((t_e - t_s) / w)))
     edges = np.unique(np.r_[t_s + w * np.arange(k, dtype=np.float64), t_e])
     k = edges.shape[0] - 1

@@ -100,20 +100,32 @@ def require_concrete(what: str, why: str, instead: str, *trees) -> None:
 
 
 def check_number(name: str, value, *, low: float = -np.inf, high: float = np.inf,
-                 low_open: bool = False, unit: str = "") -> float:
-    """``value`` as a finite float in [low, high] (or (low, high] with ``low_open``) and at
-    most :func:`max_magnitude` (float64); ValueError naming ``name`` and the interval."""
-    lo = ("(" if low_open else "[") + f"{low:g}"
-    want = f"a finite number in {lo}, {high:g}]" + (f" {unit}" if unit else "")
-    if isinstance(value, (bool, np.bool_)):
+                 low_open: bool = False, allow_inf: bool = False, unit: str = "") -> float:
+    """``value`` as a float in [low, high] (or (low, high] with ``low_open``), finite
+    (+inf also passes with ``allow_inf``) and, when finite, at most
+    :func:`max_magnitude` (float64); ValueError naming ``name`` and what was expected.
+    The one scalar-argument check of the library (bools and strings are refused: a
+    flag or a text is not a number)."""
+    if low > -np.inf and high == np.inf:
+        where = f" {'>' if low_open else '>='} {low:g}"
+    elif low > -np.inf:
+        where = f" in {'(' if low_open else '['}{low:g}, {high:g}]"
+    else:
+        where = "" if high == np.inf else f" <= {high:g}"
+    units = "" if not unit else f" {unit}" if where else f" ({unit})"
+    want = ("a number" if allow_inf else "a finite number") + where + units + \
+        (" (inf allowed)" if allow_inf else "")
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise ValueError(f"{name}: expected {want}, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected {want}, got {value!r}") from None
-    if not (np.isfinite(x) and (x > low if low_open else x >= low) and x <= high):
+    ok = np.isfinite(x) or (allow_inf and x == np.inf)
+    if not (ok and (x > low if low_open else x >= low) and x <= high):
         raise ValueError(f"{name}: expected {want}, got {value!r}")
-    check_magnitude(name, x, unit=unit or "(its unit)")
+    if np.isfinite(x):
+        check_magnitude(name, x, unit=unit or "(its unit)")
     return x
 
 

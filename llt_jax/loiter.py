@@ -43,6 +43,7 @@ import numpy as np
 
 from .ellipse import (Ellipse, ellipse_coefficients, ellipse_perimeter, ellipse_swarm,
                       ellipse_terms, per_uav, sine_series, turn_directions)
+from .limits import check_number
 from .plans import Plan
 from .swarm import Swarm, with_axes
 
@@ -91,13 +92,7 @@ def _inputs(pattern, center, radius, straight, speed, horizon, orientation, dire
         if bad.size:
             raise ValueError(f"{name}: UAV {bad[0]}: expected {want}, got "
                              f"{float(f[name][bad[0]])!r}")
-    try:
-        h = float(horizon)
-    except (TypeError, ValueError):
-        raise ValueError(f"horizon: expected a number (s), got {horizon!r}") from None
-    if isinstance(horizon, (bool, np.bool_)) or not (math.isfinite(h) and h > 0):
-        raise ValueError(f"horizon: expected a finite time > 0 (s), got {horizon!r}")
-    return c, f, h
+    return c, f, check_number("horizon", horizon, low=0, low_open=True, unit="s")
 
 
 def _build(pattern, center, radius, straight, speed, horizon, orientation, direction,

@@ -48,7 +48,7 @@ import numpy as np
 
 from .engine.options import positive_int
 from .keys import as_key
-from .limits import check_magnitude
+from .limits import check_bounds, check_magnitude, check_number
 from .motion import advance_swarm
 from .numerics import TWO_PI
 from .plans import Plan
@@ -103,19 +103,6 @@ class SmoothTurn(NamedTuple):
 # --------------------------------------------------------------------------- the model
 
 def _check_model(model: SmoothTurn) -> None:
-    def pair(name, lo_ok=None):
-        v = getattr(model, name)
-        try:
-            lo, hi = (float(x) for x in v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected a pair (low, high), got {v!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"{name}: expected finite low <= high, got {v!r}")
-        if lo_ok is not None and not lo_ok(lo):
-            raise ValueError(f"{name}: low end {lo} out of range")
-        check_magnitude(name, (lo, hi), row="end")
-        return lo, hi
-
     try:
         x0, y0, x1, y1 = (float(v) for v in model.area)
     except (TypeError, ValueError):
@@ -124,43 +111,36 @@ def _check_model(model: SmoothTurn) -> None:
     if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
         raise ValueError(f"area: expected finite numbers, got {model.area!r}")
     check_magnitude("area", (x0, y0, x1, y1), row="entry")
-    pair("altitude")
-    pair("speed", lambda v: v > 0)
+    check_bounds("altitude", model.altitude, unit="m")
+    check_bounds("speed", model.speed, low=0, low_open=True, unit="m/s")
     for name in ("min_radius", "min_straight"):
-        v = getattr(model, name)
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: expected a finite number > 0, got {v!r}")
-        check_magnitude(name, v)
+        check_number(name, getattr(model, name), low=0, low_open=True, unit="m")
     rho = float(model.min_radius)
     if x1 - x0 <= 4 * rho or y1 - y0 <= 4 * rho:
         raise ValueError(f"area: {model.area!r} must be wider and taller than "
                          f"4 * min_radius = {4 * rho} m")
     if model.wait == "uniform":
-        if not (0 < model.min_wait <= model.max_wait < math.inf):
+        for name in ("min_wait", "max_wait"):
+            check_number(name, getattr(model, name), low=0, low_open=True, unit="s")
+        if not model.min_wait <= model.max_wait:
             raise ValueError(f"min_wait, max_wait: expected 0 < min_wait <= max_wait, got "
                              f"{model.min_wait}, {model.max_wait}")
     elif model.wait == "exponential":
-        if not (0 < model.mean_wait < math.inf):
-            raise ValueError(f"mean_wait: expected a finite number > 0, got {model.mean_wait}")
+        check_number("mean_wait", model.mean_wait, low=0, low_open=True, unit="s")
     else:
         raise ValueError(f"wait: expected 'uniform' or 'exponential', got {model.wait!r}")
     if model.radius == "uniform":
-        if not (rho <= model.max_radius < math.inf):
+        check_number("max_radius", model.max_radius, low=0, low_open=True, unit="m")
+        if not rho <= model.max_radius:
             raise ValueError(f"max_radius: expected min_radius <= max_radius < inf, got "
                              f"{model.max_radius}")
     elif model.radius == "gaussian":
-        if not (0 < model.curvature_std < math.inf):
-            raise ValueError(f"curvature_std: expected a finite number > 0, got "
-                             f"{model.curvature_std}")
+        check_number("curvature_std", model.curvature_std, low=0, low_open=True, unit="1/m")
     else:
         raise ValueError(f"radius: expected 'uniform' or 'gaussian', got {model.radius!r}")
     for name in ("straight_prob", "climb_prob"):
-        v = getattr(model, name)
-        if not (0 <= v <= 1):
-            raise ValueError(f"{name}: expected a probability in [0, 1], got {v!r}")
-    if not (0 <= model.max_climb_rate < math.inf):
-        raise ValueError(f"max_climb_rate: expected a finite number >= 0, got "
-                         f"{model.max_climb_rate}")
+        check_number(name, getattr(model, name), low=0, high=1)
+    check_number("max_climb_rate", model.max_climb_rate, low=0, unit="m/s")
 
 
 def _margin(model: SmoothTurn, dtype) -> float:
@@ -410,9 +390,7 @@ def smooth_turn_plan(key, n: int, duration: float, model: SmoothTurn = SmoothTur
     _check_model(model)
     key = as_key(key)
     positive_int("n", n)
-    if not (isinstance(duration, (int, float, np.floating, np.integer))
-            and 0 < duration < math.inf):
-        raise ValueError(f"duration: expected a finite number > 0 s, got {duration!r}")
+    check_number("duration", duration, low=0, low_open=True, unit="s")
     if initial is not None:
         _check_initial(model, initial, int(n))
     if model.wait == "uniform":

@@ -20,7 +20,7 @@ import numpy as np
 
 from .batching import bucket, padded
 from .ellipse import series_rows, swarm_terms
-from .limits import is_traced
+from .limits import check_number, is_traced
 from .motion import advance_swarm, swarm_series
 from .swarm import AXES, FIELDS, EllipseAxes, Swarm, axes_problem
 
@@ -633,10 +633,7 @@ def plan_waypoints(plan: Plan, *, max_chord_error: float = DEFAULT_CHORD_ERROR,
         or a non-finite position.
     """
     check_plan(plan)
-    e = float(max_chord_error)
-    if not (np.isfinite(e) and e > 0):
-        raise ValueError(f"max_chord_error: expected a finite number > 0 m, got "
-                         f"{max_chord_error!r}")
+    e = check_number("max_chord_error", max_chord_error, low=0, low_open=True, unit="m")
     start = np.asarray(plan.start, dtype=float)
     n, s = start.shape
     t0, t_end = float(np.min(start[:, 0])), float(plan.end)

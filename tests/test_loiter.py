@@ -194,9 +194,9 @@ BAD = [
     (dict(altitude=[1.0]), r"altitude: expected a scalar or shape \(2,\)"),
     (dict(center=[0.0, 0.0]), r"center: expected shape \(N, 2\)"),
     (dict(direction="straight"), r"direction: UAV 0: an orbit turns"),
-    (dict(horizon=0.0), r"horizon: expected a finite time > 0"),
-    (dict(horizon=np.nan), r"horizon: expected a finite time > 0"),
-    (dict(horizon="long"), r"horizon: expected a number"),
+    (dict(horizon=0.0), r"horizon: expected a finite number > 0 s"),
+    (dict(horizon=np.nan), r"horizon: expected a finite number > 0 s"),
+    (dict(horizon="long"), r"horizon: expected a finite number > 0 s, got .long."),
 ]
 
 

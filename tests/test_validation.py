@@ -73,7 +73,7 @@ def test_huge_coordinates_are_refused_and_the_bound_itself_works():
     (dict(ellipse_fraction=-0.5), r"ellipse_fraction: expected a finite number in \[0, 1\]"),
     (dict(ellipse_fraction=math.nan), r"ellipse_fraction: .*got nan"),
     (dict(straight_fraction=1.5), r"straight_fraction: "),
-    (dict(comm_range=math.inf), r"comm_range: expected a finite number in \(0, inf\]"),
+    (dict(comm_range=math.inf), r"comm_range: expected a finite number > 0 m"),
     (dict(neighbours=0.0), r"neighbours: "),
     (dict(speed=(-1.0, 3.0)), r"speed\[0\]: "),
     (dict(speed=(30.0, 10.0)), r"speed: expected low <= high"),
@@ -264,3 +264,57 @@ def test_hostile_plan_start_times(row, col, value):
         for u in np.r_[li.up[sel], li.down[sel]]:
             edge |= np.abs(t - u) <= 1e-6
         assert np.all((d < R)[inside]) and np.all((d >= R - 1e-6)[~inside & ~edge])
+
+
+@given(value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10),
+                       st.booleans(), st.text(max_size=3), st.none()),
+       low=st.sampled_from([-np.inf, 0.0, 1.0]), low_open=st.booleans(),
+       high=st.sampled_from([np.inf, 2.0]), allow_inf=st.booleans())
+def test_check_number_takes_exactly_the_stated_numbers(value, low, low_open, high, allow_inf):
+    """The one scalar check: a value comes back as the same float exactly when it is a
+    real number (no bool, text or None) inside the stated interval, finite unless inf is
+    allowed and within the magnitude limit; otherwise the error names the argument and
+    says what was expected."""
+    from llt_jax.limits import check_number, max_magnitude
+    real = isinstance(value, (int, float)) and not isinstance(value, bool)
+    x = float(value) if real else math.nan
+    inside = (x > low if low_open else x >= low) and x <= high
+    finite_ok = math.isfinite(x) and abs(x) <= max_magnitude(np.float64)
+    want_ok = real and inside and (finite_ok or (allow_inf and x == math.inf))
+    try:
+        got = check_number("arg", value, low=low, high=high, low_open=low_open,
+                           allow_inf=allow_inf, unit="s")
+    except ValueError as e:
+        assert not want_ok, (value, e)
+        assert str(e).startswith("arg: expected "), e
+        return
+    assert want_ok and got == x, (value, got)
+
+
+def _scalar_calls():
+    """(name, call taking the bad value) of scalar arguments the front ends check with
+    the one scalar check before any computation."""
+    plan = line_plan()
+    sw = llt_jax.standard_swarm(4, key=0)
+    fix = np.zeros((2, 3))
+    return [
+        ("horizon", lambda v: llt_jax.let_matrix(sw, 800.0, horizon=v)),
+        ("hello_interval", lambda v: llt_jax.plan_links(plan, 800.0, hello_interval=v)),
+        ("hello_interval", lambda v: llt_jax.route_study(plan, 800.0, [[0, 3]],
+                                                         hello_interval=v)),
+        ("window", lambda v: link_intervals(plan, 800.0, window=v)),
+        ("max_chord_error", lambda v: llt_jax.plan_waypoints(plan, max_chord_error=v)),
+        ("collinear_tol", lambda v: llt_jax.estimate_swarm(fix, fix + 1, fix + 2, 1.0,
+                                                           collinear_tol=v)),
+        ("duration", lambda v: llt_jax.smooth_turn_plan(jax.random.key(0), 2, v)),
+    ]
+
+
+@pytest.mark.parametrize("value", [math.nan, -math.inf, -1.0, "ten", True, None])
+def test_bad_scalar_arguments_are_named(value):
+    for name, call in _scalar_calls():
+        if value is None and name == "window":
+            continue                     # None is link_intervals' default window
+        with pytest.raises(ValueError, match=rf"^{name}: expected a"):
+            call(value)
+            raise AssertionError(f"{name}={value!r} was accepted")

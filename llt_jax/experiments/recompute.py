@@ -33,6 +33,7 @@ from ..batching import chunked_map
 from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL, positive_int, uav_ranges
 from ..ground_truth import DEFAULT_CAPACITY, break_times, first_segments, solve_states
 from ..engine.windows import sphere_pairs
+from ..limits import check_number
 from ..numerics import in_range
 from ..plans import Plan, plan_terms, positions_at, states_at
 from ..swarm import Swarm
@@ -126,12 +127,9 @@ def plan_links(plan: Plan, comm_range, hello_interval: float = 1.0, *, t_end=Non
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
-    end = float(plan.end) if t_end is None else float(t_end)
-    if not (math.isfinite(end) and end > 0):
-        raise ValueError(f"t_end: expected a finite time > 0 s, got {t_end!r}")
-    dt = float(hello_interval)
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"hello_interval: expected a finite number > 0 s, got {hello_interval!r}")
+    end = check_number("t_end", plan.end if t_end is None else t_end, low=0, low_open=True,
+                       unit="s")
+    dt = check_number("hello_interval", hello_interval, low=0, low_open=True, unit="s")
     window = positive_int("window", window)
     ticks = int(math.ceil(end / dt))
     if (ticks - 1) * dt >= end:
@@ -227,8 +225,7 @@ def recompute_lifetimes(plan: Plan, links: Links, comm_range,
     n = plan.start.shape[0]
     dtype = np.asarray(plan.start).dtype
     ranges = np.asarray(uav_ranges(comm_range, n, dtype))
-    if not (math.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"horizon: expected a finite number > 0 s, got {horizon!r}")
+    horizon = check_number("horizon", horizon, low=0, low_open=True, unit="s")
     done = np.flatnonzero(np.isfinite(links.terminated))
     pi, pj = links.pairs[done, 0], links.pairs[done, 1]
     te, tb = links.established[done], links.terminated[done]

@@ -100,12 +100,13 @@ from typing import NamedTuple
 import numpy as np
 
 from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL
+from ..limits import check_number
 from ..plans import Plan
 from ..status import SolveError, Status
 from . import study_views as views
 from ..routing.forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
-                            check_reroute, check_ticks, positive_number)
+                            check_reroute, check_ticks)
 from .study_routes import forest_routes
 from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
@@ -532,8 +533,8 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
 
     policies = check_policies(policies)
     reroute = check_reroute(reroute)
-    hello = positive_number("hello_interval", hello_interval)
-    horizon = positive_number("horizon", horizon)
+    hello = check_number("hello_interval", hello_interval, low=0, low_open=True, unit="s")
+    horizon = check_number("horizon", horizon, low=0, low_open=True, unit="s")
     if not isinstance(plan, Plan):
         raise ValueError(f"plan: expected a llt_jax.Plan, got {type(plan).__name__}")
     n = int(np.shape(plan.start)[0])

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..keys import as_key
 
-__all__ = ["POLICIES", "KNOWN_POLICIES", "REROUTE", "positive_number", "check_policies",
+__all__ = ["POLICIES", "KNOWN_POLICIES", "REROUTE", "check_policies",
            "check_reroute", "check_flows", "check_flow_count", "check_ticks", "MAX_TICKS",
            "MAX_FLOWS"]
 
@@ -24,17 +24,6 @@ MAX_TICKS = 1_000_000
 MAX_FLOWS = 100_000
 #: Re-routing rules.
 REROUTE = ("on_break", "on_change")
-
-
-def positive_number(name, value, allow_inf=False) -> float:
-    """A finite number > 0 (+inf too with ``allow_inf``); ValueError naming ``name``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not (x > 0 and (allow_inf or math.isfinite(x))):
-        raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
-    return x
 
 
 def check_policies(policies) -> tuple:

@@ -33,6 +33,7 @@ import numpy as np
 
 # three_fix_state: estimate_swarm's NumPy core (estimate_swarm itself returns JAX arrays)
 from ..estimation import DEFAULT_COLLINEAR_TOL, three_fix_state
+from ..limits import check_number
 from .atomic import atomic_write
 from .sidecars import check_text_ids
 from .tables import MAX_MAGNITUDE, csv_number, csv_table
@@ -180,9 +181,7 @@ def parse_trace_csv(path, *, end=None, arcs=False,
     t0 = float(spans[:, 0].min())
     t_end = resolve_end(end, float(spans[:, 1].max()), t0)
     if arcs:
-        if not (np.isfinite(collinear_tol) and collinear_tol >= 0):
-            raise ValueError(f"collinear_tol: expected a finite number >= 0 m, got "
-                             f"{collinear_tol!r}")
+        check_number("collinear_tol", collinear_tol, low=0, unit="m")
         return ParsedTrace(tuple(ids), "csv", {}, spans, t0, t_end,
                            segments=_arc_segments(path, ids, fixes, t0, collinear_tol))
     return ParsedTrace(tuple(ids), "csv", {}, spans, t0, t_end,

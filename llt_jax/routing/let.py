@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from ..engine.options import host_pairs, host_ranges
+from ..limits import check_number
 
 __all__ = ["expiration_time", "straight_velocities", "let_pairs", "let_matrix"]
 
@@ -71,10 +72,7 @@ def straight_velocities(swarm) -> np.ndarray:
 
 
 def _horizon(horizon) -> float:
-    h = float(horizon)
-    if not h > 0:    # also NaN
-        raise ValueError(f"horizon: expected a number > 0 s (inf allowed), got {horizon!r}")
-    return h
+    return check_number("horizon", horizon, low=0, low_open=True, allow_inf=True, unit="s")
 
 
 def _checked(swarm):
