@@ -4,14 +4,15 @@ few threads for host work that NumPy runs without holding the GIL."""
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
-           "thread_map", "owner_index", "DEFAULT_THREADS"]
+           "thread_map", "owner_index", "default_threads", "DEFAULT_THREADS"]
 
-DEFAULT_THREADS = 2   # the fastest measured on a 2-core machine (benchmarks/bench_linkdump.py)
+DEFAULT_THREADS = 2   # workers when the cores are idle (at most the usable cores)
 
 
 def chunks(count: int, size: int):
@@ -67,11 +68,24 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def default_threads() -> int:
+    """:data:`DEFAULT_THREADS`, fewer where the other jobs already keep the cores busy:
+    one worker per core left idle by the 1-minute load average (ours counted), at least
+    1. On a shared 2-core machine at load 4-5 a second worker made link_intervals
+    10-20 % slower (it only competes there, and its GIL hand-offs cost)."""
+    cores = available_cores()
+    try:
+        busy = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        busy = 0.0
+    return int(max(1, min(DEFAULT_THREADS, cores, math.floor(cores - busy + 1.5))))
+
+
 def resolve_threads(threads, name: str = "threads") -> int:
-    """The worker count for ``threads``: None means :data:`DEFAULT_THREADS`; never more
+    """The worker count for ``threads``: None means :func:`default_threads`; never more
     than :func:`available_cores`. ValueError naming ``name`` unless an integer >= 1."""
     if threads is None:
-        threads = DEFAULT_THREADS
+        threads = default_threads()
     elif isinstance(threads, (bool, np.bool_)) or not isinstance(threads, (int, np.integer)) \
             or threads < 1:
         raise ValueError(f"{name}: expected an integer >= 1 (or None: {DEFAULT_THREADS}), "

@@ -38,8 +38,9 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    window start was up there (``up_censored``); one that ends at the window end was
    still up (``down_censored``).
 
-**Threads.** The chunks of windows are independent: ``threads`` workers (default 2, at
-most the cores this process may use) run the prefilter and the pieces of one chunk each
+**Threads.** The chunks of windows are independent: ``threads`` workers (default 2 where
+the load leaves a core idle, else 1; at most the cores this process may use) run the
+prefilter and the pieces of one chunk each
 (NumPy, which releases the GIL in its loops), the merge takes them in time order, so the
 intervals are the same, bit for bit, for any thread count.
 
@@ -459,8 +460,9 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
       max_steps: distance evaluations per arc epoch before its pair is declared failed.
       on_failure: "raise" (default), "warn" or "ignore" when a pair fails.
       threads: worker threads for the chunks of windows (default
-        :data:`~llt_jax.batching.DEFAULT_THREADS`, never more than the cores this
-        process may use); the intervals are the same, bit for bit, for every count.
+        :func:`~llt_jax.batching.default_threads`: 2 where a core is idle, else 1; never
+        more than the cores this process may use); the intervals are the same, bit for
+        bit, for every count.
 
     Returns:
       :class:`LinkIntervals`, sorted by (i, j, up); a link up at ``t_start`` starts
