@@ -5,7 +5,8 @@ s, 3-D random waypoint in a 20 km x 20 km x 300 m box), written once with
 ``llt_jax.write_trace`` as BonnMotion ``NAME.movements.gz`` + ``NAME.params`` into
 ``--workdir`` (a temporary folder by default). In the same run:
 
-* llt_jax: ``read_trace`` of that file, then ``link_intervals(plan, --range)``; the
+* llt_jax: ``read_trace`` of that file, then ``link_intervals(plan, --range,
+  threads=--threads)`` (default: 2 threads where the load leaves a core idle); the
   first pass compiles, then best of ``--repeats`` (wall and CPU seconds of this
   process, each part and their sum);
 * BonnMotion: ``bm.sh LinkDump -f NAME -r RANGE`` (a Java process, JVM start included,
@@ -19,7 +20,7 @@ endpoint difference: LinkDump prints its own floats for the same waypoints). The
 machine may be shared: compare only numbers from one run.
 
     python benchmarks/bench_linkdump.py [--uavs 1000] [--duration 3600] [--range 800]
-                                        [--repeats 5] [--bm /tmp/bm] [--save]
+                                        [--repeats 5] [--bm /tmp/bm] [--threads N] [--save]
 """
 
 from __future__ import annotations
@@ -114,6 +115,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bm", type=Path, default=Path("/tmp/bm"), help="BonnMotion folder (bm.sh)")
     p.add_argument("--workdir", type=Path, default=None, help="where the trace is written")
+    p.add_argument("--threads", type=int, default=None,
+                   help="link_intervals worker threads (default: the library's choice)")
     p.add_argument("--save", action="store_true", help="write benchmarks/results/linkdump.json")
     args = p.parse_args(argv)
 
@@ -137,7 +140,7 @@ def main(argv=None) -> int:
         t0, c0 = time.perf_counter(), time.process_time()
         read = llt_jax.read_trace(trace)
         t1, c1 = time.perf_counter(), time.process_time()
-        li = llt_jax.link_intervals(read, args.comm_range)
+        li = llt_jax.link_intervals(read, args.comm_range, threads=args.threads)
         t2, c2 = time.perf_counter(), time.process_time()
         return np.array([t1 - t0, t2 - t1, t2 - t0]), np.array([c1 - c0, c2 - c1, c2 - c0]), li
 
@@ -150,11 +153,14 @@ def main(argv=None) -> int:
         wall, cpu = np.minimum(wall, w), np.minimum(cpu, c)
     print(f"trace: {trace} ({args.uavs} UAVs, {args.duration:g} s, "
           f"{int(llt_jax.segment_counts(plan).sum())} segments), range {args.comm_range:g} m")
+    from llt_jax.batching import resolve_threads
+    threads = resolve_threads(args.threads)
     print(f"llt_jax: read_trace {wall[0]:.3f} s + link_intervals {wall[1]:.3f} s = "
           f"{wall[2]:.3f} s wall (CPU {cpu[0]:.3f} + {cpu[1]:.3f} = {cpu[2]:.3f} s; best of "
-          f"{args.repeats}; first pass {first:.1f} s), {li.i.size} intervals")
+          f"{args.repeats}; first pass {first:.1f} s; {threads} thread(s), load "
+          f"{os.getloadavg()[0]:.1f}), {li.i.size} intervals")
     body = dict(uavs=args.uavs, duration=args.duration, range=args.comm_range,
-                seed=args.seed, repeats=args.repeats, intervals=int(li.i.size),
+                seed=args.seed, repeats=args.repeats, threads=threads, intervals=int(li.i.size),
                 read_s=wall[0], intervals_s=wall[1], total_s=wall[2], read_cpu_s=cpu[0],
                 intervals_cpu_s=cpu[1], total_cpu_s=cpu[2], first_pass_s=first)
     script, why = bonnmotion_runner(args.bm)
