@@ -9,6 +9,8 @@ import os
 
 import numpy as np
 
+from .engine.options import positive_int
+
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
            "thread_map", "owner_index", "default_threads", "DEFAULT_THREADS"]
 
@@ -84,12 +86,7 @@ def default_threads() -> int:
 def resolve_threads(threads, name: str = "threads") -> int:
     """The worker count for ``threads``: None means :func:`default_threads`; never more
     than :func:`available_cores`. ValueError naming ``name`` unless an integer >= 1."""
-    if threads is None:
-        threads = default_threads()
-    elif isinstance(threads, (bool, np.bool_)) or not isinstance(threads, (int, np.integer)) \
-            or threads < 1:
-        raise ValueError(f"{name}: expected an integer >= 1 (or None: {DEFAULT_THREADS}), "
-                         f"got {threads!r}")
+    threads = default_threads() if threads is None else positive_int(name, threads)
     return int(min(threads, available_cores()))
 
 

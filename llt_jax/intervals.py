@@ -68,7 +68,7 @@ import numpy as np
 
 from .batching import chunked_map, chunks, resolve_threads, thread_map
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
-from .engine.options import DEFAULT_TOL, uav_ranges
+from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
 from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
                              window_pieces)
@@ -476,9 +476,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
     check_plan(plan)
     if on_failure not in ON_FAILURE:
         raise ValueError(f"on_failure: expected one of {ON_FAILURE}, got {on_failure!r}")
-    if isinstance(max_steps, (bool, np.bool_)) or not isinstance(max_steps, (int, np.integer)) \
-            or max_steps < 1:
-        raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    max_steps = positive_int("max_steps", max_steps)
     tol = check_number("tol", tol, low=0, low_open=True, unit="m")
     workers = resolve_threads(threads)
     start = np.asarray(plan.start)
