@@ -106,6 +106,7 @@ from . import study_views as views
 from ..routing.forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
+from .study_changes import CHANGE_POLICIES, change_flows, decide_changes
 from .study_routes import forest_routes
 from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
@@ -190,6 +191,7 @@ class _Sim(NamedTuple):
     change_u: np.ndarray      # ... and its UAV
     changes: list             # per UAV, its sorted change times
     conn: views.Connectivity  # when each flow is truly connected
+    change_pad: np.ndarray    # (N, S) each UAV's change times in the window, inf padded
 
 
 class _Tick:
@@ -496,6 +498,12 @@ def _change_times(plan: Plan, t_start: float, t_end: float):
     return t[order], u[order], [row[m] for row, m in zip(start, inside)]
 
 
+def _change_pad(plan: Plan, t_start: float, t_end: float) -> np.ndarray:
+    """(N, S) each UAV's trajectory changes strictly inside the window, inf elsewhere."""
+    start = np.asarray(plan.start, np.float64)[:, 1:]
+    return np.where((start > t_start) & (start < t_end), start, np.inf)
+
+
 # --------------------------------------------------------------------------- entry point
 
 def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=None, t_end=None,
@@ -568,13 +576,18 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     ticks = views.hello_ticks(t_s, t_e, hello)
     truth = views.prepare_truth(intervals, n, ticks)
     sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
-               *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
+               *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows),
+               _change_pad(plan, t_s, t_e))
     rows = {p: [] for p in policies}
-    # on_break: the tick policies' decisions batched per chunk (study_ticks); the rest
-    # (every policy under on_change, the instant oracle) one Hello window at a time
-    fast = [p for p in policies if p in TICK_POLICIES] if not sim.on_change else []
-    slow = [p for p in policies if p not in fast]
+    # on_break: the tick policies' decisions batched per chunk (study_ticks; also "hops"
+    # under on_change: it never switches); on_change: llt, let and the oracle batched
+    # per chunk over ticks and change instants (study_changes); the instant oracle one
+    # Hello window at a time
+    fast = [p for p in policies if p in (TICK_POLICIES if not sim.on_change else ("hops",))]
+    changing = [p for p in policies if p in CHANGE_POLICIES] if sim.on_change else []
+    slow = [p for p in policies if p not in fast and p not in changing]
     batched = {p: tick_flows(len(flows)) for p in fast}
+    changed = {p: change_flows(len(flows), t_s) for p in changing}
     state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in slow}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
         k1 = min(k0 + CHUNK_TICKS, ticks.size)
@@ -584,6 +597,9 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
         if fast:
             decide_chunk(truth, ticks, flows, links, k0, k1, fast, batched, rows,
                          expiry_tol=EXPIRY_TOL)
+        if changing:
+            decide_changes(sim, links, k0, k1, changing, changed, rows,
+                           expiry_tol=EXPIRY_TOL)
         for k in range(k0, k1) if slow else ():
             tick = _Tick(sim, links, k)
             before = {p: len(rows[p]) for p in slow}
@@ -600,7 +616,8 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
                     _advance(sim, tick, p, f, fl, rows[p])
             _tick_bounds(sim, tick, [r for p in slow for r in rows[p][before[p]:]])
     searches = np.array([batched[p].searches if p in batched
-                         else [fl.searches for fl in state[p]] for p in policies], np.int64)
+                         else [fl.searches for fl in (changed | state)[p]]
+                         for p in policies], np.int64)
     blocks = {p: rows[p] if p in batched else [_block(rows[p])] for p in policies}
     return _assemble(blocks, policies, flows, t_s, t_e, hello, reroute, n, truth, searches,
                      sim.conn.no_route)

@@ -1,0 +1,295 @@
+"""The route study's ``reroute="on_change"`` decisions, batched over the decision instants
+of a chunk of Hello ticks and over flows (:mod:`llt_jax.experiments.study`: the same
+semantics, records and route searches as a simulation one Hello window at a time).
+
+Under ``"on_change"`` a flow of ``"llt"``, ``"let"`` or ``"oracle"`` acts only at
+*instants*: Hello ticks (decisions without a route) and trajectory changes (re-evaluating
+the route in use, and deciding again at once after a switch). What it reads at an
+instant x of the Hello window of tick k is a function of x alone:
+
+* ``"llt"``, ``"let"``: the links known at tick k weighed by their predicted residual
+  lifetimes max(E - t_k, 0), where E is the tick's prediction re-made from both UAVs'
+  states at the latest announcement by either end in (t_k, x]
+  (:func:`~llt_jax.experiments.study_views.predict_at`); a route's value at x is its
+  max-min weight minus (x - t_k);
+* ``"oracle"``: the links truly up at x weighed by down - x (also the paired bound of a
+  record picked at x).
+
+So every instant of the chunk (its ticks and the distinct change instants) is one block
+of N nodes, the blocks laid side by side as in :mod:`llt_jax.experiments.study_ticks`:
+one maximum spanning forest per weighting (binary lifts) gives the max-min value of every
+(flow, instant) at once, and each link's re-prediction is made once per (link,
+announcement) in one batched call per chunk. The flows then advance in rounds: each flow
+runs its events (breaks, changes on its route, switches) from the value matrices until it
+needs a route, and every route needed in the round comes from one batched search
+(:func:`~llt_jax.experiments.study_routes.block_routes`) and one
+:func:`~llt_jax.experiments.study_views.route_truths`. Every value is the one a forest of
+that instant alone gives (the max-min value does not depend on the forest's ties, and the
+fewest-hop search only on the links and their weights).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from . import study_views as views
+from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_between
+from .study_routes import block_locals, block_routes
+from .study_ticks import _lifts
+
+__all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes"]
+
+#: Policies whose on_change decisions run here ("hops" never switches: it runs on the
+#: on_break batches; the instant oracle keeps its own window loop).
+CHANGE_POLICIES = ("llt", "let", "oracle")
+
+
+class ChangeFlow:
+    """State of one flow under one policy between rounds: with ``route`` None it decides
+    at ``t``; otherwise the route in use was last evaluated at ``t`` and breaks at
+    ``death`` (its record is ``row``). ``searches``: decisions made without a route."""
+
+    __slots__ = ("t", "route", "death", "row", "searches")
+
+    def __init__(self, t):
+        self.t, self.route, self.death, self.row, self.searches = t, None, math.inf, -1, 0
+
+
+def change_flows(f: int, t_start: float) -> list:
+    """The state of f flows before the first tick: all decide at t_start."""
+    return [ChangeFlow(t_start) for _ in range(f)]
+
+
+class _Blocks(NamedTuple):
+    """The instants of a chunk and what each weighting gives there.
+
+    Attributes:
+      x: (B,) s, the instants (ticks and change instants), sorted, distinct.
+      k: (B,) their tick (the latest t_k <= x).
+      value: weighting -> (F, B) max-min value of each flow at each instant.
+      adjacency: weighting -> (LinkAdjacency of the blocks side by side, its locals).
+      e: "llt"/"let" -> (M,) absolute expiries of the known links of every block, block b
+        at rows ``start[b]:start[b + 1]`` in the order of its tick's chunk rows.
+      start: (B + 1,) block offsets into ``e``; first: (B,) chunk row of block b's first
+        link; lookup: (R,) sorted keys k * N**2 + i * N + j of the chunk's link rows.
+    """
+
+    x: np.ndarray
+    k: np.ndarray
+    value: dict
+    adjacency: dict
+    e: dict
+    start: np.ndarray
+    first: np.ndarray
+    lookup: np.ndarray
+
+
+def _side_by_side(lo, hi, w, blocks: int, n: int):
+    """(LinkAdjacency, block locals) of links already numbered block by block."""
+    indptr, neighbour, link = adjacency_entries(lo, hi, blocks * n)
+    adj = LinkAdjacency(indptr, neighbour, w[link])
+    return adj, block_locals(adj, n)
+
+
+def _announced(sim, x: np.ndarray, k: np.ndarray, i: np.ndarray, j: np.ndarray):
+    """Per link row (block b's i, j), the latest announcement by either end in
+    (t_k, x] (-inf when none): ``at`` of each row, blocks concatenated."""
+    n = sim.truth.n
+    out = []
+    lo = np.searchsorted(sim.change_t, sim.ticks[k], side="right")
+    hi = np.searchsorted(sim.change_t, x, side="right")
+    for b in range(x.size):
+        ib, jb = i[b], j[b]
+        if hi[b] == lo[b]:
+            out.append(np.full(ib.size, -np.inf))
+            continue
+        last = np.full(n, -np.inf)
+        np.maximum.at(last, sim.change_u[lo[b]:hi[b]], sim.change_t[lo[b]:hi[b]])
+        out.append(np.maximum(last[ib], last[jb]))
+    return out
+
+
+def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks:
+    """Every instant of ticks k0 <= k < k1 and its values (module doc)."""
+    truth, ticks, n = sim.truth, sim.ticks, sim.truth.n
+    t0 = ticks[k0]
+    t1 = ticks[k1] if k1 < ticks.size else truth.t_end
+    c = sim.change_t[(sim.change_t >= t0) & (sim.change_t < t1)]
+    x = np.unique(np.r_[ticks[k0:k1], c])
+    k = views.tick_of(ticks, x)
+    row_lo = np.searchsorted(links.k, k, side="left")
+    row_hi = np.searchsorted(links.k, k, side="right")
+    count = row_hi - row_lo
+    start = np.r_[0, np.cumsum(count)].astype(np.int64)
+    rows = np.repeat(row_lo - start[:-1], count) + np.arange(start[-1])   # chunk rows
+    blk = np.repeat(np.arange(x.size), count)
+    iv = links.iv[rows]
+    i, j = truth.i[iv], truth.j[iv]
+    value, adjacency, e = {}, {}, {}
+    src = sim.flows[:, 0][:, None] + np.arange(x.size) * n
+    dst = sim.flows[:, 1][:, None] + np.arange(x.size) * n
+    base = blk * n
+    # the predicting policies: the tick's rows, re-predicted at announcements
+    wanted = [p for p in ("llt", "let") if p in policies]
+    if wanted:
+        at = np.concatenate(_announced(sim, x, k, np.split(i, start[1:-1]),
+                                       np.split(j, start[1:-1]))) if x.size else np.zeros(0)
+        redo = np.flatnonzero(at > -np.inf)
+        # one prediction per (link row of the chunk, announcement)
+        pair, inverse = np.unique(np.stack([rows[redo].astype(np.float64), at[redo]], 1),
+                                  axis=0, return_inverse=True)
+        pr = pair[:, 0].astype(np.int64)
+        for p in wanted:
+            tick_e = links.e_llt if p == "llt" else links.e_let
+            eb = tick_e[rows].copy()
+            if pr.size:
+                made = views.predict_at(sim.plan, sim.ranges, truth.i[links.iv[pr]],
+                                        truth.j[links.iv[pr]], pair[:, 1], p,
+                                        horizon=sim.horizon, tol=sim.tol)
+                eb[redo] = made[inverse.reshape(-1)]
+            w = np.maximum(eb - ticks[k][blk], 0.0)
+            value[p] = lifted_lifetime_between(_lifts(i + base, j + base, w, n * x.size),
+                                               src, dst)
+            adjacency[p] = _side_by_side(i + base, j + base, w, x.size, n)
+            e[p] = eb
+    # the oracle's: the links truly up at each instant, weighed by down - x
+    up = [np.flatnonzero((truth.up <= xb) & (truth.down > xb)) for xb in x]
+    cnt = np.array([u.size for u in up], np.int64)
+    ob = np.repeat(np.arange(x.size), cnt)
+    up = np.concatenate(up) if up else np.zeros(0, np.int64)
+    oi, oj = truth.i[up] + ob * n, truth.j[up] + ob * n
+    w = truth.down[up] - x[ob]
+    value["oracle"] = lifted_lifetime_between(_lifts(oi, oj, w, n * x.size), src, dst)
+    if "oracle" in policies:
+        adjacency["oracle"] = _side_by_side(oi, oj, w, x.size, n)
+    lookup = links.k * (n * n) + truth.key[links.iv]
+    return _Blocks(x, k, value, adjacency, e, start, row_lo, lookup)
+
+
+def _predicted_now(sim, blocks: _Blocks, policy: str, b: int, route, t: float) -> float:
+    """Predicted residual lifetime at t (instant b) of the route in use: its least
+    expiry as the policy knows it then (a link not known at the tick: expired)."""
+    n = sim.truth.n
+    lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
+    key = blocks.k[b] * (n * n) + lo * n + hi
+    lk = blocks.lookup
+    pos = np.minimum(np.searchsorted(lk, key), max(lk.size - 1, 0))
+    known = lk[pos] == key if lk.size else np.zeros(key.size, bool)
+    at = blocks.start[b] + pos - blocks.first[b]
+    e = blocks.e[policy]
+    return float(np.min(np.where(known, e[np.where(known, at, 0)], t))) - t
+
+
+def _next_change(sim, policy: str, route, t: float) -> float:
+    """The next trajectory change after t that the policy re-evaluates at: of a UAV on its
+    route; the oracle, any UAV's (its bound covers every decision instant)."""
+    if policy == "oracle":
+        k = int(np.searchsorted(sim.change_t, t, side="right"))
+        return float(sim.change_t[k]) if k < sim.change_t.size else math.inf
+    c = sim.change_pad[route]
+    return float(np.min(np.where(c > t, c, math.inf)))
+
+
+def _tick_at_or_after(sim, t: float) -> float:
+    """The first Hello tick at or after t (t_end when none is left)."""
+    k = int(np.searchsorted(sim.ticks, t, side="left"))
+    return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
+
+
+def _next_tick(sim, k: int) -> float:
+    return float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
+
+
+def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list, t1: float,
+          expiry_tol: float):
+    """Run flow f until it needs a route (returns (instant, threshold, predicted)) or
+    reaches t1 (returns None)."""
+    value = blocks.value[policy]
+    while True:
+        if fl.route is None:
+            if fl.t >= t1:
+                return None
+            fl.searches += 1
+            b = int(np.searchsorted(blocks.x, fl.t))
+            raw = float(value[f, b])
+            k = int(blocks.k[b])
+            if policy == "oracle":
+                pred, ok = raw, raw > 0
+            else:
+                pred = raw - (fl.t - float(sim.ticks[k]))
+                ok = pred > expiry_tol
+            if ok:
+                return b, raw, pred
+            fl.t = _next_tick(sim, k)               # the retry time
+            continue
+        change = _next_change(sim, policy, fl.route, fl.t)
+        if min(fl.death, change) >= t1:
+            return None
+        if fl.death <= change:                      # the route breaks
+            fl.t = _tick_at_or_after(sim, fl.death)
+            fl.route = None
+            continue
+        fl.t = change
+        b = int(np.searchsorted(blocks.x, change))
+        if policy == "oracle":
+            better = float(value[f, b]) > fl.death - change
+        else:
+            best = float(value[f, b]) - (change - float(sim.ticks[blocks.k[b]]))
+            better = (best > expiry_tol
+                      and _predicted_now(sim, blocks, policy, b, fl.route, change) < best)
+        if better:
+            # switch: decide again at once
+            rec = rows[fl.row]
+            rec[6], rec[7] = change - rec[1], True
+            fl.route = None
+
+
+def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
+                   rows: dict, *, expiry_tol: float) -> None:
+    """Every on_change decision of ``policies`` (some of :data:`CHANGE_POLICIES`) in the
+    Hello windows of ticks k0 <= k < k1 (module doc).
+
+    Args:
+      sim: the study's simulation context (:class:`llt_jax.experiments.study._Sim`, with
+        ``change_pad``: (N, S) each UAV's change times inside the window, inf padded).
+      links: :func:`~llt_jax.experiments.study_views.chunk_links` of the chunk.
+      state: policy -> list of :class:`ChangeFlow`, advanced in place.
+      rows: policy -> list of record rows ``[flow, time, route, predicted, actual,
+        censored, used, switched, bound]``, appended to.
+      expiry_tol: s, a predicted route value at or below it is believed expired.
+    """
+    blocks = _blocks(sim, links, k0, k1, policies)
+    truth, n = sim.truth, sim.truth.n
+    t1 = float(sim.ticks[k1]) if k1 < sim.ticks.size else truth.t_end
+    bound = blocks.value["oracle"]
+    for p in policies:
+        adj, locals_ = blocks.adjacency[p]
+        while True:
+            due = []
+            for f, fl in enumerate(state[p]):
+                got = _step(sim, blocks, p, f, fl, rows[p], t1, expiry_tol)
+                if got is not None:
+                    due.append((f,) + got)
+            if not due:
+                break
+            f = np.array([d[0] for d in due], np.int64)
+            b = np.array([d[1] for d in due], np.int64)
+            base = b * n
+            routes = block_routes(adj, sim.flows[f, 0] + base, sim.flows[f, 1] + base,
+                                  np.array([d[2] for d in due]), base, n, locals_)
+            routes = [r - o for r, o in zip(routes, base)]
+            t = blocks.x[b]
+            lives = views.route_truths(truth, routes, t)
+            for q, (fq, bq, _, pred) in enumerate(due):
+                fl, life, tq = state[p][fq], float(lives[q]), float(t[q])
+                censored = life > 0 and tq + life >= truth.t_end
+                actual = truth.t_end - tq if censored else life
+                rows[p].append([fq, tq, routes[q], pred, actual, censored, actual, False,
+                                float(bound[fq, bq])])
+                if life > 0:
+                    fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
+                else:                               # dead on arrival: wait for news
+                    fl.t = _next_tick(sim, int(blocks.k[bq]))
