@@ -48,7 +48,12 @@ decide at ticks only, each decision a function of its tick alone, so they run ba
 the graphs of a chunk of :data:`CHUNK_TICKS` ticks side by side, one forest per
 weighting for all of them, the flows advancing in rounds of batched route searches
 (:mod:`llt_jax.experiments.study_ticks`); the same routes and records as one forest per
-tick. ``"on_change"`` and the instant oracle run one Hello window at a time.
+tick. Under ``reroute="on_change"`` a decision of ``"llt"``, ``"let"`` or the oracle is a
+function of its instant alone (a tick or a trajectory change, with the announcements
+made since the tick), so they run batched the same way over every tick and change
+instant of a chunk, each link re-predicted once per announcement
+(:mod:`llt_jax.experiments.study_changes`); ``"hops"`` never switches and runs on the
+on_break batches. The instant oracle runs one Hello window at a time.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 
@@ -106,7 +111,8 @@ from . import study_views as views
 from ..routing.forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks, positive_number)
-from .study_changes import CHANGE_POLICIES, change_flows, decide_changes
+from .study_changes import (CHANGE_POLICIES, ChangeFlow, change_flows, decide_changes,
+                            next_change)
 from .study_routes import forest_routes
 from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
@@ -189,133 +195,73 @@ class _Sim(NamedTuple):
     tol: float
     change_t: np.ndarray      # every trajectory change in the window, sorted, s
     change_u: np.ndarray      # ... and its UAV
-    changes: list             # per UAV, its sorted change times
-    conn: views.Connectivity  # when each flow is truly connected
     change_pad: np.ndarray    # (N, S) each UAV's change times in the window, inf padded
+    conn: views.Connectivity  # when each flow is truly connected
 
 
 class _Tick:
-    """The knowledge of one Hello tick: the links known then and their predicted absolute
-    expiries, and the forests built from it (cached per policy and announcement count)."""
+    """The instant oracle's view of one Hello window: the links known at the tick and the
+    forests built from them or from the truth (cached)."""
 
     def __init__(self, sim: _Sim, links: views.ChunkLinks, k: int):
         lo, hi = np.searchsorted(links.k, [k, k + 1])
         self.iv = links.iv[lo:hi]
         self.t = float(sim.ticks[k])
         self.next = float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
-        self.e = {"llt": None if links.e_llt is None else links.e_llt[lo:hi],
-                  "let": None if links.e_let is None else links.e_let[lo:hi]}
-        key = sim.truth.key[self.iv]
-        self.order = np.argsort(key)
-        self.key = key[self.order]
         self.forests = {}
         self.cache = {}
         self.lives = {}
 
-    def expiries(self, sim: _Sim, policy: str, t: float):
-        """Absolute expiries of the known links as the policy knows them at t: the tick's
-        predictions, re-made at each later announcement (on_change)."""
-        e = self.e[policy]
-        lo, hi = self.announcements(sim, policy, t)
-        if hi == lo:
-            return e
-        last = np.full(sim.truth.n, -np.inf)
-        np.maximum.at(last, sim.change_u[lo:hi], sim.change_t[lo:hi])
-        i, j = sim.truth.i[self.iv], sim.truth.j[self.iv]
-        at = np.maximum(last[i], last[j])
-        rows = np.flatnonzero(at > -np.inf)
-        e = e.copy()
-        e[rows] = views.predict_at(sim.plan, sim.ranges, i[rows], j[rows], at[rows], policy,
-                                   horizon=sim.horizon, tol=sim.tol)
-        return e
-
-    def announcements(self, sim: _Sim, policy: str, t: float):
-        """Slice [lo, hi) of the trajectory changes announced in (t_k, t] that the policy
-        uses (none unless on_change; "hops" uses no predictions)."""
-        if not sim.on_change or policy in ("hops", "oracle", "oracle_instant"):
-            return 0, 0
-        lo, hi = np.searchsorted(sim.change_t, [self.t, t], side="right")
-        return int(lo), int(hi)
-
-    def routes(self, sim: _Sim, policy: str, fs, t) -> None:
-        """Routes of flows ``fs`` deciding at times ``t`` and their true lifetimes then,
-        one batch per forest (:func:`~llt_jax.experiments.study_routes.forest_routes`,
+    def routes(self, sim: _Sim, fs, t) -> None:
+        """Routes of flows ``fs`` deciding at times ``t`` on the window's forest and their
+        true lifetimes then, one batch
+        (:func:`~llt_jax.experiments.study_routes.forest_routes`,
         :func:`~llt_jax.experiments.study_views.route_truths`), into the caches."""
         t = np.asarray(t, np.float64)
-        hi = np.array([self.announcements(sim, policy, x)[1] for x in t], np.int64)
-        for h in np.unique(hi):
-            group = np.flatnonzero(hi == h)
-            forest, _ = self.forest(sim, policy, t[group[0]])
-            flows = sim.flows[np.asarray(fs)[group]]
-            routes, b = forest_routes(forest, flows[:, 0], flows[:, 1],
-                                      fewest_hops=policy == "hops")
-            some = [q for q, r in enumerate(routes) if r.size]
-            lives = views.route_truths(sim.truth, [routes[q] for q in some], t[group[some]])
-            for q, life in zip(some, lives):
-                self.lives[policy, fs[group[q]]] = (t[group[q]], routes[q], float(life))
-            for q, g in enumerate(group):
-                self.cache[policy, int(h), fs[g]] = (routes[q], float(b[q]))
+        forest = self.forest(sim, "oracle_instant", t[0])
+        flows = sim.flows[np.asarray(fs)]
+        routes, b = forest_routes(forest, flows[:, 0], flows[:, 1])
+        some = [q for q, r in enumerate(routes) if r.size]
+        lives = views.route_truths(sim.truth, [routes[q] for q in some], t[some])
+        for q, life in zip(some, lives):
+            self.lives[fs[q]] = (t[q], routes[q], float(life))
+        for q, f in enumerate(fs):
+            self.cache[f] = (routes[q], float(b[q]))
 
-    def life(self, sim: _Sim, policy: str, f: int, route, t: float) -> float:
+    def life(self, sim: _Sim, f: int, route, t: float) -> float:
         """True residual lifetime of flow f's route at t (from the batch when there)."""
-        got = self.lives.get((policy, f))
+        got = self.lives.get(f)
         if got is not None and got[0] == t and got[1] is route:
             return got[2]
         return views.route_truth(sim.truth, route, t)
 
-    def route(self, sim: _Sim, policy: str, f: int, t: float):
-        """(route, forest value) of flow f deciding at t (from the cache when there)."""
-        if policy == "oracle" and t != self.t:      # a trajectory change (on_change)
-            return forest_route(self.forest(sim, policy, t)[0], *(int(x) for x in sim.flows[f]))
-        key = (policy, self.announcements(sim, policy, t)[1], f)
-        if key not in self.cache:
-            forest, _ = self.forest(sim, policy, t)
-            routes, b = forest_routes(forest, sim.flows[f:f + 1, 0], sim.flows[f:f + 1, 1],
-                                      fewest_hops=policy == "hops")
-            self.cache[key] = (routes[0], float(b[0]))
-        return self.cache[key]
+    def route(self, sim: _Sim, f: int):
+        """(route, forest value) of flow f on the window's forest (cached)."""
+        if f not in self.cache:
+            forest = self.forest(sim, "oracle_instant", self.t)
+            routes, b = forest_routes(forest, sim.flows[f:f + 1, 0], sim.flows[f:f + 1, 1])
+            self.cache[f] = (routes[0], float(b[0]))
+        return self.cache[f]
 
-    def forest(self, sim: _Sim, policy: str, t: float):
-        """(forest, expiries): weights E - t_k; a route is believed alive at t iff its
-        forest value exceeds t - t_k. "hops" reads the oracle's forest of the tick (the
-        known links) ignoring its weights (``fewest_hops``). The oracle's at the tick: the
-        links up then (the ones known), weighed by their true residual lifetimes (at a
-        trajectory change t, ``reroute="on_change"``: the links up at t). The instant
-        oracle's: every link truly up at some instant of the Hello window, weighed by its
-        absolute down time (a pair's latest interval), a superset of the truth at any t
-        in the window."""
-        if policy in ("oracle", "hops"):
-            if ("oracle", t) not in self.forests:
-                self.forests["oracle", t] = (
+    def forest(self, sim: _Sim, kind: str, t: float):
+        """``"oracle"``: the forest of the links truly up at t, weighed by their true
+        residual lifetimes (at the tick: the links known then). ``"oracle_instant"``:
+        every link truly up at some instant of the Hello window, weighed by its absolute
+        down time (a pair's latest interval), a superset of the truth at any t in the
+        window."""
+        if kind == "oracle":
+            if t not in self.forests:
+                self.forests[t] = (
                     route_forest(np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]],
                                  sim.truth.down[self.iv] - t, sim.truth.n)
-                    if t == self.t else _up_forest(sim, t), None)
-            return self.forests["oracle", t]
-        if policy == "oracle_instant":
-            if policy not in self.forests:
-                tr = sim.truth
-                idx = np.flatnonzero((tr.up < self.next) & (tr.down > self.t))[::-1]
-                idx = idx[np.unique(tr.key[idx], return_index=True)[1]]
-                self.forests[policy] = (route_forest(np.c_[tr.i[idx], tr.j[idx]],
-                                                     tr.down[idx], tr.n), None)
-            return self.forests[policy]
-        lo, hi = self.announcements(sim, policy, t)
-        key = 0 if hi == lo else hi      # the tick's own predictions until an announcement
-        if (policy, key) not in self.forests:   # re-predicting costs an engine solve
-            e = self.expiries(sim, policy, t)
-            w = np.maximum(e - self.t, 0.0)
-            pairs = np.c_[sim.truth.i[self.iv], sim.truth.j[self.iv]]
-            self.forests[policy, key] = (route_forest(pairs, w, sim.truth.n), e)
-        return self.forests[policy, key]
-
-    def rows(self, sim: _Sim, route) -> np.ndarray:
-        """Rows of the known links on a route (-1 for one not known)."""
-        a, b = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
-        key = a * sim.truth.n + b
-        if not self.key.size:
-            return np.full(key.size, -1)
-        pos = np.minimum(np.searchsorted(self.key, key), self.key.size - 1)
-        return np.where(self.key[pos] == key, self.order[pos], -1)
+                    if t == self.t else _up_forest(sim, t))
+            return self.forests[t]
+        if kind not in self.forests:
+            tr = sim.truth
+            idx = np.flatnonzero((tr.up < self.next) & (tr.down > self.t))[::-1]
+            idx = idx[np.unique(tr.key[idx], return_index=True)[1]]
+            self.forests[kind] = route_forest(np.c_[tr.i[idx], tr.j[idx]], tr.down[idx], tr.n)
+        return self.forests[kind]
 
 
 def _up_forest(sim: _Sim, t: float):
@@ -325,78 +271,35 @@ def _up_forest(sim: _Sim, t: float):
     return route_forest(np.c_[tr.i[m], tr.j[m]], tr.down[m] - t, tr.n)
 
 
-def _best(sim: _Sim, tick: _Tick, policy: str, f: int, t: float):
-    """The policy's route for flow f at t: (route, predicted lifetime) or (None, retry
-    time): max-min on what it knows (module doc)."""
+def _best(sim: _Sim, tick: _Tick, f: int, t: float):
+    """The instant oracle's route for flow f at t: (route, true lifetime) or (None, the
+    next instant the flow is connected)."""
     s, d = (int(x) for x in sim.flows[f])
-    if policy == "oracle_instant":
-        # the max-min route on the window's superset is the truth's when it is up at t
-        # with that value (fewest hops and ids too: the truth's candidates are a subset)
-        route, b = tick.route(sim, policy, f, t)
-        life = tick.life(sim, policy, f, route, t) if b > t else 0.0
-        if b > t and life != b - t:
-            route, life = forest_route(_up_forest(sim, t), s, d)
-        return ((route, life) if life > 0
-                else (None, views.next_connected(sim.conn, f, t, sim.truth.t_end)))
-    route, b = tick.route(sim, policy, f, t)
-    if policy == "oracle":           # the forest of the links up at t: b is the truth
-        return (route, b) if b > 0 else (None, tick.next)
-    if policy == "hops":
-        return (route, math.nan) if b > 0 else (None, tick.next)
-    b -= t - tick.t
-    return (route, b) if b > EXPIRY_TOL else (None, tick.next)
+    # the max-min route on the window's superset is the truth's when it is up at t
+    # with that value (fewest hops and ids too: the truth's candidates are a subset)
+    route, b = tick.route(sim, f)
+    life = tick.life(sim, f, route, t) if b > t else 0.0
+    if b > t and life != b - t:
+        route, life = forest_route(_up_forest(sim, t), s, d)
+    return ((route, life) if life > 0
+            else (None, views.next_connected(sim.conn, f, t, sim.truth.t_end)))
 
 
-def _predicted_now(sim: _Sim, tick: _Tick, policy: str, flow, t: float) -> float:
-    """Predicted residual lifetime at t of the route in use (the Hello policies)."""
-    _, e = tick.forest(sim, policy, t)
-    rows = tick.rows(sim, flow.route)
-    return float(np.min(np.where(rows >= 0, e[rows], t))) - t
-
-
-class _Flow:
-    """Simulation state of one flow under one policy: with ``route`` None it decides at
-    ``t``; otherwise the route in use was last evaluated at ``t`` and breaks at
-    ``death``. ``searches``: decisions made without a route in use."""
-
-    __slots__ = ("t", "route", "death", "row", "searches")
-
-    def __init__(self, t):
-        self.t, self.route, self.death, self.row, self.searches = t, None, math.inf, -1, 0
-
-
-def _next_change(sim: _Sim, policy: str, route, t: float) -> float:
-    """The next trajectory change after t that the policy re-evaluates at: of a UAV on its
-    route; the oracles, any UAV's (their bound covers every decision instant)."""
-    if policy in ("oracle", "oracle_instant"):
-        k = int(np.searchsorted(sim.change_t, t, side="right"))
-        return float(sim.change_t[k]) if k < sim.change_t.size else math.inf
-    times = [c[np.searchsorted(c, t, side="right")] for c in (sim.changes[u] for u in route)
-             if c.size and c[-1] > t]
-    return min(times, default=math.inf)
-
-
-def _tick_at_or_after(sim: _Sim, t: float) -> float:
-    """The first Hello tick at or after t (t_end when none is left)."""
-    k = int(np.searchsorted(sim.ticks, t, side="left"))
-    return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
-
-
-def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list):
-    """Run flow f under a policy through the Hello window of ``tick`` (module doc)."""
+def _advance(sim: _Sim, tick: _Tick, f: int, fl: ChangeFlow, rows: list):
+    """Run flow f under the instant oracle through the Hello window of ``tick`` (module
+    doc): it decides at once when a route breaks or one appears; under on_change it also
+    re-decides at every trajectory change, switching when a route reaches farther."""
     t_end = sim.truth.t_end
-    switching = sim.on_change and policy != "hops"
-    instant = policy == "oracle_instant"
     while True:
         if fl.route is None:
             if fl.t >= tick.next:
                 return
             fl.searches += 1
-            route, predicted = _best(sim, tick, policy, f, fl.t)
+            route, predicted = _best(sim, tick, f, fl.t)
             if route is None:
                 fl.t = predicted                    # the retry time
                 continue
-            life = tick.life(sim, policy, f, route, fl.t)
+            life = tick.life(sim, f, route, fl.t)
             censored = life > 0 and fl.t + life >= t_end
             actual = t_end - fl.t if censored else life
             rows.append([f, fl.t, route, predicted, actual, censored, actual, False, None])
@@ -405,24 +308,18 @@ def _advance(sim: _Sim, tick: _Tick, policy: str, f: int, fl: _Flow, rows: list)
             else:                                   # dead on arrival: wait for news
                 fl.t = tick.next
             continue
-        change = _next_change(sim, policy, fl.route, fl.t) if switching else math.inf
+        change = next_change(sim, "oracle", fl.route, fl.t) if sim.on_change else math.inf
         if min(fl.death, change) >= tick.next:
             return
-        if fl.death <= change:                      # the route breaks
-            fl.t = fl.death if instant else _tick_at_or_after(sim, fl.death)
+        if fl.death <= change:                      # the route breaks: decide at once
+            fl.t = fl.death
             fl.route = None
             continue
         fl.t = change
-        if policy in ("oracle", "oracle_instant"):
-            # the true max-min value first (no route search): a switch is rare
-            forest, _ = tick.forest(sim, "oracle", change)
-            s, d = sim.flows[f]
-            better = float(np.asarray(route_lifetime_between(forest, s, d))) > fl.death - change
-        else:
-            other, best = _best(sim, tick, policy, f, change)
-            better = (other is not None
-                      and _predicted_now(sim, tick, policy, fl, change) < best)
-        if better:
+        # the true max-min value first (no route search): a switch is rare
+        s, d = sim.flows[f]
+        forest = tick.forest(sim, "oracle", change)
+        if float(np.asarray(route_lifetime_between(forest, s, d))) > fl.death - change:
             # switch: decide again at once
             rec = rows[fl.row]
             rec[6], rec[7] = change - rec[1], True
@@ -435,7 +332,7 @@ def _tick_bounds(sim: _Sim, tick: _Tick, rows: list) -> None:
     at = [r for r in rows if r[1] == tick.t]
     if not at:
         return
-    forest, _ = tick.forest(sim, "oracle", tick.t)
+    forest = tick.forest(sim, "oracle", tick.t)
     f = np.array([r[0] for r in at], np.int64)
     b = np.asarray(route_lifetime_between(forest, sim.flows[f, 0], sim.flows[f, 1]))
     for r, x in zip(at, b.reshape(-1)):
@@ -489,19 +386,13 @@ def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, 
 
 def _change_times(plan: Plan, t_start: float, t_end: float):
     """Trajectory changes strictly inside the window: (times, UAVs) sorted by time, and
-    each UAV's sorted times."""
+    (N, S) each UAV's change times (inf padded)."""
     start = np.asarray(plan.start, np.float64)[:, 1:]
     inside = (start > t_start) & (start < t_end)
     u, s = np.nonzero(inside)
     t = start[u, s + 0]
     order = np.argsort(t, kind="stable")
-    return t[order], u[order], [row[m] for row, m in zip(start, inside)]
-
-
-def _change_pad(plan: Plan, t_start: float, t_end: float) -> np.ndarray:
-    """(N, S) each UAV's trajectory changes strictly inside the window, inf elsewhere."""
-    start = np.asarray(plan.start, np.float64)[:, 1:]
-    return np.where((start > t_start) & (start < t_end), start, np.inf)
+    return t[order], u[order], np.where(inside, start, np.inf)
 
 
 # --------------------------------------------------------------------------- entry point
@@ -576,8 +467,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     ticks = views.hello_ticks(t_s, t_e, hello)
     truth = views.prepare_truth(intervals, n, ticks)
     sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
-               *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows),
-               _change_pad(plan, t_s, t_e))
+               *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
     rows = {p: [] for p in policies}
     # on_break: the tick policies' decisions batched per chunk (study_ticks; also "hops"
     # under on_change: it never switches); on_change: llt, let and the oracle batched
@@ -588,7 +478,7 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     slow = [p for p in policies if p not in fast and p not in changing]
     batched = {p: tick_flows(len(flows)) for p in fast}
     changed = {p: change_flows(len(flows), t_s) for p in changing}
-    state = {p: [_Flow(t_s) for _ in range(len(flows))] for p in slow}
+    state = {p: change_flows(len(flows), t_s) for p in slow}
     for k0 in range(0, ticks.size, CHUNK_TICKS):
         k1 = min(k0 + CHUNK_TICKS, ticks.size)
         links = views.chunk_links(plan, sim.truth, ranges, ticks, k0, k1,
@@ -604,16 +494,14 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
             tick = _Tick(sim, links, k)
             before = {p: len(rows[p]) for p in slow}
             for p in slow:
-                # flows deciding in this window: the tick policies at the tick, the
-                # instant oracle also when a route breaks in the window
-                due = (tick.next if p == "oracle_instant" else math.nextafter(tick.t, math.inf))
+                # flows deciding in this window: at the tick, at a break in the window
                 waiting = [(f, fl.t if fl.route is None else fl.death)
                            for f, fl in enumerate(state[p])
-                           if (fl.t if fl.route is None else fl.death) < due]
+                           if (fl.t if fl.route is None else fl.death) < tick.next]
                 if waiting:
-                    tick.routes(sim, p, *(list(x) for x in zip(*waiting)))
+                    tick.routes(sim, *(list(x) for x in zip(*waiting)))
                 for f, fl in enumerate(state[p]):
-                    _advance(sim, tick, p, f, fl, rows[p])
+                    _advance(sim, tick, f, fl, rows[p])
             _tick_bounds(sim, tick, [r for p in slow for r in rows[p][before[p]:]])
     searches = np.array([batched[p].searches if p in batched
                          else [fl.searches for fl in (changed | state)[p]]

@@ -40,7 +40,8 @@ from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_b
 from .study_routes import block_locals, block_routes
 from .study_ticks import _lifts
 
-__all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes"]
+__all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
+           "next_change"]
 
 #: Policies whose on_change decisions run here ("hops" never switches: it runs on the
 #: on_break batches; the instant oracle keeps its own window loop).
@@ -183,10 +184,10 @@ def _predicted_now(sim, blocks: _Blocks, policy: str, b: int, route, t: float) -
     return float(np.min(np.where(known, e[np.where(known, at, 0)], t))) - t
 
 
-def _next_change(sim, policy: str, route, t: float) -> float:
+def next_change(sim, policy: str, route, t: float) -> float:
     """The next trajectory change after t that the policy re-evaluates at: of a UAV on its
-    route; the oracle, any UAV's (its bound covers every decision instant)."""
-    if policy == "oracle":
+    route; the oracles, any UAV's (their bound covers every decision instant)."""
+    if policy in ("oracle", "oracle_instant"):
         k = int(np.searchsorted(sim.change_t, t, side="right"))
         return float(sim.change_t[k]) if k < sim.change_t.size else math.inf
     c = sim.change_pad[route]
@@ -225,7 +226,7 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
                 return b, raw, pred
             fl.t = _next_tick(sim, k)               # the retry time
             continue
-        change = _next_change(sim, policy, fl.route, fl.t)
+        change = next_change(sim, policy, fl.route, fl.t)
         if min(fl.death, change) >= t1:
             return None
         if fl.death <= change:                      # the route breaks
