@@ -170,18 +170,19 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     return _Blocks(x, k, value, adjacency, e, start, row_lo, lookup)
 
 
-def _predicted_now(sim, blocks: _Blocks, policy: str, b: int, route, t: float) -> float:
-    """Predicted residual lifetime at t (instant b) of the route in use: its least
-    expiry as the policy knows it then (a link not known at the tick: expired)."""
+def _predicted_now(sim, blocks: _Blocks, policy: str, b: np.ndarray, route,
+                   t: np.ndarray) -> np.ndarray:
+    """Predicted residual lifetimes at instants t (blocks b) of the route in use: its
+    least expiry as the policy knows it then (a link not known at the tick: expired)."""
     n = sim.truth.n
     lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
-    key = blocks.k[b] * (n * n) + lo * n + hi
+    key = blocks.k[b][:, None] * (n * n) + (lo * n + hi)[None, :]
     lk = blocks.lookup
     pos = np.minimum(np.searchsorted(lk, key), max(lk.size - 1, 0))
-    known = lk[pos] == key if lk.size else np.zeros(key.size, bool)
-    at = blocks.start[b] + pos - blocks.first[b]
+    known = lk[pos] == key if lk.size else np.zeros(key.shape, bool)
+    at = (blocks.start[b] - blocks.first[b])[:, None] + pos
     e = blocks.e[policy]
-    return float(np.min(np.where(known, e[np.where(known, at, 0)], t))) - t
+    return np.min(np.where(known, e[np.where(known, at, 0)], t[:, None]), axis=1) - t
 
 
 def next_change(sim, policy: str, route, t: float) -> float:
@@ -204,10 +205,23 @@ def _next_tick(sim, k: int) -> float:
     return float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
 
 
+def _instants(sim, policy: str, route, t: float, until: float) -> np.ndarray:
+    """The instants in (t, until) the policy re-evaluates its route at: the trajectory
+    changes of a UAV on the route (the oracle: of any UAV), distinct, sorted."""
+    if policy == "oracle":
+        lo, hi = np.searchsorted(sim.change_t, [t, until], side="right")
+        c = sim.change_t[lo:hi]
+    else:
+        c = sim.change_pad[route].reshape(-1)
+        c = c[c > t]
+    return np.unique(c[c < until])
+
+
 def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list, t1: float,
           expiry_tol: float):
     """Run flow f until it needs a route (returns (instant, threshold, predicted)) or
-    reaches t1 (returns None)."""
+    reaches t1 (returns None). The route in use is re-evaluated at all its instants
+    before its break and t1 at once (the first that finds a better route switches)."""
     value = blocks.value[policy]
     while True:
         if fl.route is None:
@@ -226,26 +240,28 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
                 return b, raw, pred
             fl.t = _next_tick(sim, k)               # the retry time
             continue
-        change = next_change(sim, policy, fl.route, fl.t)
-        if min(fl.death, change) >= t1:
-            return None
-        if fl.death <= change:                      # the route breaks
-            fl.t = _tick_at_or_after(sim, fl.death)
+        c = _instants(sim, policy, fl.route, fl.t, min(fl.death, t1))
+        b = np.searchsorted(blocks.x, c)
+        if policy == "oracle":
+            better = value[f, b] > fl.death - c
+        else:
+            best = value[f, b] - (c - sim.ticks[blocks.k[b]])
+            better = best > expiry_tol
+            if better.any():
+                better &= _predicted_now(sim, blocks, policy, b, fl.route, c) < best
+        if better.any():
+            # switch: decide again at once
+            fl.t = float(c[np.argmax(better)])
+            rec = rows[fl.row]
+            rec[6], rec[7] = fl.t - rec[1], True
             fl.route = None
             continue
-        fl.t = change
-        b = int(np.searchsorted(blocks.x, change))
-        if policy == "oracle":
-            better = float(value[f, b]) > fl.death - change
-        else:
-            best = float(value[f, b]) - (change - float(sim.ticks[blocks.k[b]]))
-            better = (best > expiry_tol
-                      and _predicted_now(sim, blocks, policy, b, fl.route, change) < best)
-        if better:
-            # switch: decide again at once
-            rec = rows[fl.row]
-            rec[6], rec[7] = change - rec[1], True
-            fl.route = None
+        if fl.death >= t1:                          # still in use at the chunk's end
+            if c.size:
+                fl.t = float(c[-1])
+            return None
+        fl.t = _tick_at_or_after(sim, fl.death)     # the route breaks
+        fl.route = None
 
 
 def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
