@@ -71,7 +71,8 @@ class _Blocks(NamedTuple):
       x: (B,) s, the instants (ticks and change instants), sorted, distinct.
       k: (B,) their tick (the latest t_k <= x).
       value: weighting -> (F, B) max-min value of each flow at each instant.
-      adjacency: weighting -> (LinkAdjacency of the blocks side by side, its locals).
+      adjacency: (LinkAdjacency, its block locals) of every searched weighting's blocks
+        side by side, weighting g's block b as block g * B + b; slot: weighting -> g.
       e: "llt"/"let" -> (M,) absolute expiries of the known links of every block, block b
         at rows ``start[b]:start[b + 1]`` in the order of its tick's chunk rows.
       start: (B + 1,) block offsets into ``e``; first: (B,) chunk row of block b's first
@@ -81,16 +82,22 @@ class _Blocks(NamedTuple):
     x: np.ndarray
     k: np.ndarray
     value: dict
-    adjacency: dict
+    adjacency: tuple
+    slot: dict
     e: dict
     start: np.ndarray
     first: np.ndarray
     lookup: np.ndarray
 
 
-def _side_by_side(lo, hi, w, blocks: int, n: int):
-    """(LinkAdjacency, block locals) of links already numbered block by block."""
-    indptr, neighbour, link = adjacency_entries(lo, hi, blocks * n)
+def _side_by_side(parts, blocks: int, n: int):
+    """(LinkAdjacency, block locals) of the weightings' links (``parts``: (lo, hi, w)
+    numbered block by block), weighting g's blocks shifted by g * blocks."""
+    shift = [g * blocks * n for g in range(len(parts))]
+    lo = np.concatenate([x[0] + o for x, o in zip(parts, shift)])
+    hi = np.concatenate([x[1] + o for x, o in zip(parts, shift)])
+    w = np.concatenate([x[2] for x in parts])
+    indptr, neighbour, link = adjacency_entries(lo, hi, len(parts) * blocks * n)
     adj = LinkAdjacency(indptr, neighbour, w[link])
     return adj, block_locals(adj, n)
 
@@ -129,7 +136,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     blk = np.repeat(np.arange(x.size), count)
     iv = links.iv[rows]
     i, j = truth.i[iv], truth.j[iv]
-    value, adjacency, e = {}, {}, {}
+    value, parts, e = {}, {}, {}
     src = sim.flows[:, 0][:, None] + np.arange(x.size) * n
     dst = sim.flows[:, 1][:, None] + np.arange(x.size) * n
     base = blk * n
@@ -154,7 +161,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
             w = np.maximum(eb - ticks[k][blk], 0.0)
             value[p] = lifted_lifetime_between(_lifts(i + base, j + base, w, n * x.size),
                                                src, dst)
-            adjacency[p] = _side_by_side(i + base, j + base, w, x.size, n)
+            parts[p] = (i + base, j + base, w)
             e[p] = eb
     # the oracle's: the links truly up at each instant, weighed by down - x
     up = [np.flatnonzero((truth.up <= xb) & (truth.down > xb)) for xb in x]
@@ -165,9 +172,11 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     w = truth.down[up] - x[ob]
     value["oracle"] = lifted_lifetime_between(_lifts(oi, oj, w, n * x.size), src, dst)
     if "oracle" in policies:
-        adjacency["oracle"] = _side_by_side(oi, oj, w, x.size, n)
+        parts["oracle"] = (oi, oj, w)
     lookup = links.k * (n * n) + truth.key[links.iv]
-    return _Blocks(x, k, value, adjacency, e, start, row_lo, lookup)
+    slot = {p: g for g, p in enumerate(parts)}
+    return _Blocks(x, k, value, _side_by_side(list(parts.values()), x.size, n), slot, e,
+                   start, row_lo, lookup)
 
 
 def _predicted_now(sim, blocks: _Blocks, policy: str, b: np.ndarray, route,
@@ -282,31 +291,27 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
     truth, n = sim.truth, sim.truth.n
     t1 = float(sim.ticks[k1]) if k1 < sim.ticks.size else truth.t_end
     bound = blocks.value["oracle"]
-    for p in policies:
-        adj, locals_ = blocks.adjacency[p]
-        while True:
-            due = []
-            for f, fl in enumerate(state[p]):
-                got = _step(sim, blocks, p, f, fl, rows[p], t1, expiry_tol)
-                if got is not None:
-                    due.append((f,) + got)
-            if not due:
-                break
-            f = np.array([d[0] for d in due], np.int64)
-            b = np.array([d[1] for d in due], np.int64)
-            base = b * n
-            routes = block_routes(adj, sim.flows[f, 0] + base, sim.flows[f, 1] + base,
-                                  np.array([d[2] for d in due]), base, n, locals_)
-            routes = [r - o for r, o in zip(routes, base)]
-            t = blocks.x[b]
-            lives = views.route_truths(truth, routes, t)
-            for q, (fq, bq, _, pred) in enumerate(due):
-                fl, life, tq = state[p][fq], float(lives[q]), float(t[q])
-                censored = life > 0 and tq + life >= truth.t_end
-                actual = truth.t_end - tq if censored else life
-                rows[p].append([fq, tq, routes[q], pred, actual, censored, actual, False,
-                                float(bound[fq, bq])])
-                if life > 0:
-                    fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
-                else:                               # dead on arrival: wait for news
-                    fl.t = _next_tick(sim, int(blocks.k[bq]))
+    adj, locals_ = blocks.adjacency
+    while True:                   # rounds: every policy's flows up to their next search
+        due = [(p, f) + got for p in policies for f, fl in enumerate(state[p])
+               if (got := _step(sim, blocks, p, f, fl, rows[p], t1, expiry_tol)) is not None]
+        if not due:
+            return
+        f = np.array([d[1] for d in due], np.int64)
+        b = np.array([d[2] for d in due], np.int64)
+        base = (np.array([blocks.slot[d[0]] for d in due], np.int64) * blocks.x.size + b) * n
+        routes = block_routes(adj, sim.flows[f, 0] + base, sim.flows[f, 1] + base,
+                              np.array([d[3] for d in due]), base, n, locals_)
+        routes = [r - o for r, o in zip(routes, base)]
+        t = blocks.x[b]
+        lives = views.route_truths(truth, routes, t)
+        for q, (p, fq, bq, _, pred) in enumerate(due):
+            fl, life, tq = state[p][fq], float(lives[q]), float(t[q])
+            censored = life > 0 and tq + life >= truth.t_end
+            actual = truth.t_end - tq if censored else life
+            rows[p].append([fq, tq, routes[q], pred, actual, censored, actual, False,
+                            float(bound[fq, bq])])
+            if life > 0:
+                fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
+            else:                                   # dead on arrival: wait for news
+                fl.t = _next_tick(sim, int(blocks.k[bq]))
