@@ -292,11 +292,16 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
     t1 = float(sim.ticks[k1]) if k1 < sim.ticks.size else truth.t_end
     bound = blocks.value["oracle"]
     adj, locals_ = blocks.adjacency
-    while True:                   # rounds: every policy's flows up to their next search
-        due = [(p, f) + got for p in policies for f, fl in enumerate(state[p])
-               if (got := _step(sim, blocks, p, f, fl, rows[p], t1, expiry_tol)) is not None]
+    # rounds: every policy's flows up to their next search (a flow that reached t1 is
+    # done with the chunk)
+    going = [(p, f) for p in policies for f in range(len(state[p]))]
+    while True:
+        due = [(p, f) + got for p, f in going
+               if (got := _step(sim, blocks, p, f, state[p][f], rows[p], t1, expiry_tol))
+               is not None]
         if not due:
             return
+        going = [d[:2] for d in due]
         f = np.array([d[1] for d in due], np.int64)
         b = np.array([d[2] for d in due], np.int64)
         base = (np.array([blocks.slot[d[0]] for d in due], np.int64) * blocks.x.size + b) * n
