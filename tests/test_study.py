@@ -825,3 +825,96 @@ def test_lifted_bottlenecks_against_networkx(seed):
         else:
             assert b == 0.0
     assert 0 < connected < n * (n - 1)
+
+
+def _straight_expiry(plan, i, j, t, r=R, horizon=3600.0):
+    """Absolute straight-line expiry of links (i, j) from both UAVs' states at times t:
+    our own positions, tangent velocities from the segments, the quadratic's larger
+    root (t when out of range then; +inf past the horizon)."""
+    start = np.asarray(plan.start)
+    seg = {f: np.asarray(getattr(plan.segments, f)) for f in plan.segments._fields}
+
+    def velocity(u):
+        k = np.maximum(np.array([np.searchsorted(start[x], y, side="right") - 1
+                                 for x, y in zip(u, t)]), 0)
+        dt = t - start[u, k]
+        v, kap = seg["speed"][u, k], seg["curvature"][u, k]
+        psi = seg["heading"][u, k] + kap * v * dt
+        return np.c_[v * np.cos(psi), v * np.sin(psi), seg["climb_rate"][u, k]]
+
+    p = np.stack([_positions(plan, x)[0] for x in t])
+    rows = np.arange(t.size)
+    d = p[rows, i] - p[rows, j]
+    w = velocity(i) - velocity(j)
+    a, b, c = np.sum(w * w, 1), 2 * np.sum(d * w, 1), np.sum(d * d, 1) - r * r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        life = np.where(a > 0, (-b + np.sqrt(b * b - 4 * a * c)) / (2 * a), np.inf)
+    life = np.where(c >= 0, 0.0, life)
+    return np.where(life > horizon, np.inf, t + life)
+
+
+def _known_view(plan, li, ticks, changes_t, changes_u, x):
+    """What "let" knows at instant x under on_change: the links known at the latest tick
+    t_k <= x and their expiries, re-made at the latest announcement of either end in
+    (t_k, x] (our own states and closed form)."""
+    t_k = ticks[np.searchsorted(ticks, x, side="right") - 1]
+    known = (li.up <= t_k) & (li.down > t_k)
+    i, j = li.i[known], li.j[known]
+    last = np.full(plan.start.shape[0], -np.inf)
+    said = (changes_t > t_k) & (changes_t <= x)
+    np.maximum.at(last, changes_u[said], changes_t[said])
+    at = np.maximum(last[i], last[j])
+    at = np.where(at > -np.inf, at, t_k)
+    return t_k, {(int(a), int(b)): e for a, b, e in zip(i, j, _straight_expiry(plan, i, j, at))}
+
+
+def _believed_best(expiry, t_k, s, d, x):
+    """networkx max-min over the known links weighed max(E - t_k, 0), minus x - t_k."""
+    g = nx.Graph()
+    g.add_weighted_edges_from((a, b, max(e - t_k, 0.0)) for (a, b), e in expiry.items()
+                              if e - t_k > 0)
+    if s not in g or d not in g or not nx.has_path(g, s, d):
+        return -math.inf
+    tree = nx.maximum_spanning_tree(g)
+    path = nx.shortest_path(tree, s, d)
+    return min(tree[u][v]["weight"] for u, v in zip(path[:-1], path[1:])) - (x - t_k)
+
+
+def test_on_change_switches_against_a_reference(smooth):
+    # every on_change record of "let" against its rule with our own predictions: at
+    # each trajectory change of a UAV on the route in use (before it breaks) the route's
+    # predicted lifetime (least re-made expiry, a link not known at the tick: 0) is
+    # compared with the best believed route (networkx max-min); the flow switches at the
+    # first change where the best is alive and longer, and decides at once there
+    plan, li, studies = smooth
+    st = studies["on_change"]
+    ticks = np.arange(st.t_start, st.t_end, st.hello_interval)
+    start = np.asarray(plan.start)[:, 1:]
+    inside = (start > st.t_start) & (start < st.t_end)
+    changes_u, changes_t = np.nonzero(inside)[0], start[inside]
+    tol, checked, switches = 1e-9, 0, 0
+    for q in np.flatnonzero(st.policy == "let"):
+        route = st.routes[q, :st.hops[q] + 1]
+        s, d = (int(v) for v in st.flows[st.flow[q]])
+        t0, end = st.time[q], st.time[q] + st.used[q]
+        on_route = np.isin(changes_u, route)
+        instants = np.unique(changes_t[on_route & (changes_t > t0)
+                                       & ((changes_t <= end) if st.switched[q]
+                                          else (changes_t < end))])
+        if st.switched[q]:
+            assert instants.size and instants[-1] == end       # a switch is at a change
+        for x in instants:
+            t_k, expiry = _known_view(plan, li, ticks, changes_t, changes_u, x)
+            best = _believed_best(expiry, t_k, s, d, x)
+            now = min(expiry.get((min(a, b), max(a, b)), x)
+                      for a, b in zip(route[:-1], route[1:])) - x
+            if st.switched[q] and x == end:
+                assert best > tol and now < best + 1e-6
+                nxt = q + 1                   # decided again at once, on that best route
+                assert st.flow[nxt] == st.flow[q] and st.time[nxt] == x
+                assert st.predicted[nxt] == pytest.approx(best, abs=1e-6)
+                switches += 1
+            else:
+                assert not (best > tol + 1e-6 and now < best - 1e-6)
+            checked += 1
+    assert switches > 3 and checked > switches
