@@ -216,14 +216,13 @@ def _next_tick(sim, k: int) -> float:
 
 def _instants(sim, policy: str, route, t: float, until: float) -> np.ndarray:
     """The instants in (t, until) the policy re-evaluates its route at: the trajectory
-    changes of a UAV on the route (the oracle: of any UAV), distinct, sorted."""
+    changes of a UAV on the route (the oracle: of any UAV), sorted (an instant of two
+    UAVs' changes twice: the same evaluation, so no dedup)."""
     if policy == "oracle":
-        lo, hi = np.searchsorted(sim.change_t, [t, until], side="right")
-        c = sim.change_t[lo:hi]
-    else:
-        c = sim.change_pad[route].reshape(-1)
-        c = c[c > t]
-    return np.unique(c[c < until])
+        lo = np.searchsorted(sim.change_t, t, side="right")
+        return sim.change_t[lo:np.searchsorted(sim.change_t, until, side="left")]
+    c = sim.change_pad[route].reshape(-1)
+    return np.sort(c[(c > t) & (c < until)])
 
 
 def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list, t1: float,
