@@ -52,8 +52,8 @@ tick. Under ``reroute="on_change"`` a decision of ``"llt"``, ``"let"`` or the or
 function of its instant alone (a tick or a trajectory change, with the announcements
 made since the tick), so they run batched the same way over every tick and change
 instant of a chunk, each link re-predicted once per announcement
-(:mod:`llt_jax.experiments.study_changes`); ``"hops"`` never switches and runs on the
-on_break batches. The instant oracle runs one Hello window at a time.
+(:mod:`llt_jax.experiments.study_changes`; ``"hops"`` never switches: it decides at
+ticks there). The instant oracle runs one Hello window at a time.
 
 **A flow over time** (a discrete-event simulation per flow and policy):
 
@@ -469,11 +469,10 @@ def route_study(plan: Plan, comm_range, flows, *, policies=POLICIES, t_start=Non
     sim = _Sim(plan, truth, ranges, ticks, flows, reroute == "on_change", horizon, float(tol),
                *_change_times(plan, t_s, t_e), views.flow_connectivity(truth, flows))
     rows = {p: [] for p in policies}
-    # on_break: the tick policies' decisions batched per chunk (study_ticks; also "hops"
-    # under on_change: it never switches); on_change: llt, let and the oracle batched
-    # per chunk over ticks and change instants (study_changes); the instant oracle one
-    # Hello window at a time
-    fast = [p for p in policies if p in (TICK_POLICIES if not sim.on_change else ("hops",))]
+    # on_break: the tick policies' decisions batched per chunk (study_ticks); on_change:
+    # the same policies batched per chunk over ticks and change instants (study_changes);
+    # the instant oracle one Hello window at a time
+    fast = [p for p in policies if p in TICK_POLICIES] if not sim.on_change else []
     changing = [p for p in policies if p in CHANGE_POLICIES] if sim.on_change else []
     slow = [p for p in policies if p not in fast and p not in changing]
     batched = {p: tick_flows(len(flows)) for p in fast}

@@ -4,8 +4,10 @@ semantics, records and route searches as a simulation one Hello window at a time
 
 Under ``"on_change"`` a flow of ``"llt"``, ``"let"`` or ``"oracle"`` acts only at
 *instants*: Hello ticks (decisions without a route) and trajectory changes (re-evaluating
-the route in use, and deciding again at once after a switch). What it reads at an
-instant x of the Hello window of tick k is a function of x alone:
+the route in use, and deciding again at once after a switch); ``"hops"`` only at ticks
+(it never switches: fewest hops over the links known then, the oracle's tick block).
+What a policy reads at an instant x of the Hello window of tick k is a function of x
+alone:
 
 * ``"llt"``, ``"let"``: the links known at tick k weighed by their predicted residual
   lifetimes max(E - t_k, 0), where E is the tick's prediction re-made from both UAVs'
@@ -43,9 +45,10 @@ from .study_ticks import _lifts
 __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
            "next_change"]
 
-#: Policies whose on_change decisions run here ("hops" never switches: it runs on the
-#: on_break batches; the instant oracle keeps its own window loop).
-CHANGE_POLICIES = ("llt", "let", "oracle")
+#: Policies whose on_change decisions run here (the instant oracle keeps its own window
+#: loop). "hops" never switches: it decides at ticks on the oracle's tick blocks (the
+#: links known then), fewest hops.
+CHANGE_POLICIES = ("llt", "let", "hops", "oracle")
 
 
 class ChangeFlow:
@@ -171,10 +174,11 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     oi, oj = truth.i[up] + ob * n, truth.j[up] + ob * n
     w = truth.down[up] - x[ob]
     value["oracle"] = lifted_lifetime_between(_lifts(oi, oj, w, n * x.size), src, dst)
-    if "oracle" in policies:
+    if "oracle" in policies or "hops" in policies:
         parts["oracle"] = (oi, oj, w)
     lookup = links.k * (n * n) + truth.key[links.iv]
     slot = {p: g for g, p in enumerate(parts)}
+    slot["hops"] = slot.get("oracle")
     return _Blocks(x, k, value, _side_by_side(list(parts.values()), x.size, n), slot, e,
                    start, row_lo, lookup)
 
@@ -230,7 +234,7 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
     """Run flow f until it needs a route (returns (instant, threshold, predicted)) or
     reaches t1 (returns None). The route in use is re-evaluated at all its instants
     before its break and t1 at once (the first that finds a better route switches)."""
-    value = blocks.value[policy]
+    value = blocks.value["oracle" if policy == "hops" else policy]
     while True:
         if fl.route is None:
             if fl.t >= t1:
@@ -241,6 +245,9 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
             k = int(blocks.k[b])
             if policy == "oracle":
                 pred, ok = raw, raw > 0
+            elif policy == "hops":                  # every known link counts
+                pred, ok = math.nan, raw > 0
+                raw = np.nextafter(0.0, 1.0)
             else:
                 pred = raw - (fl.t - float(sim.ticks[k]))
                 ok = pred > expiry_tol
@@ -248,9 +255,10 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
                 return b, raw, pred
             fl.t = _next_tick(sim, k)               # the retry time
             continue
-        c = _instants(sim, policy, fl.route, fl.t, min(fl.death, t1))
+        c = (_instants(sim, policy, fl.route, fl.t, min(fl.death, t1)) if policy != "hops"
+             else np.zeros(0))
         b = np.searchsorted(blocks.x, c)
-        if policy == "oracle":
+        if policy in ("oracle", "hops"):
             better = value[f, b] > fl.death - c
         else:
             best = value[f, b] - (c - sim.ticks[blocks.k[b]])
