@@ -918,3 +918,17 @@ def test_on_change_switches_against_a_reference(smooth):
                 assert not (best > tol + 1e-6 and now < best - 1e-6)
             checked += 1
     assert switches > 3 and checked > switches
+
+
+def test_hops_is_the_same_under_both_reroute_rules(smooth):
+    # "hops" predicts nothing and never switches, so re-evaluating at trajectory changes
+    # changes none of its records (on_change runs it in other batches than on_break)
+    _, _, studies = smooth
+    a, b = (studies[rr] for rr in ("on_break", "on_change"))
+    ma, mb = a.policy == "hops", b.policy == "hops"
+    assert ma.sum() == mb.sum() > 8
+    for field in ("flow", "time", "routes", "actual", "used", "bound", "censored"):
+        np.testing.assert_array_equal(getattr(a, field)[ma], getattr(b, field)[mb])
+    assert np.all(np.isnan(b.predicted[mb])) and not b.switched[mb].any()
+    q = a.policies.index("hops")
+    np.testing.assert_array_equal(a.searches[q], b.searches[b.policies.index("hops")])
