@@ -167,7 +167,9 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
             parts[p] = (i + base, j + base, w)
             e[p] = eb
     # the oracle's: the links truly up at each instant, weighed by down - x
-    up = [np.flatnonzero((truth.up <= xb) & (truth.down > xb)) for xb in x]
+    near = np.flatnonzero((truth.up < t1) & (truth.down > t0))   # the chunk's intervals
+    n_up, n_down = truth.up[near], truth.down[near]
+    up = [near[(n_up <= xb) & (n_down > xb)] for xb in x]
     cnt = np.array([u.size for u in up], np.int64)
     ob = np.repeat(np.arange(x.size), cnt)
     up = np.concatenate(up) if up else np.zeros(0, np.int64)
