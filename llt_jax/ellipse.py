@@ -379,19 +379,37 @@ def sine_series(coefficients, x, axis: int = -1, unrolled: bool = False):
     return b1 * sin_x
 
 
-def _cos_means(sigma, terms: int):
-    """mean_j cos(2 k sigma_j), k = 1..K, (..., K): the trapezoidal rule for k c_k, by the
-    Chebyshev recurrence cos(2(k+1) s) = 2 cos(2 s) cos(2 k s) - cos(2(k-1) s) (one cos
-    per point instead of K; rounding grows like k eps)."""
-    two_cos = 2.0 * jnp.cos(2.0 * sigma)
+#: Grid rows per block of :func:`_cos_means`: the recurrence's arrays then stay in a
+#: core's cache (one block of all rows measured 1.5x slower for 512 ellipses).
+_BLOCK = 16
 
-    def step(carry, _):
-        prev, cur = carry
-        return (cur, two_cos * cur - prev), jnp.mean(cur, axis=-1)
 
-    start = (jnp.ones_like(sigma), 0.5 * two_cos)
-    return jnp.moveaxis(jax.lax.scan(step, start, None, length=terms, unroll=min(terms, 8))[1],
-                        0, -1)
+def _cos_means(sigma, terms: int, grid: int):
+    """mean_j cos(2 k sigma_j) over the M = ``grid`` points E_j = pi j / M, k = 1..K,
+    (..., K): the trapezoidal rule for k c_k, from the interior half ``sigma`` (...,
+    M/2 - 1) = sigma(E_j), j = 1..M/2 - 1. sigma(pi - E) = pi - sigma(E) makes points j and
+    M - j equal, and j = 0, M/2 give 1 and (-1)^k; cos(2 k sigma) by the Chebyshev
+    recurrence cos(2(k+1) s) = 2 cos(2 s) cos(2 k s) - cos(2(k-1) s) (one cos per point
+    instead of K; rounding grows like k eps)."""
+    lead, half = sigma.shape[:-1], sigma.shape[-1]
+    flat = sigma.reshape(-1, half)
+    rows = flat.shape[0]
+    block = min(_BLOCK, max(rows, 1))
+    blocks = jnp.pad(flat, ((0, -rows % block), (0, 0))).reshape(-1, block, half)
+
+    def sums(s):
+        two_cos = 2.0 * jnp.cos(2.0 * s)
+
+        def step(carry, _):
+            prev, cur = carry
+            return (cur, two_cos * cur - prev), jnp.sum(cur, axis=-1)
+
+        start = (jnp.ones_like(s), 0.5 * two_cos)
+        return jax.lax.scan(step, start, None, length=terms, unroll=min(terms, 8))[1].T
+
+    total = jax.lax.map(sums, blocks).reshape(-1, terms)[:rows]
+    ends = 1.0 + (-1.0) ** jnp.arange(1, terms + 1, dtype=sigma.dtype)
+    return ((2.0 * total + ends) / grid).reshape(lead + (terms,))
 
 
 def default_grid(terms: int) -> int:
@@ -418,7 +436,7 @@ def _series(e: Ellipse, terms: int, grid: int) -> EllipseSeries:
 
     if terms:
         ks = jnp.arange(1, terms + 1, dtype=dtype)
-        coeffs = _cos_means(sigma, terms) / ks
+        coeffs = _cos_means(sigma[..., 1:grid // 2], terms, grid) / ks
     else:
         coeffs = jnp.zeros(a.shape + (0,), dtype)
     phase = jnp.asarray(e.phase, dtype)
@@ -571,7 +589,8 @@ def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1, unrolled: boo
     """Where on its ellipse a UAV is at arc angle ``sigma``, relative to the centre.
 
     Args (elementwise, broadcast): sigma, rad; coefficients, the series c_k along
-    ``axis`` (see :func:`sine_series`, also for ``unrolled``); a, b, m; (ux, uy) the unit
+    ``axis`` (see :func:`sine_series`, also for ``unrolled``: the solver's lanes, where
+    the sum is also kept to one evaluation per lane); a > 0, b, m; (ux, uy) the unit
     major axis.
 
     Returns:
@@ -582,8 +601,16 @@ def orbit_point(sigma, coefficients, a, b, ux, uy, axis: int = -1, unrolled: boo
     turns = jnp.round(sigma / jnp.pi)                   # E = e + turns pi, |e| <~ pi/2
     r = sigma - turns * jnp.pi
     e = r + sine_series(coefficients, 2.0 * r, axis, unrolled)
+    if unrolled:
+        # XLA copies cheap producers into each consumer's loop, so the K-term sum and the
+        # sincos (both mere multiply-adds) ran once per output of the lane's step (7x);
+        # a division is not copied, and one by a traced 1 (a > 0) is exact: one sum each
+        one = jnp.maximum(jnp.sign(a), 1.0)
+        e = e / one
     sign = 1.0 - 2.0 * jnp.remainder(turns, 2.0)
     se, ce = sincos(e)
+    if unrolled:
+        se, ce = se / one, ce / one
     ce, se = sign * ce, sign * se
     lx, ly = a * ce, b * se                             # local position
     tx, ty = -a * se, b * ce                            # dp/dE, local

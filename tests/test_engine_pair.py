@@ -52,3 +52,33 @@ def test_state_at_matches_reference_motion():
     for field in s0._fields:          # the state at 0, read off the constants
         np.testing.assert_allclose(np.asarray(getattr(s0, field))[:k],
                                    np.asarray(getattr(at0, field))[:k], rtol=0, atol=1e-9)
+
+
+def _sums_of_series(hlo: str, terms: int) -> int:
+    """How many computations of an optimised HLO module slice at least ``terms`` rows one
+    by one: each is one evaluation of a K-term sum per lane (the coefficients are rows
+    of the lane's table columns)."""
+    blocks = hlo.split("\n\n")
+    return sum(1 for b in blocks if b.count(" slice(") >= terms)
+
+
+def test_series_summed_once_per_ellipse_side():
+    """XLA copies cheap producers into every consumer's loop: a step's K-term sum feeds
+    the position, velocity and anchor of a lane and was summed 7 times per ellipse side
+    (a step of 32 lanes at K = 64 measured 12.7 us against 5.3 us with it summed once,
+    AMD EPYC). orbit_point's divide by a traced 1 keeps it to one sum per side."""
+    from llt_jax.engine.step import advance, initial_lane
+
+    rng = np.random.default_rng(4)
+    pairs = [cases.random_pair(rng, "EE") for _ in range(4)]
+    table = cases.pair_table(pairs, 1e9)
+    i = jnp.arange(0, table.shape[1], 2)
+
+    def run(table):
+        c = pair_of(table, i, i + 1, 1e9)
+        return jax.lax.fori_loop(0, 8, lambda _, lane: advance(lane, c, 1e-2)[0],
+                                 initial_lane(c)).t_lo
+
+    hlo = jax.jit(run).lower(table).compile().as_text()
+    assert _sums_of_series(hlo, cases.ELLIPSE_TERMS) == 2, "the series is summed more than " \
+        "once per ellipse side and step"

@@ -79,9 +79,18 @@ def ellipse_terms_of(swarm: Swarm, terms, tol=None):
     n = np.shape(a)[0]
     if rows.size == 0:
         return terms, np.zeros(1, np.int32)
-    if bucket(rows.size) >= n:   # no saving: every row's series
+    size = _rows_bucket(rows.size)
+    if size >= n:   # no saving: every row's series
         return terms, None
-    return terms, padded(rows.astype(np.int32), bucket(rows.size), rows[0])
+    return terms, padded(rows.astype(np.int32), size, rows[0])
+
+
+def _rows_bucket(count: int) -> int:
+    """Padded number of ellipse rows: a multiple of a quarter of :func:`bucket` (four
+    compiled sizes per octave; the series costs K x grid work per row, and a power of two
+    wasted 35 % of it for a third of 1000 UAVs)."""
+    step = max(1, bucket(count) // 4)
+    return -(-count // step) * step
 
 
 #: The last few (axes, tol, K asked) -> K of :func:`_checked_terms`: the proven series
