@@ -20,18 +20,29 @@ import numpy as np
 
 from ..routing.forest import LinkAdjacency, RouteForest, route_lifetime_between
 
-__all__ = ["forest_routes", "block_routes", "block_locals"]
+__all__ = ["forest_routes", "block_routes", "block_search", "block_locals"]
+
+
+#: Packed search state: a node's predecessor (local id) in the high bits, the adjacency
+#: entry that reached it in the low ones, so one minimum picks both.
+_ENTRY_BITS = 32
 
 
 def block_locals(links: LinkAdjacency, width: int):
-    """Per adjacency entry, its row's node and its neighbour as ids within their block of
-    ``width`` nodes (blocks start at multiples of ``width``): for :func:`block_routes`."""
+    """Per adjacency entry, its row's node (local id, within its block of ``width`` nodes;
+    blocks start at multiples of ``width``) packed with the entry's own index, and its
+    neighbour's local id: for :func:`block_search`."""
     n = links.indptr.shape[0] - 1
+    size = links.neighbour.shape[0]
+    if size >= 1 << _ENTRY_BITS or width >= 1 << (62 - _ENTRY_BITS):
+        raise ValueError(f"links: {size} adjacency entries of blocks of {width} nodes are "
+                         f"too many for the packed search state (< 2**{_ENTRY_BITS} entries)")
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(links.indptr)) % width
-    return rows, links.neighbour.astype(np.int64) % width
+    return ((rows << _ENTRY_BITS) | np.arange(size, dtype=np.int64),
+            links.neighbour.astype(np.int64) % width)
 
 
-def block_routes(links: LinkAdjacency, src, dst, b, base, width: int, locals_=None) -> list:
+def block_search(links: LinkAdjacency, src, dst, b, base, width: int, locals_=None):
     """Fewest-hop routes over the links with lifetime >= b, Q searches together.
 
     Args:
@@ -43,44 +54,67 @@ def block_routes(links: LinkAdjacency, src, dst, b, base, width: int, locals_=No
       locals_: :func:`block_locals` of ``links`` (computed when not given).
 
     Returns:
-      Q int64 arrays of global node ids from source to destination (empty where
-      ``b <= 0``); each node's predecessor its lowest-id neighbour one hop closer.
+      ``(hops, walk, entries)``: (Q,) int64 links on each route (0: none, where ``b <= 0``
+      or the destination is out of reach); (Q, H + 1) int64 local node ids (global minus
+      ``base``) from the destination back to the source, row q valid in columns
+      0 .. hops[q]; (Q, max(H, 1)) int64 the adjacency entry of each of those links
+      (column c: between walk[:, c] and walk[:, c + 1]; -1 past the route). Each node's
+      predecessor is its lowest-id neighbour one hop closer to the source.
     """
     q = src.shape[0]
-    pred = np.full(q * width, width, np.int64)       # (query, local node); width: not reached
+    none = np.int64(width) << _ENTRY_BITS           # not reached (above every packed state)
+    pred = np.full(q * width, none, np.int64)       # (query, local node): packed state
+    qoff = np.arange(q, dtype=np.int64) * width
     local_src, local_dst = src - base, dst - base
-    pred[np.arange(q) * width + local_src] = local_src
-    row_local, nb_local = block_locals(links, width) if locals_ is None else locals_
-    fq = np.flatnonzero(b > 0)
+    pred[qoff + local_src] = local_src << _ENTRY_BITS
+    row_key, nb_local = block_locals(links, width) if locals_ is None else locals_
+    indptr, lifetime = links.indptr, links.lifetime
+    # queries whose threshold every link passes (fewest hops) first: the frontier keeps
+    # query order, so their entries lead each level and skip the lifetime test
+    every = b <= lifetime.min(initial=np.inf)
+    fq = np.r_[np.flatnonzero(every & (b > 0)), np.flatnonzero(~every & (b > 0))]
     fv = src[fq]
     while fq.size:
-        start = links.indptr[fv]
-        count = links.indptr[fv + 1] - start
-        owner_q = np.repeat(fq, count)
-        entry = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(owner_q.size)
-        flat = owner_q * width + nb_local[entry]
-        ok = (links.lifetime[entry] >= b[owner_q]) & (pred[flat] == width)
-        flat, owner_q, owner_v = flat[ok], owner_q[ok], row_local[entry[ok]]
-        np.minimum.at(pred, flat, owner_v)   # links are distinct: one entry per (owner, nb)
-        new = pred[flat] == owner_v
-        fq = owner_q[new]
-        local = flat[new] - fq * width
-        keep = pred[fq * width + local_dst[fq]] == width  # stop a search at its destination
+        start = indptr[fv]
+        count = indptr[fv + 1] - start
+        at = np.repeat(np.arange(fq.size), count)
+        entry = (start - (np.cumsum(count) - count))[at]
+        entry += np.arange(at.size)
+        flat = qoff[fq][at] + nb_local[entry]
+        ok = pred[flat] == none
+        split = int(count[:np.count_nonzero(every[fq])].sum())
+        ok[split:] &= lifetime[entry[split:]] >= b[fq][at[split:]]
+        flat, owner, key = flat[ok], fq[at[ok]], row_key[entry[ok]]
+        np.minimum.at(pred, flat, key)  # links are distinct: one entry per (owner, nb)
+        new = pred[flat] == key
+        fq, flat = owner[new], flat[new]
+        keep = pred[qoff[fq] + local_dst[fq]] == none  # stop a search at its destination
         fq = fq[keep]
-        fv = local[keep] + base[fq]
-    # walk every route back from its destination together (pred: one hop closer)
-    q_ids = np.arange(q) * width
+        fv = flat[keep] - qoff[fq] + base[fq]
+    # walk every route back from its destination together
+    hops = np.zeros(q, np.int64)
     cur = local_dst.copy()
-    steps = [cur]
-    going = (b > 0) & (cur != local_src)
+    going = (b > 0) & (pred[qoff + cur] != none)
+    steps, entries = [cur], []
     while going.any():
-        cur = np.where(going, pred[q_ids + cur], cur)
+        state = pred[qoff + cur]
+        cur = np.where(going, state >> _ENTRY_BITS, cur)
+        entries.append(np.where(going, state & ((1 << _ENTRY_BITS) - 1), -1))
         steps.append(cur)
+        hops += going
         going &= cur != local_src
-    walk = np.stack(steps, 1) + base[:, None]          # (Q, longest + 1), src repeated
-    length = np.argmax(walk == src[:, None], axis=1) + 1
-    return [walk[k, length[k] - 1::-1].copy() if b[k] > 0 else np.zeros(0, np.int64)
-            for k in range(q)]
+    walk = np.stack(steps, 1)
+    used = np.stack(entries, 1) if entries else np.full((q, 1), -1, np.int64)
+    return hops, walk, used
+
+
+def block_routes(links: LinkAdjacency, src, dst, b, base, width: int, locals_=None) -> list:
+    """:func:`block_search` as Q int64 arrays of global node ids from source to
+    destination (empty where no route)."""
+    hops, walk, _ = block_search(links, src, dst, b, base, width, locals_)
+    walk = walk + base[:, None]
+    return [walk[k, hops[k]::-1].copy() if hops[k] else np.zeros(0, np.int64)
+            for k in range(src.shape[0])]
 
 
 def forest_routes(forest: RouteForest, src, dst, *,

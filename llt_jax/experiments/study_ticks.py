@@ -36,7 +36,7 @@ import numpy as np
 from . import study_views as views
 from ..routing.forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
                      maximum_forest, merge_order, tree_lifts)
-from .study_routes import block_locals, block_routes
+from .study_routes import block_locals, block_search
 
 __all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
 
@@ -120,9 +120,12 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
              for w in kinds}
     bound = value["oracle"]
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
-    adjacency = _side_by_side(adjacency_entries(lo, hi, n * width),
-                              [weights[w] for w in kinds], width * n)
+    adjacency, link = _side_by_side(adjacency_entries(lo, hi, n * width),
+                                    [weights[w] for w in kinds], width * n)
     locals_ = block_locals(adjacency, n)
+    # a known link's interval holds its tick, so a route's true residual lifetime at the
+    # tick is its links' earliest interval end minus the tick (route_truths, looked up)
+    entry_down = truth.down[links.iv][link]
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -149,11 +152,12 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
         block = np.concatenate([x[1] * width + x[3] for x in batch]) * n
         thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
                                  if x[0] == "hops" else x[4] for x in batch])
-        routes = block_routes(adjacency, flows[f, 0] + block, flows[f, 1] + block, thresh,
-                              block, n, locals_)
-        routes = [r - o for r, o in zip(routes, block)]
+        hops, walk, used = block_search(adjacency, flows[f, 0] + block, flows[f, 1] + block,
+                                        thresh, block, n, locals_)
+        routes = [walk[q, h::-1].copy() for q, h in enumerate(hops.tolist())]
         t = ticks[k0 + c]
-        lives = views.route_truths(truth, routes, t)
+        first = np.where(used >= 0, entry_down[used], np.inf).min(axis=1)
+        lives = np.maximum(first - t, 0.0)
         at = 0
         for p, _, fp, cp, b in batch:
             m = fp.size
@@ -168,10 +172,10 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             at += m
 
 
-def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
+def _side_by_side(entries, weights, block: int) -> tuple[LinkAdjacency, np.ndarray]:
     """One CSR adjacency of the same links under several weightings, weighting g's copy
     of the nodes shifted by g * block (``entries``:
-    :func:`~llt_jax.routing.forest.adjacency_entries`)."""
+    :func:`~llt_jax.routing.forest.adjacency_entries`), and each of its entries' link."""
     indptr, neighbour, link = entries
     g = len(weights)
     size = neighbour.size
@@ -179,4 +183,4 @@ def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
         np.concatenate([indptr[:-1] + q * size for q in range(g)]
                        + [np.array([g * size], np.int64)]),
         np.concatenate([neighbour.astype(np.int64) + q * block for q in range(g)]),
-        np.concatenate([w[link] for w in weights]))
+        np.concatenate([w[link] for w in weights])), np.tile(link, g)
