@@ -20,7 +20,8 @@ import numpy as np
 
 from ..routing.forest import LinkAdjacency, RouteForest, route_lifetime_between
 
-__all__ = ["forest_routes", "block_routes", "block_search", "block_locals"]
+__all__ = ["forest_routes", "block_routes", "block_search", "block_locals", "hop_search",
+           "adjacency_bits"]
 
 
 #: Packed search state: a node's predecessor (local id) in the high bits, the adjacency
@@ -141,3 +142,80 @@ def forest_routes(forest: RouteForest, src, dst, *,
         b = np.where(b > 0, np.nextafter(0.0, 1.0), 0.0)
     routes = block_routes(forest.links, src, dst, b, np.zeros(q, np.int64), n)
     return routes, (np.where(b > 0, 1.0, 0.0) if fewest_hops else b)
+
+
+def adjacency_bits(links: LinkAdjacency, width: int, rows: int) -> np.ndarray:
+    """(rows, W) uint64 neighbour sets of the first ``rows`` nodes of ``links`` as bit
+    masks of local ids (node ids within blocks of ``width`` nodes), W = ceil(width / 64):
+    for :func:`hop_search`."""
+    words = -(-width // 64)
+    end = int(links.indptr[rows])
+    node = np.repeat(np.arange(rows, dtype=np.int64), np.diff(links.indptr[:rows + 1]))
+    nb = links.neighbour[:end].astype(np.int64) % width
+    bits = np.zeros(rows * words, np.uint64)
+    np.bitwise_or.at(bits, node * words + (nb >> 6), np.left_shift(np.uint64(1),
+                                                                   (nb & 63).astype(np.uint64)))
+    return bits.reshape(rows, words)
+
+
+def _lowest_bit(masks: np.ndarray) -> np.ndarray:
+    """Index of the lowest set bit of each row of (R, W) uint64 masks (each row nonzero)."""
+    word = np.argmax(masks != 0, axis=1)
+    w = masks[np.arange(masks.shape[0]), word]
+    low = w & (~w + np.uint64(1))                   # the lowest set bit alone
+    return word * 64 + np.frexp(low.astype(np.float64))[1] - 1
+
+
+def hop_search(bits: np.ndarray, src, dst, base, width: int):
+    """Fewest-hop routes over every link, Q breadth-first searches together on neighbour
+    bit masks (:func:`adjacency_bits`): a level costs one mask per frontier node, not one
+    step per adjacency entry. Same routes as :func:`block_search` with every link
+    allowed (each node's predecessor its lowest-id neighbour one hop closer).
+
+    Args:
+      bits: (B, W) uint64 from :func:`adjacency_bits` (global node ids < B).
+      src, dst, base, width: as :func:`block_search` (src != dst).
+
+    Returns:
+      ``(hops, walk)`` as :func:`block_search` (hops 0 where out of reach).
+    """
+    q = src.shape[0]
+    words = bits.shape[1]
+    local_src, local_dst = src - base, dst - base
+    one = np.uint64(1)
+    dword, dbit = local_dst >> 6, one << (local_dst & 63).astype(np.uint64)
+    seen = np.zeros((q, words), np.uint64)
+    seen[np.arange(q), local_src >> 6] = one << (local_src & 63).astype(np.uint64)
+    levels = [seen.copy()]                           # levels[l]: (Q, W) nodes at hop l
+    hops = np.zeros(q, np.int64)
+    qs, pv = np.arange(q), src                       # frontier (query, node), by query
+    starts = np.arange(q)
+    while qs.size:
+        new = np.bitwise_or.reduceat(bits[pv], starts, axis=0) & ~seen[qs]
+        seen[qs] |= new
+        level = np.zeros((q, words), np.uint64)
+        level[qs] = new
+        levels.append(level)
+        hit = (new[np.arange(qs.size), dword[qs]] & dbit[qs]) != 0
+        hops[qs[hit]] = len(levels) - 1
+        go = ~hit & new.any(axis=1)
+        qs, new = qs[go], new[go]
+        r, c = np.nonzero(np.unpackbits(new.view(np.uint8), axis=1, bitorder="little"))
+        starts = np.flatnonzero(np.diff(r, prepend=-1))
+        qs, pv = qs[r], c + base[qs[r]]
+        qs = qs[starts]
+    # walk back: the lowest-id neighbour one level closer to the source
+    walk = np.zeros((q, int(hops.max(initial=0)) + 1), np.int64)
+    walk[:, 0] = local_dst
+    stack = np.stack(levels)
+    act = np.flatnonzero(hops > 0)
+    cur, d = local_dst[act], hops[act]
+    step = 0
+    while act.size:
+        step += 1
+        cur = _lowest_bit(bits[cur + base[act]] & stack[d - 1, act])
+        walk[act, step] = cur
+        d = d - 1
+        left = d > 0
+        act, cur, d = act[left], cur[left], d[left]
+    return hops, walk

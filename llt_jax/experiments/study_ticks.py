@@ -36,7 +36,7 @@ import numpy as np
 from . import study_views as views
 from ..routing.forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
                      maximum_forest, merge_order, tree_lifts)
-from .study_routes import block_locals, block_search
+from .study_routes import adjacency_bits, block_locals, block_search, hop_search
 
 __all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
 
@@ -125,7 +125,10 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     locals_ = block_locals(adjacency, n)
     # a known link's interval holds its tick, so a route's true residual lifetime at the
     # tick is its links' earliest interval end minus the tick (route_truths, looked up)
-    entry_down = truth.down[links.iv][link]
+    link_down = truth.down[links.iv]
+    entry_down = link_down[link]
+    hop_row = _hop_table(truth, flows, links, adjacency, alive["oracle"], k0, width,
+                         link_down) if "hops" in policies else None
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -146,17 +149,30 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                 batch.append((p, kinds.index(w), f, c, value[w][f, c]))
         if not batch:
             return
-        # one search for every decision of the round, each in its policy's and tick's block
+        # one search for every max-min decision of the round, each in its policy's and
+        # tick's block; "hops" reads its table
         f = np.concatenate([x[2] for x in batch])
         c = np.concatenate([x[3] for x in batch])
-        block = np.concatenate([x[1] * width + x[3] for x in batch]) * n
-        thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
-                                 if x[0] == "hops" else x[4] for x in batch])
-        hops, walk, used = block_search(adjacency, flows[f, 0] + block, flows[f, 1] + block,
-                                        thresh, block, n, locals_)
-        routes = [walk[q, h::-1].copy() for q, h in enumerate(hops.tolist())]
+        hop = np.concatenate([np.full(x[2].size, x[0] == "hops") for x in batch])
+        routes, first = [None] * f.size, np.empty(f.size)
+        q = np.flatnonzero(~hop)
+        if q.size:
+            block = (np.concatenate([np.full(x[2].size, x[1]) for x in batch])[q] * width
+                     + c[q]) * n
+            hops, walk, used = block_search(
+                adjacency, flows[f[q], 0] + block, flows[f[q], 1] + block,
+                np.concatenate([x[4] for x in batch])[q], block, n, locals_)
+            first[q] = np.where(used >= 0, entry_down[used], np.inf).min(axis=1)
+            for r, h, w in zip(q.tolist(), hops.tolist(), walk):
+                routes[r] = w[h::-1].copy()
+        q = np.flatnonzero(hop)
+        if q.size:
+            table, hop_first, hop_walk, hop_hops = hop_row
+            r = table[f[q], c[q]]
+            first[q] = hop_first[r]
+            for k, j in zip(q.tolist(), r.tolist()):
+                routes[k] = hop_walk[j, hop_hops[j]::-1].copy()
         t = ticks[k0 + c]
-        first = np.where(used >= 0, entry_down[used], np.inf).min(axis=1)
         lives = np.maximum(first - t, 0.0)
         at = 0
         for p, _, fp, cp, b in batch:
@@ -170,6 +186,36 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                                    np.full(m, np.nan) if p == "hops" else b, actual,
                                    censored, actual, np.zeros(m, bool), bound[fp, cp]))
             at += m
+
+
+def _hop_table(truth: views.Truth, flows, links: views.ChunkLinks, adjacency: LinkAdjacency,
+               connected, k0: int, width: int, link_down):
+    """The "hops" route of every (flow, tick) of the chunk with a route, in one batch of
+    :func:`~llt_jax.experiments.study_routes.hop_search` over the oracle's copy of the
+    known links (the first ``width`` blocks of ``adjacency``): a hops flow re-decides so
+    often that one search of them all costs less than a search per round.
+
+    Returns:
+      ``(table, first, walk, hops)``: (F, width) row of each (flow, tick column), -1
+      where no route; per row its route's earliest link interval end, s, its walk from
+      the destination back (local ids, :func:`~..study_routes.block_search`) and hops.
+    """
+    n = truth.n
+    bits = adjacency_bits(adjacency, n, n * width)
+    fq, cq = np.nonzero(connected)
+    block = cq * n
+    hops, walk = hop_search(bits, flows[fq, 0] + block, flows[fq, 1] + block, block, n)
+    # the route's links by (tick, pair): the chunk's links are sorted by it
+    key = (links.k - k0) * n * n + truth.key[links.iv]
+    if np.any(np.diff(key) <= 0):
+        raise AssertionError("chunk links are not in (tick, pair) order")
+    a, z = walk[:, :-1], walk[:, 1:]
+    row = np.searchsorted(key, (cq * n)[:, None] * n + np.minimum(a, z) * n + np.maximum(a, z))
+    on = np.arange(a.shape[1]) < hops[:, None]
+    first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1)
+    table = np.full(connected.shape, -1, np.int64)
+    table[fq, cq] = np.arange(fq.size)
+    return table, first, walk, hops
 
 
 def _side_by_side(entries, weights, block: int) -> tuple[LinkAdjacency, np.ndarray]:
