@@ -825,3 +825,63 @@ def test_lifted_bottlenecks_against_networkx(seed):
         else:
             assert b == 0.0
     assert 0 < connected < n * (n - 1)
+
+
+def _lowest_id_route(g, s, d):
+    """Reference fewest-hop route on a networkx graph: distances from s, then back from d
+    to the lowest-id neighbour one hop closer (the study's tie-break); [] when none."""
+    dist = nx.single_source_shortest_path_length(g, s)
+    if d not in dist:
+        return []
+    route = [d]
+    while route[-1] != s:
+        v = route[-1]
+        route.append(min(u for u in g[v] if dist.get(u) == dist[v] - 1))
+    return route[::-1]
+
+
+@pytest.mark.parametrize("width, seed", [(64, 0), (70, 1), (130, 2)])
+def test_block_searches_against_networkx(width, seed):
+    # blocks of random geometric graphs side by side: block_search (thresholds) and
+    # hop_search (bit masks, every link) against a plain BFS with the lowest-id rule
+    from llt_jax.experiments.study_routes import adjacency_bits, block_search, hop_search
+    from llt_jax.routing.forest import LinkAdjacency, adjacency_entries
+
+    rng = np.random.default_rng(seed)
+    blocks = 4
+    pairs, life = [], []
+    for k in range(blocks):
+        p = rng.uniform(0, 1, (width, 2))
+        i, j = np.triu_indices(width, 1)
+        near = np.hypot(*(p[i] - p[j]).T) < 2.2 / np.sqrt(width)
+        pairs.append(np.c_[i[near], j[near]] + k * width)
+        life.append(rng.choice([1.0, 2.0, 3.0, 5.0], near.sum()))   # many ties
+    pairs, life = np.concatenate(pairs), np.concatenate(life)
+    n = blocks * width
+    indptr, neighbour, link = adjacency_entries(pairs[:, 0], pairs[:, 1], n)
+    links = LinkAdjacency(indptr, neighbour, life[link])
+    q = 300
+    block = rng.integers(0, blocks, q) * width
+    src = rng.integers(0, width, q) + block
+    dst = (src - block + rng.integers(1, width, q)) % width + block
+    b = rng.choice([0.0, 1.0, 2.0, 3.0, 5.0], q)
+    hops, walk, used = block_search(links, src, dst, b, block, width)
+    all_hops, all_walk = hop_search(adjacency_bits(links, width, n), src, dst, block, width)
+    row = np.repeat(np.arange(n), np.diff(indptr))
+    found = 0
+    for k in range(q):
+        for t, (h, w) in [(b[k], (hops[k], walk[k])), (1.0, (all_hops[k], all_walk[k]))]:
+            g = nx.Graph()
+            g.add_nodes_from(range(n))
+            g.add_edges_from(pairs[life >= t].tolist())
+            want = _lowest_id_route(g, int(src[k]), int(dst[k])) if t > 0 else []
+            got = (w[h::-1] + block[k]).tolist() if h else []
+            assert got == want, (k, t)
+            found += bool(want)
+        if hops[k]:      # each entry is the link from the node one hop closer
+            e = used[k, :hops[k]]
+            np.testing.assert_array_equal(neighbour[e], walk[k, :hops[k]] + block[k])
+            np.testing.assert_array_equal(row[e], walk[k, 1:hops[k] + 1] + block[k])
+            assert np.all(links.lifetime[e] >= b[k])
+            assert np.all(used[k, hops[k]:] == -1)
+    assert 0.3 * q < found < 2 * q          # routes and no-routes both exercised

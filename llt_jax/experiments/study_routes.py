@@ -200,7 +200,12 @@ def hop_search(bits: np.ndarray, src, dst, base, width: int):
         hops[qs[hit]] = len(levels) - 1
         go = ~hit & new.any(axis=1)
         qs, new = qs[go], new[go]
-        r, c = np.nonzero(np.unpackbits(new.view(np.uint8), axis=1, bitorder="little"))
+        # the new frontier's (query, node) pairs (a flat search of a bool view is the
+        # fastest way NumPy has to list set bits)
+        at = np.flatnonzero(np.unpackbits(new.view(np.uint8), axis=1,
+                                          bitorder="little").view(bool))
+        r = at // (64 * words)
+        c = at - r * (64 * words)
         starts = np.flatnonzero(np.diff(r, prepend=-1))
         qs, pv = qs[r], c + base[qs[r]]
         qs = qs[starts]
