@@ -9,9 +9,13 @@ costs a few NumPy calls per level instead of a few per level and query. Same rou
 ``forest_route``: fewest hops among the routes of value B, each node's predecessor its
 lowest-id neighbour one hop closer to the source.
 
-:func:`block_routes` also serves graphs made of disjoint blocks of nodes (the study
-lays the graphs of many Hello ticks side by side, one block of N nodes each): a query
-only ever visits its own block, so its search state is one block wide.
+:func:`block_search` (and :func:`block_routes`, its routes as lists) also serves graphs
+made of disjoint blocks of nodes (the study lays the graphs of many Hello ticks side by
+side, one block of N nodes each): a query only ever visits its own block, so its search
+state is one block wide. It also returns the adjacency entry of each route link (the
+study reads the links' true interval ends from them). :func:`hop_search` is the same
+search with every link allowed, on neighbour bit masks (:func:`adjacency_bits`): a
+level costs a few words per frontier node instead of a few steps per adjacency entry.
 """
 
 from __future__ import annotations

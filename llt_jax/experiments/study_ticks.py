@@ -21,10 +21,14 @@ predicted residual lifetimes E - t_k (a route is believed alive when its value e
 
 Flows advance in rounds: each round, every flow due in the chunk jumps to its first tick
 with a route (from the (flow, tick) value matrix: each tick passed without one is a
-route search), all those decisions' routes come from one batched search
-(:func:`~llt_jax.experiments.study_routes.block_routes`) and their true lifetimes from one
-:func:`~llt_jax.experiments.study_views.route_truths`; a flow's next decision is the first
-tick at or after its route's break.
+route search), all the max-min decisions' routes of the round come from one batched
+search (:func:`~llt_jax.experiments.study_routes.block_search`); a flow's next decision
+is the first tick at or after its route's break. ``"hops"`` re-decides so often that
+its route of every connected (flow, tick) of the chunk comes from one bit-mask search
+(:func:`~llt_jax.experiments.study_routes.hop_search`) before the rounds, which read
+it. A route's true lifetime at its tick is its links' earliest interval end minus the
+tick (each known link's interval holds the tick), read from the links the search used:
+what :func:`~llt_jax.experiments.study_views.route_truths` finds, without its search.
 """
 
 from __future__ import annotations
@@ -205,12 +209,13 @@ def _hop_table(truth: views.Truth, flows, links: views.ChunkLinks, adjacency: Li
     fq, cq = np.nonzero(connected)
     block = cq * n
     hops, walk = hop_search(bits, flows[fq, 0] + block, flows[fq, 1] + block, block, n)
-    # the route's links by (tick, pair): the chunk's links are sorted by it
+    # the route's links by (tick, pair), one interval each: chunk_links sorts them so
     key = (links.k - k0) * n * n + truth.key[links.iv]
-    if np.any(np.diff(key) <= 0):
-        raise AssertionError("chunk links are not in (tick, pair) order")
+    order = np.arange(key.size) if np.all(key[1:] > key[:-1]) else np.argsort(key)
     a, z = walk[:, :-1], walk[:, 1:]
-    row = np.searchsorted(key, (cq * n)[:, None] * n + np.minimum(a, z) * n + np.maximum(a, z))
+    row = order[np.minimum(np.searchsorted(key[order], (cq * n)[:, None] * n
+                                           + np.minimum(a, z) * n + np.maximum(a, z)),
+                           key.size - 1)]
     on = np.arange(a.shape[1]) < hops[:, None]
     first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1)
     table = np.full(connected.shape, -1, np.int64)
