@@ -131,8 +131,10 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     # tick is its links' earliest interval end minus the tick (route_truths, looked up)
     link_down = truth.down[links.iv]
     entry_down = link_down[link]
-    hop_row = _hop_table(truth, flows, links, adjacency, alive["oracle"], k0, width,
-                         link_down) if "hops" in policies else None
+    # a flow decides no earlier than its next tick, which only moves on
+    hop_row = _hop_table(truth, flows, links, adjacency,
+                         alive["oracle"] & (cols >= state["hops"].next_tick[:, None] - k0),
+                         k0, width, link_down) if "hops" in policies else None
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
