@@ -885,3 +885,20 @@ def test_block_searches_against_networkx(width, seed):
             assert np.all(links.lifetime[e] >= b[k])
             assert np.all(used[k, hops[k]:] == -1)
     assert 0.3 * q < found < 2 * q          # routes and no-routes both exercised
+
+
+def test_hops_and_oracle_when_whole_chunks_have_no_route():
+    # two UAVs linked until UAV 1 flies off at 490 m/s from t = 50 s: one route each,
+    # then three chunks of Hello ticks (64 each) in which no flow has a route
+    p0 = np.zeros((2, 3))
+    p1 = np.array([[100.0, 0, 0], [100.0, 0, 0], [5000.0, 0, 0], [5000.0, 0, 0]])
+    plan = plan_from_waypoints([np.array([0.0, 200.0]), np.array([0.0, 50.0, 60.0, 200.0])],
+                               [p0, p1], 200.0)
+    st = llt_jax.route_study(plan, R, [[0, 1], [1, 0]], policies=("hops", "oracle"))
+    down = 50.0 + (R - 100.0) / 490.0              # closed form: the range crossing
+    assert st.routes.shape[0] == 4                 # 2 flows x 2 policies, one route each
+    np.testing.assert_array_equal(st.time, 0.0)
+    np.testing.assert_allclose(st.actual, down, rtol=1e-9)
+    np.testing.assert_array_equal(st.hops, 1)
+    # t_start, then every tick from the first at or after the break to the last
+    np.testing.assert_array_equal(st.searches, 1 + 200 - math.ceil(down))

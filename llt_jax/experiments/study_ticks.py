@@ -168,7 +168,8 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             hops, walk, used = block_search(
                 adjacency, flows[f[q], 0] + block, flows[f[q], 1] + block,
                 np.concatenate([x[4] for x in batch])[q], block, n, locals_)
-            first[q] = np.where(used >= 0, entry_down[used], np.inf).min(axis=1)
+            first[q] = np.where(used >= 0, entry_down[used], np.inf).min(
+                axis=1, initial=np.inf)
             for r, h, w in zip(q.tolist(), hops.tolist(), walk):
                 routes[r] = w[h::-1].copy()
         q = np.flatnonzero(hop)
@@ -219,7 +220,8 @@ def _hop_table(truth: views.Truth, flows, links: views.ChunkLinks, adjacency: Li
                                            + np.minimum(a, z) * n + np.maximum(a, z)),
                            key.size - 1)]
     on = np.arange(a.shape[1]) < hops[:, None]
-    first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1)
+    first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1,
+                                                                      initial=np.inf)
     table = np.full(connected.shape, -1, np.int64)
     table[fq, cq] = np.arange(fq.size)
     return table, first, walk, hops
