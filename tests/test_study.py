@@ -932,3 +932,80 @@ def test_hops_is_the_same_under_both_reroute_rules(smooth):
     assert np.all(np.isnan(b.predicted[mb])) and not b.switched[mb].any()
     q = a.policies.index("hops")
     np.testing.assert_array_equal(a.searches[q], b.searches[b.policies.index("hops")])
+
+
+def _lowest_id_route(g, s, d):
+    """Reference fewest-hop route on a networkx graph: distances from s, then back from d
+    to the lowest-id neighbour one hop closer (the study's tie-break); [] when none."""
+    dist = nx.single_source_shortest_path_length(g, s)
+    if d not in dist:
+        return []
+    route = [d]
+    while route[-1] != s:
+        v = route[-1]
+        route.append(min(u for u in g[v] if dist.get(u) == dist[v] - 1))
+    return route[::-1]
+
+
+@pytest.mark.parametrize("width, seed", [(64, 0), (70, 1), (130, 2)])
+def test_block_searches_against_networkx(width, seed):
+    # blocks of random geometric graphs side by side: block_search (thresholds) and
+    # hop_search (bit masks, every link) against a plain BFS with the lowest-id rule
+    from llt_jax.experiments.study_routes import adjacency_bits, block_search, hop_search
+    from llt_jax.routing.forest import LinkAdjacency, adjacency_entries
+
+    rng = np.random.default_rng(seed)
+    blocks = 4
+    pairs, life = [], []
+    for k in range(blocks):
+        p = rng.uniform(0, 1, (width, 2))
+        i, j = np.triu_indices(width, 1)
+        near = np.hypot(*(p[i] - p[j]).T) < 2.2 / np.sqrt(width)
+        pairs.append(np.c_[i[near], j[near]] + k * width)
+        life.append(rng.choice([1.0, 2.0, 3.0, 5.0], near.sum()))   # many ties
+    pairs, life = np.concatenate(pairs), np.concatenate(life)
+    n = blocks * width
+    indptr, neighbour, link = adjacency_entries(pairs[:, 0], pairs[:, 1], n)
+    links = LinkAdjacency(indptr, neighbour, life[link])
+    q = 300
+    block = rng.integers(0, blocks, q) * width
+    src = rng.integers(0, width, q) + block
+    dst = (src - block + rng.integers(1, width, q)) % width + block
+    b = rng.choice([0.0, 1.0, 2.0, 3.0, 5.0], q)
+    hops, walk, used = block_search(links, src, dst, b, block, width)
+    all_hops, all_walk = hop_search(adjacency_bits(links, width, n), src, dst, block, width)
+    row = np.repeat(np.arange(n), np.diff(indptr))
+    found = 0
+    for k in range(q):
+        for t, (h, w) in [(b[k], (hops[k], walk[k])), (1.0, (all_hops[k], all_walk[k]))]:
+            g = nx.Graph()
+            g.add_nodes_from(range(n))
+            g.add_edges_from(pairs[life >= t].tolist())
+            want = _lowest_id_route(g, int(src[k]), int(dst[k])) if t > 0 else []
+            got = (w[h::-1] + block[k]).tolist() if h else []
+            assert got == want, (k, t)
+            found += bool(want)
+        if hops[k]:      # each entry is the link from the node one hop closer
+            e = used[k, :hops[k]]
+            np.testing.assert_array_equal(neighbour[e], walk[k, :hops[k]] + block[k])
+            np.testing.assert_array_equal(row[e], walk[k, 1:hops[k] + 1] + block[k])
+            assert np.all(links.lifetime[e] >= b[k])
+            assert np.all(used[k, hops[k]:] == -1)
+    assert 0.3 * q < found < 2 * q          # routes and no-routes both exercised
+
+
+def test_hops_and_oracle_when_whole_chunks_have_no_route():
+    # two UAVs linked until UAV 1 flies off at 490 m/s from t = 50 s: one route each,
+    # then three chunks of Hello ticks (64 each) in which no flow has a route
+    p0 = np.zeros((2, 3))
+    p1 = np.array([[100.0, 0, 0], [100.0, 0, 0], [5000.0, 0, 0], [5000.0, 0, 0]])
+    plan = plan_from_waypoints([np.array([0.0, 200.0]), np.array([0.0, 50.0, 60.0, 200.0])],
+                               [p0, p1], 200.0)
+    st = llt_jax.route_study(plan, R, [[0, 1], [1, 0]], policies=("hops", "oracle"))
+    down = 50.0 + (R - 100.0) / 490.0              # closed form: the range crossing
+    assert st.routes.shape[0] == 4                 # 2 flows x 2 policies, one route each
+    np.testing.assert_array_equal(st.time, 0.0)
+    np.testing.assert_allclose(st.actual, down, rtol=1e-9)
+    np.testing.assert_array_equal(st.hops, 1)
+    # t_start, then every tick from the first at or after the break to the last
+    np.testing.assert_array_equal(st.searches, 1 + 200 - math.ceil(down))

@@ -38,9 +38,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_between
+from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_between, link_lifts
 from .study_routes import block_locals, block_routes
-from .study_ticks import _lifts
 
 __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
            "next_change"]
@@ -162,7 +161,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
                                         horizon=sim.horizon, tol=sim.tol)
                 eb[redo] = made[inverse.reshape(-1)]
             w = np.maximum(eb - ticks[k][blk], 0.0)
-            value[p] = lifted_lifetime_between(_lifts(i + base, j + base, w, n * x.size),
+            value[p] = lifted_lifetime_between(link_lifts(i + base, j + base, w, n * x.size),
                                                src, dst)
             parts[p] = (i + base, j + base, w)
             e[p] = eb
@@ -175,7 +174,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     up = np.concatenate(up) if up else np.zeros(0, np.int64)
     oi, oj = truth.i[up] + ob * n, truth.j[up] + ob * n
     w = truth.down[up] - x[ob]
-    value["oracle"] = lifted_lifetime_between(_lifts(oi, oj, w, n * x.size), src, dst)
+    value["oracle"] = lifted_lifetime_between(link_lifts(oi, oj, w, n * x.size), src, dst)
     if "oracle" in policies or "hops" in policies:
         parts["oracle"] = (oi, oj, w)
     lookup = links.k * (n * n) + truth.key[links.iv]

@@ -21,10 +21,14 @@ predicted residual lifetimes E - t_k (a route is believed alive when its value e
 
 Flows advance in rounds: each round, every flow due in the chunk jumps to its first tick
 with a route (from the (flow, tick) value matrix: each tick passed without one is a
-route search), all those decisions' routes come from one batched search
-(:func:`~llt_jax.experiments.study_routes.block_routes`) and their true lifetimes from one
-:func:`~llt_jax.experiments.study_views.route_truths`; a flow's next decision is the first
-tick at or after its route's break.
+route search), all the max-min decisions' routes of the round come from one batched
+search (:func:`~llt_jax.experiments.study_routes.block_search`); a flow's next decision
+is the first tick at or after its route's break. ``"hops"`` re-decides so often that
+its route of every connected (flow, tick) of the chunk comes from one bit-mask search
+(:func:`~llt_jax.experiments.study_routes.hop_search`) before the rounds, which read
+it. A route's true lifetime at its tick is its links' earliest interval end minus the
+tick (each known link's interval holds the tick), read from the links the search used:
+what :func:`~llt_jax.experiments.study_views.route_truths` finds, without its search.
 """
 
 from __future__ import annotations
@@ -34,9 +38,9 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from ..routing.forest import (LinkAdjacency, TreeLifts, adjacency_entries, lifted_lifetime_between,
-                     maximum_forest, merge_order, tree_lifts)
-from .study_routes import block_locals, block_routes
+from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_between,
+                              link_lifts)
+from .study_routes import adjacency_bits, block_locals, block_search, hop_search
 
 __all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
 
@@ -82,18 +86,6 @@ def _weights(truth: views.Truth, ticks, links: views.ChunkLinks, weight: str) ->
     return np.maximum((links.e_llt if weight == "llt" else links.e_let) - t, 0.0)
 
 
-def _lifts(lo, hi, w, n: int) -> TreeLifts:
-    """The maximum spanning forest of links (lo < hi; lifetime 0: no link) as
-    :func:`~llt_jax.routing.forest.route_forest` builds it (ties by row), rooted for
-    bottleneck queries."""
-    keep = w > 0
-    lo, hi, w = lo[keep], hi[keep], w[keep]
-    rank = merge_order(w)
-    lo, hi = lo[rank], hi[rank]
-    tree = maximum_forest(lo, hi, n)
-    return tree_lifts(np.stack([lo[tree], hi[tree]], -1), w[rank[tree]], n)
-
-
 def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                  links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
                  rows: dict, *, expiry_tol: float) -> None:
@@ -116,13 +108,21 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     cols = np.arange(width)
     src = flows[:, 0][:, None] + cols * n
     dst = flows[:, 1][:, None] + cols * n
-    value = {w: lifted_lifetime_between(_lifts(lo, hi, weights[w], n * width), src, dst)
+    value = {w: lifted_lifetime_between(link_lifts(lo, hi, weights[w], n * width), src, dst)
              for w in kinds}
     bound = value["oracle"]
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
-    adjacency = _side_by_side(adjacency_entries(lo, hi, n * width),
-                              [weights[w] for w in kinds], width * n)
+    adjacency, link = _side_by_side(adjacency_entries(lo, hi, n * width),
+                                    [weights[w] for w in kinds], width * n)
     locals_ = block_locals(adjacency, n)
+    # a known link's interval holds its tick, so a route's true residual lifetime at the
+    # tick is its links' earliest interval end minus the tick (route_truths, looked up)
+    link_down = truth.down[links.iv]
+    entry_down = link_down[link]
+    # a flow decides no earlier than its next tick, which only moves on
+    hop_row = _hop_table(truth, flows, links, adjacency,
+                         alive["oracle"] & (cols >= state["hops"].next_tick[:, None] - k0),
+                         k0, width, link_down) if "hops" in policies else None
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -143,17 +143,32 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                 batch.append((p, kinds.index(w), f, c, value[w][f, c]))
         if not batch:
             return
-        # one search for every decision of the round, each in its policy's and tick's block
+        # one search for every max-min decision of the round, each in its policy's and
+        # tick's block; "hops" reads its table
         f = np.concatenate([x[2] for x in batch])
         c = np.concatenate([x[3] for x in batch])
-        block = np.concatenate([x[1] * width + x[3] for x in batch]) * n
-        thresh = np.concatenate([np.where(x[4] > 0, np.nextafter(0.0, 1.0), 0.0)
-                                 if x[0] == "hops" else x[4] for x in batch])
-        routes = block_routes(adjacency, flows[f, 0] + block, flows[f, 1] + block, thresh,
-                              block, n, locals_)
-        routes = [r - o for r, o in zip(routes, block)]
+        hop = np.concatenate([np.full(x[2].size, x[0] == "hops") for x in batch])
+        routes, first = [None] * f.size, np.empty(f.size)
+        q = np.flatnonzero(~hop)
+        if q.size:
+            block = (np.concatenate([np.full(x[2].size, x[1]) for x in batch])[q] * width
+                     + c[q]) * n
+            hops, walk, used = block_search(
+                adjacency, flows[f[q], 0] + block, flows[f[q], 1] + block,
+                np.concatenate([x[4] for x in batch])[q], block, n, locals_)
+            first[q] = np.where(used >= 0, entry_down[used], np.inf).min(
+                axis=1, initial=np.inf)
+            for r, h, w in zip(q.tolist(), hops.tolist(), walk):
+                routes[r] = w[h::-1].copy()
+        q = np.flatnonzero(hop)
+        if q.size:
+            table, hop_first, hop_walk, hop_hops = hop_row
+            r = table[f[q], c[q]]
+            first[q] = hop_first[r]
+            for k, j in zip(q.tolist(), r.tolist()):
+                routes[k] = hop_walk[j, hop_hops[j]::-1].copy()
         t = ticks[k0 + c]
-        lives = views.route_truths(truth, routes, t)
+        lives = np.maximum(first - t, 0.0)
         at = 0
         for p, _, fp, cp, b in batch:
             m = fp.size
@@ -168,10 +183,42 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             at += m
 
 
-def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
+def _hop_table(truth: views.Truth, flows, links: views.ChunkLinks, adjacency: LinkAdjacency,
+               connected, k0: int, width: int, link_down):
+    """The "hops" route of every (flow, tick) of the chunk with a route, in one batch of
+    :func:`~llt_jax.experiments.study_routes.hop_search` over the oracle's copy of the
+    known links (the first ``width`` blocks of ``adjacency``): a hops flow re-decides so
+    often that one search of them all costs less than a search per round.
+
+    Returns:
+      ``(table, first, walk, hops)``: (F, width) row of each (flow, tick column), -1
+      where no route; per row its route's earliest link interval end, s, its walk from
+      the destination back (local ids, :func:`~..study_routes.block_search`) and hops.
+    """
+    n = truth.n
+    bits = adjacency_bits(adjacency, n, n * width)
+    fq, cq = np.nonzero(connected)
+    block = cq * n
+    hops, walk = hop_search(bits, flows[fq, 0] + block, flows[fq, 1] + block, block, n)
+    # the route's links by (tick, pair), one interval each: chunk_links sorts them so
+    key = (links.k - k0) * n * n + truth.key[links.iv]
+    order = np.arange(key.size) if np.all(key[1:] > key[:-1]) else np.argsort(key)
+    a, z = walk[:, :-1], walk[:, 1:]
+    row = order[np.minimum(np.searchsorted(key[order], (cq * n)[:, None] * n
+                                           + np.minimum(a, z) * n + np.maximum(a, z)),
+                           key.size - 1)]
+    on = np.arange(a.shape[1]) < hops[:, None]
+    first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1,
+                                                                      initial=np.inf)
+    table = np.full(connected.shape, -1, np.int64)
+    table[fq, cq] = np.arange(fq.size)
+    return table, first, walk, hops
+
+
+def _side_by_side(entries, weights, block: int) -> tuple[LinkAdjacency, np.ndarray]:
     """One CSR adjacency of the same links under several weightings, weighting g's copy
     of the nodes shifted by g * block (``entries``:
-    :func:`~llt_jax.routing.forest.adjacency_entries`)."""
+    :func:`~llt_jax.routing.forest.adjacency_entries`), and each of its entries' link."""
     indptr, neighbour, link = entries
     g = len(weights)
     size = neighbour.size
@@ -179,4 +226,4 @@ def _side_by_side(entries, weights, block: int) -> LinkAdjacency:
         np.concatenate([indptr[:-1] + q * size for q in range(g)]
                        + [np.array([g * size], np.int64)]),
         np.concatenate([neighbour.astype(np.int64) + q * block for q in range(g)]),
-        np.concatenate([w[link] for w in weights]))
+        np.concatenate([w[link] for w in weights])), np.tile(link, g)

@@ -37,7 +37,7 @@ from .checks import check_node
 __all__ = ["RouteForest", "LinkAdjacency", "route_forest", "route_lifetime_between",
            "route_lifetimes_from", "forest_route", "merge_order", "maximum_forest",
            "leaf_order", "spanning_order", "adjacency_entries", "TreeLifts",
-           "tree_lifts", "lifted_lifetime_between"]
+           "tree_lifts", "link_lifts", "lifted_lifetime_between"]
 
 
 class LinkAdjacency(NamedTuple):
@@ -522,6 +522,18 @@ def tree_lifts(tree, tree_lifetime, n: int) -> TreeLifts:
         up.append(up[-1][up[-1]])
         lows.append(np.minimum(lows[-1], lows[-1][up[-2]]))
     return TreeLifts(np.stack(up), np.stack(lows), depth, root)
+
+
+def link_lifts(lo, hi, w, n: int) -> TreeLifts:
+    """The maximum spanning forest of links (lo, hi) with lifetimes w (0: no link) as
+    :func:`route_forest` builds it (ties by row), rooted for bottleneck queries
+    (:func:`lifted_lifetime_between`): the route study's batched max-min values."""
+    keep = w > 0
+    lo, hi, w = lo[keep], hi[keep], w[keep]
+    rank = merge_order(w)
+    lo, hi = lo[rank], hi[rank]
+    tree = maximum_forest(lo, hi, n)
+    return tree_lifts(np.stack([lo[tree], hi[tree]], -1), w[rank[tree]], n)
 
 
 def lifted_lifetime_between(lifts: TreeLifts, src, dst) -> np.ndarray:
