@@ -4,7 +4,6 @@ few threads for host work that NumPy runs without holding the GIL."""
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
@@ -12,9 +11,12 @@ import numpy as np
 from .engine.options import positive_int
 
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
-           "thread_map", "owner_index", "default_threads", "DEFAULT_THREADS"]
+           "thread_map", "owner_index", "DEFAULT_THREADS"]
 
-DEFAULT_THREADS = 2   # workers when the cores are idle (at most the usable cores)
+#: Worker threads by default (at most the usable cores): on 2 idle cores link_intervals of
+#: the 1000-UAV hour took 0.51 s with 2 against 0.74 s with 1; on a machine other jobs
+#: keep busy the second is 10-20 % slower, so give ``threads=1`` there.
+DEFAULT_THREADS = 2
 
 
 def chunks(count: int, size: int):
@@ -70,23 +72,10 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def default_threads() -> int:
-    """:data:`DEFAULT_THREADS`, fewer where the other jobs already keep the cores busy:
-    one worker per core left idle by the 1-minute load average (ours counted), at least
-    1. On a shared 2-core machine at load 4-5 a second worker made link_intervals
-    10-20 % slower (it only competes there, and its GIL hand-offs cost)."""
-    cores = available_cores()
-    try:
-        busy = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        busy = 0.0
-    return int(max(1, min(DEFAULT_THREADS, cores, math.floor(cores - busy + 1.5))))
-
-
 def resolve_threads(threads, name: str = "threads") -> int:
-    """The worker count for ``threads``: None means :func:`default_threads`; never more
+    """The worker count for ``threads``: None means :data:`DEFAULT_THREADS`; never more
     than :func:`available_cores`. ValueError naming ``name`` unless an integer >= 1."""
-    threads = default_threads() if threads is None else positive_int(name, threads)
+    threads = DEFAULT_THREADS if threads is None else positive_int(name, threads)
     return int(min(threads, available_cores()))
 
 

@@ -460,8 +460,8 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
       max_steps: distance evaluations per arc epoch before its pair is declared failed.
       on_failure: "raise" (default), "warn" or "ignore" when a pair fails.
       threads: worker threads for the chunks of windows (default
-        :func:`~llt_jax.batching.default_threads`: 2 where a core is idle, else 1; never
-        more than the cores this process may use); the intervals are the same, bit for
+        :data:`~llt_jax.batching.DEFAULT_THREADS`, 2; never more than the cores this
+        process may use); the intervals are the same, bit for
         bit, for every count.
 
     Returns:

@@ -268,10 +268,7 @@ def test_threads_are_clamped_to_the_cores_and_checked(waypoint_case, monkeypatch
     from llt_jax.batching import resolve_threads
 
     monkeypatch.setattr("llt_jax.batching.available_cores", lambda: 2)
-    monkeypatch.setattr("os.getloadavg", lambda: (1.2, 1.0, 1.0))   # only us: a core idle
     assert [resolve_threads(t) for t in (None, 1, 2, 64)] == [2, 1, 2, 2]
-    monkeypatch.setattr("os.getloadavg", lambda: (4.5, 4.0, 4.0))   # shared and busy
-    assert [resolve_threads(t) for t in (None, 1, 2, 64)] == [1, 1, 2, 2]
     monkeypatch.setattr("llt_jax.batching.available_cores", lambda: 1)
     assert [resolve_threads(t) for t in (None, 2)] == [1, 1]
     _, plan, li = waypoint_case
