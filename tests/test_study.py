@@ -947,7 +947,8 @@ def _lowest_id_route(g, s, d):
     return route[::-1]
 
 
-@pytest.mark.parametrize("width, seed", [(64, 0), (70, 1), (130, 2)])
+@pytest.mark.parametrize("width, seed", [pytest.param(64, 0, marks=pytest.mark.slow), (70, 1),
+                                         pytest.param(130, 2, marks=pytest.mark.slow)])
 def test_block_searches_against_networkx(width, seed):
     # blocks of random geometric graphs side by side: block_search (thresholds) and
     # hop_search (bit masks, every link) against a plain BFS with the lowest-id rule
