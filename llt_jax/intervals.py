@@ -38,11 +38,11 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    window start was up there (``up_censored``); one that ends at the window end was
    still up (``down_censored``).
 
-**Threads.** The chunks of windows are independent: ``threads`` workers (default 2 where
-the load leaves a core idle, else 1; at most the cores this process may use) run the
-prefilter and the pieces of one chunk each
-(NumPy, which releases the GIL in its loops), the merge takes them in time order, so the
-intervals are the same, bit for bit, for any thread count.
+**Threads.** The chunks of windows are independent: ``threads`` workers (default
+:data:`~llt_jax.batching.DEFAULT_THREADS`, at most the cores this process may use) run
+the prefilter and the pieces of one chunk each (NumPy, which releases the GIL in its
+loops), the merge takes them in time order, so the intervals are the same, bit for bit,
+for any thread count.
 
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
 candidate (pair, window)s in 540 000 runs, about 0.4 s of one core (shared 2-core VM;
@@ -461,8 +461,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
       on_failure: "raise" (default), "warn" or "ignore" when a pair fails.
       threads: worker threads for the chunks of windows (default
         :data:`~llt_jax.batching.DEFAULT_THREADS`, 2; never more than the cores this
-        process may use); the intervals are the same, bit for
-        bit, for every count.
+        process may use); the intervals are the same, bit for bit, for every count.
 
     Returns:
       :class:`LinkIntervals`, sorted by (i, j, up); a link up at ``t_start`` starts

@@ -113,7 +113,7 @@ from ..routing.forest import forest_route, route_forest, route_lifetime_between
 from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, check_policies,
                             check_reroute, check_ticks)
 from .study_changes import (CHANGE_POLICIES, ChangeFlow, change_flows, decide_changes,
-                            next_change)
+                            next_change, tick_time)
 from .study_routes import forest_routes
 from .study_ticks import TICK_POLICIES, Records, decide_chunk, tick_flows
 
@@ -208,7 +208,7 @@ class _Tick:
         lo, hi = np.searchsorted(links.k, [k, k + 1])
         self.iv = links.iv[lo:hi]
         self.t = float(sim.ticks[k])
-        self.next = float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
+        self.next = tick_time(sim, k + 1)
         self.forests = {}
         self.cache = {}
         self.lives = {}

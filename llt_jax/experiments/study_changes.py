@@ -42,7 +42,7 @@ from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_b
 from .study_routes import block_locals, block_routes
 
 __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
-           "next_change"]
+           "next_change", "tick_time"]
 
 #: Policies whose on_change decisions run here (the instant oracle keeps its own window
 #: loop). "hops" never switches: it decides at ticks on the oracle's tick blocks (the
@@ -125,8 +125,7 @@ def _announced(sim, x: np.ndarray, k: np.ndarray, i: np.ndarray, j: np.ndarray):
 def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks:
     """Every instant of ticks k0 <= k < k1 and its values (module doc)."""
     truth, ticks, n = sim.truth, sim.ticks, sim.truth.n
-    t0 = ticks[k0]
-    t1 = ticks[k1] if k1 < ticks.size else truth.t_end
+    t0, t1 = ticks[k0], tick_time(sim, k1)
     c = sim.change_t[(sim.change_t >= t0) & (sim.change_t < t1)]
     x = np.unique(np.r_[ticks[k0:k1], c])
     k = views.tick_of(ticks, x)
@@ -215,8 +214,9 @@ def _tick_at_or_after(sim, t: float) -> float:
     return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
 
 
-def _next_tick(sim, k: int) -> float:
-    return float(sim.ticks[k + 1]) if k + 1 < sim.ticks.size else sim.truth.t_end
+def tick_time(sim, k: int) -> float:
+    """t_k, s, or t_end past the last tick (the end of the Hello window of tick k - 1)."""
+    return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
 
 
 def _instants(sim, policy: str, route, t: float, until: float) -> np.ndarray:
@@ -254,7 +254,7 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
                 ok = pred > expiry_tol
             if ok:
                 return b, raw, pred
-            fl.t = _next_tick(sim, k)               # the retry time
+            fl.t = tick_time(sim, k + 1)            # the retry time
             continue
         c = (_instants(sim, policy, fl.route, fl.t, min(fl.death, t1)) if policy != "hops"
              else np.zeros(0))
@@ -297,7 +297,7 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
     """
     blocks = _blocks(sim, links, k0, k1, policies)
     truth, n = sim.truth, sim.truth.n
-    t1 = float(sim.ticks[k1]) if k1 < sim.ticks.size else truth.t_end
+    t1 = tick_time(sim, k1)
     bound = blocks.value["oracle"]
     adj, locals_ = blocks.adjacency
     # rounds: every policy's flows up to their next search (a flow that reached t1 is
@@ -327,4 +327,4 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
             if life > 0:
                 fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
             else:                                   # dead on arrival: wait for news
-                fl.t = _next_tick(sim, int(blocks.k[bq]))
+                fl.t = tick_time(sim, int(blocks.k[bq]) + 1)
