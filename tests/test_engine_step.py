@@ -149,3 +149,44 @@ def test_range_itself_is_not_linked():
         assert got[0] == 0.0
         want = 1e-6 / 20.0 if receding else (2 * R - 1e-6) / 20.0
         assert got[1] == pytest.approx(want, rel=1e-9, abs=1e-12)
+
+
+def test_every_crossing_refines_each_crossing_in_a_few_evaluations():
+    """Newton closing in on a root from one side (the bracket does not shrink from the
+    other) must not be interrupted by bisections, and an evaluation that lands on the
+    root is pushed across it: on a mixed swarm (ellipses, arcs, straights; 91 pairs over
+    400 s), each crossing takes at most 5 evaluations from the one that closes its
+    bracket to its report (the halving-of-the-bracket rule took up to 42)."""
+    from llt_jax import swarm_terms
+    from llt_jax.engine.step import advance_every
+    from llt_jax.engine.table import solver_table
+    from test_engine_crossings import H as H_EVERY
+    from test_engine_crossings import R as R_EVERY
+    from test_engine_crossings import mixed_swarm
+
+    swarm, _ = mixed_swarm(3)
+    n = swarm.position.shape[0]
+    table = jnp.asarray(solver_table(swarm, np.full(n, R_EVERY), swarm_terms(swarm)))
+    i, j = (jnp.asarray(k) for k in np.triu_indices(n, 1))
+    c = pair_of(table, i, j, jnp.full(i.shape, H_EVERY))
+
+    @jax.jit
+    def worst_refine(c):
+        def body(carry):
+            lane, worst, count, crossings, done, k = carry
+            open_before = lane.t_hi < jnp.inf
+            lane, found, at_end, _ = advance_every(lane, c, TOL)
+            count = jnp.where(open_before | (lane.t_hi < jnp.inf) | found, count + 1, count)
+            worst = jnp.where(found, jnp.maximum(worst, count), worst)
+            crossings = crossings + (found & ~done)
+            count = jnp.where(found, 0, count)
+            return lane, worst, count, crossings, done | at_end, k + 1
+
+        zero = jnp.zeros(i.shape, jnp.int32)
+        carry = (initial_lane(c, every=True), zero, zero, zero, jnp.zeros(i.shape, bool), 0)
+        out = jax.lax.while_loop(lambda s: ~jnp.all(s[4]) & (s[5] < MAX_EVALS), body, carry)
+        return out[1], out[3], out[4]
+
+    worst, crossings, done = (np.asarray(x) for x in worst_refine(c))
+    assert done.all() and crossings.sum() >= 100
+    assert worst.max() <= 5, np.bincount(worst)

@@ -8,9 +8,11 @@ certified step: inside the range (d < r) toward L = r + tol/2
 (:func:`~llt_jax.engine.bounds.lower_bound`), capped at H; so no excursion across the
 range deeper than tol/2 is skipped. The first evaluation on the other side of r closes
 the bracket [t_lo, t_hi]. Inside it, Newton on g(t) = d(t) - r (exact derivative
-g' = D.W/|D|) is taken when it lands strictly inside and the previous refine step at
-least halved the bracket; otherwise bisection, so an oscillating g (a fast-circling
-pair) still converges in at most twice the bisection count.
+g' = D.W/|D|) is taken when it lands strictly inside and is at most half the latest
+refine step (rtsafe's rule); otherwise bisection. So the refine steps at least halve
+every two evaluations: an oscillating g (a fast-circling pair) still converges in at
+most twice the bisection count, and Newton closing in on the root from one side (the
+bracket then does not shrink) is not interrupted by bisections.
 
 Two modes share this step:
 
@@ -53,7 +55,7 @@ class Lane(NamedTuple):
     t_hi: jnp.ndarray     # on the other side (inf until bracketed)
     t_last: jnp.ndarray
     state: State
-    width: jnp.ndarray    # bracket width before the latest refine step (inf before)
+    last_step: jnp.ndarray   # size of the latest refine step, s (inf before the bracket)
     newton: jnp.ndarray   # the Newton step (r - d) / d' from t_last (inf at t = 0)
     steps: jnp.ndarray
     inside: jnp.ndarray | None = None
@@ -87,13 +89,17 @@ def _step(lane: Lane, c: Pair, tol, arcs, every: bool):
     h = up if not every else jnp.where(inside, up, lower_bound(lane.state, c, r - 0.5 * tol))
     t_cert = jnp.minimum(lane.t_lo + h, c.horizon)
     t_newton = lane.t_last + lane.newton
-    width = lane.t_hi - lane.t_lo
-    newton = (t_newton > lane.t_lo) & (t_newton < lane.t_hi) & (width <= 0.5 * lane.width)
     if every:   # push a converged Newton step across the root: the bracket closes
+        # within 2 eps_t of the root (d = r exactly included) the pushed step crosses it
+        # and leaves a bracket of at most 3 eps_t, which is reported (advance_every)
         eps_t = _time_tol(t_newton, dtype)
         toward = jnp.where(lane.t_last == lane.t_lo, 1.0, -1.0)
-        t_newton = jnp.where(newton & (jnp.abs(lane.newton) <= eps_t),
+        t_newton = jnp.where(jnp.abs(lane.newton) <= 2 * eps_t,
                              jnp.clip(t_newton + toward * eps_t, lane.t_lo, lane.t_hi), t_newton)
+    # Newton when it lands inside the bracket and is at most half the latest refine step
+    # (rtsafe's rule: a bracket that Newton shrinks from one side only still converges)
+    newton = ((t_newton > lane.t_lo) & (t_newton < lane.t_hi)
+              & (jnp.abs(lane.newton) <= 0.5 * lane.last_step))
     t_refine = jnp.where(newton, t_newton, 0.5 * (lane.t_lo + lane.t_hi))
     t_new = jnp.where(bracketed, t_refine, t_cert)
 
@@ -107,7 +113,8 @@ def _step(lane: Lane, c: Pair, tol, arcs, every: bool):
     correction = safe_div((r - d) * d, dw, jnp.inf)
     new = lane._replace(t_lo=jnp.where(crossed, lane.t_lo, t_new),
                         t_hi=jnp.where(crossed, t_new, lane.t_hi), t_last=t_new, state=s,
-                        width=jnp.where(bracketed, width, jnp.inf), newton=correction,
+                        last_step=jnp.where(bracketed, jnp.abs(t_new - lane.t_last), jnp.inf),
+                        newton=correction,
                         steps=lane.steps + 1,
                         hi=None if lane.hi is None else tree_select(crossed, s, lane.hi))
     return new, crossed, at_end, d, correction
@@ -153,5 +160,5 @@ def advance_every(lane: Lane, c: Pair, tol, arcs: bool = False):
     root = _polished(new, jnp.where(jnp.isfinite(correction), correction, 0.0))
     inf = jnp.full_like(new.t_hi, jnp.inf)
     resumed = new._replace(t_lo=new.t_hi, t_hi=inf, t_last=new.t_hi, state=new.hi,
-                           width=inf, inside=~new.inside)
+                           last_step=inf, inside=~new.inside)
     return tree_select(found, resumed, new), found, at_end, root
