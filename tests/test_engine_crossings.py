@@ -151,3 +151,28 @@ def test_lower_bound_keeps_the_distance_above_its_level(case):
             assert dist.min() >= L[e] - 1e-6, (e, t0, dist.min(), L[e])
             checked += 1
     assert checked >= 20
+
+
+def test_settled_epochs_skip_the_lanes_and_match_the_reference(case):
+    """Epochs whose first certified step covers them (in range, or out of it, throughout)
+    take no evaluation; the sampled reference has no crossing on them, and the in-range
+    ones come back as one whole piece."""
+    _, uavs, table, i, j, _ = case
+    length = 15.0
+    res = pieces(table, i, j, length)
+    settled = np.flatnonzero(res.evaluations == 0)
+    whole = {e for e in res.epoch[res.at_start & res.at_end]}
+    kinds = {"in": 0, "out": 0}
+    for e in settled:
+        want, inside = reference_crossings(uavs[i[e]], uavs[j[e]], R, length)
+        assert want.size == 0, (e, want)
+        sel = res.epoch == e
+        if inside:
+            assert e in whole and sel.sum() == 1 and res.a[sel][0] == 0.0
+            assert res.b[sel][0] == length
+            kinds["in"] += 1
+        else:
+            assert not sel.any()
+            kinds["out"] += 1
+    assert kinds["in"] >= 5 and kinds["out"] >= 5, kinds
+    assert np.all(res.evaluations[np.setdiff1d(np.arange(i.shape[0]), settled)] >= 1)

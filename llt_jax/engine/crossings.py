@@ -22,7 +22,8 @@ ellipse the series' position error (:func:`llt_jax.ellipse.position_tol`) adds t
 **Batching.** :func:`pool_crossings` is one ``while_loop`` over a pool of lanes: a lane
 marches one epoch, writes each crossing it finds to an output buffer and goes on; at
 the epoch's end it takes the next epoch of the queue (refill), so short and long epochs
-do not wait for each other. :func:`curved_pieces` runs it on fixed-size padded chunks
+do not wait for each other; epochs that one certified step from their start already
+covers (in range or out of it throughout) never enter the queue. :func:`curved_pieces` runs it on fixed-size padded chunks
 (one compile serves every call) and turns crossings into in-range pieces. An epoch that
 uses ``max_steps`` evaluations is reported as :data:`~llt_jax.status.Status.MAX_STEPS`,
 never truncated silently.
@@ -39,10 +40,10 @@ import numpy as np
 
 from ..batching import chunks, padded
 from ..status import Status
-from .bounds import quadratic_interval
+from .bounds import lower_bound, quadratic_interval, step_bound
 from .options import DEFAULT_MAX_STEPS   # evaluations per epoch before it fails
-from .pair import pair_from_columns
-from .prefix import ranks, refill
+from .pair import initial_state, pair_from_columns
+from .prefix import compact, ranks, refill
 from ..numerics import tree_select
 from .step import advance_every, initial_lane
 
@@ -85,6 +86,20 @@ def straight_pieces(D0, W, r, length, *, xp=jnp):
     return a, b, (a < b) & ((c2 > 0) | at_start), at_start, at_end
 
 
+def _settled(c, tol):
+    """(inside, outside): epochs whose first certified step, taken from the epoch
+    start against the range with a margin of tol/2 on the far side, already covers the
+    whole epoch: in range throughout (d < r - tol/2) or out of it (d > r + tol/2). The
+    march would find no crossing on them; they skip the lanes (a third to a half of the
+    epochs of a smooth-turn plan)."""
+    s = initial_state(c)
+    d2 = s.dx * s.dx + s.dy * s.dy + s.dz * s.dz
+    lo, hi = c.r - 0.5 * tol, c.r + 0.5 * tol
+    inside = (d2 < lo * lo) & (step_bound(s, c, lo) >= c.horizon)
+    outside = (d2 > hi * hi) & (lower_bound(s, c, hi) >= c.horizon)
+    return inside, outside
+
+
 def _take_columns(table, q):
     """Columns ``q`` of an (F, E) table (clamped), one gather."""
     return jnp.take(table, jnp.minimum(q, table.shape[1] - 1), axis=1)
@@ -116,6 +131,12 @@ def pool_crossings(ti, tj, length, count, tol, *, max_steps: int, lanes: int, ca
     dtype = ti.dtype
     count = jnp.minimum(jnp.asarray(count, jnp.int32), e)
     tol = jnp.asarray(tol, dtype)
+    # the queue holds the epochs that need a march, in order; settled ones keep 0
+    # evaluations and their side at the start
+    real = jnp.arange(e) < count
+    settled_in, settled_out = _settled(pair_from_columns(ti, tj, length), tol)
+    settled_in = settled_in & real
+    queue, count, _ = compact(real & ~settled_in & ~settled_out, e)
 
     def columns(q):
         return _take_columns(ti, q), _take_columns(tj, q), length[jnp.minimum(q, e - 1)]
@@ -136,7 +157,7 @@ def pool_crossings(ti, tj, length, count, tol, *, max_steps: int, lanes: int, ca
         status = status.at[jnp.where(stop, q, e)].set(jnp.int8(Status.MAX_STEPS), mode="drop")
         q = jnp.where(release, e, q)
         take, entry, ptr = refill(q >= e, ptr, count)   # released and idle lanes
-        q = jnp.where(take, entry, q)
+        q = jnp.where(take, queue[jnp.minimum(entry, e - 1)], q)
         new_cols = columns(q)
         fresh = initial_lane(pair_from_columns(*new_cols), every=True)
         cols = tree_select(take, new_cols, cols)
@@ -146,10 +167,10 @@ def pool_crossings(ti, tj, length, count, tol, *, max_steps: int, lanes: int, ca
 
     pool = min(lanes, e)
     first = jnp.arange(pool, dtype=jnp.int32)
-    q = jnp.where(first < count, first, e)
+    q = jnp.where(first < count, queue[first], e)
     cols = columns(q)
     lane = initial_lane(pair_from_columns(*cols), every=True)
-    first_in = jnp.zeros(e, bool).at[jnp.where(q < e, q, e)].set(lane.inside, mode="drop")
+    first_in = settled_in.at[jnp.where(q < e, q, e)].set(lane.inside, mode="drop")
     carry = (q, cols, lane, jnp.zeros(capacity, jnp.int32), jnp.zeros(capacity, dtype),
              jnp.zeros((), jnp.int32), first_in, jnp.zeros(e, jnp.int32), jnp.zeros(e, jnp.int8),
              jnp.minimum(jnp.int32(pool), count))
