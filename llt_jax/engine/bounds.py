@@ -22,7 +22,15 @@ distance reaches r + tol/2.
   only its (linear) vertical separation to reach sqrt(L^2 - cap^2), one step however
   fast it circles;
 * arc/disc (the slow pass only): |D_xy| <= |p_i - c_j| + R_j with p_i followed exactly
-  on its circle, whose first exit from the allowed arc is a closed-form angle.
+  on its circle, whose first exit from the allowed arc is a closed-form angle;
+* orbits (once per pair, before any step: :func:`orbit_reach`, :func:`orbit_bound`):
+  two UAVs each on a closed orbit (circle or ellipse) have horizontal separation
+  e + u_i - u_j, e = c_i - c_j and u a point of the orbit about its centre; over all
+  pairs of phases its largest norm is exactly max over unit n of
+  f(n) = n.e + h_i(n) + h_j(n), h the support function of the filled orbit,
+  h(n)^2 = b^2 + (a^2 - b^2) (n.u)^2 (u the major axis; a = b = R on a circle). Taken on
+  a grid of angles and certified by a bound on -f'' (the module's one sampled max), it
+  proves "never out of range" for pairs whose discs of radius a reach past the range.
 
 A UAV on an ellipse (semi-axes a >= b) has speed V and acceleration at most V^2 a / b^2,
 and stays within a of its (fixed) centre: its anchor is the centre and its radius a, so
@@ -41,11 +49,17 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..numerics import safe_div
-from .pair import Pair, State, circle_anchor
+from .pair import Pair, State, circle_anchor, initial_state
 
-__all__ = ["step_bound", "lower_bound", "arc_bound", "quadratic_interval", "anchors"]
+__all__ = ["step_bound", "lower_bound", "arc_bound", "quadratic_interval", "anchors",
+           "orbit_reach", "orbit_bound", "ORBIT_ANGLES"]
+
+#: Angles of the grid on [0, pi) behind :func:`orbit_reach` (the other half of the
+#: circle by the orbits' central symmetry).
+ORBIT_ANGLES = 32
 
 
 def quadratic_interval(c2, c1, c0, xp=jnp):
@@ -272,3 +286,70 @@ def arc_bound(s: State, c: Pair, L):
     both = (turn_i & turn_j & (ci.climb == cj.climb) & (lxy2 > 0) & (ri < 10 * L)
             & (rj < 10 * L))
     return jnp.where(both, jnp.maximum(h_i, h_j), 0.0)
+
+
+def _orbit_axes(u, o):
+    """(a, b, ux, uy, closed): a UAV's orbit about its anchor, its circle (a = b = R, any
+    axis) or its ellipse, and whether it flies one (it turns or is on an ellipse)."""
+    if o is None:
+        return u.radius, u.radius, jnp.ones_like(u.radius), jnp.zeros_like(u.radius), \
+            u.turn != 0
+    on = o.on > 0
+    return (jnp.where(on, o.a, u.radius), jnp.where(on, o.b, u.radius),
+            jnp.where(on, o.ux, 1.0), jnp.where(on, o.uy, 0.0), (u.turn != 0) | on)
+
+
+def orbit_reach(c: Pair, angles: int = ORBIT_ANGLES):
+    """Certified upper bound on the horizontal distance of two UAVs on closed orbits,
+    whatever their phases, and whether both fly one (module doc).
+
+    With phi_k = k pi / M (M = ``angles``), g_k = |n_k.e| + h_i(n_k) + h_j(n_k) is the
+    larger of f(phi_k) and f(phi_k + pi), so max_k g_k is f's largest value on the grid
+    of spacing Delta = pi / M over the whole circle. f minus its piecewise linear
+    interpolant is at most max(-f'') Delta^2 / 8, and -f'' = n.e + sum (h - rho) with
+    rho, the radius of curvature of the orbit at normal n, >= b^2 / a and h <= a, so
+    -f'' <= |e| + sum (a - b^2 / a) (0 for circles but |e|). Rounding: 64 eps times
+    the magnitudes that enter e and h. Never above the disc bound |e| + a_i + a_j (exact
+    for two circles).
+
+    Args: c: the pairs (their constants at t = 0; the anchors as in the step bounds).
+      angles: M, static.
+    Returns: (reach, m; closed, bool): reach is meaningful only where closed.
+    """
+    s = initial_state(c)
+    oix, oiy, ojx, ojy = anchors(s, c)
+    ex, ey = s.dx + oix - ojx, s.dy + oiy - ojy
+    ai, bi, uix, uiy, closed_i = _orbit_axes(c.i, c.oi)
+    aj, bj, ujx, ujy, closed_j = _orbit_axes(c.j, c.oj)
+    phi = np.arange(angles) * (np.pi / angles)
+    shape = (angles,) + (1,) * jnp.ndim(ex)
+    nx = jnp.asarray(np.cos(phi), ex.dtype).reshape(shape)
+    ny = jnp.asarray(np.sin(phi), ex.dtype).reshape(shape)
+
+    def support(a, b, ux, uy):
+        nu = nx * ux + ny * uy
+        return jnp.sqrt(b * b + (a - b) * (a + b) * nu * nu)
+
+    g = jnp.abs(nx * ex + ny * ey) + support(ai, bi, uix, uiy) + support(aj, bj, ujx, ujy)
+    e = jnp.sqrt(ex * ex + ey * ey)
+    curve = e + safe_div((ai - bi) * (ai + bi), ai, 0.0) + safe_div((aj - bj) * (aj + bj), aj, 0.0)
+    eps = jnp.finfo(ex.dtype).eps
+    size = (jnp.sqrt(s.dx * s.dx + s.dy * s.dy) + jnp.sqrt(oix * oix + oiy * oiy)
+            + jnp.sqrt(ojx * ojx + ojy * ojy) + ai + aj)
+    reach = jnp.max(g, 0) + curve * (np.pi / angles) ** 2 / 8 + 64 * eps * size
+    return jnp.minimum(reach, e + ai + aj + 64 * eps * size), closed_i & closed_j
+
+
+def orbit_bound(c: Pair, L, angles: int = ORBIT_ANGLES):
+    """True where the pair's distance provably stays <= L on [0, c.horizon]: both UAVs on
+    closed orbits (:func:`orbit_reach`) and reach^2 + max |D_z|^2 <= L^2, D_z linear in
+    t (its largest size at 0 or at the horizon). Valid for any pair whose motion on
+    [0, horizon] is its table row's (the lifetime solves: a swarm's rows fly their
+    circles and ellipses for ever)."""
+    reach, closed = orbit_reach(c, angles)
+    climb = c.i.climb - c.j.climb
+    # one climb: D_z constant (also for an infinite horizon)
+    dz_end = jnp.where(climb == 0, c.dz, c.dz + climb * c.horizon)
+    dz = jnp.maximum(jnp.abs(c.dz), jnp.abs(dz_end))
+    eps = jnp.finfo(reach.dtype).eps
+    return closed & (jnp.hypot(reach, dz) * (1 + 8 * eps) <= L)

@@ -35,8 +35,9 @@ import jax.numpy as jnp
 
 from ..numerics import tree_select
 from ..status import Status
-from .bounds import anchors
+from .bounds import anchors, orbit_bound
 from .options import DEFAULT_LANES, DEFAULT_MAX_STEPS
+from ..ellipse import ORBIT_ROWS
 from .pair import UAV_ROWS, pair_from_columns, pair_of
 from .prefix import ranks, refill
 from .step import advance, initial_lane
@@ -188,9 +189,9 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     state = (jnp.zeros(p, dtype), jnp.zeros(p, jnp.int32), jnp.zeros(p, jnp.int32),
              jnp.zeros((), jnp.int32), jnp.zeros(p, bool))
     qi, qj = _oriented(table, qi, qj)
-    perm = None
+    perm = never = None
     if table.shape[0] > UAV_ROWS:
-        qi, qj, horizon, perm = _by_kind(table, qi, qj, horizon, count)
+        qi, qj, horizon, perm, count, never = _by_kind(table, qi, qj, horizon, count)
     args = (table, qi, qj, horizon, count, tol)
     if slow and p > ONE_LOOP:
         state = _phases(*args, state, 0, 0, pool, fast, max_steps, slow)
@@ -204,6 +205,8 @@ def solve_queue(table, qi, qj, count, horizon, tol, *, lanes: int = DEFAULT_LANE
     out = jnp.where(failed, jnp.nan, out)
     evals = jnp.where(failed, fast + (max_steps if slow else 0), evals)
     status = jnp.where(failed, jnp.int8(Status.MAX_STEPS), jnp.int8(Status.OK))
+    if never is not None:
+        out = jnp.where(never, jnp.inf, out)
     if perm is not None:
         out, status, evals = (jnp.zeros_like(a).at[perm].set(a) for a in (out, status, evals))
     return out, status, evals
@@ -234,10 +237,20 @@ def _oriented(table, qi, qj):
 def _by_kind(table, qi, qj, horizon, count):
     """The queue (:func:`_oriented`: the ellipse UAV first in a mixed pair) ordered by how
     many of a pair's UAVs fly ellipses (0, 1, 2; stable), so that lanes mostly share one
-    motion (:func:`~llt_jax.engine.pair.state_at`). Returns (qi, qj, horizon, perm): entry
-    k of the new queue is entry perm[k] of the old."""
+    motion (:func:`~llt_jax.engine.pair.state_at`), and the pairs that
+    :func:`~llt_jax.engine.bounds.orbit_bound` proves never leave the range behind them,
+    out of the solve (no evaluation: a pair of ellipses whose discs reach past the range
+    would otherwise step through the whole horizon). Returns (qi, qj, horizon, perm,
+    count, never): entry k of the new queue is entry perm[k] of the old, ``count`` the
+    entries to solve, ``never`` (P,) the proven ones (lifetime +inf)."""
     on = table[UAV_ROWS] > 0
     kind = on[qi].astype(jnp.int32) + on[qj].astype(jnp.int32)
-    kind = jnp.where(jnp.arange(qi.shape[0]) < count, kind, 3)
+    real = jnp.arange(qi.shape[0]) < count
+    # the motion rows alone: the ellipses' series would be gathered for nothing
+    head = table[:UAV_ROWS + ORBIT_ROWS]
+    c = pair_of(head, qi, qj, horizon)
+    never = real & orbit_bound(c, c.r)
+    kind = jnp.where(never, 3, jnp.where(real, kind, 4))
     perm = jnp.argsort(kind, stable=True)
-    return qi[perm], qj[perm], horizon[perm], perm
+    return qi[perm], qj[perm], horizon[perm], perm, count - jnp.sum(never, dtype=count.dtype), \
+        never[perm]
