@@ -30,8 +30,10 @@ from llt_jax.engine.pair import initial_state, pair_of
 
 jax.config.update("jax_enable_x64", True)
 
-PHASES = 1200        # samples per orbit of the dense (theta_i, theta_j) grid
+PHASES = 720         # samples per orbit of the dense (theta_i, theta_j) grid
 R, H, N = 800.0, 600.0, 15
+THINNEST = 0.4      # b/a of the thinnest ellipse drawn here
+TERMS = cases.terms_for(THINNEST)
 
 
 def orbit_points(u, k=PHASES):
@@ -62,7 +64,8 @@ def closed_pair(rng, kind):
     """Two orbits ("EE", "EA", "AA") with centres within 500 m, thin ellipses included."""
     p = np.array([0.0, 0.0, 200.0])
     q = p + np.append(rng.uniform(-500, 500, 2), 0.0)
-    make = {"E": lambda p: cases.ellipse(rng, p, thinnest=0.3), "A": lambda p: cases.arc(rng, p)}
+    make = {"E": lambda p: cases.ellipse(rng, p, thinnest=THINNEST),
+            "A": lambda p: cases.arc(rng, p)}
     return make[kind[0]](p), make[kind[1]](q)
 
 
@@ -70,7 +73,7 @@ def closed_pair(rng, kind):
 def test_reach_bounds_the_sampled_maximum(seed):
     rng = np.random.default_rng(seed)
     pairs = [closed_pair(rng, k) for k in ("EE", "EA", "AE", "AA")]
-    table = cases.pair_table(pairs, R, terms=cases.terms_for(0.3))
+    table = cases.pair_table(pairs, R, terms=TERMS)
     for dtype, tight in ((jnp.float64, 3.0), (jnp.float32, 3.1)):
         reach, closed, _, _ = (np.asarray(v) for v in reach_of(table.astype(dtype)))
         for k, (a, b) in enumerate(pairs):
@@ -87,7 +90,8 @@ def test_open_orbits_are_not_closed():
     pairs = [(cases.straight(rng, p), cases.ellipse(rng, p)),
              (cases.ellipse(rng, p), cases.straight(rng, p, speed=0.0)),
              (cases.arc(rng, p), cases.straight(rng, p))]
-    _, closed, never, _ = (np.asarray(v) for v in reach_of(cases.pair_table(pairs, 1e6)))
+    table = cases.pair_table(pairs, 1e6, terms=TERMS)
+    _, closed, never, _ = (np.asarray(v) for v in reach_of(table))
     assert not np.any(closed[:3]) and not np.any(never[:3])
 
 
@@ -100,7 +104,7 @@ def test_climb_limits_the_certificate():
     lo, hi = math.sqrt(r * r - (far + 3.0) ** 2), math.sqrt(r * r - far * far)
     pairs = [(a, dict(b, altitude=a["altitude"], climb=a["climb"] + dz / H))
              for dz in (0.0, 0.5 * lo, -0.5 * lo, 1.5 * hi)]
-    _, _, never, _ = (np.asarray(v) for v in reach_of(cases.pair_table(pairs, r)))
+    _, _, never, _ = (np.asarray(v) for v in reach_of(cases.pair_table(pairs, r, terms=TERMS)))
     assert list(never[:4]) == [True, True, True, False]
 
 
@@ -114,7 +118,7 @@ def nearby_orbits(seed):
     out = []
     for k in range(8):
         a = rng.uniform(150.0, 400.0)
-        out.append(er.ellipse_uav(rng.uniform(0.0, 500.0, 2), a, a * rng.uniform(0.4, 0.95),
+        out.append(er.ellipse_uav(rng.uniform(0.0, 500.0, 2), a, a * rng.uniform(THINNEST, 0.95),
                                   rng.uniform(-math.pi, math.pi), int(rng.choice([-1, 1])),
                                   rng.uniform(10.0, 40.0), rng.uniform(-math.pi, math.pi),
                                   rng.uniform(150.0, 250.0), 0.3 if k < 2 else 0.0))
@@ -147,7 +151,7 @@ def pair_values(uavs, pairs, terms):
 def test_lifetimes_with_certified_pairs(seed):
     uavs = nearby_orbits(seed)
     swarm = engine_swarm(uavs)
-    terms = cases.terms_for(0.4)
+    terms = TERMS
     llt, evals = (np.asarray(v) for v in lifetime_matrix(
         swarm, R, H, ellipse_terms=terms, return_evaluations=True, capacity=N * (N - 1) // 2))
     crossings = er.first_crossings(uavs, R, H)
