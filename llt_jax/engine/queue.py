@@ -26,6 +26,12 @@ and solved again from t = 0 in the slow pass, which adds the arc/disc bound (two
 and two acos more per step) in a pool an eighth the size. A pair that still has not
 finished after ``max_steps`` evaluations of the slow pass is reported as
 :data:`~llt_jax.status.Status.MAX_STEPS` with a NaN lifetime.
+
+With ellipses the pairs that :func:`~llt_jax.engine.bounds.orbit_bound` proves never
+leave the range (both UAVs on closed orbits, the support-function reach within it) are
+taken out of the queue before either pass: lifetime +inf, no evaluation (a third of
+1000 UAVs on ellipses: 266 of 4,711 pairs, 7,183 of 45,449 evaluations). Without
+ellipses the disc bound is exact and certifies them at the first step.
 """
 
 from __future__ import annotations
