@@ -23,8 +23,9 @@ ellipse the series' position error (:func:`llt_jax.ellipse.position_tol`) adds t
 marches one epoch, writes each crossing it finds to an output buffer and goes on; at
 the epoch's end it takes the next epoch of the queue (refill), so short and long epochs
 do not wait for each other; epochs that one certified step from their start already
-covers (in range or out of it throughout) never enter the queue. :func:`curved_pieces` runs it on fixed-size padded chunks
-(one compile serves every call) and turns crossings into in-range pieces. An epoch that
+covers (in range or out of it throughout) never enter the queue. :func:`curved_pieces`
+runs it on fixed-size padded chunks (one compile serves every call) and turns crossings
+into in-range pieces. An epoch that
 uses ``max_steps`` evaluations is reported as :data:`~llt_jax.status.Status.MAX_STEPS`,
 never truncated silently.
 """
