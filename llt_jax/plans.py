@@ -496,6 +496,54 @@ def _ragged(name: str, rows, tail: tuple) -> list:
             for i, r in enumerate(rows)]
 
 
+def _checked_waypoints(times, positions):
+    """Per-UAV waypoint arrays, each check in turn: the first problem raises, naming the
+    UAV (and waypoint)."""
+    times = _ragged("times", times, ())
+    positions = _ragged("positions", positions, (3,))
+    if len(times) != len(positions) or not times:
+        raise ValueError(f"times, positions: expected one array per UAV each (N >= 1), got "
+                         f"{len(times)} and {len(positions)}")
+    for i, (t, p) in enumerate(zip(times, positions)):
+        if t.shape[0] != p.shape[0]:
+            raise ValueError(f"positions: UAV {i}: expected {t.shape[0]} waypoints like "
+                             f"times, got {p.shape[0]}")
+        back = np.flatnonzero(np.diff(t) < 0)
+        if back.size:
+            raise ValueError(f"times: UAV {i}: waypoint {back[0] + 1} at t = {t[back[0] + 1]} "
+                             f"comes before waypoint {back[0]} at t = {t[back[0]]}")
+    return times, positions
+
+
+def _waypoint_arrays(times, positions):
+    """(t (K,), p (K, 3), counts (N,)): every UAV's waypoints, concatenated, after the
+    checks of :func:`_checked_waypoints` made on the whole at once; where any fails
+    (or an input is not an array of numbers) the UAVs are checked again one by one, so
+    that the first problem in UAV order is the one named."""
+    try:
+        ts = [np.asarray(x, dtype=float) for x in times]
+        ps = [np.asarray(x, dtype=float) for x in positions]
+    except (TypeError, ValueError):    # ragged or not numbers: the checks below name it
+        ts = ps = None
+    fine = (ts is not None and len(ts) == len(ps) and len(ts) > 0
+            and all(x.ndim == 1 and x.shape[0] > 0 for x in ts)
+            and all(x.ndim == 2 and x.shape[1] == 3 for x in ps))
+    if fine:
+        counts = np.array([x.shape[0] for x in ts])
+        fine = bool(np.array_equal(counts, [x.shape[0] for x in ps]))
+    if fine:
+        t, p = np.concatenate(ts), np.concatenate(ps)
+        inner = np.ones(t.shape[0] - 1, bool)          # waypoints k, k + 1 of one UAV
+        inner[(np.cumsum(counts) - 1)[:-1]] = False
+        fine = bool(np.all(np.isfinite(t)) and np.all(np.isfinite(p))
+                    and not np.any(inner & (np.diff(t) < 0)))
+    if not fine:
+        ts, ps = _checked_waypoints(times, positions)
+        counts = np.array([x.shape[0] for x in ts])
+        t, p = np.concatenate(ts), np.concatenate(ps)
+    return t, p, counts
+
+
 def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
     """Piecewise-linear :class:`Plan` through per-UAV waypoints (BonnMotion semantics).
 
@@ -522,20 +570,8 @@ def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
       ValueError: ragged or mismatched shapes, non-finite values, times going
         backwards, or a first waypoint before ``start``, naming the UAV.
     """
-    times = _ragged("times", times, ())
-    positions = _ragged("positions", positions, (3,))
-    if len(times) != len(positions) or not times:
-        raise ValueError(f"times, positions: expected one array per UAV each (N >= 1), got "
-                         f"{len(times)} and {len(positions)}")
-    for i, (t, p) in enumerate(zip(times, positions)):
-        if t.shape[0] != p.shape[0]:
-            raise ValueError(f"positions: UAV {i}: expected {t.shape[0]} waypoints like "
-                             f"times, got {p.shape[0]}")
-        back = np.flatnonzero(np.diff(t) < 0)
-        if back.size:
-            raise ValueError(f"times: UAV {i}: waypoint {back[0] + 1} at t = {t[back[0] + 1]} "
-                             f"comes before waypoint {back[0]} at t = {t[back[0]]}")
-    first = np.array([t[0] for t in times])
+    t, p, counts = _waypoint_arrays(list(times), list(positions))
+    first = t[np.cumsum(counts) - counts]
     t0 = float(first.min()) if start is None else float(start)
     if not np.isfinite(t0):
         raise ValueError(f"start: expected a finite time, got {start!r}")
@@ -547,10 +583,7 @@ def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
     if not (np.isfinite(end) and end >= t0):
         raise ValueError(f"end: expected a finite time >= start = {t0}, got {end}")
 
-    counts = np.array([t.shape[0] for t in times])
-    t = np.concatenate(times)
-    p = np.concatenate(positions)
-    row = np.repeat(np.arange(len(times)), counts)
+    row = np.repeat(np.arange(counts.shape[0]), counts)
     last = np.cumsum(counts) - 1
     is_last = np.zeros(t.shape[0], bool)
     is_last[last] = True
@@ -570,7 +603,7 @@ def plan_from_waypoints(times, positions, end, *, start=None) -> Plan:
     zeros = np.zeros(order.shape[0])
     segments = Swarm(seg_pos[order], np.arctan2(seg_vel[:, 1], seg_vel[:, 0]),
                      np.hypot(seg_vel[:, 0], seg_vel[:, 1]), zeros, seg_vel[:, 2])
-    return plan_from_segments(seg_row[order], seg_start[order], segments, end, n=len(times))
+    return plan_from_segments(seg_row[order], seg_start[order], segments, end, n=counts.shape[0])
 
 
 # --------------------------------------------------------------------------- plans as waypoints
