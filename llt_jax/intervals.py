@@ -67,7 +67,7 @@ import jax
 import numpy as np
 
 from .batching import chunked_map, chunks, resolve_threads, thread_map
-from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
+from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, host_straight_pieces
 from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
 from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
@@ -173,17 +173,15 @@ def _along(motion: "_Motion", pieces: WindowPieces, pa, vel, curved, p, t):
 
 def _straight(D0, W, r, t0, t1):
     """In-range pieces of straight/straight epochs with relative state (D0, W) at t0
-    (closed form in NumPy, :func:`~llt_jax.engine.crossings.straight_pieces`):
+    (closed form in NumPy, :func:`~llt_jax.engine.crossings.host_straight_pieces`):
     (rows with a piece, up, down, open); ``open``: d < r at t0 (the piece continues one
     that ends there).
 
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
-    a, b, has, at_start, at_end = straight_pieces(D0, W, r, t1 - t0, xp=np)
-    rows = np.flatnonzero(has)
-    t0, t1, opened = t0[rows], t1[rows], at_start[rows]
-    return (rows, np.where(opened, t0, t0 + a[rows]), np.where(at_end[rows], t1, t0 + b[rows]),
-            opened)
+    rows, a, b, opened, at_end = host_straight_pieces(D0, W, r, t1 - t0)
+    t0, t1 = np.take(t0, rows), np.take(t1, rows)
+    return rows, np.where(opened, t0, t0 + a), np.where(at_end, t1, t0 + b), opened
 
 
 # --------------------------------------------------------------------------- steps

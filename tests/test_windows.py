@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from llt_jax.engine.crossings import straight_pieces
+from llt_jax.engine.crossings import host_straight_pieces, straight_pieces
 from llt_jax.engine.windows import holding_pieces, sphere_pairs, window_pieces
 
 
@@ -126,3 +126,37 @@ def test_straight_pieces_numpy_and_jax_agree_with_roots():
             margin = 1e-6 * np.linalg.norm(w) + 1e-9
             assert np.all(d[(h > a[q] + margin) & (h < b[q] - margin)] < r[q])
             assert np.all(d[(h < a[q] - margin) | (h > b[q] + margin)] >= r[q])
+
+
+def test_host_straight_pieces_are_the_full_closed_form_where_it_has_a_piece():
+    """The host form skips the roots of epochs without a piece: at every other epoch it
+    gives straight_pieces' floats bit for bit, and it drops no epoch with a piece; edge
+    cases included (|D0| = r exactly, D0 . W = 0, W = 0 inside, at and outside the range,
+    tangencies, pairs moving apart)."""
+    rng = np.random.default_rng(11)
+    r = 500.0
+    cases = [((r, 0, 0), (-3, 0, 0)), ((r, 0, 0), (3, 0, 0)), ((r, 0, 0), (0, 3, 0)),
+             ((r, 0, 0), (0, 0, 0)), ((100, 0, 0), (0, 0, 0)), ((900, 0, 0), (0, 0, 0)),
+             ((-900, r, 0), (10, 0, 0)), ((-900, 0, r), (10, 0, 0)), ((0, 0, 0), (0, 0, 0)),
+             ((200, 0, 0), (0, 5, 0)), ((900, 0, 0), (-20, 0, 0)), ((900, 0, 0), (20, 0, 0)),
+             ((-600, 0, 0), (30, 0, 0)), ((0, 0, 0), (30, 0, 0))]
+    d0 = np.array([c[0] for c in cases], float).T
+    w = np.array([c[1] for c in cases], float).T
+    e = 3000
+    D0 = np.concatenate([d0, rng.uniform(-900.0, 900.0, (3, e))], axis=1)
+    W = np.concatenate([w, rng.uniform(-40.0, 40.0, (3, e))], axis=1)
+    W[:, -50:] = 0.0
+    length = rng.uniform(0.5, 80.0, D0.shape[1])
+    length[:len(cases)] = 120.0                      # tangencies at t = 90 s
+    ranges = np.full(D0.shape[1], r)
+    for rr in (ranges, r):                               # per epoch or one scalar
+        a, b, has, at_start, at_end = straight_pieces(D0, W, rr, length, xp=np)
+        rows, ha, hb, hs, he = host_straight_pieces(D0, W, rr, length)
+        want = np.flatnonzero(has)
+        assert want.size > 300 and want.size < D0.shape[1] - 300
+        np.testing.assert_array_equal(rows, want)
+        for got, full in ((ha, a), (hb, b), (hs, at_start), (he, at_end)):
+            assert got.dtype == full.dtype
+            np.testing.assert_array_equal(got, full[want])
+            assert np.array_equal(np.signbit(got), np.signbit(full[want]))
+    assert set(rows[rows < len(cases)].tolist()) == {0, 4, 8, 9, 10, 12, 13}

@@ -46,8 +46,8 @@ from .prefix import ranks, refill
 from ..numerics import tree_select
 from .step import advance_every, initial_lane
 
-__all__ = ["straight_pieces", "pool_crossings", "curved_pieces", "CurvedPieces",
-           "DEFAULT_MAX_STEPS", "CHUNK", "LANES"]
+__all__ = ["straight_pieces", "host_straight_pieces", "pool_crossings", "curved_pieces",
+           "CurvedPieces", "DEFAULT_MAX_STEPS", "CHUNK", "LANES"]
 
 CHUNK = 4096                 # epochs per kernel call, padded: one compile serves every call
 LANES = 256                  # lane pool size
@@ -83,6 +83,31 @@ def straight_pieces(D0, W, r, length, *, xp=jnp):
     b = xp.where(at_end, length, h_out)
     # W = 0: the distance is constant, in range only where it is already below r
     return a, b, (a < b) & ((c2 > 0) | at_start), at_start, at_end
+
+
+def host_straight_pieces(D0, W, r, length):
+    """:func:`straight_pieces` in NumPy, only for the epochs that have a piece: (rows,
+    a, b, at_start, at_end), each (P,) at those rows, the same floats bit for bit.
+
+    Most epochs of a prefilter have none, and are told apart from the quadratic's
+    coefficients alone: out of range at the start (c0 >= 0), a piece needs the distance
+    to fall (c1 < 0) and the roots to be real (disc >= 0); the others skip the roots.
+
+    Args: as :func:`straight_pieces`, NumPy arrays (r a scalar or (E,), length (E,)).
+    """
+    c2 = W[0] * W[0] + W[1] * W[1] + W[2] * W[2]
+    c1 = D0[0] * W[0] + D0[1] * W[1] + D0[2] * W[2]
+    c0 = D0[0] * D0[0] + D0[1] * D0[1] + D0[2] * D0[2] - r * r
+    live = np.flatnonzero((c0 < 0) | ((c1 < 0) & (c1 * c1 - c2 * c0 >= 0)))
+    c2, c1, c0 = np.take(c2, live), np.take(c1, live), np.take(c0, live)
+    length = np.take(length, live)
+    h_in, h_out = quadratic_interval(c2, c1, c0, np)
+    at_start, at_end = c0 < 0, h_out >= length
+    a = np.where(at_start, 0.0, np.maximum(h_in, 0.0))
+    b = np.where(at_end, length, h_out)
+    has = np.flatnonzero((a < b) & ((c2 > 0) | at_start))
+    return (np.take(live, has), np.take(a, has), np.take(b, has), np.take(at_start, has),
+            np.take(at_end, has))
 
 
 def _take_columns(table, q):
