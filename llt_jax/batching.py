@@ -11,12 +11,16 @@ import numpy as np
 from .engine.options import positive_int
 
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
-           "thread_map", "owner_index", "DEFAULT_THREADS"]
+           "thread_map", "owner_index", "reuse_freed_memory", "DEFAULT_THREADS", "REUSE_BYTES"]
 
 #: Worker threads by default (at most the usable cores): on 2 idle cores link_intervals of
 #: the 1000-UAV hour took 0.51 s with 2 against 0.74 s with 1; on a machine other jobs
 #: keep busy the second is 10-20 % slower, so give ``threads=1`` there.
 DEFAULT_THREADS = 2
+
+#: Bytes of the one allocation :func:`reuse_freed_memory` makes and frees (24 MiB: below
+#: glibc's 32 MiB cap on its dynamic mmap threshold).
+REUSE_BYTES = 24 << 20
 
 
 def chunks(count: int, size: int):
@@ -113,3 +117,18 @@ def owner_index(counts) -> np.ndarray:
     mark = np.zeros(int(counts.sum()), np.intp)
     mark[(np.cumsum(counts) - counts)[nz[1:]]] = 1      # where each later owner begins
     return np.take(nz, np.cumsum(mark))
+
+
+def reuse_freed_memory(nbytes: int = REUSE_BYTES) -> None:
+    """Let the C allocator reuse freed arrays of up to ``nbytes`` instead of mapping fresh
+    pages for each: allocate that much and free it at once (no page is touched).
+
+    Why: glibc maps every array above its mmap threshold (128 KiB at start) afresh and
+    gives the heap's free top back to the OS past twice that threshold, so host code
+    that makes and drops megabyte temporaries page-faults on every one of them (on the
+    shared VM, 16 000 faults per 1000-UAV-hour ``link_intervals`` call, as much time as
+    the arithmetic). Freeing a mapped block raises glibc's dynamic threshold to its size
+    (and the trim threshold to twice that), as any large array of the process would;
+    afterwards the process keeps up to 2 ``nbytes`` of freed memory for reuse. Other
+    allocators: one allocation and free, nothing else."""
+    np.empty(int(nbytes), np.uint8)

@@ -66,7 +66,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from .batching import chunked_map, chunks, resolve_threads, thread_map
+from .batching import chunked_map, chunks, resolve_threads, reuse_freed_memory, thread_map
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, host_straight_pieces
 from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
@@ -500,6 +500,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                              np.zeros(0, bool), t_s, t_e, np.zeros((0, 2), np.int64),
                              np.zeros(0, np.int8))
 
+    reuse_freed_memory()     # the chunks' temporaries: reused memory, not fresh pages
     pieces = window_pieces(start.astype(np.float64), edges)
     motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
