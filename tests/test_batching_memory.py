@@ -16,12 +16,15 @@ SCRIPT = textwrap.dedent("""
         reuse_freed_memory()
     def faults():
         return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    f0 = faults()
-    for _ in range(20):                 # 8 MiB temporaries, made and dropped
+    def temporaries():                  # 8 MiB each, made and dropped
         a = np.ones(1 << 20)
         b = a * 2.0
         c = b + a
         del a, b, c
+    temporaries()                       # the first touch of the memory faults anyway
+    f0 = faults()
+    for _ in range(20):
+        temporaries()
     print(faults() - f0)
 """)
 
