@@ -66,7 +66,8 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from .batching import chunked_map, chunks, resolve_threads, reuse_freed_memory, thread_map
+from .batching import (chunked_map, chunks, owner_index, resolve_threads, reuse_freed_memory,
+                       thread_map)
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, host_straight_pieces
 from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
@@ -205,8 +206,8 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     fa, na = np.take(pieces.first, ia), np.take(pieces.count, ia)
     fb, nb = np.take(pieces.first, ib), np.take(pieces.count, ib)
     combos = na * nb
-    owner = np.repeat(np.arange(kk.shape[0]), combos)
-    local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
+    owner = owner_index(combos)          # np.repeat would hold the GIL (this runs on threads)
+    local = np.arange(owner.shape[0]) - np.take(np.cumsum(combos) - combos, owner)
     ai, bi = np.divmod(local, nb[owner])
     a = fa[owner] + ai
     b = fb[owner] + bi
