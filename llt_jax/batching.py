@@ -125,9 +125,9 @@ def reuse_freed_memory(nbytes: int = REUSE_BYTES) -> None:
 
     Why: glibc maps every array above its mmap threshold (128 KiB at start) afresh and
     gives the heap's free top back to the OS past twice that threshold, so host code
-    that makes and drops megabyte temporaries page-faults on every one of them (on the
-    shared VM, 16 000 faults per 1000-UAV-hour ``link_intervals`` call, as much time as
-    the arithmetic). Freeing a mapped block raises glibc's dynamic threshold to its size
+    that makes and drops megabyte temporaries page-faults on most of them (on the shared
+    VM, 16 000 faults per 1000-UAV-hour ``link_intervals`` call on one thread, about
+    70 ms of system time and colder caches). Freeing a mapped block raises glibc's dynamic threshold to its size
     (and the trim threshold to twice that), as any large array of the process would;
     afterwards the process keeps up to 2 ``nbytes`` of freed memory for reuse. Other
     allocators: one allocation and free, nothing else."""

@@ -25,8 +25,9 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
    quadratic |D0 + W t|^2 < r^2, closed form, vectorised in NumPy float64 on the host
-   (:func:`~llt_jax.engine.crossings.straight_pieces`, the roots of
-   :func:`~llt_jax.engine.bounds.quadratic_interval`; positions on straight pieces are
+   (:func:`~llt_jax.engine.crossings.host_straight_pieces`, the roots of
+   :func:`~llt_jax.engine.bounds.quadratic_interval` for the epochs whose coefficients
+   allow a piece; positions on straight pieces are
    p + v (t - start) in NumPy too, no JAX call). Epochs with an arc or an ellipse: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
@@ -42,7 +43,10 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
 :data:`~llt_jax.batching.DEFAULT_THREADS`, at most the cores this process may use) run
 the prefilter and the pieces of one chunk each (NumPy, which releases the GIL in its
 loops), the merge takes them in time order, so the intervals are the same, bit for bit,
-for any thread count.
+for any thread count. The chunks' temporaries are megabytes each: the call first lets the
+C allocator keep freed memory for reuse (:func:`~llt_jax.batching.reuse_freed_memory`),
+else glibc maps fresh pages for most of them (on the trace below 16 000 / 22 000 page
+faults per call with 1 / 2 threads, 20 / 1 800 with the reuse).
 
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
 candidate (pair, window)s in 540 000 runs, about 0.4 s of one core (shared 2-core VM;
