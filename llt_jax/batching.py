@@ -129,7 +129,6 @@ def reuse_freed_memory(nbytes: int = REUSE_BYTES) -> None:
     VM, 16 000 faults per 1000-UAV-hour ``link_intervals`` call on one thread, about
     70 ms of system time and colder caches). Freeing a mapped block raises glibc's
     dynamic threshold to its size (and the trim threshold to twice that), as any large
-    array of the process would;
-    afterwards the process keeps up to 2 ``nbytes`` of freed memory for reuse. Other
-    allocators: one allocation and free, nothing else."""
+    array of the process would; afterwards the process keeps up to 2 ``nbytes`` of freed
+    memory for reuse. Other allocators: one allocation and free, nothing else."""
     np.empty(int(nbytes), np.uint8)
