@@ -25,8 +25,9 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
    UAVs' pieces).
 3. *Pieces.* Straight/straight epochs (waypoint traces, pauses included): the
    quadratic |D0 + W t|^2 < r^2, closed form, vectorised in NumPy float64 on the host
-   (:func:`~llt_jax.engine.crossings.straight_pieces`, the roots of
-   :func:`~llt_jax.engine.bounds.quadratic_interval`; positions on straight pieces are
+   (:func:`~llt_jax.engine.crossings.host_straight_pieces`, the roots of
+   :func:`~llt_jax.engine.bounds.quadratic_interval` for the epochs whose coefficients
+   allow a piece; positions on straight pieces are
    p + v (t - start) in NumPy too, no JAX call). Epochs with an arc or an ellipse: the
    certified crossing finder of :mod:`llt_jax.engine.crossings` (no excursion into or
    out of range deeper than ``tol`` is missed).
@@ -42,7 +43,10 @@ both UAVs, not only the first break (:func:`llt_jax.plan_lifetimes`).
 :data:`~llt_jax.batching.DEFAULT_THREADS`, at most the cores this process may use) run
 the prefilter and the pieces of one chunk each (NumPy, which releases the GIL in its
 loops), the merge takes them in time order, so the intervals are the same, bit for bit,
-for any thread count.
+for any thread count. The chunks' temporaries are megabytes each: the call first lets the
+C allocator keep freed memory for reuse (:func:`~llt_jax.batching.reuse_freed_memory`),
+else glibc maps fresh pages for most of them (on the trace below 16 000 / 22 000 page
+faults per call with 1 / 2 threads, 20 / 1 800 with the reuse).
 
 Cost on a 1000-UAV, 1 h random-waypoint trace (290 000 intervals): about 1.5 million
 candidate (pair, window)s in 540 000 runs, about 0.4 s of one core (shared 2-core VM;
@@ -66,8 +70,9 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from .batching import chunked_map, chunks, resolve_threads, thread_map
-from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, straight_pieces
+from .batching import (chunked_map, chunks, owner_index, resolve_threads, reuse_freed_memory,
+                       thread_map)
+from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, host_straight_pieces
 from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
 from .engine.windows import (WindowPieces, holding_pieces, sphere_pairs, sphere_radii,
@@ -173,17 +178,15 @@ def _along(motion: "_Motion", pieces: WindowPieces, pa, vel, curved, p, t):
 
 def _straight(D0, W, r, t0, t1):
     """In-range pieces of straight/straight epochs with relative state (D0, W) at t0
-    (closed form in NumPy, :func:`~llt_jax.engine.crossings.straight_pieces`):
+    (closed form in NumPy, :func:`~llt_jax.engine.crossings.host_straight_pieces`):
     (rows with a piece, up, down, open); ``open``: d < r at t0 (the piece continues one
     that ends there).
 
     A piece touching an epoch end gets that end's own float64 value, so that pieces
     meeting at a change or a window edge share one number exactly."""
-    a, b, has, at_start, at_end = straight_pieces(D0, W, r, t1 - t0, xp=np)
-    rows = np.flatnonzero(has)
-    t0, t1, opened = t0[rows], t1[rows], at_start[rows]
-    return (rows, np.where(opened, t0, t0 + a[rows]), np.where(at_end[rows], t1, t0 + b[rows]),
-            opened)
+    rows, a, b, opened, at_end = host_straight_pieces(D0, W, r, t1 - t0)
+    t0, t1 = np.take(t0, rows), np.take(t1, rows)
+    return rows, np.where(opened, t0, t0 + a), np.where(at_end, t1, t0 + b), opened
 
 
 # --------------------------------------------------------------------------- steps
@@ -207,8 +210,8 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     fa, na = np.take(pieces.first, ia), np.take(pieces.count, ia)
     fb, nb = np.take(pieces.first, ib), np.take(pieces.count, ib)
     combos = na * nb
-    owner = np.repeat(np.arange(kk.shape[0]), combos)
-    local = np.arange(owner.shape[0]) - np.repeat(np.cumsum(combos) - combos, combos)
+    owner = owner_index(combos)          # np.repeat would hold the GIL (this runs on threads)
+    local = np.arange(owner.shape[0]) - np.take(np.cumsum(combos) - combos, owner)
     ai, bi = np.divmod(local, nb[owner])
     a = fa[owner] + ai
     b = fb[owner] + bi
@@ -502,6 +505,7 @@ def link_intervals(plan: Plan, comm_range, t_start=None, t_end=None, *, tol=DEFA
                              np.zeros(0, bool), t_s, t_e, np.zeros((0, 2), np.int64),
                              np.zeros(0, np.int8))
 
+    reuse_freed_memory()     # the chunks' temporaries: reused memory, not fresh pages
     pieces = window_pieces(start.astype(np.float64), edges)
     motion = _Motion(plan, fields, plan_terms(plan))
     mids = 0.5 * (edges[:-1] + edges[1:])
