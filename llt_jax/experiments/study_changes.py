@@ -40,6 +40,7 @@ import numpy as np
 from . import study_views as views
 from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_between, link_lifts
 from .study_routes import block_locals, block_routes
+from .study_ticks import TickFlows, decide_chunk
 
 __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
            "next_change", "tick_time"]
@@ -174,11 +175,10 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     oi, oj = truth.i[up] + ob * n, truth.j[up] + ob * n
     w = truth.down[up] - x[ob]
     value["oracle"] = lifted_lifetime_between(link_lifts(oi, oj, w, n * x.size), src, dst)
-    if "oracle" in policies or "hops" in policies:
+    if "oracle" in policies:
         parts["oracle"] = (oi, oj, w)
     lookup = links.k * (n * n) + truth.key[links.iv]
     slot = {p: g for g, p in enumerate(parts)}
-    slot["hops"] = slot.get("oracle")
     return _Blocks(x, k, value, _side_by_side(list(parts.values()), x.size, n), slot, e,
                    start, row_lo, lookup)
 
@@ -235,7 +235,7 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
     """Run flow f until it needs a route (returns (instant, threshold, predicted)) or
     reaches t1 (returns None). The route in use is re-evaluated at all its instants
     before its break and t1 at once (the first that finds a better route switches)."""
-    value = blocks.value["oracle" if policy == "hops" else policy]
+    value = blocks.value[policy]
     while True:
         if fl.route is None:
             if fl.t >= t1:
@@ -246,9 +246,6 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
             k = int(blocks.k[b])
             if policy == "oracle":
                 pred, ok = raw, raw > 0
-            elif policy == "hops":                  # every known link counts
-                pred, ok = math.nan, raw > 0
-                raw = np.nextafter(0.0, 1.0)
             else:
                 pred = raw - (fl.t - float(sim.ticks[k]))
                 ok = pred > expiry_tol
@@ -256,10 +253,9 @@ def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list,
                 return b, raw, pred
             fl.t = tick_time(sim, k + 1)            # the retry time
             continue
-        c = (_instants(sim, policy, fl.route, fl.t, min(fl.death, t1)) if policy != "hops"
-             else np.zeros(0))
+        c = _instants(sim, policy, fl.route, fl.t, min(fl.death, t1))
         b = np.searchsorted(blocks.x, c)
-        if policy in ("oracle", "hops"):
+        if policy == "oracle":
             better = value[f, b] > fl.death - c
         else:
             best = value[f, b] - (c - sim.ticks[blocks.k[b]])
@@ -295,6 +291,11 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
         censored, used, switched, bound]``, appended to.
       expiry_tol: s, a predicted route value at or below it is believed expired.
     """
+    if "hops" in policies:
+        _decide_hops(sim, links, k0, k1, state["hops"], rows["hops"], expiry_tol)
+        policies = [p for p in policies if p != "hops"]
+        if not policies:
+            return
     blocks = _blocks(sim, links, k0, k1, policies)
     truth, n = sim.truth, sim.truth.n
     t1 = tick_time(sim, k1)
@@ -328,3 +329,26 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
                 fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
             else:                                   # dead on arrival: wait for news
                 fl.t = tick_time(sim, int(blocks.k[bq]) + 1)
+
+
+def _decide_hops(sim, links: views.ChunkLinks, k0: int, k1: int, flows: list, rows: list,
+                 expiry_tol: float) -> None:
+    """The "hops" decisions of ticks k0 <= k < k1: it never switches, so on_change gives
+    it the decisions of on_break (at ticks only, the links known then), made by
+    :func:`~llt_jax.experiments.study_ticks.decide_chunk` (its bit-mask fewest-hop
+    search of every connected (flow, tick)). ``flows``: its :class:`ChangeFlow` list, each
+    held between chunks as ``t`` = its next decision tick (no route kept: nothing is
+    re-evaluated); ``rows`` appended to."""
+    nxt = np.searchsorted(sim.ticks, [fl.t for fl in flows], side="left")
+    state = {"hops": TickFlows(nxt, np.array([fl.searches for fl in flows], np.int64))}
+    got = {"hops": []}
+    decide_chunk(sim.truth, sim.ticks, sim.flows, links, k0, k1, ["hops"], state, got,
+                 expiry_tol=expiry_tol)
+    for fl, k, s in zip(flows, state["hops"].next_tick.tolist(),
+                        state["hops"].searches.tolist()):
+        fl.t, fl.searches = tick_time(sim, k), s
+    for r in got["hops"]:
+        rows.extend([f, t, route, p, a, c, u, sw, b] for f, t, route, p, a, c, u, sw, b in
+                    zip(r.flow.tolist(), r.time.tolist(), r.routes, r.predicted.tolist(),
+                        r.actual.tolist(), r.censored.tolist(), r.used.tolist(),
+                        r.switched.tolist(), r.bound.tolist()))
