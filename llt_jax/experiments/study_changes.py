@@ -38,7 +38,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import study_views as views
-from ..routing.forest import LinkAdjacency, adjacency_entries, lifted_lifetime_between, link_lifts
+from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_between,
+                              link_lifts, maximum_forest, merge_order)
 from .study_routes import block_locals, block_routes
 from .study_ticks import TickFlows, decide_chunk
 
@@ -93,15 +94,50 @@ class _Blocks(NamedTuple):
     lookup: np.ndarray
 
 
-def _side_by_side(parts, blocks: int, n: int):
-    """(LinkAdjacency, block locals) of the weightings' links (``parts``: (lo, hi, w)
-    numbered block by block), weighting g's blocks shifted by g * blocks."""
-    shift = [g * blocks * n for g in range(len(parts))]
-    lo = np.concatenate([x[0] + o for x, o in zip(parts, shift)])
-    hi = np.concatenate([x[1] + o for x, o in zip(parts, shift)])
-    w = np.concatenate([x[2] for x in parts])
-    indptr, neighbour, link = adjacency_entries(lo, hi, len(parts) * blocks * n)
-    adj = LinkAdjacency(indptr, neighbour, w[link])
+def _spans(lo: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The indices lo[b] .. lo[b] + count[b] - 1 of every b, concatenated (int64)."""
+    end = np.cumsum(count)
+    return np.repeat(np.asarray(lo, np.int64) - (end - count), count) + np.arange(
+        int(end[-1]) if end.size else 0)
+
+
+def _forest_rows(lo, hi, w, n: int) -> np.ndarray:
+    """Rows of the maximum spanning forest of links (lo, hi) with lifetimes w (0: no
+    link), sorted: the forest :func:`~llt_jax.routing.forest.link_lifts` roots (merge
+    order, ties by row)."""
+    keep = np.flatnonzero(w > 0)
+    rank = merge_order(w[keep])
+    return np.sort(keep[rank[maximum_forest(lo[keep][rank], hi[keep][rank], n)]])
+
+
+def _tiled(rows_i, rows_j, col, col_lo, cols, wstart, w, n: int, width: int, shift: int):
+    """CSR pieces of blocks that share the links of their column: column c's links are
+    rows ``col_lo[c]`` .. of (rows_i, rows_j) (``col``: each row's column, sorted); block
+    b holds column ``cols[b]``'s links with lifetimes ``w[wstart[b] + row - col_lo[c]]``,
+    as nodes (shift + b) * n + local; ``width`` columns. The column CSR is sorted once
+    and copied into each block (a search does not depend on the order of a row's
+    entries).
+
+    Returns ``(indptr[:-1], neighbour, lifetime)`` of the blocks, indptr from 0."""
+    indptr, neighbour, link = adjacency_entries(rows_i + col * n, rows_j + col * n,
+                                                width * n)
+    node = (cols * n)[:, None] + np.arange(n)
+    e_lo = indptr[cols * n]
+    e_cnt = indptr[cols * n + n] - e_lo
+    off = np.r_[0, np.cumsum(e_cnt)[:-1]].astype(np.int64)
+    idx = _spans(e_lo, e_cnt)
+    b = np.repeat(np.arange(cols.size), e_cnt)
+    nb = neighbour[idx] - (cols * n)[b] + (shift + b) * n
+    life = w[wstart[b] + link[idx] - col_lo[cols][b]]
+    return (indptr[node] - e_lo[:, None] + off[:, None]).reshape(-1), nb, life
+
+
+def _side_by_side(parts, n: int):
+    """(LinkAdjacency, block locals) of :func:`_tiled` pieces laid end to end."""
+    sizes = np.cumsum([0] + [p[1].size for p in parts])
+    indptr = np.concatenate([p[0] + o for p, o in zip(parts, sizes)] + [sizes[-1:]])
+    adj = LinkAdjacency(indptr.astype(np.int64), np.concatenate([p[1] for p in parts]),
+                        np.concatenate([p[2] for p in parts]))
     return adj, block_locals(adj, n)
 
 
@@ -124,24 +160,38 @@ def _announced(sim, x: np.ndarray, k: np.ndarray, i: np.ndarray, j: np.ndarray):
 
 
 def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks:
-    """Every instant of ticks k0 <= k < k1 and its values (module doc)."""
+    """Every instant of ticks k0 <= k < k1 and its values (module doc).
+
+    Each block's max-min values come from a forest of a few links that holds a maximum
+    spanning forest of the block (the max-min value does not depend on which): a
+    predicting policy's block of tick k differs from the tick's links only in the links
+    of the UAVs that announce in the tick's window, so the forest of the tick's other
+    links (its unchanged links: a link outside it is the least of a cycle of those, in
+    every block) and the changing links hold it; the oracle's block at x, the forest of
+    the links up at the tick (by down time, ties by interval) and the links that came up
+    since: a link that goes down is the least of all links up then (no link replaces it)
+    and one that comes up can only replace a forest link. The route searches use every
+    link of the block."""
     truth, ticks, n = sim.truth, sim.ticks, sim.truth.n
+    width = k1 - k0
     t0, t1 = ticks[k0], tick_time(sim, k1)
     c = sim.change_t[(sim.change_t >= t0) & (sim.change_t < t1)]
     x = np.unique(np.r_[ticks[k0:k1], c])
     k = views.tick_of(ticks, x)
+    col = k - k0                                       # each block's tick column
     row_lo = np.searchsorted(links.k, k, side="left")
     row_hi = np.searchsorted(links.k, k, side="right")
     count = row_hi - row_lo
     start = np.r_[0, np.cumsum(count)].astype(np.int64)
-    rows = np.repeat(row_lo - start[:-1], count) + np.arange(start[-1])   # chunk rows
+    rows = _spans(row_lo, count)                       # chunk rows, block by block
     blk = np.repeat(np.arange(x.size), count)
     iv = links.iv[rows]
     i, j = truth.i[iv], truth.j[iv]
+    ri, rj, rcol = truth.i[links.iv], truth.j[links.iv], links.k - k0
+    tick_lo = np.searchsorted(links.k, k0 + np.arange(width + 1), side="left")
     value, parts, e = {}, {}, {}
     src = sim.flows[:, 0][:, None] + np.arange(x.size) * n
     dst = sim.flows[:, 1][:, None] + np.arange(x.size) * n
-    base = blk * n
     # the predicting policies: the tick's rows, re-predicted at announcements
     wanted = [p for p in ("llt", "let") if p in policies]
     if wanted:
@@ -152,35 +202,71 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
         pair, inverse = np.unique(np.stack([rows[redo].astype(np.float64), at[redo]], 1),
                                   axis=0, return_inverse=True)
         pr = pair[:, 0].astype(np.int64)
+        changing = np.zeros(links.k.size, bool)
+        changing[pr] = True
+        made = {p: views.predict_at(sim.plan, sim.ranges, truth.i[links.iv[pr]],
+                                    truth.j[links.iv[pr]], pair[:, 1], p,
+                                    horizon=sim.horizon, tol=sim.tol)
+                for p in wanted} if pr.size else {}
         for p in wanted:
             tick_e = links.e_llt if p == "llt" else links.e_let
             eb = tick_e[rows].copy()
             if pr.size:
-                made = views.predict_at(sim.plan, sim.ranges, truth.i[links.iv[pr]],
-                                        truth.j[links.iv[pr]], pair[:, 1], p,
-                                        horizon=sim.horizon, tol=sim.tol)
-                eb[redo] = made[inverse.reshape(-1)]
+                eb[redo] = made[p][inverse.reshape(-1)]
             w = np.maximum(eb - ticks[k][blk], 0.0)
-            value[p] = lifted_lifetime_between(link_lifts(i + base, j + base, w, n * x.size),
-                                               src, dst)
-            parts[p] = (i + base, j + base, w)
+            # per block: the forest of its tick's unchanged links and the changing ones
+            tick_w = np.where(changing, 0.0, np.maximum(tick_e - ticks[links.k], 0.0))
+            keep = np.union1d(_forest_rows(ri + rcol * n, rj + rcol * n, tick_w,
+                                           n * width), pr)
+            kc = np.searchsorted(keep, tick_lo)
+            got = _spans(kc[col], kc[col + 1] - kc[col])
+            sb = np.repeat(np.arange(x.size), kc[col + 1] - kc[col])
+            at_b = start[sb] + keep[got] - row_lo[sb]
+            value[p] = lifted_lifetime_between(
+                link_lifts(i[at_b] + sb * n, j[at_b] + sb * n, w[at_b], n * x.size), src, dst)
+            parts[p] = _tiled(ri, rj, rcol, tick_lo, col, start, w, n, width,
+                              len(parts) * x.size)
             e[p] = eb
     # the oracle's: the links truly up at each instant, weighed by down - x
+    tk = ticks[k0:k1]
     near = np.flatnonzero((truth.up < t1) & (truth.down > t0))   # the chunk's intervals
-    n_up, n_down = truth.up[near], truth.down[near]
-    up = [near[(n_up <= xb) & (n_down > xb)] for xb in x]
-    cnt = np.array([u.size for u in up], np.int64)
-    ob = np.repeat(np.arange(x.size), cnt)
-    up = np.concatenate(up) if up else np.zeros(0, np.int64)
-    oi, oj = truth.i[up] + ob * n, truth.j[up] + ob * n
-    w = truth.down[up] - x[ob]
-    value["oracle"] = lifted_lifetime_between(link_lifts(oi, oj, w, n * x.size), src, dst)
+    came = near[truth.up[near] > t0]
+    came = came[np.argsort(truth.up[came], kind="stable")]       # came up in the chunk
+    up_came = truth.up[came]
+    f_rows = _forest_rows(ri + rcol * n, rj + rcol * n, truth.down[links.iv], n * width)
+    fc = np.searchsorted(f_rows, tick_lo)
+    fb = np.repeat(np.arange(x.size), fc[col + 1] - fc[col])
+    lo = np.searchsorted(up_came, ticks[k], side="right")
+    hi = np.searchsorted(up_came, x, side="right")
+    cb = np.repeat(np.arange(x.size), hi - lo)
+    ob = np.r_[fb, cb]
+    up = np.r_[links.iv[f_rows[_spans(fc[col], fc[col + 1] - fc[col])]],
+               came[_spans(lo, hi - lo)]]
+    alive = truth.down[up] > x[ob]
+    ob, up = ob[alive], up[alive]
+    value["oracle"] = lifted_lifetime_between(
+        link_lifts(truth.i[up] + ob * n, truth.j[up] + ob * n, truth.down[up] - x[ob],
+                   n * x.size), src, dst)
     if "oracle" in policies:
-        parts["oracle"] = (oi, oj, w)
+        # the searches': per tick the links up then and those that come up in its window
+        ccol = np.searchsorted(tk, up_came, side="right") - 1
+        inside = up_came > tk[ccol]
+        sup_col = np.r_[rcol, ccol[inside]]
+        order = np.argsort(sup_col, kind="stable")
+        sup_iv, sup_col = np.r_[links.iv, came[inside]][order], sup_col[order]
+        sup_lo = np.searchsorted(sup_col, np.arange(width + 1))
+        scount = sup_lo[col + 1] - sup_lo[col]
+        sstart = np.r_[0, np.cumsum(scount)].astype(np.int64)
+        sb = np.repeat(np.arange(x.size), scount)
+        siv = sup_iv[_spans(sup_lo[col], scount)]
+        ws = np.where((truth.up[siv] <= x[sb]) & (truth.down[siv] > x[sb]),
+                      truth.down[siv] - x[sb], 0.0)
+        parts["oracle"] = _tiled(truth.i[sup_iv], truth.j[sup_iv], sup_col, sup_lo, col,
+                                 sstart, ws, n, width, len(parts) * x.size)
     lookup = links.k * (n * n) + truth.key[links.iv]
     slot = {p: g for g, p in enumerate(parts)}
-    return _Blocks(x, k, value, _side_by_side(list(parts.values()), x.size, n), slot, e,
-                   start, row_lo, lookup)
+    return _Blocks(x, k, value, _side_by_side(list(parts.values()), n), slot, e, start,
+                   row_lo, lookup)
 
 
 def _predicted_now(sim, blocks: _Blocks, policy: str, b: np.ndarray, route,
@@ -208,73 +294,106 @@ def next_change(sim, policy: str, route, t: float) -> float:
     return float(np.min(np.where(c > t, c, math.inf)))
 
 
-def _tick_at_or_after(sim, t: float) -> float:
-    """The first Hello tick at or after t (t_end when none is left)."""
-    k = int(np.searchsorted(sim.ticks, t, side="left"))
-    return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
-
-
 def tick_time(sim, k: int) -> float:
     """t_k, s, or t_end past the last tick (the end of the Hello window of tick k - 1)."""
     return float(sim.ticks[k]) if k < sim.ticks.size else sim.truth.t_end
 
 
-def _instants(sim, policy: str, route, t: float, until: float) -> np.ndarray:
-    """The instants in (t, until) the policy re-evaluates its route at: the trajectory
-    changes of a UAV on the route (the oracle: of any UAV), sorted (an instant of two
-    UAVs' changes twice: the same evaluation, so no dedup)."""
-    if policy == "oracle":
-        lo = np.searchsorted(sim.change_t, t, side="right")
-        return sim.change_t[lo:np.searchsorted(sim.change_t, until, side="left")]
-    c = sim.change_pad[route].reshape(-1)
-    return np.sort(c[(c > t) & (c < until)])
+class _Flows:
+    """One policy's flows in a chunk as arrays (:class:`ChangeFlow`'s fields; ``has``: a
+    route in use; ``onroute``: (F, N) the UAVs of each route in use)."""
+
+    def __init__(self, flows: list, n: int):
+        self.t = np.array([fl.t for fl in flows], np.float64)
+        self.has = np.array([fl.route is not None for fl in flows], bool)
+        self.death = np.array([fl.death for fl in flows], np.float64)
+        self.row = np.array([fl.row for fl in flows], np.int64)
+        self.searches = np.array([fl.searches for fl in flows], np.int64)
+        self.route = [fl.route for fl in flows]
+        self.onroute = np.zeros((len(flows), n), bool)
+        for f in np.flatnonzero(self.has):
+            self.onroute[f, self.route[f]] = True
+
+    def store(self, flows: list) -> None:
+        """Back into the :class:`ChangeFlow` list."""
+        for f, fl in enumerate(flows):
+            fl.t, fl.death, fl.row = float(self.t[f]), float(self.death[f]), int(self.row[f])
+            fl.route = self.route[f] if self.has[f] else None
+            fl.searches = int(self.searches[f])
 
 
-def _step(sim, blocks: _Blocks, policy: str, f: int, fl: ChangeFlow, rows: list, t1: float,
-          expiry_tol: float):
-    """Run flow f until it needs a route (returns (instant, threshold, predicted)) or
-    reaches t1 (returns None). The route in use is re-evaluated at all its instants
-    before its break and t1 at once (the first that finds a better route switches)."""
+def _evaluate(sim, blocks: _Blocks, policy: str, st: _Flows, a: np.ndarray, rows: list,
+              t1: float, expiry_tol: float, changes) -> np.ndarray:
+    """Re-evaluate the routes in use of flows ``a`` at all their instants before their
+    break and t1 at once (the first that finds a better route switches: the flow decides
+    again at once); a route that breaks first makes the flow decide at the first tick at
+    or after its break. Returns the flows whose route is still in use at t1."""
+    ct, cu, cb = changes
     value = blocks.value[policy]
-    while True:
-        if fl.route is None:
-            if fl.t >= t1:
-                return None
-            fl.searches += 1
-            b = int(np.searchsorted(blocks.x, fl.t))
-            raw = float(value[f, b])
-            k = int(blocks.k[b])
-            if policy == "oracle":
-                pred, ok = raw, raw > 0
-            else:
-                pred = raw - (fl.t - float(sim.ticks[k]))
-                ok = pred > expiry_tol
-            if ok:
-                return b, raw, pred
-            fl.t = tick_time(sim, k + 1)            # the retry time
-            continue
-        c = _instants(sim, policy, fl.route, fl.t, min(fl.death, t1))
-        b = np.searchsorted(blocks.x, c)
-        if policy == "oracle":
-            better = value[f, b] > fl.death - c
-        else:
-            best = value[f, b] - (c - sim.ticks[blocks.k[b]])
-            better = best > expiry_tol
-            if better.any():
-                better &= _predicted_now(sim, blocks, policy, b, fl.route, c) < best
-        if better.any():
-            # switch: decide again at once
-            fl.t = float(c[np.argmax(better)])
-            rec = rows[fl.row]
-            rec[6], rec[7] = fl.t - rec[1], True
-            fl.route = None
-            continue
-        if fl.death >= t1:                          # still in use at the chunk's end
-            if c.size:
-                fl.t = float(c[-1])
-            return None
-        fl.t = _tick_at_or_after(sim, fl.death)     # the route breaks
-        fl.route = None
+    until = np.minimum(st.death[a], t1)
+    # a route's instants: the trajectory changes of a UAV on it (the oracle: of any UAV)
+    cand = (ct > st.t[a, None]) & (ct < until[:, None])
+    if policy != "oracle":
+        cand &= st.onroute[a][:, cu]
+    v = value[a][:, cb]
+    if policy == "oracle":
+        better = cand & (v > st.death[a, None] - ct)
+    else:
+        best = v - (ct - sim.ticks[blocks.k[cb]])
+        better = cand & (best > expiry_tol)
+        for q in np.flatnonzero(better.any(axis=1)):
+            m = np.flatnonzero(better[q])
+            better[q, m] = _predicted_now(sim, blocks, policy, cb[m], st.route[a[q]],
+                                          ct[m]) < best[q, m]
+    switch = better.any(axis=1)
+    for q in np.flatnonzero(switch):
+        f, t = a[q], float(ct[np.argmax(better[q])])
+        rec = rows[st.row[f]]
+        rec[6], rec[7] = t - rec[1], True
+        st.t[f], st.has[f] = t, False
+    held = ~switch & (st.death[a] >= t1)             # still in use at the chunk's end
+    seen = held & cand.any(axis=1)
+    if seen.any():
+        st.t[a[seen]] = ct[ct.size - 1 - np.argmax(cand[seen][:, ::-1], axis=1)]
+    broke = a[~switch & ~held]                       # the route breaks
+    k = np.searchsorted(sim.ticks, st.death[broke], side="left")
+    st.t[broke] = np.where(k < sim.ticks.size, sim.ticks[np.minimum(k, sim.ticks.size - 1)],
+                           sim.truth.t_end)
+    st.has[broke] = False
+    return a[held]
+
+
+def _decisions(sim, blocks: _Blocks, policy: str, st: _Flows, d: np.ndarray, k0: int,
+               tick_block: np.ndarray, tick_ok: np.ndarray, expiry_tol: float):
+    """Flows ``d`` (no route, deciding at st.t < t1) at their instant, then at each later
+    tick of the chunk until one believes a route alive (each try a route search).
+    Returns (flows, blocks, thresholds, predicted) of the decisions that need a route;
+    the others reach the chunk's end."""
+    value = blocks.value[policy]
+    b = np.searchsorted(blocks.x, st.t[d])
+    raw = value[d, b]
+    k = blocks.k[b]
+    if policy == "oracle":
+        pred, ok = raw, raw > 0
+    else:
+        pred = raw - (st.t[d] - sim.ticks[k])
+        ok = pred > expiry_tol
+    st.searches[d] += 1
+    # the retries, at the chunk's later ticks (there a prediction is its value)
+    r, col = d[~ok], k[~ok] - k0
+    later = tick_ok[r] & (np.arange(tick_ok.shape[1]) > col[:, None])
+    found = later.any(axis=1)
+    first = np.argmax(later, axis=1)
+    st.searches[r] += np.where(found, first - col, tick_ok.shape[1] - 1 - col)
+    st.t[r[~found]] = tick_time(sim, k0 + tick_ok.shape[1])
+    rb = tick_block[first[found]]
+    rr = r[found]
+    rraw = value[rr, rb]
+    rpred = rraw if policy == "oracle" else rraw - (blocks.x[rb] - sim.ticks[blocks.k[rb]])
+    f = np.r_[d[ok], rr]
+    b = np.r_[b[ok], rb]
+    st.t[f] = blocks.x[b]
+    return f, b, np.r_[raw[ok], rraw], np.r_[pred[ok], rpred]
 
 
 def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, state: dict,
@@ -284,7 +403,7 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
 
     Args:
       sim: the study's simulation context (:class:`llt_jax.experiments.study._Sim`, with
-        ``change_pad``: (N, S) each UAV's change times inside the window, inf padded).
+        ``change_t``, ``change_u``: every trajectory change in the window and its UAV).
       links: :func:`~llt_jax.experiments.study_views.chunk_links` of the chunk.
       state: policy -> list of :class:`ChangeFlow`, advanced in place.
       rows: policy -> list of record rows ``[flow, time, route, predicted, actual,
@@ -301,34 +420,60 @@ def decide_changes(sim, links: views.ChunkLinks, k0: int, k1: int, policies, sta
     t1 = tick_time(sim, k1)
     bound = blocks.value["oracle"]
     adj, locals_ = blocks.adjacency
+    # the chunk's trajectory changes (time, UAV, block)
+    lo, hi = np.searchsorted(sim.change_t, [blocks.x[0], t1], side="left")
+    ct, cu = sim.change_t[lo:hi], sim.change_u[lo:hi]
+    changes = (ct, cu, np.searchsorted(blocks.x, ct))
+    tick_block = np.searchsorted(blocks.x, sim.ticks[k0:k1])
+    flows = {p: _Flows(state[p], n) for p in policies}
+    tick_ok = {p: blocks.value[p][:, tick_block] > (0.0 if p == "oracle" else expiry_tol)
+               for p in policies}
     # rounds: every policy's flows up to their next search (a flow that reached t1 is
     # done with the chunk)
-    going = [(p, f) for p in policies for f in range(len(state[p]))]
+    going = {p: np.arange(len(state[p])) for p in policies}
     while True:
-        due = [(p, f) + got for p, f in going
-               if (got := _step(sim, blocks, p, f, state[p][f], rows[p], t1, expiry_tol))
-               is not None]
+        due = []                                      # (policy, flows, blocks, b, pred)
+        for p in policies:
+            st, go = flows[p], going[p]
+            a = go[st.has[go]]
+            if a.size:
+                _evaluate(sim, blocks, p, st, a, rows[p], t1, expiry_tol, changes)
+            d = go[~st.has[go] & (st.t[go] < t1)]
+            got = _decisions(sim, blocks, p, st, d, k0, tick_block, tick_ok[p], expiry_tol)
+            going[p] = got[0]
+            if got[0].size:
+                due.append((p,) + got)
         if not due:
-            return
-        going = [d[:2] for d in due]
-        f = np.array([d[1] for d in due], np.int64)
-        b = np.array([d[2] for d in due], np.int64)
-        base = (np.array([blocks.slot[d[0]] for d in due], np.int64) * blocks.x.size + b) * n
+            break
+        f = np.concatenate([x[1] for x in due])
+        b = np.concatenate([x[2] for x in due])
+        slot = np.concatenate([np.full(x[1].size, blocks.slot[x[0]]) for x in due])
+        base = (slot * blocks.x.size + b) * n
         routes = block_routes(adj, sim.flows[f, 0] + base, sim.flows[f, 1] + base,
-                              np.array([d[3] for d in due]), base, n, locals_)
+                              np.concatenate([x[3] for x in due]), base, n, locals_)
         routes = [r - o for r, o in zip(routes, base)]
         t = blocks.x[b]
         lives = views.route_truths(truth, routes, t)
-        for q, (p, fq, bq, _, pred) in enumerate(due):
-            fl, life, tq = state[p][fq], float(lives[q]), float(t[q])
-            censored = life > 0 and tq + life >= truth.t_end
-            actual = truth.t_end - tq if censored else life
-            rows[p].append([fq, tq, routes[q], pred, actual, censored, actual, False,
-                            float(bound[fq, bq])])
-            if life > 0:
-                fl.route, fl.death, fl.row = routes[q], tq + life, len(rows[p]) - 1
-            else:                                   # dead on arrival: wait for news
-                fl.t = tick_time(sim, int(blocks.k[bq]) + 1)
+        q = 0
+        for p, fp, bp, _, pred in due:
+            st = flows[p]
+            for fq, bq, pq in zip(fp.tolist(), bp.tolist(), pred.tolist()):
+                life, tq = float(lives[q]), float(t[q])
+                censored = life > 0 and tq + life >= truth.t_end
+                actual = truth.t_end - tq if censored else life
+                rows[p].append([fq, tq, routes[q], pq, actual, censored, actual, False,
+                                float(bound[fq, bq])])
+                if life > 0:
+                    st.route[fq], st.death[fq], st.row[fq] = routes[q], tq + life, \
+                        len(rows[p]) - 1
+                    st.has[fq] = True
+                    st.onroute[fq] = False
+                    st.onroute[fq, routes[q]] = True
+                else:                                 # dead on arrival: wait for news
+                    st.t[fq] = tick_time(sim, int(blocks.k[bq]) + 1)
+                q += 1
+    for p in policies:
+        flows[p].store(state[p])
 
 
 def _decide_hops(sim, links: views.ChunkLinks, k0: int, k1: int, flows: list, rows: list,
