@@ -269,19 +269,32 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
                    row_lo, lookup)
 
 
-def _predicted_now(sim, blocks: _Blocks, policy: str, b: np.ndarray, route,
-                   t: np.ndarray) -> np.ndarray:
-    """Predicted residual lifetimes at instants t (blocks b) of the route in use: its
-    least expiry as the policy knows it then (a link not known at the tick: expired)."""
-    n = sim.truth.n
-    lo, hi = np.minimum(route[:-1], route[1:]), np.maximum(route[:-1], route[1:])
-    key = blocks.k[b][:, None] * (n * n) + (lo * n + hi)[None, :]
+def _route_keys(routes: list, n: int):
+    """(R, H) keys i * n + j (i < j) of the links of R routes, padded after each route's
+    own (``valid``: (R, H) which are links)."""
+    count = np.array([len(r) - 1 for r in routes], np.int64)
+    nodes = np.concatenate(routes).astype(np.int64)
+    head = _spans(np.cumsum(count + 1) - (count + 1), count)  # each link's first node
+    u, v = nodes[head], nodes[head + 1]
+    valid = np.arange(int(count.max())) < count[:, None]
+    keys = np.zeros(valid.shape, np.int64)
+    keys[valid] = np.minimum(u, v) * n + np.maximum(u, v)
+    return keys, valid
+
+
+def _predicted_now(blocks: _Blocks, policy: str, b: np.ndarray, keys, valid,
+                   t: np.ndarray, n: int) -> np.ndarray:
+    """Predicted residual lifetimes at instants t (blocks b) of routes in use (their
+    :func:`_route_keys` rows): each route's least expiry as the policy knows it then (a
+    link not known at the tick: expired)."""
+    key = blocks.k[b][:, None] * (n * n) + keys
     lk = blocks.lookup
     pos = np.minimum(np.searchsorted(lk, key), max(lk.size - 1, 0))
-    known = lk[pos] == key if lk.size else np.zeros(key.shape, bool)
+    known = (lk[pos] == key) & valid if lk.size else np.zeros(key.shape, bool)
     at = (blocks.start[b] - blocks.first[b])[:, None] + pos
     e = blocks.e[policy]
-    return np.min(np.where(known, e[np.where(known, at, 0)], t[:, None]), axis=1) - t
+    now = np.where(known, e[np.where(known, at, 0)], np.where(valid, t[:, None], np.inf))
+    return np.min(now, axis=1) - t
 
 
 def next_change(sim, policy: str, route, t: float) -> float:
@@ -341,10 +354,13 @@ def _evaluate(sim, blocks: _Blocks, policy: str, st: _Flows, a: np.ndarray, rows
     else:
         best = v - (ct - sim.ticks[blocks.k[cb]])
         better = cand & (best > expiry_tol)
-        for q in np.flatnonzero(better.any(axis=1)):
-            m = np.flatnonzero(better[q])
-            better[q, m] = _predicted_now(sim, blocks, policy, cb[m], st.route[a[q]],
-                                          ct[m]) < best[q, m]
+        some = np.flatnonzero(better.any(axis=1))
+        if some.size:
+            q, m = np.nonzero(better)                # rows of ``some``, in order
+            keys, valid = _route_keys([st.route[f] for f in a[some]], sim.truth.n)
+            row = np.searchsorted(some, q)
+            better[q, m] = _predicted_now(blocks, policy, cb[m], keys[row], valid[row],
+                                          ct[m], sim.truth.n) < best[q, m]
     switch = better.any(axis=1)
     for q in np.flatnonzero(switch):
         f, t = a[q], float(ct[np.argmax(better[q])])
