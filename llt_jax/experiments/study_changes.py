@@ -21,13 +21,20 @@ So every instant of the chunk (its ticks and the distinct change instants) is on
 of N nodes, the blocks laid side by side as in :mod:`llt_jax.experiments.study_ticks`:
 one maximum spanning forest per weighting (binary lifts) gives the max-min value of every
 (flow, instant) at once, and each link's re-prediction is made once per (link,
-announcement) in one batched call per chunk. The flows then advance in rounds: each flow
-runs its events (breaks, changes on its route, switches) from the value matrices until it
-needs a route, and every route needed in the round comes from one batched search
-(:func:`~llt_jax.experiments.study_routes.block_routes`) and one
+announcement) in one batched call per chunk. A block's forest is built from a few links
+that hold one of its maximum spanning forests (the max-min value does not depend on
+which): a predicting policy's, the forest of its tick's links without the changing ones
+and the links of the UAVs that announce in the tick's window; the oracle's, the forest
+of the links up at the tick and those that came up since (:func:`_blocks`). The route
+searches see every link of a block: one CSR adjacency per tick, copied into its blocks.
+The flows then advance in rounds, each policy's as arrays: each flow runs its events
+(breaks, changes on its route, switches, retries at later ticks) from the value
+matrices until it needs a route, and every route needed in the round comes from one
+batched search (:func:`~llt_jax.experiments.study_routes.block_routes`) and one
 :func:`~llt_jax.experiments.study_views.route_truths`. Every value is the one a forest of
 that instant alone gives (the max-min value does not depend on the forest's ties, and the
-fewest-hop search only on the links and their weights).
+fewest-hop search only on the links and their weights). ``"hops"`` never switches, so
+it gets on_break's decisions (:func:`~llt_jax.experiments.study_ticks.decide_chunk`).
 """
 
 from __future__ import annotations
@@ -47,8 +54,8 @@ __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
            "next_change", "tick_time"]
 
 #: Policies whose on_change decisions run here (the instant oracle keeps its own window
-#: loop). "hops" never switches: it decides at ticks on the oracle's tick blocks (the
-#: links known then), fewest hops.
+#: loop). "hops" never switches: it decides at ticks only, fewest hops over the links
+#: known then, as under on_break.
 CHANGE_POLICIES = ("llt", "let", "hops", "oracle")
 
 
