@@ -922,7 +922,10 @@ def test_on_change_switches_against_a_reference(smooth):
 
 def test_hops_is_the_same_under_both_reroute_rules(smooth):
     # "hops" predicts nothing and never switches, so re-evaluating at trajectory changes
-    # changes none of its records (on_change runs it in other batches than on_break)
+    # changes none of its records. on_change takes on_break's decisions for it
+    # (study_ticks.decide_chunk) through its own flow state, rounds and record assembly:
+    # this checks that conversion, not a second route search (the searches are checked
+    # against networkx in test_block_searches_against_networkx)
     _, _, studies = smooth
     a, b = (studies[rr] for rr in ("on_break", "on_change"))
     ma, mb = a.policy == "hops", b.policy == "hops"
