@@ -13,6 +13,7 @@ equal to NaN), keyed ``scenario/field`` for on_break (as before) and
     PYTHONPATH=/tmp/base python benchmarks/compare_study_records.py save REF.npz
     PYTHONPATH=. python benchmarks/compare_study_records.py check REF.npz
     ... [--reroute on_break on_change] [--scenarios smooth60 rwp2d] [--instant]
+    ... check REF.npz --atol 1e-12     # integers equal, floats within 1e-12 s
 """
 import argparse
 import sys
@@ -73,6 +74,10 @@ def main(argv=None):
     p.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
     p.add_argument("--instant", action="store_true",
                    help="also the instant oracle under on_break")
+    p.add_argument("--atol", type=float, default=0.0,
+                   help="s: float fields may differ by this much (same NaN/inf pattern); "
+                        "integer and bool fields must stay equal (for engine changes that "
+                        "move crossing times by rounding)")
     args = p.parse_args(argv)
     got = records(args.scenarios, args.reroute, args.instant)
     if args.mode == "save":
@@ -83,15 +88,21 @@ def main(argv=None):
     if missing:
         print("not in", args.path, ":", ", ".join(missing))
         return 1
-    bad = 0
+    bad, worst = 0, 0.0
     for k in got:
         a, b = ref[k], got[k]
-        same = a.shape == b.shape and (np.array_equal(a, b, equal_nan=True) if a.dtype.kind == "f"
-                                       else np.array_equal(a, b))
+        same = a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+        if not same and args.atol > 0 and a.shape == b.shape and a.dtype.kind == "f":
+            finite = np.isfinite(a) & np.isfinite(b)
+            gap = float(np.max(np.abs(a[finite] - b[finite]), initial=0.0))
+            same = np.array_equal(np.where(finite, 0.0, a), np.where(finite, 0.0, b),
+                                  equal_nan=True) and gap <= args.atol
+            worst = max(worst, gap)
         if not same:
             bad += 1
             print("DIFFERENT", k, a.shape, b.shape)
-    print(f"{len(got)} fields compared:", "all records identical" if not bad
+    within = f" (floats within {worst:.2g} s)" if worst else ""
+    print(f"{len(got)} fields compared:", f"all records identical{within}" if not bad
           else f"{bad} fields differ")
     return 1 if bad else 0
 
