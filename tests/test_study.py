@@ -1013,3 +1013,22 @@ def test_hops_and_oracle_when_whole_chunks_have_no_route():
     np.testing.assert_array_equal(st.hops, 1)
     # t_start, then every tick from the first at or after the break to the last
     np.testing.assert_array_equal(st.searches, 1 + 200 - math.ceil(down))
+
+
+def test_on_change_switches_only_to_routes_that_outlive_the_one_in_use(smooth):
+    # a switch needs the new route to end more than EXPIRY_TOL after the route in use
+    # (the oracle: true lifetimes; llt and let: their own predictions), so two routes
+    # through one bottleneck link, which end together up to rounding, never trade places
+    from llt_jax.experiments.study import EXPIRY_TOL
+
+    st = smooth[2]["on_change"]
+    seen = 0
+    for q in np.flatnonzero(st.switched):
+        nxt = q + 1
+        assert st.flow[nxt] == st.flow[q] and st.time[nxt] == st.time[q] + st.used[q]
+        if st.policy[q] == "oracle":
+            old_end = st.time[q] + st.actual[q]
+            new_end = st.time[nxt] + st.actual[nxt]
+            assert new_end > old_end + EXPIRY_TOL - 1e-12, (q, new_end - old_end)
+            seen += 1
+    assert seen >= 3

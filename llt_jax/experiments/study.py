@@ -78,8 +78,10 @@ gives each flow's no-route time and the instant oracle's reconnection instants.
 from both UAVs' states at the latest announcement by either end (the tick or a change
 since). At each trajectory change of a UAV on the route in use the policy recomputes
 the route's predicted lifetime and the best available one, and switches when the route
-in use is predicted to live shorter. ``"hops"`` has no lifetimes and never switches;
-the oracle compares true residual lifetimes.
+in use is predicted to live shorter by more than :data:`EXPIRY_TOL` (a route predicted to
+end with the one in use, within rounding, is no reason to switch). ``"hops"`` has no
+lifetimes and never switches; the oracle compares true residual lifetimes, with the same
+margin.
 
 **Records** (:class:`RouteStudy`, as a table: :mod:`llt_jax.experiments.study_records`):
 one per route used, with the selection time, the route, the predicted and the actual
@@ -126,7 +128,9 @@ CHUNK_TICKS = 64
 #: s: a route predicted to live no longer than this at a decision is believed expired.
 #: At the instant a predicted break happens, the LLT (the exact interval end) and the
 #: straight-line closed form give the same expiry up to rounding (~1e-14 s); without a
-#: tolerance one would see the link expired and the other not.
+#: tolerance one would see the link expired and the other not. Under on_change it is
+#: also the margin by which a route must outlive the one in use for a switch (two routes
+#: through one bottleneck link end together, up to the rounding of their lifetimes).
 EXPIRY_TOL = 1e-9
 
 
@@ -320,7 +324,8 @@ def _advance(sim: _Sim, tick: _Tick, f: int, fl: ChangeFlow, rows: list):
         # the true max-min value first (no route search): a switch is rare
         s, d = sim.flows[f]
         forest = tick.forest(sim, "oracle", change)
-        if float(np.asarray(route_lifetime_between(forest, s, d))) > fl.death - change:
+        if float(np.asarray(route_lifetime_between(forest, s, d))) > (fl.death - change
+                                                                      + EXPIRY_TOL):
             # switch: decide again at once
             rec = rows[fl.row]
             rec[6], rec[7] = change - rec[1], True

@@ -356,8 +356,10 @@ def _evaluate(sim, blocks: _Blocks, policy: str, st: _Flows, a: np.ndarray, rows
     if policy != "oracle":
         cand &= st.onroute[a][:, cu]
     v = value[a][:, cb]
+    # "better" by more than expiry_tol: a route ending when the one in use ends (the same
+    # bottleneck link, reached another way) is no better, whatever the rounding says
     if policy == "oracle":
-        better = cand & (v > st.death[a, None] - ct)
+        better = cand & (v > st.death[a, None] - ct + expiry_tol)
     else:
         best = v - (ct - sim.ticks[blocks.k[cb]])
         better = cand & (best > expiry_tol)
@@ -367,7 +369,7 @@ def _evaluate(sim, blocks: _Blocks, policy: str, st: _Flows, a: np.ndarray, rows
             keys, valid = _route_keys([st.route[f] for f in a[some]], sim.truth.n)
             row = np.searchsorted(some, q)
             better[q, m] = _predicted_now(blocks, policy, cb[m], keys[row], valid[row],
-                                          ct[m], sim.truth.n) < best[q, m]
+                                          ct[m], sim.truth.n) < best[q, m] - expiry_tol
     switch = better.any(axis=1)
     for q in np.flatnonzero(switch):
         f, t = a[q], float(ct[np.argmax(better[q])])
