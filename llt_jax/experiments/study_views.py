@@ -38,7 +38,7 @@ import numpy as np
 
 from ..batching import bucket, chunks, padded
 from ..ground_truth import solve_states
-from ..plans import Plan, plan_terms, segment_states, states_at
+from ..plans import Plan, plan_terms, segment_states
 from ..swarm import Swarm
 from ..routing.forest import route_forest, route_lifetime_between
 from ..routing.let import expiration_time, straight_velocities
@@ -108,6 +108,21 @@ def _rows(fn, m: int, *arrays) -> Swarm:
     if not parts:
         return Swarm(np.zeros((0, 3)), *[np.zeros(0)] * 4)
     return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
+
+
+def _host_states(plan: Plan, uav, t) -> Swarm:
+    """:func:`llt_jax.plans.states_at` of UAVs ``uav`` (M,) at times t (M,), float64 NumPy,
+    with the segment index found on the host: the same segments (the first with start <=
+    t, as ``segment_index``, compared in the dtype JAX gives t) and the same evaluator,
+    without the eager device gather of ``plan.start[uav]`` per call."""
+    uav = np.asarray(uav, np.int64)
+    t = np.asarray(t, np.float64)
+    start = np.asarray(plan.start)
+    tc = t.astype(jax.dtypes.canonicalize_dtype(np.float64))
+    seg = np.empty(uav.shape[0], np.int64)
+    for a, b in chunks(uav.shape[0], STATE_CALL):   # (rows, S) comparisons, bounded
+        seg[a:b] = np.sum(start[uav[a:b]] <= tc[a:b, None], axis=1) - 1
+    return _rows(_along_fn(plan), uav.shape[0], uav, np.maximum(seg, 0), t)
 
 
 def _segments_at(start: np.ndarray, ticks: np.ndarray):
@@ -187,7 +202,7 @@ def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizo
     n = truth.n
     kt = np.repeat(np.arange(k0, k1), n)
     uav = np.tile(np.arange(n), k1 - k0)
-    states = _rows(lambda u, t: states_at(plan, u, t), kt.size, uav, ticks[kt])
+    states = _host_states(plan, uav, ticks[kt])
     pos = states.position.reshape(k1 - k0, n, 3)
     vel = straight_velocities(states).reshape(k1 - k0, n, 3)
     i, j, kl = truth.i[iv], truth.j[iv], k - k0
@@ -224,7 +239,7 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
     i, j = np.asarray(i), np.asarray(j)
     t = np.asarray(t, np.float64)
     m = i.size
-    both = _rows(lambda u, tt: states_at(plan, u, tt), 2 * m, np.r_[i, j], np.r_[t, t])
+    both = _host_states(plan, np.r_[i, j], np.r_[t, t])
     a, b = (jax.tree_util.tree_map(lambda f, s=s: f[s], both) for s in (slice(None, m),
                                                                           slice(m, None)))
     if policy == "llt":
