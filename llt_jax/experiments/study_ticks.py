@@ -108,8 +108,13 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     cols = np.arange(width)
     src = flows[:, 0][:, None] + cols * n
     dst = flows[:, 1][:, None] + cols * n
-    value = {w: lifted_lifetime_between(link_lifts(lo, hi, weights[w], n * width), src, dst)
-             for w in kinds}
+    # the weightings' graphs side by side too (weighting g's nodes shifted by g n width):
+    # one forest for them all, each block's forest the one it has alone
+    g = np.repeat(np.arange(len(kinds)) * (n * width), lo.size)
+    lifts = link_lifts(np.tile(lo, len(kinds)) + g, np.tile(hi, len(kinds)) + g,
+                       np.concatenate([weights[w] for w in kinds]), len(kinds) * n * width)
+    value = {w: lifted_lifetime_between(lifts, src + q * n * width, dst + q * n * width)
+             for q, w in enumerate(kinds)}
     bound = value["oracle"]
     alive = {w: value[w] > (0.0 if w == "oracle" else expiry_tol) for w in kinds}
     adjacency, link = _side_by_side(adjacency_entries(lo, hi, n * width),
