@@ -23,10 +23,10 @@ Flows advance in rounds: each round, every flow due in the chunk jumps to its fi
 with a route (from the (flow, tick) value matrix: each tick passed without one is a
 route search), all the max-min decisions' routes of the round come from one batched
 search (:func:`~llt_jax.experiments.study_routes.block_search`); a flow's next decision
-is the first tick at or after its route's break. The round's ``"hops"`` routes come
-from one bit-mask search over every known link
-(:func:`~llt_jax.experiments.study_routes.hop_search`, cheaper per query than the
-thresholded one). A route's true lifetime at its tick is its links' earliest interval end minus the
+is the first tick at or after its route's break. ``"hops"`` re-decides so often that
+its route of every connected (flow, tick) of the chunk comes from one bit-mask search
+(:func:`~llt_jax.experiments.study_routes.hop_search`) before the rounds, which read
+it. A route's true lifetime at its tick is its links' earliest interval end minus the
 tick (each known link's interval holds the tick), read from the links the search used:
 what :func:`~llt_jax.experiments.study_views.route_truths` finds, without its search.
 """
@@ -124,7 +124,10 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
     # tick is its links' earliest interval end minus the tick (route_truths, looked up)
     link_down = truth.down[links.iv]
     entry_down = link_down[link]
-    hop_links = _hop_links(truth, links, adjacency, k0, width) if "hops" in policies else None
+    # a flow decides no earlier than its next tick, which only moves on
+    hop_row = _hop_table(truth, flows, links, adjacency,
+                         alive["oracle"] & (cols >= state["hops"].next_tick[:, None] - k0),
+                         k0, width, link_down) if "hops" in policies else None
     t_end = truth.t_end
     while True:
         batch = []                                # (policy, flows, tick columns, values)
@@ -164,10 +167,11 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                 routes[r] = w[h::-1].copy()
         q = np.flatnonzero(hop)
         if q.size:
-            first[q], hop_walk, hop_hops = _hop_routes(hop_links, flows, f[q], c[q], n,
-                                                       link_down)
-            for k, h, w in zip(q.tolist(), hop_hops.tolist(), hop_walk):
-                routes[k] = w[h::-1].copy()
+            table, hop_first, hop_walk, hop_hops = hop_row
+            r = table[f[q], c[q]]
+            first[q] = hop_first[r]
+            for k, j in zip(q.tolist(), r.tolist()):
+                routes[k] = hop_walk[j, hop_hops[j]::-1].copy()
         t = ticks[k0 + c]
         lives = np.maximum(first - t, 0.0)
         at = 0
@@ -184,40 +188,36 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
             at += m
 
 
-def _hop_links(truth: views.Truth, links: views.ChunkLinks, adjacency: LinkAdjacency,
-               k0: int, width: int):
-    """What :func:`_hop_routes` reads, once per chunk: the neighbour bit masks of the
-    oracle's copy of the known links (the first ``width`` blocks of ``adjacency``,
-    :func:`~llt_jax.experiments.study_routes.adjacency_bits`), and the chunk's links by
-    (tick, pair) key (chunk_links sorts them so) with the order that sorts the keys."""
-    n = truth.n
-    bits = adjacency_bits(adjacency, n, n * width)
-    key = (links.k - k0) * n * n + truth.key[links.iv]
-    order = np.arange(key.size) if np.all(key[1:] > key[:-1]) else np.argsort(key)
-    return bits, key[order], order
-
-
-def _hop_routes(hop_links, flows, fq, cq, n: int, link_down):
-    """The "hops" routes of flows ``fq`` at tick columns ``cq`` (each connected then), one
-    batch of :func:`~llt_jax.experiments.study_routes.hop_search` over every known link
-    of the tick (searched per round, for the flows deciding then: a search for every
-    (flow, tick) of the chunk would mostly serve no decision).
+def _hop_table(truth: views.Truth, flows, links: views.ChunkLinks, adjacency: LinkAdjacency,
+               connected, k0: int, width: int, link_down):
+    """The "hops" route of every (flow, tick) of the chunk with a route, in one batch of
+    :func:`~llt_jax.experiments.study_routes.hop_search` over the oracle's copy of the
+    known links (the first ``width`` blocks of ``adjacency``): a hops flow re-decides so
+    often that one search of them all costs less than a search per round.
 
     Returns:
-      ``(first, walk, hops)``: per query its route's earliest link interval end, s, its
-      walk from the destination back (local ids,
-      :func:`~llt_jax.experiments.study_routes.block_search`) and its hops.
+      ``(table, first, walk, hops)``: (F, width) row of each (flow, tick column), -1
+      where no route; per row its route's earliest link interval end, s, its walk from
+      the destination back (local ids, :func:`~..study_routes.block_search`) and hops.
     """
-    bits, key, order = hop_links
+    n = truth.n
+    bits = adjacency_bits(adjacency, n, n * width)
+    fq, cq = np.nonzero(connected)
     block = cq * n
     hops, walk = hop_search(bits, flows[fq, 0] + block, flows[fq, 1] + block, block, n)
+    # the route's links by (tick, pair), one interval each: chunk_links sorts them so
+    key = (links.k - k0) * n * n + truth.key[links.iv]
+    order = np.arange(key.size) if np.all(key[1:] > key[:-1]) else np.argsort(key)
     a, z = walk[:, :-1], walk[:, 1:]
-    row = order[np.minimum(np.searchsorted(key, block[:, None] * n + np.minimum(a, z) * n
-                                           + np.maximum(a, z)), key.size - 1)]
+    row = order[np.minimum(np.searchsorted(key[order], (cq * n)[:, None] * n
+                                           + np.minimum(a, z) * n + np.maximum(a, z)),
+                           key.size - 1)]
     on = np.arange(a.shape[1]) < hops[:, None]
     first = np.where(on, link_down[np.where(on, row, 0)], np.inf).min(axis=1,
                                                                       initial=np.inf)
-    return first, walk, hops
+    table = np.full(connected.shape, -1, np.int64)
+    table[fq, cq] = np.arange(fq.size)
+    return table, first, walk, hops
 
 
 def _side_by_side(entries, weights, block: int) -> tuple[LinkAdjacency, np.ndarray]:
