@@ -154,7 +154,10 @@ class ChunkLinks(NamedTuple):
 
 def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
                   tol):
-    """Absolute LLT expiries of known links (module doc: one solve per (interval, c))."""
+    """Absolute LLT expiries of known links (module doc: one solve per (interval, c)).
+    The rows come interval by interval, ticks ascending within (chunk_links), so c, the
+    next change after the tick, never decreases along an interval's rows: each (interval,
+    c) is a run of rows, in (interval, c) order, found without a sort."""
     i, j = truth.i[iv], truth.j[iv]
     si, sj = seg[k - k0, i], seg[k - k0, j]
     c = np.minimum(nxt[k - k0, i], nxt[k - k0, j])
@@ -163,17 +166,15 @@ def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, 
     solve = (down >= c) | truth.censored[iv]
     idx = np.flatnonzero(solve)
     if idx.size:
-        key = np.lexsort((c[idx], iv[idx]))
-        idx_sorted = idx[key]
-        first = np.r_[True, (iv[idx_sorted][1:] != iv[idx_sorted][:-1])
-                      | (c[idx_sorted][1:] != c[idx_sorted][:-1])]
+        first = np.r_[True, (iv[idx][1:] != iv[idx][:-1])
+                      | (c[idx][1:] != c[idx][:-1])]
         group = np.cumsum(first) - 1
-        rep = idx_sorted[first]
+        rep = idx[first]
         tau = np.minimum(c[rep], down[rep])
         a = _rows(_along_fn(plan), rep.size, i[rep], si[rep], tau)
         b = _rows(_along_fn(plan), rep.size, j[rep], sj[rep], tau)
         life = _solve(a, b, ranges[i[rep]], ranges[j[rep]], horizon, tol)
-        e[idx_sorted] = (tau + life)[group]
+        e[idx] = (tau + life)[group]
     t_k = ticks[k]
     return np.where(e - t_k > horizon, np.inf, e)
 
@@ -221,11 +222,13 @@ def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray,
     iv = np.repeat(sel, count)
     k = np.repeat(lo, count) + (np.arange(iv.size) - np.repeat(np.cumsum(count) - count, count))
     order = np.argsort(k, kind="stable")
-    k, iv = k[order], iv[order]
     e_llt = e_let = None
     if llt:
         seg, nxt = _segments_at(np.asarray(plan.start, np.float64), ticks[k0:k1])
-        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon, tol)
+        # solved in the rows' interval-major order (_llt_expiries), then by tick
+        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
+                              tol)[order]
+    k, iv = k[order], iv[order]
     if let:
         e_let = _let_expiries(plan, truth, ranges, k, iv, ticks, k0, k1, horizon)
     return ChunkLinks(k, iv, e_llt, e_let)
