@@ -195,7 +195,9 @@ def hop_search(bits: np.ndarray, src, dst, base, width: int):
     qs, pv = np.arange(q), src                       # frontier (query, node), by query
     starts = np.arange(q)
     while qs.size:
-        new = np.bitwise_or.reduceat(bits[pv], starts, axis=0) & ~seen[qs]
+        # np.take: a row gather several times faster than fancy indexing of (B, W) rows
+        new = np.bitwise_or.reduceat(np.take(bits, pv, axis=0), starts, axis=0)
+        new &= ~np.take(seen, qs, axis=0)
         seen[qs] |= new
         level = np.zeros((q, words), np.uint64)
         level[qs] = new
@@ -217,13 +219,14 @@ def hop_search(bits: np.ndarray, src, dst, base, width: int):
     # walk back: the lowest-id neighbour one level closer to the source
     walk = np.zeros((q, int(hops.max(initial=0)) + 1), np.int64)
     walk[:, 0] = local_dst
-    stack = np.stack(levels)
+    stack = np.concatenate(levels)                  # row l q: level l of query q
     act = np.flatnonzero(hops > 0)
     cur, d = local_dst[act], hops[act]
     step = 0
     while act.size:
         step += 1
-        cur = _lowest_bit(bits[cur + base[act]] & stack[d - 1, act])
+        cur = _lowest_bit(np.take(bits, cur + base[act], axis=0)
+                          & np.take(stack, (d - 1) * q + act, axis=0))
         walk[act, step] = cur
         d = d - 1
         left = d > 0
