@@ -470,6 +470,29 @@ def test_tick_predictions_against_direct_solves(smooth):
         assert links.e_let[q] - t[q] == pytest.approx(e, rel=1e-9, abs=1e-9)
 
 
+def test_host_states_are_the_device_states(smooth):
+    # the study's plan states (segment index on the host) against plans.states_at (index
+    # found on the device), bit for bit, at random times and exactly at changes (a change
+    # at t counts as made), before the first change and on the last segment
+    from llt_jax.experiments import study_views as views
+    from llt_jax.plans import states_at
+
+    plan = smooth[0]
+    start = np.asarray(plan.start)
+    rng = np.random.default_rng(4)
+    uav = rng.integers(0, 24, 64)
+    t = rng.uniform(0.0, 150.0, 64)
+    inner = np.isfinite(start[uav, 1:]) & (start[uav, 1:] < 150.0)
+    at = np.flatnonzero(inner.any(axis=1))[:20]
+    t[at] = start[uav[at], 1 + np.argmax(inner[at], axis=1)]      # exactly at a change
+    t[:3] = 0.0
+    got = views._host_states(plan, uav, t)
+    want = states_at(plan, uav, t)
+    assert at.size >= 10
+    for f in ("position", "heading", "speed", "curvature", "climb_rate"):
+        np.testing.assert_array_equal(getattr(got, f), np.asarray(getattr(want, f), np.float64))
+
+
 def test_cli_study(tmp_path, capsys):
     import json
 

@@ -42,7 +42,8 @@ from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_
                               link_lifts)
 from .study_routes import adjacency_bits, block_locals, block_search, hop_search
 
-__all__ = ["TICK_POLICIES", "Records", "TickFlows", "tick_flows", "decide_chunk"]
+__all__ = ["TICK_POLICIES", "Records", "RouteRows", "run_positions", "TickFlows",
+           "tick_flows", "decide_chunk"]
 
 #: Policies that decide at Hello ticks only under ``reroute="on_break"``.
 TICK_POLICIES = ("llt", "let", "hops", "oracle")
@@ -50,8 +51,9 @@ TICK_POLICIES = ("llt", "let", "hops", "oracle")
 
 class Records(NamedTuple):
     """A block of route records (the columns of :class:`~llt_jax.experiments.study.RouteStudy`
-    for one policy): flow, time, routes (a list of node-id arrays), predicted, actual,
-    censored, used, switched, bound (NaN: not known yet)."""
+    for one policy): flow, time, routes (a list of node-id arrays, or
+    :class:`RouteRows`), predicted, actual, censored, used, switched, bound (NaN: not
+    known yet)."""
 
     flow: np.ndarray
     time: np.ndarray
@@ -62,6 +64,22 @@ class Records(NamedTuple):
     used: np.ndarray
     switched: np.ndarray
     bound: np.ndarray
+
+
+class RouteRows(NamedTuple):
+    """Routes end to end (a :class:`Records` block's ``routes``, made without a Python
+    loop per route): ``length`` (R,) int64 nodes of each route, ``nodes`` (sum of
+    ``length``,) int64 their node ids, each route from source to destination."""
+
+    length: np.ndarray
+    nodes: np.ndarray
+
+
+def run_positions(length) -> np.ndarray:
+    """0, 1, .., length[r] - 1 for each run r, end to end: each element's position within
+    its run of a flat array of runs."""
+    length = np.asarray(length, np.int64)
+    return np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
 
 
 class TickFlows(NamedTuple):
@@ -153,7 +171,8 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
         f = np.concatenate([x[2] for x in batch])
         c = np.concatenate([x[3] for x in batch])
         hop = np.concatenate([np.full(x[2].size, x[0] == "hops") for x in batch])
-        routes, first = [None] * f.size, np.empty(f.size)
+        first, length = np.empty(f.size), np.empty(f.size, np.int64)
+        found = []                                # (queries, their walks, their hops)
         q = np.flatnonzero(~hop)
         if q.size:
             block = (np.concatenate([np.full(x[2].size, x[1]) for x in batch])[q] * width
@@ -163,15 +182,23 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                 np.concatenate([x[4] for x in batch])[q], block, n, locals_)
             first[q] = np.where(used >= 0, entry_down[used], np.inf).min(
                 axis=1, initial=np.inf)
-            for r, h, w in zip(q.tolist(), hops.tolist(), walk):
-                routes[r] = w[h::-1].copy()
+            found.append((q, walk, hops))
         q = np.flatnonzero(hop)
         if q.size:
             table, hop_first, hop_walk, hop_hops = hop_row
             r = table[f[q], c[q]]
             first[q] = hop_first[r]
-            for k, j in zip(q.tolist(), r.tolist()):
-                routes[k] = hop_walk[j, hop_hops[j]::-1].copy()
+            found.append((q, hop_walk[r], hop_hops[r]))
+        # every route of the round end to end, source to destination, in batch order
+        offset = np.zeros(f.size + 1, np.int64)
+        for q, _, hops in found:
+            length[q] = hops + 1
+        np.cumsum(length, out=offset[1:])
+        nodes = np.empty(offset[-1], np.int64)
+        for q, walk, hops in found:
+            step = run_positions(hops + 1)
+            row = np.repeat(np.arange(q.size), hops + 1)
+            nodes[np.repeat(offset[q], hops + 1) + step] = walk[row, hops[row] - step]
         t = ticks[k0 + c]
         lives = np.maximum(first - t, 0.0)
         at = 0
@@ -182,7 +209,8 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
                 life_p > 0, np.searchsorted(ticks, t_p + life_p, side="left"), k0 + cp + 1)
             censored = (life_p > 0) & (t_p + life_p >= t_end)
             actual = np.where(censored, t_end - t_p, life_p)
-            rows[p].append(Records(fp, t_p, routes[at:at + m],
+            rows[p].append(Records(fp, t_p, RouteRows(length[at:at + m],
+                                                      nodes[offset[at]:offset[at + m]]),
                                    np.full(m, np.nan) if p == "hops" else b, actual,
                                    censored, actual, np.zeros(m, bool), bound[fp, cp]))
             at += m

@@ -204,10 +204,12 @@ def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizo
     kt = np.repeat(np.arange(k0, k1), n)
     uav = np.tile(np.arange(n), k1 - k0)
     states = _host_states(plan, uav, ticks[kt])
-    pos = states.position.reshape(k1 - k0, n, 3)
-    vel = straight_velocities(states).reshape(k1 - k0, n, 3)
-    i, j, kl = truth.i[iv], truth.j[iv], k - k0
-    let = expiration_time(pos[kl, i] - pos[kl, j], vel[kl, i] - vel[kl, j],
+    pos, vel = states.position, straight_velocities(states)     # row (k - k0) n + uav
+    i, j = truth.i[iv], truth.j[iv]
+    a, b = (k - k0) * n + i, (k - k0) * n + j
+    # np.take: a row gather several times faster than fancy indexing
+    let = expiration_time(np.take(pos, a, axis=0) - np.take(pos, b, axis=0),
+                          np.take(vel, a, axis=0) - np.take(vel, b, axis=0),
                           np.minimum(ranges[i], ranges[j]), horizon)
     return ticks[k] + let
 
