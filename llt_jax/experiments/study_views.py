@@ -38,7 +38,7 @@ import numpy as np
 
 from ..batching import bucket, chunks, padded
 from ..ground_truth import solve_states
-from ..plans import Plan, plan_terms, segment_states, states_at
+from ..plans import Plan, plan_terms, segment_states
 from ..swarm import Swarm
 from ..routing.forest import route_forest, route_lifetime_between
 from ..routing.let import expiration_time, straight_velocities
@@ -110,6 +110,21 @@ def _rows(fn, m: int, *arrays) -> Swarm:
     return jax.tree_util.tree_map(lambda *f: np.concatenate(f), *parts)
 
 
+def _host_states(plan: Plan, uav, t) -> Swarm:
+    """:func:`llt_jax.plans.states_at` of UAVs ``uav`` (M,) at times t (M,), float64 NumPy,
+    with the segment index found on the host: the same segments (the first with start <=
+    t, as ``segment_index``, compared in the dtype JAX gives t) and the same evaluator,
+    without the eager device gather of ``plan.start[uav]`` per call."""
+    uav = np.asarray(uav, np.int64)
+    t = np.asarray(t, np.float64)
+    start = np.asarray(plan.start)
+    tc = t.astype(jax.dtypes.canonicalize_dtype(np.float64))
+    seg = np.empty(uav.shape[0], np.int64)
+    for a, b in chunks(uav.shape[0], STATE_CALL):   # (rows, S) comparisons, bounded
+        seg[a:b] = np.sum(start[uav[a:b]] <= tc[a:b, None], axis=1) - 1
+    return _rows(_along_fn(plan), uav.shape[0], uav, np.maximum(seg, 0), t)
+
+
 def _segments_at(start: np.ndarray, ticks: np.ndarray):
     """(T, N) segment active at each tick and the next trajectory change after it."""
     s = start.shape[1]
@@ -139,7 +154,10 @@ class ChunkLinks(NamedTuple):
 
 def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
                   tol):
-    """Absolute LLT expiries of known links (module doc: one solve per (interval, c))."""
+    """Absolute LLT expiries of known links (module doc: one solve per (interval, c)).
+    The rows come interval by interval, ticks ascending within (chunk_links), so c, the
+    next change after the tick, never decreases along an interval's rows: each (interval,
+    c) is a run of rows, in (interval, c) order, found without a sort."""
     i, j = truth.i[iv], truth.j[iv]
     si, sj = seg[k - k0, i], seg[k - k0, j]
     c = np.minimum(nxt[k - k0, i], nxt[k - k0, j])
@@ -148,17 +166,15 @@ def _llt_expiries(plan: Plan, truth: Truth, ranges, k, iv, seg, nxt, ticks, k0, 
     solve = (down >= c) | truth.censored[iv]
     idx = np.flatnonzero(solve)
     if idx.size:
-        key = np.lexsort((c[idx], iv[idx]))
-        idx_sorted = idx[key]
-        first = np.r_[True, (iv[idx_sorted][1:] != iv[idx_sorted][:-1])
-                      | (c[idx_sorted][1:] != c[idx_sorted][:-1])]
+        first = np.r_[True, (iv[idx][1:] != iv[idx][:-1])
+                      | (c[idx][1:] != c[idx][:-1])]
         group = np.cumsum(first) - 1
-        rep = idx_sorted[first]
+        rep = idx[first]
         tau = np.minimum(c[rep], down[rep])
         a = _rows(_along_fn(plan), rep.size, i[rep], si[rep], tau)
         b = _rows(_along_fn(plan), rep.size, j[rep], sj[rep], tau)
         life = _solve(a, b, ranges[i[rep]], ranges[j[rep]], horizon, tol)
-        e[idx_sorted] = (tau + life)[group]
+        e[idx] = (tau + life)[group]
     t_k = ticks[k]
     return np.where(e - t_k > horizon, np.inf, e)
 
@@ -187,11 +203,13 @@ def _let_expiries(plan: Plan, truth: Truth, ranges, k, iv, ticks, k0, k1, horizo
     n = truth.n
     kt = np.repeat(np.arange(k0, k1), n)
     uav = np.tile(np.arange(n), k1 - k0)
-    states = _rows(lambda u, t: states_at(plan, u, t), kt.size, uav, ticks[kt])
-    pos = states.position.reshape(k1 - k0, n, 3)
-    vel = straight_velocities(states).reshape(k1 - k0, n, 3)
-    i, j, kl = truth.i[iv], truth.j[iv], k - k0
-    let = expiration_time(pos[kl, i] - pos[kl, j], vel[kl, i] - vel[kl, j],
+    states = _host_states(plan, uav, ticks[kt])
+    pos, vel = states.position, straight_velocities(states)     # row (k - k0) n + uav
+    i, j = truth.i[iv], truth.j[iv]
+    a, b = (k - k0) * n + i, (k - k0) * n + j
+    # np.take: a row gather several times faster than fancy indexing
+    let = expiration_time(np.take(pos, a, axis=0) - np.take(pos, b, axis=0),
+                          np.take(vel, a, axis=0) - np.take(vel, b, axis=0),
                           np.minimum(ranges[i], ranges[j]), horizon)
     return ticks[k] + let
 
@@ -206,11 +224,13 @@ def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray,
     iv = np.repeat(sel, count)
     k = np.repeat(lo, count) + (np.arange(iv.size) - np.repeat(np.cumsum(count) - count, count))
     order = np.argsort(k, kind="stable")
-    k, iv = k[order], iv[order]
     e_llt = e_let = None
     if llt:
         seg, nxt = _segments_at(np.asarray(plan.start, np.float64), ticks[k0:k1])
-        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon, tol)
+        # solved in the rows' interval-major order (_llt_expiries), then by tick
+        e_llt = _llt_expiries(plan, truth, ranges, k, iv, seg, nxt, ticks, k0, horizon,
+                              tol)[order]
+    k, iv = k[order], iv[order]
     if let:
         e_let = _let_expiries(plan, truth, ranges, k, iv, ticks, k0, k1, horizon)
     return ChunkLinks(k, iv, e_llt, e_let)
@@ -224,7 +244,7 @@ def predict_at(plan: Plan, ranges: np.ndarray, i, j, t, policy: str, *, horizon:
     i, j = np.asarray(i), np.asarray(j)
     t = np.asarray(t, np.float64)
     m = i.size
-    both = _rows(lambda u, tt: states_at(plan, u, tt), 2 * m, np.r_[i, j], np.r_[t, t])
+    both = _host_states(plan, np.r_[i, j], np.r_[t, t])
     a, b = (jax.tree_util.tree_map(lambda f, s=s: f[s], both) for s in (slice(None, m),
                                                                           slice(m, None)))
     if policy == "llt":
