@@ -48,7 +48,7 @@ from . import study_views as views
 from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_between,
                               link_lifts, maximum_forest, merge_order)
 from .study_routes import block_locals, block_routes
-from .study_ticks import TickFlows, decide_chunk
+from .study_ticks import TickFlows, decide_chunk, route_list
 
 __all__ = ["CHANGE_POLICIES", "ChangeFlow", "change_flows", "decide_changes",
            "next_change", "tick_time"]
@@ -519,6 +519,7 @@ def _decide_hops(sim, links: views.ChunkLinks, k0: int, k1: int, flows: list, ro
         fl.t, fl.searches = tick_time(sim, k), s
     for r in got["hops"]:
         rows.extend([f, t, route, p, a, c, u, sw, b] for f, t, route, p, a, c, u, sw, b in
-                    zip(r.flow.tolist(), r.time.tolist(), r.routes, r.predicted.tolist(),
-                        r.actual.tolist(), r.censored.tolist(), r.used.tolist(),
+                    zip(r.flow.tolist(), r.time.tolist(), route_list(r.routes),
+                        r.predicted.tolist(), r.actual.tolist(), r.censored.tolist(),
+                        r.used.tolist(),
                         r.switched.tolist(), r.bound.tolist()))

@@ -42,7 +42,7 @@ from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_
                               link_lifts)
 from .study_routes import adjacency_bits, block_locals, block_search, hop_search
 
-__all__ = ["TICK_POLICIES", "Records", "RouteRows", "run_positions", "TickFlows",
+__all__ = ["TICK_POLICIES", "Records", "RouteRows", "route_list", "run_positions", "TickFlows",
            "tick_flows", "decide_chunk"]
 
 #: Policies that decide at Hello ticks only under ``reroute="on_break"``.
@@ -73,6 +73,14 @@ class RouteRows(NamedTuple):
 
     length: np.ndarray
     nodes: np.ndarray
+
+
+def route_list(routes) -> list:
+    """A :class:`Records` block's routes as a list of node-id arrays (from
+    :class:`RouteRows`, or the list itself)."""
+    if not isinstance(routes, RouteRows):
+        return list(routes)
+    return np.split(routes.nodes, np.cumsum(routes.length)[:-1]) if routes.length.size else []
 
 
 def run_positions(length) -> np.ndarray:
