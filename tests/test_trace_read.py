@@ -236,3 +236,26 @@ def test_hostile_swarm_and_fixes_csv(tmp_path, data):
     for t, p in zip(fixes.times, fixes.positions):
         assert t.size >= 3 and np.all(np.diff(t) > 0)
         assert np.all(np.abs(t) <= MAX_MAGNITUDE) and np.all(np.abs(p) <= MAX_MAGNITUDE)
+
+
+def test_bonnmotion_tokens_numpy_refuses_but_python_reads(tmp_path, monkeypatch):
+    # the fast path converts a node's line with NumPy; where NumPy's parser refuses a
+    # token that Python's float() reads (none known today; parsers differ between
+    # releases), the values come from the per-token check instead of being left unset
+    real = np.array
+
+    def strict(obj, *args, **kwargs):
+        if kwargs.get("dtype") is float and isinstance(obj, list) and obj \
+                and all(isinstance(x, str) for x in obj):
+            raise ValueError("stricter parser")
+        return real(obj, *args, **kwargs)
+
+    (tmp_path / "p.params").write_text("duration=20\n")
+    (tmp_path / "p.movements").write_text("0 1 2 10 3 4\n0 5 6 20 7.5 8\n")
+    monkeypatch.setattr(np, "array", strict)
+    try:
+        p = parse_trace_file(tmp_path / "p.movements")
+    finally:
+        monkeypatch.undo()
+    assert [t.tolist() for t in p.times] == [[0, 10], [0, 20]]
+    assert [x.tolist() for x in p.positions] == [[[1, 2, 0], [3, 4, 0]], [[5, 6, 0], [7.5, 8, 0]]]

@@ -106,9 +106,11 @@ def _node_waypoints(movements: Path, line_no: int, node: int, raw: str, width: i
     except ValueError:
         bad = None
     if bad is None or bad.size:
-        for k, tok in enumerate(tokens):  # the first bad token, named
-            number(movements, line_no, f"node {node}: waypoint {k // width} field "
-                   f"{what.split()[k % width]}", tok)
+        # the first bad token, named; if every token passes (NumPy's parser refused one
+        # that Python's accepts), the values are Python's
+        values = np.array([number(movements, line_no, f"node {node}: waypoint {k // width} "
+                                  f"field {what.split()[k % width]}", tok)
+                           for k, tok in enumerate(tokens)])
     w = values.reshape(-1, width)
     t = w[:, 0]
     xyz = w[:, 1:] if width == 4 else np.column_stack([w[:, 1:], np.full(len(w), altitude)])
