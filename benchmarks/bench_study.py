@@ -7,7 +7,8 @@ break. Reported: the warm wall and CPU time of ``llt_jax.route_study`` end to en
 intervals, Hello predictions, routes; after a first call over the same window with one
 flow and the predicting policies, which compiles every kernel size the timed call
 needs), the link-interval part alone, and the summary table. Targets (issue 20): <= 6 s
-on 2 cores; ``--scenario rwp2d`` <= 2 s; ``--reroute on_change`` <= 2x on_break.
+on 2 cores; ``--uavs 1000 --flows 200`` <= 60 s; ``--scenario rwp2d`` <= 2 s;
+``--reroute on_change`` <= 2x on_break (other sizes print no verdict).
 
 ``--scenario rwp2d``: a sparse 2-D random-waypoint trace like BonnMotion's
 RandomWaypoint (50 nodes in 3000 m x 3000 m, legs to uniform points at 10-40 m/s, pauses
@@ -37,7 +38,9 @@ from benchlib import RESULTS, environment, save_json  # noqa: E402
 sys.path.insert(0, str(HERE.parent))
 
 RANGE = 800.0
-TARGET_S = {"smooth": 6.0, "rwp2d": 2.0}
+#: issue 20's targets, s warm, by (scenario, UAVs, duration s, flows) under on_break
+TARGET_S = {("smooth", 300, 3600.0, 100): 6.0, ("smooth", 1000, 3600.0, 200): 60.0,
+            ("rwp2d", 50, 900.0, 50): 2.0}
 #: --scenario rwp2d: (UAVs, duration s, range m, flows, side m)
 RWP2D = (50, 900.0, 250.0, 50, 3000.0)
 
@@ -91,7 +94,8 @@ def main(argv=None) -> int:
     args.uavs = uavs if args.uavs is None else args.uavs
     args.duration = duration if args.duration is None else args.duration
     args.flows = flows if args.flows is None else args.flows
-    target = TARGET_S[args.scenario]
+    target = (TARGET_S.get((args.scenario, args.uavs, float(args.duration), args.flows))
+              if args.reroute == "on_break" else None)
     plan = (rwp2d_plan(args.uavs, args.duration, side, args.seed) if rwp
             else study_plan(args.seed, args.uavs, args.duration, comm_range))
 
@@ -113,9 +117,10 @@ def main(argv=None) -> int:
           f"{int(llt_jax.segment_counts(plan).sum())} segments, range {comm_range:g} m, "
           f"{li.i.size} link intervals")
     print(format_study_table(summary))
-    print(f"route_study warm: {t_all:.1f} s wall, {c_all:.1f} s CPU (target <= "
-          f"{target:g} s; {'met' if t_all <= target else 'NOT met'}); of which link "
-          f"intervals {t_iv:.1f} s wall; first call (1 flow, compiles) {first:.1f} s; "
+    verdict = ("no target at this size" if target is None else
+               f"target <= {target:g} s; {'met' if t_all <= target else 'NOT met'}")
+    print(f"route_study warm: {t_all:.1f} s wall, {c_all:.1f} s CPU ({verdict}); link "
+          f"intervals alone {t_iv:.1f} s wall; first call (1 flow, compiles) {first:.1f} s; "
           f"shared machine, {os.cpu_count()} CPUs")
     if args.profile:
         pstats.Stats(prof).sort_stats("cumulative").print_stats(30)
