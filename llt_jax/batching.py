@@ -11,7 +11,8 @@ import numpy as np
 from .engine.options import positive_int
 
 __all__ = ["chunks", "padded", "bucket", "chunked_map", "available_cores", "resolve_threads",
-           "thread_map", "owner_index", "reuse_freed_memory", "DEFAULT_THREADS", "REUSE_BYTES"]
+           "thread_map", "owner_index", "run_positions", "spans", "reuse_freed_memory",
+           "DEFAULT_THREADS", "REUSE_BYTES"]
 
 #: Worker threads by default (at most the usable cores): on 2 idle cores link_intervals of
 #: the 1000-UAV hour took 0.51 s with 2 against 0.74 s with 1; on a machine other jobs
@@ -117,6 +118,22 @@ def owner_index(counts) -> np.ndarray:
     mark = np.zeros(int(counts.sum()), np.intp)
     mark[(np.cumsum(counts) - counts)[nz[1:]]] = 1      # where each later owner begins
     return np.take(nz, np.cumsum(mark))
+
+
+def run_positions(counts, owner=None) -> np.ndarray:
+    """0, 1, .., counts[i] - 1 for each run i, end to end (int64): each element's
+    position within its run of a flat array of runs. ``owner``: :func:`owner_index` of
+    ``counts`` when the caller has it already."""
+    counts = np.asarray(counts, np.int64)
+    owner = owner_index(counts) if owner is None else owner
+    return np.arange(owner.shape[0], dtype=np.int64) - np.take(np.cumsum(counts) - counts,
+                                                               owner)
+
+
+def spans(lo, counts) -> np.ndarray:
+    """The indices lo[i] .. lo[i] + counts[i] - 1 of every run i, concatenated (int64)."""
+    owner = owner_index(counts)
+    return np.take(np.asarray(lo, np.int64), owner) + run_positions(counts, owner)
 
 
 def reuse_freed_memory(nbytes: int = REUSE_BYTES) -> None:

@@ -71,7 +71,7 @@ import jax
 import numpy as np
 
 from .batching import (chunked_map, chunks, owner_index, resolve_threads, reuse_freed_memory,
-                       thread_map)
+                       run_positions, thread_map)
 from .engine.crossings import DEFAULT_MAX_STEPS, curved_pieces, host_straight_pieces
 from .engine.options import DEFAULT_TOL, positive_int, uav_ranges
 from .engine.pair import uav_table
@@ -211,7 +211,7 @@ def _epochs(kk, pi, pj, pieces: WindowPieces) -> _Epochs:
     fb, nb = np.take(pieces.first, ib), np.take(pieces.count, ib)
     combos = na * nb
     owner = owner_index(combos)          # np.repeat would hold the GIL (this runs on threads)
-    local = np.arange(owner.shape[0]) - np.take(np.cumsum(combos) - combos, owner)
+    local = run_positions(combos, owner)
     ai, bi = np.divmod(local, nb[owner])
     a = fa[owner] + ai
     b = fb[owner] + bi

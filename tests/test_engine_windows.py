@@ -198,3 +198,19 @@ def test_owner_index_is_repeat(counts):
     got = owner_index(c)
     np.testing.assert_array_equal(got, np.repeat(np.arange(c.size), c))
     assert got.dtype.kind == "i"
+
+
+@given(counts=st.lists(st.integers(0, 5), max_size=60), data=st.data())
+def test_run_positions_and_spans_against_python(counts, data):
+    # the flat-run helpers every module shares: positions within each run, and the
+    # index spans lo[i] .. lo[i] + counts[i] - 1 end to end (zero-length runs anywhere)
+    from llt_jax.batching import run_positions, spans
+
+    c = np.array(counts, np.int64)
+    lo = np.array(data.draw(st.lists(st.integers(-50, 50), min_size=c.size,
+                                     max_size=c.size)), np.int64)
+    want_pos = [k for n in counts for k in range(n)]
+    want_span = [a + k for a, n in zip(lo.tolist(), counts) for k in range(n)]
+    np.testing.assert_array_equal(run_positions(c), np.array(want_pos, np.int64))
+    np.testing.assert_array_equal(spans(lo, c), np.array(want_span, np.int64))
+    assert run_positions(c).dtype == np.int64 and spans(lo, c).dtype == np.int64

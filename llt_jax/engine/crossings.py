@@ -39,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..batching import chunks, padded
+from ..batching import chunks, padded, run_positions
 from ..status import Status
 from .bounds import lower_bound, quadratic_interval, step_bound
 from .options import DEFAULT_MAX_STEPS   # evaluations per epoch before it fails
@@ -76,9 +76,19 @@ def straight_pieces(D0, W, r, length, *, xp=jnp):
       (then b = length exactly; d(length) may equal r, where the next epoch is not in
       range at its start).
     """
+    return _pieces(*_coefficients(D0, W, r), length, xp)
+
+
+def _coefficients(D0, W, r):
+    """(c2, c1, c0) of |D0 + W h|^2 - r^2 = c2 h^2 + 2 c1 h + c0."""
     c2 = W[0] * W[0] + W[1] * W[1] + W[2] * W[2]
     c1 = D0[0] * W[0] + D0[1] * W[1] + D0[2] * W[2]
     c0 = D0[0] * D0[0] + D0[1] * D0[1] + D0[2] * D0[2] - r * r
+    return c2, c1, c0
+
+
+def _pieces(c2, c1, c0, length, xp):
+    """:func:`straight_pieces` from the quadratic's coefficients."""
     h_in, h_out = quadratic_interval(c2, c1, c0, xp)
     at_start, at_end = c0 < 0, h_out >= length
     a = xp.where(at_start, 0.0, xp.maximum(h_in, 0.0))
@@ -111,17 +121,11 @@ def host_straight_pieces(D0, W, r, length):
 
     Args: as :func:`straight_pieces`, NumPy arrays (r a scalar or (E,), length (E,)).
     """
-    c2 = W[0] * W[0] + W[1] * W[1] + W[2] * W[2]
-    c1 = D0[0] * W[0] + D0[1] * W[1] + D0[2] * W[2]
-    c0 = D0[0] * D0[0] + D0[1] * D0[1] + D0[2] * D0[2] - r * r
+    c2, c1, c0 = _coefficients(D0, W, r)
     live = np.flatnonzero((c0 < 0) | ((c1 < 0) & (c1 * c1 - c2 * c0 >= 0)))
-    c2, c1, c0 = np.take(c2, live), np.take(c1, live), np.take(c0, live)
-    length = np.take(length, live)
-    h_in, h_out = quadratic_interval(c2, c1, c0, np)
-    at_start, at_end = c0 < 0, h_out >= length
-    a = np.where(at_start, 0.0, np.maximum(h_in, 0.0))
-    b = np.where(at_end, length, h_out)
-    has = np.flatnonzero((a < b) & ((c2 > 0) | at_start))
+    a, b, has, at_start, at_end = _pieces(np.take(c2, live), np.take(c1, live),
+                                          np.take(c0, live), np.take(length, live), np)
+    has = np.flatnonzero(has)
     return (np.take(live, has), np.take(a, has), np.take(b, has), np.take(at_start, has),
             np.take(at_end, has))
 
@@ -272,7 +276,7 @@ def curved_pieces(ti, tj, length, *, tol, max_steps: int = DEFAULT_MAX_STEPS,
     order = np.argsort(ce, kind="stable")        # time order within an epoch is kept
     ce, ct = ce[order], ct[order]
     per = np.bincount(ce, minlength=e)
-    rank = np.arange(ce.shape[0]) - np.repeat(np.cumsum(per) - per, per)
+    rank = run_positions(per)
     entering = (rank % 2 == 0) != inside[ce]     # the side before crossing k alternates
     final_inside = inside != (per % 2 == 1)
     idx = np.arange(e)

@@ -106,6 +106,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..batching import owner_index, run_positions, spans
 from ..engine.options import DEFAULT_HORIZON, DEFAULT_TOL
 from ..limits import check_number
 from ..plans import Plan
@@ -117,8 +118,8 @@ from .study_options import (KNOWN_POLICIES, POLICIES, REROUTE, check_flows, chec
 from .study_changes import (CHANGE_POLICIES, ChangeFlow, change_flows, decide_changes,
                             next_change, tick_time)
 from .study_routes import forest_routes
-from .study_ticks import (TICK_POLICIES, Records, RouteRows, decide_chunk,
-                          run_positions, tick_flows)
+from .study_ticks import (TICK_POLICIES, Records, RouteRows, decide_chunk, route_rows,
+                          tick_flows)
 
 __all__ = ["RouteStudy", "route_study", "study_summary", "POLICIES", "KNOWN_POLICIES", "REROUTE",
            "CHUNK_TICKS", "EXPIRY_TOL"]
@@ -357,15 +358,6 @@ def _block(rows: list) -> Records:
                                           np.float64))
 
 
-def _route_rows(routes) -> RouteRows:
-    """A block's routes (a list of node-id arrays or :class:`RouteRows`) as RouteRows."""
-    if isinstance(routes, RouteRows):
-        return routes
-    return RouteRows(np.array([len(r) for r in routes], np.int64),
-                     np.concatenate([np.asarray(r, np.int64) for r in routes]) if routes
-                     else np.zeros(0, np.int64))
-
-
 def _joined(parts) -> RouteRows:
     """RouteRows blocks one after the other."""
     return RouteRows(np.concatenate([x.length for x in parts]),
@@ -376,8 +368,7 @@ def _reordered(routes: RouteRows, order) -> RouteRows:
     """The routes in ``order`` (a permutation of their rows)."""
     start = np.cumsum(routes.length) - routes.length
     length = routes.length[order]
-    return RouteRows(length, routes.nodes[np.repeat(start[order], length)
-                                          + run_positions(length)])
+    return RouteRows(length, routes.nodes[spans(start[order], length)])
 
 
 def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, truth,
@@ -388,7 +379,7 @@ def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, 
     for p in policies:
         got = blocks[p] or [_block([])]
         cat = Records(*[np.concatenate([getattr(x, f) for x in got]) if f != "routes"
-                        else _joined([_route_rows(x.routes) for x in got])
+                        else _joined([route_rows(x.routes) for x in got])
                         for f in Records._fields])
         order = np.lexsort((cat.time, cat.flow))
         parts.append(cat._replace(**{f: (getattr(cat, f)[order] if f != "routes"
@@ -400,8 +391,8 @@ def _assemble(blocks: dict, policies, flows, t_start, t_end, hello, reroute, n, 
     length = rec.routes.length
     routes = np.full((length.size, max(int(length.max(initial=1)), 1)), -1, np.int32)
     if length.size:
-        routes[np.repeat(np.arange(length.size), length), run_positions(length)] = \
-            rec.routes.nodes
+        owner = owner_index(length)
+        routes[owner, run_positions(length, owner)] = rec.routes.nodes
     flow, time, bound = rec.flow, rec.time, rec.bound.copy()
     late = np.flatnonzero(np.isnan(bound))      # decided off the Hello ticks
     bound[late] = views.max_min_at(truth, flows[flow[late], 0], flows[flow[late], 1],

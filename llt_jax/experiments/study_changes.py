@@ -44,6 +44,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..batching import spans
 from . import study_views as views
 from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_between,
                               link_lifts, maximum_forest, merge_order)
@@ -101,13 +102,6 @@ class _Blocks(NamedTuple):
     lookup: np.ndarray
 
 
-def _spans(lo: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """The indices lo[b] .. lo[b] + count[b] - 1 of every b, concatenated (int64)."""
-    end = np.cumsum(count)
-    return np.repeat(np.asarray(lo, np.int64) - (end - count), count) + np.arange(
-        int(end[-1]) if end.size else 0)
-
-
 def _forest_rows(lo, hi, w, n: int) -> np.ndarray:
     """Rows of the maximum spanning forest of links (lo, hi) with lifetimes w (0: no
     link), sorted: the forest :func:`~llt_jax.routing.forest.link_lifts` roots (merge
@@ -132,7 +126,7 @@ def _tiled(rows_i, rows_j, col, col_lo, cols, wstart, w, n: int, width: int, shi
     e_lo = indptr[cols * n]
     e_cnt = indptr[cols * n + n] - e_lo
     off = np.r_[0, np.cumsum(e_cnt)[:-1]].astype(np.int64)
-    idx = _spans(e_lo, e_cnt)
+    idx = spans(e_lo, e_cnt)
     b = np.repeat(np.arange(cols.size), e_cnt)
     nb = neighbour[idx] - (cols * n)[b] + (shift + b) * n
     life = w[wstart[b] + link[idx] - col_lo[cols][b]]
@@ -190,7 +184,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     row_hi = np.searchsorted(links.k, k, side="right")
     count = row_hi - row_lo
     start = np.r_[0, np.cumsum(count)].astype(np.int64)
-    rows = _spans(row_lo, count)                       # chunk rows, block by block
+    rows = spans(row_lo, count)                       # chunk rows, block by block
     blk = np.repeat(np.arange(x.size), count)
     iv = links.iv[rows]
     i, j = truth.i[iv], truth.j[iv]
@@ -226,7 +220,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
             keep = np.union1d(_forest_rows(ri + rcol * n, rj + rcol * n, tick_w,
                                            n * width), pr)
             kc = np.searchsorted(keep, tick_lo)
-            got = _spans(kc[col], kc[col + 1] - kc[col])
+            got = spans(kc[col], kc[col + 1] - kc[col])
             sb = np.repeat(np.arange(x.size), kc[col + 1] - kc[col])
             at_b = start[sb] + keep[got] - row_lo[sb]
             value[p] = lifted_lifetime_between(
@@ -247,8 +241,8 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
     hi = np.searchsorted(up_came, x, side="right")
     cb = np.repeat(np.arange(x.size), hi - lo)
     ob = np.r_[fb, cb]
-    up = np.r_[links.iv[f_rows[_spans(fc[col], fc[col + 1] - fc[col])]],
-               came[_spans(lo, hi - lo)]]
+    up = np.r_[links.iv[f_rows[spans(fc[col], fc[col + 1] - fc[col])]],
+               came[spans(lo, hi - lo)]]
     alive = truth.down[up] > x[ob]
     ob, up = ob[alive], up[alive]
     value["oracle"] = lifted_lifetime_between(
@@ -265,7 +259,7 @@ def _blocks(sim, links: views.ChunkLinks, k0: int, k1: int, policies) -> _Blocks
         scount = sup_lo[col + 1] - sup_lo[col]
         sstart = np.r_[0, np.cumsum(scount)].astype(np.int64)
         sb = np.repeat(np.arange(x.size), scount)
-        siv = sup_iv[_spans(sup_lo[col], scount)]
+        siv = sup_iv[spans(sup_lo[col], scount)]
         ws = np.where((truth.up[siv] <= x[sb]) & (truth.down[siv] > x[sb]),
                       truth.down[siv] - x[sb], 0.0)
         parts["oracle"] = _tiled(truth.i[sup_iv], truth.j[sup_iv], sup_col, sup_lo, col,
@@ -281,7 +275,7 @@ def _route_keys(routes: list, n: int):
     own (``valid``: (R, H) which are links)."""
     count = np.array([len(r) - 1 for r in routes], np.int64)
     nodes = np.concatenate(routes).astype(np.int64)
-    head = _spans(np.cumsum(count + 1) - (count + 1), count)  # each link's first node
+    head = spans(np.cumsum(count + 1) - (count + 1), count)  # each link's first node
     u, v = nodes[head], nodes[head + 1]
     valid = np.arange(int(count.max())) < count[:, None]
     keys = np.zeros(valid.shape, np.int64)

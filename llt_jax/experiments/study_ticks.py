@@ -37,12 +37,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..batching import owner_index, run_positions, spans
 from . import study_views as views
 from ..routing.forest import (LinkAdjacency, adjacency_entries, lifted_lifetime_between,
                               link_lifts)
 from .study_routes import adjacency_bits, block_locals, block_search, hop_search
 
-__all__ = ["TICK_POLICIES", "Records", "RouteRows", "route_list", "run_positions", "TickFlows",
+__all__ = ["TICK_POLICIES", "Records", "RouteRows", "route_list", "route_rows", "TickFlows",
            "tick_flows", "decide_chunk"]
 
 #: Policies that decide at Hello ticks only under ``reroute="on_break"``.
@@ -75,19 +76,22 @@ class RouteRows(NamedTuple):
     nodes: np.ndarray
 
 
+def route_rows(routes) -> RouteRows:
+    """A :class:`Records` block's routes (a list of node-id arrays or :class:`RouteRows`)
+    as RouteRows (the inverse of :func:`route_list`)."""
+    if isinstance(routes, RouteRows):
+        return routes
+    return RouteRows(np.array([len(r) for r in routes], np.int64),
+                     np.concatenate([np.asarray(r, np.int64) for r in routes]) if routes
+                     else np.zeros(0, np.int64))
+
+
 def route_list(routes) -> list:
     """A :class:`Records` block's routes as a list of node-id arrays (from
     :class:`RouteRows`, or the list itself)."""
     if not isinstance(routes, RouteRows):
         return list(routes)
     return np.split(routes.nodes, np.cumsum(routes.length)[:-1]) if routes.length.size else []
-
-
-def run_positions(length) -> np.ndarray:
-    """0, 1, .., length[r] - 1 for each run r, end to end: each element's position within
-    its run of a flat array of runs."""
-    length = np.asarray(length, np.int64)
-    return np.arange(int(length.sum())) - np.repeat(np.cumsum(length) - length, length)
 
 
 class TickFlows(NamedTuple):
@@ -204,9 +208,9 @@ def decide_chunk(truth: views.Truth, ticks: np.ndarray, flows: np.ndarray,
         np.cumsum(length, out=offset[1:])
         nodes = np.empty(offset[-1], np.int64)
         for q, walk, hops in found:
-            step = run_positions(hops + 1)
-            row = np.repeat(np.arange(q.size), hops + 1)
-            nodes[np.repeat(offset[q], hops + 1) + step] = walk[row, hops[row] - step]
+            row = owner_index(hops + 1)
+            step = run_positions(hops + 1, row)
+            nodes[spans(offset[q], hops + 1)] = walk[row, hops[row] - step]
         t = ticks[k0 + c]
         lives = np.maximum(first - t, 0.0)
         at = 0

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..batching import bucket, chunks, padded
+from ..batching import bucket, chunks, padded, spans
 from ..ground_truth import solve_states
 from ..plans import Plan, plan_terms, segment_states
 from ..swarm import Swarm
@@ -222,7 +222,7 @@ def chunk_links(plan: Plan, truth: Truth, ranges: np.ndarray, ticks: np.ndarray,
     hi = np.minimum(truth.k_hi[sel], k1)
     count = hi - lo
     iv = np.repeat(sel, count)
-    k = np.repeat(lo, count) + (np.arange(iv.size) - np.repeat(np.cumsum(count) - count, count))
+    k = spans(lo, count)
     order = np.argsort(k, kind="stable")
     e_llt = e_let = None
     if llt:
